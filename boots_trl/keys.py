@@ -1,0 +1,14 @@
+"""TensorDict keys used across boots_trl (declared once; modules take them as arguments)."""
+
+from __future__ import annotations
+
+OBSERVATION = "observation"
+ACTION = "action"
+REWARD = "reward"
+DONE = "done"
+TERMINATED = "terminated"
+TRUNCATED = "truncated"
+STEP_COUNT = "step_count"
+ACTION_VALUE = "action_value"
+STATE_ACTION_VALUE = "state_action_value"
+NEXT = "next"

@@ -1,0 +1,550 @@
+"""`BootsPlanner`: the BOOTS policy of `alg:boots` as a TensorDict module.
+
+It reads the observation (any batch shape), plans with `equ:boots-q` through the functions in
+`boots_trl.planners.functional`, and writes the action. Everything here is key moving,
+input checking and the warm-start state of CEM; the maths lives in `functional`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.data import Bounded, Categorical, OneHot, TensorSpec
+
+from boots_trl import keys
+from boots_trl.planners import functional as F
+
+DISCRETE_METHODS = ("exhaustive", "beam")
+CONTINUOUS_METHODS = ("cem_noise", "cem_action", "random_shooting")
+METHODS = ("auto", *DISCRETE_METHODS, *CONTINUOUS_METHODS)
+TERMINAL_ACTIONS = ("optimise", "policy_mode", "previous")
+NONFINITE = ("raise", "mask")
+EXECUTE = ("best", "mean")
+IS_INIT = "is_init"
+PLANNER = "boots"
+
+
+@dataclass
+class CEMConfig:
+    """Continuous optimiser settings; defaults are the authors' (500 / 5 / 50 / 0.5)."""
+
+    num_candidates: int = 500
+    num_iterations: int = 5
+    num_elites: int = 50
+    smoothing: float = 0.5
+    init_std: float = 1.0
+    warm_start: bool = True
+    execute: str = "best"  # "best": step-0 action of the best last candidate; "mean": of mu
+
+    def validate(self) -> None:
+        """Raise ValueError on impossible settings."""
+        if self.num_candidates < 1 or self.num_iterations < 1:
+            raise ValueError(
+                "num_candidates and num_iterations must be >= 1, got "
+                f"{self.num_candidates} and {self.num_iterations}"
+            )
+        if not 1 <= self.num_elites <= self.num_candidates:
+            raise ValueError(
+                f"num_elites must be in [1, num_candidates={self.num_candidates}], "
+                f"got {self.num_elites}"
+            )
+        if not 0.0 <= self.smoothing < 1.0:
+            raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing}")
+        if self.execute not in EXECUTE:
+            raise ValueError(f"execute must be one of {EXECUTE}, got {self.execute!r}")
+
+
+def _has_out_key(module: object, key: object) -> bool | None:
+    """Whether a TensorDict module declares ``key`` as an output (None when unknown)."""
+    out_keys = getattr(module, "out_keys", None)
+    if out_keys is None:
+        return None
+    return key in list(out_keys)
+
+
+def _read(td: TensorDictBase, key: object, who: str) -> torch.Tensor:
+    """``td[key]``, or a KeyError naming the module and listing the keys present."""
+    if key not in td.keys(include_nested=True):
+        present = sorted(map(str, td.keys(include_nested=True, leaves_only=True)))
+        raise KeyError(f"{who} did not write {key!r}; keys present: {present}")
+    return td.get(key)
+
+
+def reparametrise(dist: torch.distributions.Distribution, noise: torch.Tensor) -> torch.Tensor:
+    """Policy action for noise ``xi``: ``T(loc + scale * xi)``, ``T`` the dist's transforms.
+
+    For TorchRL's `TanhNormal` this is ``tanh(loc + scale * xi)`` mapped affinely to the
+    distribution's ``[low, high]`` (exactly what ``rsample`` does with that ``xi``).
+    """
+    root = getattr(dist, "root_dist", None) or getattr(dist, "base_dist", dist)
+    while isinstance(root, torch.distributions.Independent):
+        root = root.base_dist
+    loc, scale = getattr(root, "loc", None), getattr(root, "scale", None)
+    if loc is None or scale is None:
+        raise TypeError(
+            f"policy distribution {type(dist).__name__} has no Gaussian loc/scale to "
+            "reparametrise; use method='cem_action'"
+        )
+    action = loc + scale * noise
+    for transform in getattr(dist, "transforms", ()):
+        action = transform(action)
+    return action
+
+
+class BootsPlanner(TensorDictModuleBase):
+    """BOOTS (`alg:boots`): act by maximising `equ:boots-q` with a model and a Q function.
+
+    ``pi(s) = argmax_{a_0} max_{a_1..a_k} sum_{h<k} gamma^h r(s_h, a_h) + gamma^k Q(s_k, a_k)``
+    (done-masked; ``objective="authors"`` gives the authors' coded variant). ``horizon=0``
+    is the greedy policy of ``Q``.
+
+    Args:
+        dynamics: ``(obs, action) -> next_obs`` batched callable, or a TensorDict module
+            reading ``observation_key``/``action_key`` and writing ``next_observation_key``.
+        reward: ``(obs, action, next_obs) -> [..., 1]``.
+        qvalue: a Q module or a list/tuple of them (ensemble, reduced by
+            ``ensemble_reduction``). Discrete actions: a TensorDict module writing
+            ``"action_value"`` (e.g. `QValueActor`) or ``obs -> [..., A]``. Continuous: a
+            TensorDict module writing ``"state_action_value"`` or ``(obs, action) -> [..., 1]``.
+            A leading extra output dim is treated as an ensemble dim. TensorDict Q modules
+            also receive ``step_count`` (root step count + depth) when the input has it,
+            which is how a time-dependent (finite-horizon) Q is used.
+        action_spec: the spec of one action, without batch dims (see `from_env`).
+        horizon: planning depth ``k >= 0``.
+        gamma: discount of the objective.
+        done: optional ``(obs, action, next_obs) -> bool [..., 1]`` termination.
+        policy: optional `ProbabilisticActor` (continuous): sampling prior for
+            ``"cem_noise"`` / ``"random_shooting"``, and terminal action for
+            ``terminal_action="policy_mode"``.
+        method: ``"exhaustive"``, ``"beam"`` (discrete), ``"cem_noise"``, ``"cem_action"``,
+            ``"random_shooting"`` (continuous) or ``"auto"``.
+        objective: ``"paper"`` or ``"authors"`` (see `functional.objective_weights`).
+        terminal_action: how ``a_k`` is chosen; continuous default ``"optimise"`` (searched
+            with the other actions, the paper's max); ``"policy_mode"`` (policy's
+            deterministic action); ``"previous"`` (``a_{k-1}``, the authors'). Discrete uses
+            the exact max (or ``"previous"`` with the authors' objective).
+        cem: continuous optimiser settings.
+        beam_width: partial sequences kept per depth for ``"beam"``.
+        q_heuristic: rank beams by partial return plus discounted ``max_a Q``.
+        max_memory_bytes: refuse exhaustive searches estimated above this size.
+        ensemble_reduction: ``"min"``, ``"mean"`` or ``"max"`` over Q ensemble members.
+        nonfinite: ``"raise"`` on non-finite model / reward / Q outputs, or ``"mask"``
+            (candidates with non-finite returns never win; all-bad roots raise).
+        max_episode_steps: if set, imagined steps at time ``>= max_episode_steps`` count
+            nothing (time-limit masking; reads ``step_count``).
+        seed: seed of the planner's own generator (see `set_seed`).
+    """
+
+    def __init__(
+        self,
+        dynamics: Callable,
+        reward: Callable,
+        qvalue: Callable | Sequence[Callable],
+        *,
+        action_spec: TensorSpec,
+        horizon: int = 4,
+        gamma: float = 0.99,
+        done: Callable | None = None,
+        policy: TensorDictModuleBase | None = None,
+        method: str = "auto",
+        objective: str = "paper",
+        terminal_action: str | None = None,
+        cem: CEMConfig | None = None,
+        beam_width: int | None = None,
+        q_heuristic: bool = True,
+        max_memory_bytes: int = 2 * 1024**3,
+        ensemble_reduction: str = "min",
+        nonfinite: str = "raise",
+        max_episode_steps: int | None = None,
+        observation_key: str = keys.OBSERVATION,
+        action_key: str = keys.ACTION,
+        next_observation_key: object = (keys.NEXT, keys.OBSERVATION),
+        step_count_key: str = keys.STEP_COUNT,
+        is_init_key: str = IS_INIT,
+        planner_key: str = PLANNER,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__()
+        if not isinstance(horizon, int) or horizon < 0:
+            raise ValueError(f"horizon k must be an int >= 0, got {horizon!r}")
+        if not 0.0 <= gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1], got {gamma}")
+        for name, value, allowed in (
+            ("method", method, METHODS),
+            ("objective", objective, F.OBJECTIVES),
+            ("ensemble_reduction", ensemble_reduction, F.REDUCTIONS),
+            ("nonfinite", nonfinite, NONFINITE),
+        ):
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+        if not isinstance(action_spec, TensorSpec):
+            raise TypeError(f"action_spec must be a TensorSpec, got {type(action_spec).__name__}")
+        self.discrete = isinstance(action_spec, (Categorical, OneHot))
+        if method == "auto":
+            if self.discrete:
+                method = "beam" if beam_width is not None else "exhaustive"
+            else:
+                method = "cem_noise" if policy is not None else "cem_action"
+        allowed = DISCRETE_METHODS if self.discrete else CONTINUOUS_METHODS
+        if method not in allowed:
+            kind = "discrete" if self.discrete else "continuous"
+            raise ValueError(
+                f"method {method!r} does not fit a {kind} action spec "
+                f"({type(action_spec).__name__}); valid: {allowed}"
+            )
+        if method == "beam" and (beam_width is None or beam_width < 1):
+            raise ValueError(f"method='beam' needs beam_width >= 1, got {beam_width}")
+        if method == "cem_noise" and policy is None:
+            raise ValueError("method='cem_noise' needs a policy (a ProbabilisticActor)")
+        if policy is not None and not hasattr(policy, "get_dist"):
+            raise TypeError(
+                f"policy must be a ProbabilisticActor (with get_dist), got {type(policy).__name__}"
+            )
+        if terminal_action is None:
+            terminal_action = "previous" if objective == "authors" else (
+                "max" if self.discrete else "optimise"
+            )
+        valid_terminal = ("max", "previous") if self.discrete else TERMINAL_ACTIONS
+        if terminal_action not in valid_terminal:
+            raise ValueError(
+                f"terminal_action must be one of {valid_terminal}, got {terminal_action!r}"
+            )
+        if terminal_action == "policy_mode" and policy is None:
+            raise ValueError("terminal_action='policy_mode' needs a policy")
+        if terminal_action == "previous" and horizon < 1:
+            raise ValueError("terminal_action='previous' (Q(s_k, a_{k-1})) needs horizon >= 1")
+        self.reward_weights, self.terminal_weight = F.objective_weights(horizon, gamma, objective)
+        self.cem = cem if cem is not None else CEMConfig()
+        self.cem.validate()
+
+        self.dynamics, self.reward_fn, self.done_fn, self.policy = dynamics, reward, done, policy
+        members = list(qvalue) if isinstance(qvalue, (list, tuple)) else [qvalue]
+        if not members:
+            raise ValueError("qvalue must be a Q module or a non-empty list of them")
+        self.q_key = keys.ACTION_VALUE if self.discrete else keys.STATE_ACTION_VALUE
+        for member in members:
+            if _has_out_key(member, self.q_key) is False:
+                raise KeyError(
+                    f"qvalue module writes {list(member.out_keys)}, but the planner needs "
+                    f"{self.q_key!r} for {'discrete' if self.discrete else 'continuous'} actions"
+                )
+        self.qvalue = members
+        self.action_spec = action_spec
+        self.horizon, self.gamma, self.method, self.objective = horizon, gamma, method, objective
+        self.terminal_action, self.beam_width, self.q_heuristic = (
+            terminal_action,
+            beam_width,
+            q_heuristic,
+        )
+        self.max_memory_bytes, self.ensemble_reduction = max_memory_bytes, ensemble_reduction
+        self.nonfinite, self.max_episode_steps = nonfinite, max_episode_steps
+        self.observation_key, self.action_key = observation_key, action_key
+        self.next_observation_key, self.step_count_key = next_observation_key, step_count_key
+        self.is_init_key, self.planner_key = is_init_key, planner_key
+        self.in_keys = [observation_key]
+        self.out_keys = [action_key, (planner_key, "value")]
+        if self.discrete:
+            self.num_actions = int(action_spec.space.n)
+        else:
+            if action_spec.ndim != 1:
+                raise ValueError(
+                    f"continuous action_spec must be 1-D [d] (no batch dims), got shape "
+                    f"{tuple(action_spec.shape)}; see BootsPlanner.from_env"
+                )
+            self.action_dim = int(action_spec.shape[-1])
+        self._seed = seed
+        self._generators: dict[torch.device, torch.Generator] = {}
+        self._mean: torch.Tensor | None = None
+        self._std: torch.Tensor | None = None
+
+    @classmethod
+    def from_env(cls, env, dynamics: Callable, reward: Callable, qvalue, **kwargs) -> BootsPlanner:
+        """Build with the env's action spec stripped of its batch dims."""
+        spec = env.full_action_spec[kwargs.pop("action_key", keys.ACTION)]
+        for _ in env.batch_size:
+            spec = spec[0]
+        return cls(dynamics, reward, qvalue, action_spec=spec, **kwargs)
+
+    # ---------------------------------------------------------------- state and seeding
+    def set_seed(self, seed: int) -> int:
+        """Seed the planner's own generators (one per device); returns ``seed``."""
+        self._seed = int(seed)
+        self._generators.clear()
+        return self._seed
+
+    def reset(self) -> None:
+        """Forget the CEM warm start of every batch element."""
+        self._mean = self._std = None
+
+    def _generator(self, device: torch.device) -> torch.Generator:
+        if device not in self._generators:
+            generator = torch.Generator(device=device)
+            if self._seed is None:
+                generator.seed()
+            else:
+                generator.manual_seed(self._seed)
+            self._generators[device] = generator
+        return self._generators[device]
+
+    # ---------------------------------------------------------------- model wrappers
+    def _format_action(self, action: torch.Tensor) -> torch.Tensor:
+        """Discrete index ``[*S]`` -> the spec's layout (scalar, ``[..., 1]`` or one-hot)."""
+        if not self.discrete:
+            return action
+        if isinstance(self.action_spec, OneHot):
+            one_hot = torch.nn.functional.one_hot(action, self.num_actions)
+            return one_hot.to(self.action_spec.dtype)
+        return action.unsqueeze(-1) if self.action_spec.ndim == 1 else action
+
+    def _call_model(self, module: Callable, inputs: dict, out_key: object, who: str):
+        if isinstance(module, TensorDictModuleBase):
+            batch = next(iter(inputs.values())).shape[:-1]
+            td = TensorDict(inputs, batch_size=batch)
+            return _read(module(td), out_key, who)
+        return module(*inputs.values())
+
+    def _check(self, name: str, value: torch.Tensor) -> None:
+        if self.nonfinite == "raise":
+            self._finite.append((name, torch.isfinite(value).all()))
+
+    def _as_column(self, value: torch.Tensor, shape: torch.Size, name: str) -> torch.Tensor:
+        if value.shape == shape:
+            return value.unsqueeze(-1)
+        if value.shape != (*shape, 1):
+            raise ValueError(f"{name} must have shape {(*shape, 1)}, got {tuple(value.shape)}")
+        return value
+
+    def _step(self, obs: torch.Tensor, action: torch.Tensor, depth: int):
+        """One imagined transition for ``obs [M, F, D]``; see `functional` (step_fn)."""
+        act = self._format_action(action)
+        inputs = {self.observation_key: obs, self.action_key: act}
+        next_obs = self._call_model(self.dynamics, inputs, self.next_observation_key, "dynamics")
+        if next_obs.shape != obs.shape:
+            raise ValueError(
+                f"dynamics returned shape {tuple(next_obs.shape)} for observations of shape "
+                f"{tuple(obs.shape)}; they must match"
+            )
+        reward = self._as_column(self.reward_fn(obs, act, next_obs), obs.shape[:-1], "reward")
+        if self.done_fn is None:
+            done = torch.zeros_like(reward, dtype=torch.bool)
+        else:
+            done = self._as_column(self.done_fn(obs, act, next_obs), obs.shape[:-1], "done")
+            done = done.bool()
+        if self.max_episode_steps is not None:
+            done = done | (self._root_steps + depth + 1 >= self.max_episode_steps)
+        self._check("dynamics", next_obs)
+        self._check("reward", reward)
+        return next_obs, reward.to(obs.dtype), done
+
+    def _q(self, obs: torch.Tensor, action: torch.Tensor | None, depth: int) -> torch.Tensor:
+        """Ensemble-reduced Q: ``[M, F, A]`` (discrete) or ``[M, F, 1]`` (continuous)."""
+        inputs = {self.observation_key: obs}
+        if action is not None:
+            inputs[self.action_key] = action
+        values = []
+        for member in self.qvalue:
+            if isinstance(member, TensorDictModuleBase):
+                if self._root_steps is not None:
+                    steps = (self._root_steps + depth).expand(*obs.shape[:-1], 1)
+                    inputs[self.step_count_key] = steps
+                value = self._call_model(member, inputs, self.q_key, "qvalue")
+            else:
+                value = member(*inputs.values())
+            if value.ndim == obs.ndim + 1:  # leading ensemble dim
+                value = F.reduce_ensemble(value, 0, self.ensemble_reduction)
+            values.append(value)
+        value = values[0]
+        if len(values) > 1:
+            value = F.reduce_ensemble(torch.stack(values), 0, self.ensemble_reduction)
+        width = self.num_actions if self.discrete else 1
+        if not self.discrete and value.shape == obs.shape[:-1]:
+            value = value.unsqueeze(-1)
+        if value.shape != (*obs.shape[:-1], width):
+            raise ValueError(
+                f"qvalue returned shape {tuple(value.shape)}, expected {(*obs.shape[:-1], width)}"
+            )
+        self._check("qvalue", value)
+        return value.to(obs.dtype)
+
+    def _policy_action(self, obs: torch.Tensor, noise: torch.Tensor, depth: int) -> torch.Tensor:
+        td = TensorDict({self.observation_key: obs}, batch_size=obs.shape[:-1])
+        action = reparametrise(self.policy.get_dist(td), noise)
+        if action.shape[-1] != self.action_dim:
+            raise ValueError(
+                f"policy produced actions of size {action.shape[-1]}, action_spec has "
+                f"{self.action_dim}"
+            )
+        return self._project(action)
+
+    def _project_sample(self, obs: torch.Tensor, sample: torch.Tensor, depth: int) -> torch.Tensor:
+        return self._project(sample)
+
+    def _project(self, action: torch.Tensor) -> torch.Tensor:
+        if isinstance(self.action_spec, Bounded):
+            low = self.action_spec.space.low.to(action)
+            high = self.action_spec.space.high.to(action)
+            action = torch.maximum(torch.minimum(action, high), low)
+        return action
+
+    # ---------------------------------------------------------------- planning
+    def _warm_start(self, td: TensorDictBase, num_roots: int, width: int, like: torch.Tensor):
+        """CEM ``(mean, std) [M, K, d]``: the shifted warm start, reset where episodes begin."""
+        shape = (num_roots, width, self.action_dim)
+        init_mean, init_std = self._init_distribution(like)
+        fresh = self._mean is None or self._mean.shape != shape or self._mean.device != like.device
+        fresh = fresh or not self.cem.warm_start or self.method == "random_shooting"
+        if fresh:
+            return init_mean.expand(shape).clone(), init_std.expand(shape).clone()
+        reset = None
+        if self.is_init_key in td.keys():
+            reset = td.get(self.is_init_key).reshape(num_roots)
+        elif self.step_count_key in td.keys():
+            reset = td.get(self.step_count_key).reshape(num_roots) == 0
+        mean, std = self._mean.to(like.dtype), self._std.to(like.dtype)
+        if reset is not None:
+            reset = reset[:, None, None]
+            mean = torch.where(reset, init_mean.expand(shape), mean)
+            std = torch.where(reset, init_std.expand(shape), std)
+        return mean, std
+
+    def _init_distribution(self, like: torch.Tensor):
+        """``(mean, std) [d]``: N(0, init_std) in noise space, the box's centre in action space."""
+        zeros = like.new_zeros(self.action_dim)
+        if self.method != "cem_action" or not isinstance(self.action_spec, Bounded):
+            return zeros, zeros + self.cem.init_std
+        low = self.action_spec.space.low.to(like)
+        high = self.action_spec.space.high.to(like)
+        return (low + high) / 2, self.cem.init_std * (high - low) / 2
+
+    def _sample(self, mean: torch.Tensor, std: torch.Tensor, num: int) -> torch.Tensor:
+        shape = (mean.shape[0], num, *mean.shape[1:])
+        generator = self._generator(mean.device)
+        if self.method == "random_shooting" and self.policy is None and isinstance(
+            self.action_spec, Bounded
+        ):
+            low = self.action_spec.space.low.to(mean)
+            high = self.action_spec.space.high.to(mean)
+            uniform = torch.rand(shape, generator=generator, device=mean.device, dtype=mean.dtype)
+            return low + (high - low) * uniform
+        noise = torch.randn(shape, generator=generator, device=mean.device, dtype=mean.dtype)
+        return mean.unsqueeze(1) + std.unsqueeze(1) * noise
+
+    def _plan_discrete(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``obs [M, D]`` -> ``(action index [M], value [M])``."""
+        num_roots, obs_dim = obs.shape
+        args = (self._step, lambda s, h: self._q(s, None, h), self.num_actions, self.horizon)
+        weights = (self.reward_weights, self.terminal_weight)
+        if self.method == "exhaustive":
+            need = F.exhaustive_bytes(
+                num_roots, self.num_actions, self.horizon, obs_dim, obs.element_size()
+            )
+            if need > self.max_memory_bytes:
+                raise ValueError(
+                    f"exhaustive search over {self.num_actions}^{self.horizon} = "
+                    f"{self.num_actions**self.horizon} sequences for {num_roots} states needs "
+                    f"~{need / 2**30:.2f} GiB > max_memory_bytes={self.max_memory_bytes}; use "
+                    "method='beam' with a beam_width, a smaller horizon, fewer states per "
+                    "call, or raise max_memory_bytes"
+                )
+            values = F.exhaustive_search(obs, *args, *weights, self.terminal_action)
+        else:
+            values = F.beam_search(
+                obs, *args, *weights, self.beam_width, self.terminal_action, self.q_heuristic
+            )
+        values = self._mask(values)
+        value, index = values.max(-1)
+        return index, value
+
+    def _plan_continuous(self, td: TensorDictBase, obs: torch.Tensor):
+        """``obs [M, D]`` -> ``(action [M, d], value [M])`` by CEM / random shooting."""
+        cem = self.cem
+        num_roots = obs.shape[0]
+        if self.method == "cem_noise" or (
+            self.method == "random_shooting" and self.policy is not None
+        ):
+            act_fn = self._policy_action
+        else:
+            act_fn = self._project_sample
+        width = self.horizon + (1 if self.terminal_action == "optimise" else 0)
+        mean, std = self._warm_start(td, num_roots, width, obs)
+        iterations = 1 if self.method == "random_shooting" else cem.num_iterations
+        roots = obs.unsqueeze(1).expand(num_roots, cem.num_candidates, obs.shape[-1])
+        for _ in range(iterations):
+            samples = self._sample(mean, std, cem.num_candidates)
+            returns, first = F.shooting_returns(
+                roots,
+                samples,
+                act_fn,
+                self._step,
+                self._q,
+                self.horizon,
+                self.reward_weights,
+                self.terminal_weight,
+                self.terminal_action,
+            )
+            scores = self._mask(returns.squeeze(-1))
+            if self.method != "random_shooting":
+                mean, std = F.cem_update(mean, std, samples, scores, cem.num_elites, cem.smoothing)
+        value, best = scores.max(-1)
+        action = first[torch.arange(num_roots, device=obs.device), best]
+        if cem.execute == "mean":
+            action = act_fn(obs, mean[:, 0], 0)
+        if cem.warm_start and self.method != "random_shooting":
+            self._mean, self._std = F.shift_warm_start(mean, std, *self._init_distribution(obs))
+        return action, value
+
+    def _mask(self, values: torch.Tensor) -> torch.Tensor:
+        """Non-finite candidate totals become ``-inf`` so they never win."""
+        return torch.where(torch.isfinite(values), values, values.new_tensor(float("-inf")))
+
+    def _raise_nonfinite(self, value: torch.Tensor) -> None:
+        """The one host sync of a call: report non-finite outputs or all-masked roots."""
+        flags = [flag for _, flag in self._finite]
+        checks = torch.stack([*flags, torch.isfinite(value).all()]).tolist()
+        for (name, _), ok in zip(self._finite, checks, strict=False):
+            if not ok:
+                raise ValueError(
+                    f"{name} produced non-finite values while planning; fix the model or "
+                    "pass nonfinite='mask' to drop such candidates"
+                )
+        if not checks[-1]:
+            raise ValueError(
+                "every candidate of some root state has a non-finite return (dynamics, "
+                "reward or qvalue produced NaN/inf everywhere)"
+            )
+
+    @torch.no_grad()
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Read ``observation [*B, D]``, write ``action [*B, *A]`` and ``(boots, value)``."""
+        if self.observation_key not in tensordict.keys(include_nested=True):
+            present = sorted(map(str, tensordict.keys(include_nested=True, leaves_only=True)))
+            raise KeyError(f"BootsPlanner needs {self.observation_key!r}; keys present: {present}")
+        obs = tensordict.get(self.observation_key)
+        batch = obs.shape[:-1]
+        obs = obs.reshape(-1, obs.shape[-1])
+        num_roots = obs.shape[0]
+        self._root_steps = None
+        if self.step_count_key in tensordict.keys():
+            steps = tensordict.get(self.step_count_key).reshape(num_roots, 1, 1)
+            self._root_steps = steps.to(torch.long)
+        elif self.max_episode_steps is not None:
+            raise KeyError(
+                f"max_episode_steps needs {self.step_count_key!r} in the input (add a "
+                "StepCounter transform)"
+            )
+        self._finite = []
+        if self.discrete:
+            index, value = self._plan_discrete(obs)
+            action = self._format_action(index.reshape(batch))
+        else:
+            action, value = self._plan_continuous(tensordict, obs)
+            action = action.reshape(*batch, self.action_dim).to(self.action_spec.dtype)
+        self._raise_nonfinite(value)
+        self._root_steps, self._finite = None, []
+        tensordict.set(self.action_key, action)
+        tensordict.set((self.planner_key, "value"), value.reshape(*batch, 1))
+        return tensordict
