@@ -1,0 +1,484 @@
+"""Tests of `boots_trl.planners`: exact answers first (brute force, exact Q*, LQR)."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+import torch
+from boots_trl.envs import expressivity_mdp, paper_semi_rand_mdp
+from tensordict import TensorDict
+from tensordict.nn import NormalParamExtractor, TensorDictModule
+from torch import nn
+from torchrl.data import Bounded, Categorical, OneHot, Unbounded
+from torchrl.modules import MLP, ProbabilisticActor, QValueActor, TanhNormal, ValueOperator
+
+from boots_trl import keys
+from boots_trl.piecewise import solve
+from boots_trl.planners import BootsPlanner, CEMConfig, functional, reparametrise
+
+# ------------------------------------------------------------------------------ helpers
+
+
+def mdp_reward(mdp):
+    """The paper's r(s, a) as the planner's (obs, action, next_obs) callable."""
+    return lambda obs, action, next_obs: mdp.reward(obs, action)
+
+
+def rollout_returns(mdp, planner, states: torch.Tensor, steps: int, gamma: float) -> torch.Tensor:
+    """Discounted return of ``planner`` from ``states [M, 1]`` on the true MDP (plain loop)."""
+    obs, total = states.clone(), torch.zeros_like(states)
+    for t in range(steps):
+        step_count = torch.full((obs.shape[0], 1), t, dtype=torch.long)
+        td = TensorDict({keys.OBSERVATION: obs, keys.STEP_COUNT: step_count}, [obs.shape[0]])
+        action = planner(td)[keys.ACTION]
+        total = total + gamma**t * mdp.reward(obs, action)
+        obs = mdp.dynamics(obs, action)
+    return total.squeeze(-1)
+
+
+class TimeIndexedQ(nn.Module):
+    """Exact finite-horizon Q*: ``Q*_c(s, .)`` for an imagined state at step count ``c``."""
+
+    def __init__(self, mdp) -> None:
+        super().__init__()
+        self.solution, self.horizon = solve(mdp), mdp.horizon
+
+    def forward(self, obs: torch.Tensor, step_count: torch.Tensor) -> torch.Tensor:
+        values = obs.new_zeros(*obs.shape[:-1], 2)
+        state, count = obs[..., 0], step_count[..., 0]
+        for c in range(self.horizon):  # the test's plain loop over stages
+            stage = self.solution.stage(c)
+            q = torch.stack([stage.q[a](state) for a in range(2)], dim=-1)
+            values = torch.where((count == c).unsqueeze(-1), q, values)
+        return values
+
+
+def time_indexed_q(mdp) -> TensorDictModule:
+    return TensorDictModule(
+        TimeIndexedQ(mdp), in_keys=[keys.OBSERVATION, keys.STEP_COUNT], out_keys=[keys.ACTION_VALUE]
+    )
+
+
+def bit(state: torch.Tensor, h: int) -> torch.Tensor:
+    """``bit_h(s) = floor(2^h s) mod 2`` (`thm:optimal_pi`)."""
+    return torch.floor(state * 2.0**h).remainder(2).long()
+
+
+def indicator_q(H: int, k: int, gamma: float):
+    """The Q of the proof of `thm:planning`: ``1[s in G] * 2 / (1 - gamma)``."""
+
+    def q(obs: torch.Tensor) -> torch.Tensor:
+        in_g = torch.ones(obs.shape[:-1], dtype=torch.bool)
+        for h in range(H - k + 1, H + 1):
+            in_g = in_g & (bit(obs[..., 0], h) == 1)
+        value = in_g.to(obs.dtype) * 2.0 / (1.0 - gamma)
+        return value.unsqueeze(-1).expand(*obs.shape[:-1], 2)
+
+    return q
+
+
+class RandomProblem:
+    """A small random problem: ``s' = tanh(W_a s + b_a)``, reward and done of (s, a, s')."""
+
+    def __init__(self, num_actions: int, obs_dim: int = 2, seed: int = 0) -> None:
+        g = torch.Generator().manual_seed(seed)
+        self.w = torch.randn(num_actions, obs_dim, obs_dim, generator=g, dtype=torch.float64)
+        self.b = torch.randn(num_actions, obs_dim, generator=g, dtype=torch.float64)
+        self.c = torch.randn(obs_dim, generator=g, dtype=torch.float64)
+        self.v = torch.randn(obs_dim, num_actions, generator=g, dtype=torch.float64)
+        self.cost = torch.randn(num_actions, generator=g, dtype=torch.float64)
+
+    def dynamics(self, obs, action):
+        w, b = self.w[action], self.b[action]
+        return torch.tanh((w @ obs.unsqueeze(-1)).squeeze(-1) + b)
+
+    def reward(self, obs, action, next_obs):
+        return (next_obs @ self.c + obs[..., 0] + self.cost[action]).unsqueeze(-1)
+
+    def done(self, obs, action, next_obs):
+        return next_obs[..., :1] > 0.6
+
+    def q(self, obs):
+        return torch.sin(3 * obs @ self.v)
+
+
+def brute_force(problem, obs, num_actions, k, gamma, objective="paper", with_done=True):
+    """``[M, A]`` value of each first action by enumerating every sequence (plain loops)."""
+    if k == 0:  # greedy: Q(s, a) itself
+        return torch.stack([problem.q(obs[m]) for m in range(obs.shape[0])])
+    values = torch.full((obs.shape[0], num_actions), -float("inf"), dtype=torch.float64)
+    for m in range(obs.shape[0]):
+        for seq in itertools.product(range(num_actions), repeat=k):
+            s, total, alive = obs[m], 0.0, 1.0
+            for h in range(k):
+                a = torch.tensor(seq[h])
+                s_next = problem.dynamics(s, a)
+                weight = gamma**h if objective == "paper" else float(h < k - 1)
+                total += weight * alive * float(problem.reward(s, a, s_next))
+                if with_done and bool(problem.done(s, a, s_next)):
+                    alive = 0.0
+                s = s_next
+            q = problem.q(s)
+            if objective == "paper":
+                total += gamma**k * alive * float(q.max())
+            else:
+                total += alive * float(q[seq[k - 1]])
+            values[m, seq[0]] = max(values[m, seq[0]], total)
+    return values
+
+
+# ------------------------------------------------------------------------------ functional
+
+
+def test_objective_weights():
+    assert functional.objective_weights(3, 0.5) == ([1.0, 0.5, 0.25], 0.125)
+    assert functional.objective_weights(3, 0.5, "authors") == ([1.0, 1.0, 0.0], 1.0)
+    assert functional.objective_weights(0, 0.9) == ([], 1.0)
+    with pytest.raises(ValueError, match="k must be >= 0"):
+        functional.objective_weights(-1, 0.9)
+    with pytest.raises(ValueError, match="needs horizon k >= 1"):
+        functional.objective_weights(0, 0.9, "authors")
+    with pytest.raises(ValueError, match="objective must be one of"):
+        functional.objective_weights(1, 0.9, "bogus")
+
+
+def test_action_sequences_and_cem_update():
+    seqs = functional.action_sequences(3, 2)
+    assert seqs.tolist() == [[i, j] for i in range(3) for j in range(3)]
+    samples = torch.arange(12.0).reshape(1, 4, 3, 1)  # [M, N, K, d]
+    scores = torch.tensor([[0.0, 3.0, 2.0, 1.0]])
+    mean, std = functional.cem_update(
+        torch.zeros(1, 3, 1), torch.ones(1, 3, 1), samples, scores, 2, 0.5
+    )
+    elites = samples[0, [1, 2]]
+    torch.testing.assert_close(mean[0], 0.5 * elites.mean(0))
+    torch.testing.assert_close(std[0], 0.5 + 0.5 * elites.std(0, correction=0))
+    shifted, _ = functional.shift_warm_start(mean, std, torch.zeros(1), torch.ones(1))
+    torch.testing.assert_close(shifted[0, :2], mean[0, 1:])
+    assert shifted[0, 2].item() == 0.0
+
+
+@pytest.mark.parametrize(
+    ("num_actions", "k", "objective"),
+    [(2, 0, "paper"), (2, 1, "paper"), (3, 2, "paper"), (2, 4, "paper"), (3, 3, "authors")],
+)
+def test_exhaustive_matches_brute_force(num_actions, k, objective):
+    problem = RandomProblem(num_actions, seed=k + 10 * num_actions)
+    obs = torch.rand(4, 2, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    gamma = 0.8
+    planner = BootsPlanner(
+        problem.dynamics,
+        problem.reward,
+        problem.q,
+        done=problem.done,
+        action_spec=Categorical(num_actions),
+        horizon=k,
+        gamma=gamma,
+        objective=objective,
+    )
+    expected = brute_force(problem, obs, num_actions, k, gamma, objective)
+    weights = functional.objective_weights(k, gamma, objective)
+    terminal = "previous" if objective == "authors" else "max"
+    got = functional.exhaustive_search(
+        obs, planner._step, lambda s, h: planner._q(s, None, h), num_actions, k, *weights, terminal
+    )
+    torch.testing.assert_close(got, expected, rtol=1e-10, atol=1e-10)
+    out = planner(TensorDict({keys.OBSERVATION: obs}, [4]))
+    torch.testing.assert_close(out[keys.ACTION], expected.argmax(-1))
+    torch.testing.assert_close(out[planner.planner_key, "value"][:, 0], expected.amax(-1))
+
+
+def test_beam_search_exact_when_wide_and_bounded_when_narrow():
+    problem = RandomProblem(3, seed=3)
+    obs = torch.rand(6, 2, generator=torch.Generator().manual_seed(2), dtype=torch.float64)
+    exact = brute_force(problem, obs, 3, 4, 0.9)
+    common = dict(done=problem.done, action_spec=Categorical(3), horizon=4, gamma=0.9)
+    wide = BootsPlanner(problem.dynamics, problem.reward, problem.q, method="beam",
+                        beam_width=27, **common)
+    out = wide(TensorDict({keys.OBSERVATION: obs}, [6]))
+    torch.testing.assert_close(out["boots", "value"][:, 0], exact.amax(-1))
+    narrow = BootsPlanner(problem.dynamics, problem.reward, problem.q, method="beam",
+                          beam_width=2, **common)
+    value = narrow(TensorDict({keys.OBSERVATION: obs}, [6]))["boots", "value"][:, 0]
+    assert (value <= exact.amax(-1) + 1e-12).all()
+
+
+def test_exhaustive_memory_guard_and_batch_shapes():
+    problem = RandomProblem(2)
+    planner = BootsPlanner(problem.dynamics, problem.reward, problem.q,
+                           action_spec=Categorical(2), horizon=10, max_memory_bytes=10**5)
+    obs = torch.rand(8, 2, dtype=torch.float64)
+    with pytest.raises(ValueError, match="beam_width"):
+        planner(TensorDict({keys.OBSERVATION: obs}, [8]))
+    planner.max_memory_bytes = 2**31
+    flat = planner(TensorDict({keys.OBSERVATION: obs}, [8]))[keys.ACTION]
+    nested = planner(TensorDict({keys.OBSERVATION: obs.reshape(2, 4, 2)}, [2, 4]))[keys.ACTION]
+    assert nested.shape == (2, 4)
+    torch.testing.assert_close(nested.reshape(-1), flat)
+    planner.horizon = 2
+    planner.reward_weights, planner.terminal_weight = functional.objective_weights(2, 0.99)
+    index = planner(TensorDict({keys.OBSERVATION: obs}, [8]))[keys.ACTION]
+    one_hot = BootsPlanner(  # one-hot specs: the model callables receive one-hot actions
+        lambda s, a: problem.dynamics(s, a.argmax(-1)),
+        lambda s, a, n: problem.reward(s, a.argmax(-1), n),
+        problem.q, horizon=2, action_spec=OneHot(2, dtype=torch.float64))
+    action = one_hot(TensorDict({keys.OBSERVATION: obs}, [8]))[keys.ACTION]
+    torch.testing.assert_close(action, nn.functional.one_hot(index, 2).double())
+
+
+# ------------------------------------------------------------------------------ toy MDPs
+
+
+@pytest.fixture(scope="module")
+def semi_rand():
+    mdp = paper_semi_rand_mdp()
+    states = mdp.sample_initial_states((256,), torch.Generator().manual_seed(0))
+    return mdp, solve(mdp), states
+
+
+def test_zero_q_full_horizon_is_optimal(semi_rand):
+    mdp, solution, states = semi_rand
+    zero_q = lambda obs: obs.new_zeros(*obs.shape[:-1], mdp.num_actions)  # noqa: E731
+    planner = BootsPlanner(mdp.dynamics, mdp_reward(mdp), zero_q, action_spec=Categorical(2),
+                           horizon=mdp.horizon, gamma=mdp.gamma, max_episode_steps=mdp.horizon)
+    returns = rollout_returns(mdp, planner, states, mdp.horizon, mdp.gamma)
+    torch.testing.assert_close(returns, solution.v(states[:, 0]), rtol=1e-9, atol=1e-9)
+    stderr = 3 * returns.std().item() / returns.numel() ** 0.5
+    assert abs(returns.mean().item() - solution.optimal_return) < stderr
+
+
+@pytest.mark.parametrize("k", [0, 1, 3])
+def test_exact_q_star_any_k_is_optimal(semi_rand, k):
+    mdp, solution, states = semi_rand
+    planner = BootsPlanner(mdp.dynamics, mdp_reward(mdp), time_indexed_q(mdp),
+                           action_spec=Categorical(2), horizon=k, gamma=mdp.gamma,
+                           max_episode_steps=mdp.horizon)
+    returns = rollout_returns(mdp, planner, states, mdp.horizon, mdp.gamma)
+    torch.testing.assert_close(returns, solution.v(states[:, 0]), rtol=1e-9, atol=1e-9)
+
+
+def test_k0_is_greedy_with_q_value_actor():
+    net = MLP(in_features=1, out_features=2, num_cells=[16], activation_class=nn.ReLU)
+    actor = QValueActor(net, in_keys=[keys.OBSERVATION], spec=Categorical(2))
+    mdp = paper_semi_rand_mdp()
+    planner = BootsPlanner(mdp.dynamics, mdp_reward(mdp), actor, action_spec=Categorical(2),
+                           horizon=0)
+    td = TensorDict({keys.OBSERVATION: torch.rand(64, 1)}, [64])
+    expected = actor(td.clone())[keys.ACTION]
+    torch.testing.assert_close(planner(td)[keys.ACTION], expected)
+
+
+@pytest.mark.parametrize("H", [5, 7])
+def test_thm_planning_indicator_q(H):
+    """`thm:planning`: with the proof's indicator Q, k-step planning acts as pi*; k=0 does not."""
+    mdp = expressivity_mdp(H)
+    states = mdp.sample_initial_states((2048,), torch.Generator().manual_seed(H))
+    optimal = (bit(states[:, 0], H + 1) == 0).long()  # pi*(s) = 1[bit_{H+1}(s) = 0]
+    common = dict(action_spec=Categorical(2), gamma=mdp.gamma)
+    td = TensorDict({keys.OBSERVATION: states}, [2048])
+    for k in range(1, H + 1):
+        planner = BootsPlanner(mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma),
+                               horizon=k, **common)
+        torch.testing.assert_close(planner(td.clone())[keys.ACTION], optimal)
+    k = 2
+    boots = BootsPlanner(mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma),
+                         horizon=k, **common)
+    greedy = BootsPlanner(mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma),
+                          horizon=0, **common)
+    steps = 3 * H
+    boots_return = rollout_returns(mdp, boots, states[:256], steps, mdp.gamma)
+
+    class OptimalPolicy(nn.Module):
+        def forward(self, td):
+            td[keys.ACTION] = (bit(td[keys.OBSERVATION][:, 0], H + 1) == 0).long()
+            return td
+
+    optimal_return = rollout_returns(mdp, OptimalPolicy(), states[:256], steps, mdp.gamma)
+    greedy_return = rollout_returns(mdp, greedy, states[:256], steps, mdp.gamma)
+    torch.testing.assert_close(boots_return, optimal_return)
+    assert greedy_return.mean() < optimal_return.mean() - 0.1
+
+
+# ------------------------------------------------------------------------------ continuous
+
+
+class LQR:
+    """``s' = A s + B a``, ``r = -(s'Ms + a'Ra)``; exact discounted Q* from the Riccati fixpoint."""
+
+    def __init__(self, gamma: float = 0.9) -> None:
+        self.a = torch.tensor([[1.0, 0.2], [0.0, 0.9]], dtype=torch.float64)
+        self.b = torch.tensor([[0.0], [0.5]], dtype=torch.float64)
+        self.m = torch.eye(2, dtype=torch.float64)
+        self.r = torch.tensor([[0.5]], dtype=torch.float64)
+        self.gamma = gamma
+        p = torch.eye(2, dtype=torch.float64)
+        for _ in range(2000):  # value iteration on P converges geometrically
+            gain = torch.linalg.solve(self.r + gamma * self.b.T @ p @ self.b,
+                                      gamma * self.b.T @ p @ self.a)
+            p = self.m + gain.T @ self.r @ gain + gamma * (self.a - self.b @ gain).T @ p @ (
+                self.a - self.b @ gain)
+        self.p, self.gain = p, gain
+
+    def dynamics(self, obs, action):
+        return obs @ self.a.T.to(obs) + action @ self.b.T.to(obs)
+
+    def reward(self, obs, action, next_obs):
+        cost = ((obs @ self.m.to(obs)) * obs).sum(-1) + ((action @ self.r.to(obs)) * action).sum(-1)
+        return -cost.unsqueeze(-1)
+
+    def q(self, obs, action):
+        next_obs = self.dynamics(obs, action)
+        value = -((next_obs @ self.p.to(obs)) * next_obs).sum(-1, keepdim=True)
+        return self.reward(obs, action, next_obs) + self.gamma * value
+
+    def optimal_action(self, obs):
+        return -obs @ self.gain.T.to(obs)
+
+
+def tanh_actor(low: float, high: float, seed: int = 0) -> ProbabilisticActor:
+    torch.manual_seed(seed)
+    net = nn.Sequential(MLP(in_features=2, out_features=2, num_cells=[32],
+                            activation_class=nn.ReLU), NormalParamExtractor())
+    module = TensorDictModule(net, in_keys=[keys.OBSERVATION], out_keys=["loc", "scale"])
+    return ProbabilisticActor(
+        module, in_keys=["loc", "scale"], distribution_class=TanhNormal,
+        distribution_kwargs={"low": low, "high": high},
+        spec=Bounded(low=low, high=high, shape=(1,), dtype=torch.float64),
+    ).double()
+
+
+LQR_STATES = torch.tensor([[1.0, -0.5], [-0.3, 0.8], [0.5, 0.5], [0.0, -1.0]], dtype=torch.float64)
+FAST_CEM = CEMConfig(num_candidates=300, num_iterations=12, num_elites=30)
+
+
+@pytest.mark.parametrize(
+    ("method", "k", "tol"),
+    [("cem_action", 0, 0.02), ("cem_action", 2, 0.03), ("cem_noise", 2, 0.03),
+     ("random_shooting", 1, 0.15)],
+)
+def test_cem_finds_lqr_optimum(method, k, tol):
+    lqr = LQR()
+    spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
+    policy = tanh_actor(-3.0, 3.0) if method == "cem_noise" else None
+    shooting = CEMConfig(num_candidates=2000, num_iterations=1)
+    cem = shooting if method == "random_shooting" else FAST_CEM
+    planner = BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=k,
+                           gamma=lqr.gamma, policy=policy, method=method, cem=cem, seed=0)
+    action = planner(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))[keys.ACTION]
+    torch.testing.assert_close(action, lqr.optimal_action(LQR_STATES), atol=tol, rtol=0)
+
+
+def test_cem_twin_q_sac_critics_bounds_and_seed():
+    lqr = LQR()
+
+    class Critic(nn.Module):
+        def __init__(self, offset: float) -> None:
+            super().__init__()
+            self.offset = offset
+
+        def forward(self, obs, action):
+            return lqr.q(obs, action) + self.offset
+
+    critics = [ValueOperator(Critic(off), in_keys=[keys.OBSERVATION, keys.ACTION])
+               for off in (0.0, 5.0)]
+    spec = Bounded(low=-0.05, high=0.05, shape=(1,), dtype=torch.float64)
+    policy = tanh_actor(-0.05, 0.05)
+    planner = BootsPlanner(lqr.dynamics, lqr.reward, critics, action_spec=spec, horizon=1,
+                           gamma=lqr.gamma, policy=policy, cem=FAST_CEM, seed=3)
+    td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
+    action = planner(td.clone())[keys.ACTION]
+    assert ((action >= -0.05) & (action <= 0.05)).all()
+    expected = lqr.optimal_action(LQR_STATES).clamp(-0.05, 0.05)
+    torch.testing.assert_close(action, expected, atol=0.01, rtol=0)
+    planner.reset()
+    planner.set_seed(3)
+    torch.testing.assert_close(planner(td.clone())[keys.ACTION], action, atol=0, rtol=0)
+    # min over the twin Qs is the first critic: the planned value is the offset-free one
+    ensemble = lambda obs, act: torch.stack([lqr.q(obs, act), lqr.q(obs, act) + 5.0])  # noqa: E731
+    stacked = BootsPlanner(lqr.dynamics, lqr.reward, ensemble, action_spec=spec, horizon=1,
+                           gamma=lqr.gamma, policy=policy, cem=FAST_CEM, seed=3)
+    out = stacked(td.clone())
+    torch.testing.assert_close(out[keys.ACTION], action, atol=0, rtol=0)
+
+
+def test_warm_start_shifts_and_resets():
+    lqr = LQR()
+    spec = Unbounded(shape=(1,), dtype=torch.float64)
+    planner = BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=3,
+                           gamma=lqr.gamma, method="cem_action", cem=FAST_CEM, seed=0)
+    td = TensorDict({keys.OBSERVATION: LQR_STATES, "is_init": torch.ones(4, 1, dtype=torch.bool)},
+                    [4])
+    planner(td.clone())
+    mean = planner._mean.clone()
+    assert mean.shape == (4, 4, 1)  # K = k + 1: the terminal action is optimised too
+    assert (mean[:, -1] == 0).all() and (planner._std[:, -1] == 1).all()
+    warm = planner._warm_start(td.set("is_init", torch.tensor([[True], [False]] * 2)), 4, 4,
+                               LQR_STATES)[0]
+    torch.testing.assert_close(warm[1], mean[1])
+    assert (warm[0] == 0).all()
+
+
+def test_reparametrise_matches_tanh_normal():
+    policy = tanh_actor(-2.0, 2.0)
+    td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
+    dist = policy.get_dist(td)
+    torch.testing.assert_close(reparametrise(dist, torch.zeros(4, 1, dtype=torch.float64)),
+                               dist.deterministic_sample)
+    noise = torch.randn(4, 1, dtype=torch.float64)
+    root = dist.root_dist
+    expected = 2.0 * torch.tanh(root.loc + root.scale * noise)
+    torch.testing.assert_close(reparametrise(dist, noise), expected)
+
+
+# ------------------------------------------------------------------------------ bad input
+
+
+def test_bad_input_errors():
+    lqr = LQR()
+    spec = Bounded(low=-1.0, high=1.0, shape=(1,), dtype=torch.float64)
+    args = (lqr.dynamics, lqr.reward, lqr.q)
+    with pytest.raises(ValueError, match="horizon k must be"):
+        BootsPlanner(*args, action_spec=spec, horizon=-1)
+    with pytest.raises(ValueError, match="does not fit a continuous"):
+        BootsPlanner(*args, action_spec=spec, method="exhaustive")
+    with pytest.raises(ValueError, match="needs a policy"):
+        BootsPlanner(*args, action_spec=spec, method="cem_noise")
+    with pytest.raises(ValueError, match="method must be one of"):
+        BootsPlanner(*args, action_spec=spec, method="mcts")
+    wrong_q = TensorDictModule(nn.Linear(2, 2), in_keys=[keys.OBSERVATION], out_keys=["foo"])
+    with pytest.raises(KeyError, match="action_value"):
+        BootsPlanner(lqr.dynamics, lqr.reward, wrong_q, action_spec=Categorical(2))
+    planner = BootsPlanner(*args, action_spec=spec, horizon=1, cem=FAST_CEM)
+    with pytest.raises(KeyError, match="keys present"):
+        planner(TensorDict({"obs": LQR_STATES}, [4]))
+    bad_shape = BootsPlanner(lambda s, a: s[..., :1], lqr.reward, lqr.q, action_spec=spec,
+                             horizon=1, cem=FAST_CEM)
+    with pytest.raises(ValueError, match="must match"):
+        bad_shape(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))
+    needs_steps = BootsPlanner(*args, action_spec=spec, horizon=1, max_episode_steps=5)
+    with pytest.raises(KeyError, match="step_count"):
+        needs_steps(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))
+
+
+def test_nonfinite_raise_or_mask():
+    lqr = LQR()
+    spec = Bounded(low=-1.0, high=1.0, shape=(1,), dtype=torch.float64)
+
+    def exploding(obs, action):  # NaN for positive actions
+        nxt = lqr.dynamics(obs, action)
+        return torch.where(action > 0, torch.full_like(nxt, float("nan")), nxt)
+
+    raising = BootsPlanner(exploding, lqr.reward, lqr.q, action_spec=spec, horizon=1,
+                           cem=FAST_CEM, seed=0)
+    td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
+    with pytest.raises(ValueError, match="dynamics produced non-finite"):
+        raising(td.clone())
+    masking = BootsPlanner(exploding, lqr.reward, lqr.q, action_spec=spec, horizon=1,
+                           cem=FAST_CEM, nonfinite="mask", seed=0)
+    action = masking(td.clone())[keys.ACTION]
+    assert (action <= 0).all()
+    all_nan = BootsPlanner(lambda s, a: s * float("nan"), lqr.reward, lqr.q, action_spec=spec,
+                           horizon=1, cem=FAST_CEM, nonfinite="mask")
+    with pytest.raises(ValueError, match="every candidate"):
+        all_nan(td.clone())
