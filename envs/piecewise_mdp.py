@@ -1,4 +1,4 @@
-"""The paper's one-dimensional piecewise-linear MDPs (`def:MDP`, `def:ext-MDP`, `sec:pseudo-random`).
+"""The paper's 1-D piecewise-linear MDPs (`def:MDP`, `def:ext-MDP`, `sec:pseudo-random`).
 
 A :class:`PiecewiseLinearMDP` is a plain definition: state space [0, 1), actions ``0..A-1``, per
 action a piecewise-linear dynamics ``f(., a)`` and reward ``r(., a)``, a finite horizon, a
@@ -113,7 +113,7 @@ class PiecewiseLinearMDP:
 
     # ------------------------------------------------------------------ batched torch functions
     def _stacked(self, which: str, device: torch.device, dtype: torch.dtype) -> tuple:
-        """Per-action pieces padded to a common length: breaks ``[A, P+1]``, values/slopes ``[A, P]``."""
+        """Per-action pieces padded to one length: breaks ``[A, P+1]``, values/slopes ``[A, P]``."""
         key = (which, device, dtype)
         if key not in self._torch_cache:
             functions = self.dynamics_functions if which == "dynamics" else self.reward_functions
@@ -131,12 +131,13 @@ class PiecewiseLinearMDP:
             left_ends = np.where(np.isinf(breaks[:, :-1]), 0.0, breaks[:, :-1])
             left_ends[:, 0] = 0.0
             self._torch_cache[key] = tuple(
-                torch.as_tensor(a, dtype=dtype, device=device) for a in (breaks, values, slopes, left_ends)
+                torch.as_tensor(a, dtype=dtype, device=device)
+                for a in (breaks, values, slopes, left_ends)
             )
         return self._torch_cache[key]
 
     def _action_index(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Integer actions of shape ``obs.shape[:-1]`` from ``[...]``, ``[..., 1]`` or one-hot ``[..., A]``."""
+        """Integer actions ``[*B]`` from ``[*B]``, ``[*B, 1]`` or one-hot ``[*B, A]`` input."""
         batch_shape = obs.shape[:-1]
         if action.dtype == torch.bool or (
             action.is_floating_point() and action.shape == (*batch_shape, self.num_actions)
@@ -162,7 +163,9 @@ class PiecewiseLinearMDP:
 
     def _evaluate(self, which: str, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         if obs.ndim == 0 or obs.shape[-1] < 1:
-            raise ValueError(f"observation must have shape [..., 1] (state first), got {tuple(obs.shape)}")
+            raise ValueError(
+                f"observation must have shape [..., 1] (state first), got {tuple(obs.shape)}"
+            )
         if not obs.is_floating_point():
             raise TypeError(f"observation must be floating point, got {obs.dtype}")
         state = obs[..., :1]
@@ -181,13 +184,16 @@ class PiecewiseLinearMDP:
         return out.reshape(state.shape)
 
     def dynamics(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Batched ``f(s, a)`` (`def:MDP`): ``obs [..., 1]`` (or ``[..., d]``, state first), ``action``.
+        """Batched ``f(s, a)`` (`def:MDP`): ``obs [..., 1]`` (or ``[..., d]``, state first).
 
         Returns the next state ``[..., 1]``, clamped into [0, 1) against rounding (the exact
         maps never leave it; the clamp only removes float rounding onto 1.0).
         """
         next_state = self._evaluate("dynamics", obs, action)
-        upper = torch.nextafter(torch.ones((), dtype=obs.dtype, device=obs.device), torch.zeros((), dtype=obs.dtype, device=obs.device))
+        upper = torch.nextafter(
+            torch.ones((), dtype=obs.dtype, device=obs.device),
+            torch.zeros((), dtype=obs.dtype, device=obs.device),
+        )
         return next_state.clamp(0.0, upper)
 
     def reward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -195,9 +201,12 @@ class PiecewiseLinearMDP:
         return self._evaluate("reward", obs, action)
 
     def sample_initial_states(
-        self, shape: Sequence[int], generator: torch.Generator | None = None, dtype: torch.dtype = torch.float64
+        self,
+        shape: Sequence[int],
+        generator: torch.Generator | None = None,
+        dtype: torch.dtype = torch.float64,
     ) -> torch.Tensor:
-        """Draw ``s_1 ~ U(0, 1)`` (the paper's initial distribution ``mu``), shape ``[*shape, 1]``."""
+        """Draw ``s_1 ~ U(0, 1)`` (the initial distribution ``mu``), shape ``[*shape, 1]``."""
         device = generator.device if generator is not None else None
         return torch.rand((*shape, 1), generator=generator, dtype=dtype, device=device)
 
@@ -274,7 +283,10 @@ def lipschitz_expressivity_mdp(H: int, horizon: int | None = None) -> PiecewiseL
     dynamics = tuple(clipped_line(offset) for offset in offsets)
     plain, costly = _expressivity_reward(gamma, H)
     return PiecewiseLinearMDP(
-        dynamics, (plain, plain, costly, costly, costly), horizon or 2 * H, gamma,
+        dynamics,
+        (plain, plain, costly, costly, costly),
+        horizon or 2 * H,
+        gamma,
         name=f"lipschitz_expressivity_H{H}",
     )
 
@@ -292,8 +304,10 @@ def _identity_rewards(num_actions: int) -> tuple[PiecewiseLinear, ...]:
     return tuple(PiecewiseLinear.identity() for _ in range(num_actions))
 
 
-def rand_mdp(seed: int | np.random.Generator, horizon: int = 10, gamma: float = 1.0) -> PiecewiseLinearMDP:
-    """RAND (`sec:pseudo-random`): per action kinks ``x_1, x_2 ~ U(0,1)`` (sorted), values ``~ U(0,1)``.
+def rand_mdp(
+    seed: int | np.random.Generator, horizon: int = 10, gamma: float = 1.0
+) -> PiecewiseLinearMDP:
+    """RAND (`sec:pseudo-random`): per action kinks ``x_1, x_2 ~ U(0,1)``, values ``~ U(0,1)``.
 
     Per action, in order: two kink positions, then the four values at ``0, x_1, x_2, 1``.
     Reward ``r(s, a) = s``, horizon 10, initial distribution U(0, 1). The paper does not state a
@@ -332,4 +346,6 @@ def paper_semi_rand_mdp(horizon: int = 10, gamma: float = 1.0) -> PiecewiseLinea
         PiecewiseLinear.from_points(kinks, [0.690, 0.131, 0.907, 0.079]),
         PiecewiseLinear.from_points(kinks, [0.865, 0.134, 0.750, 0.053]),
     )
-    return PiecewiseLinearMDP(dynamics, _identity_rewards(2), horizon, gamma, name="paper_semi_rand")
+    return PiecewiseLinearMDP(
+        dynamics, _identity_rewards(2), horizon, gamma, name="paper_semi_rand"
+    )

@@ -116,7 +116,9 @@ def test_compose_against_dense_with_jump_convention(outer, inner):
     nearest = np.where(
         np.abs(outer.breaks[above] - images) < np.abs(outer.breaks[below] - images), above, below
     )
-    snapped = np.where(np.abs(outer.breaks[nearest] - images) < 1e-11, outer.breaks[nearest], images)
+    snapped = np.where(
+        np.abs(outer.breaks[nearest] - images) < 1e-11, outer.breaks[nearest], images
+    )
     decreasing = inner.slopes[inner._piece_index(points)] < 0
     expected = np.where(decreasing, outer.left_limit(snapped), outer(snapped))
     np.testing.assert_allclose(composed(points), expected, atol=1e-8)
@@ -177,7 +179,10 @@ def test_piecewise_constant_counts_and_evaluates():
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"breaks": [0, 0.6, 0.4, 1], "left_values": [0, 0, 0], "slopes": [0, 0, 0]}, "strictly increasing"),
+        (
+            {"breaks": [0, 0.6, 0.4, 1], "left_values": [0, 0, 0], "slopes": [0, 0, 0]},
+            "strictly increasing",
+        ),
         ({"breaks": [0.1, 1], "left_values": [0], "slopes": [0]}, "start at 0 and end at 1"),
         ({"breaks": [0, 0.9], "left_values": [0], "slopes": [0]}, "start at 0 and end at 1"),
         ({"breaks": [0, 0.5, 1], "left_values": [0], "slopes": [0, 1]}, "2 pieces need"),

@@ -36,8 +36,12 @@ def test_torch_functions_match_piecewise_definitions(mdp):
     states = obs[..., 0].numpy()
     for a in range(mdp.num_actions):
         mask = (action == a).numpy()
-        np.testing.assert_allclose(next_obs[..., 0].numpy()[mask], mdp.dynamics_functions[a](states[mask]))
-        np.testing.assert_allclose(reward[..., 0].numpy()[mask], mdp.reward_functions[a](states[mask]))
+        np.testing.assert_allclose(
+            next_obs[..., 0].numpy()[mask], mdp.dynamics_functions[a](states[mask])
+        )
+        np.testing.assert_allclose(
+            reward[..., 0].numpy()[mask], mdp.reward_functions[a](states[mask])
+        )
     assert ((next_obs >= 0) & (next_obs < 1)).all()
     # action given as [..., 1] or one-hot gives the same answer; float32 works
     torch.testing.assert_close(mdp.dynamics(obs, action[..., None]), next_obs)
@@ -78,7 +82,9 @@ def test_generators_follow_the_paper_and_are_seeded():
     values0 = rng.uniform(size=4)
     mdp = rand_mdp(7)
     np.testing.assert_allclose(mdp.dynamics_functions[0].breaks, [0, *kinks[0], 1])
-    np.testing.assert_allclose(mdp.dynamics_functions[0](mdp.dynamics_functions[0].breaks[:-1]), values0[:3])
+    np.testing.assert_allclose(
+        mdp.dynamics_functions[0](mdp.dynamics_functions[0].breaks[:-1]), values0[:3]
+    )
     assert rand_mdp(7).dynamics_functions[1].equals(mdp.dynamics_functions[1])
     assert not rand_mdp(8).dynamics_functions[0].equals(mdp.dynamics_functions[0])
     # a Generator is consumed: two draws give two different MDPs
@@ -121,13 +127,45 @@ def _identity():
     ("build", "error", "message"),
     [
         (lambda: PiecewiseLinearMDP((), (), 3), ValueError, "at least one action"),
-        (lambda: PiecewiseLinearMDP((_identity(),), (_identity(), _identity()), 3), ValueError, "1 dynamics and 2 reward"),
-        (lambda: PiecewiseLinearMDP((PiecewiseLinear.from_lines([0, 1], [2], [0]),), (_identity(),), 3), ValueError, "leaves the state space"),
-        (lambda: PiecewiseLinearMDP((PiecewiseLinear.constant(1.0),), (_identity(),), 3), ValueError, "leaves the state space"),
-        (lambda: PiecewiseLinearMDP((PiecewiseLinear.from_lines([0, 1], [-1], [0.5]),), (_identity(),), 3), ValueError, "leaves the state space"),
-        (lambda: PiecewiseLinearMDP((_identity(),), (_identity(),), 0), ValueError, "horizon must be >= 1"),
-        (lambda: PiecewiseLinearMDP((_identity(),), (_identity(),), 3, gamma=0.0), ValueError, "gamma must be in"),
-        (lambda: PiecewiseLinearMDP(([0, 1],), (_identity(),), 3), TypeError, "must be a PiecewiseLinear"),
+        (
+            lambda: PiecewiseLinearMDP((_identity(),), (_identity(), _identity()), 3),
+            ValueError,
+            "1 dynamics and 2 reward",
+        ),
+        (
+            lambda: PiecewiseLinearMDP(
+                (PiecewiseLinear.from_lines([0, 1], [2], [0]),), (_identity(),), 3
+            ),
+            ValueError,
+            "leaves the state space",
+        ),
+        (
+            lambda: PiecewiseLinearMDP((PiecewiseLinear.constant(1.0),), (_identity(),), 3),
+            ValueError,
+            "leaves the state space",
+        ),
+        (
+            lambda: PiecewiseLinearMDP(
+                (PiecewiseLinear.from_lines([0, 1], [-1], [0.5]),), (_identity(),), 3
+            ),
+            ValueError,
+            "leaves the state space",
+        ),
+        (
+            lambda: PiecewiseLinearMDP((_identity(),), (_identity(),), 0),
+            ValueError,
+            "horizon must be >= 1",
+        ),
+        (
+            lambda: PiecewiseLinearMDP((_identity(),), (_identity(),), 3, gamma=0.0),
+            ValueError,
+            "gamma must be in",
+        ),
+        (
+            lambda: PiecewiseLinearMDP(([0, 1],), (_identity(),), 3),
+            TypeError,
+            "must be a PiecewiseLinear",
+        ),
         (lambda: expressivity_mdp(3), ValueError, "H must be > 3"),
         (lambda: rand_mdp(1.5), TypeError, "seed must be an int"),
     ],
@@ -138,7 +176,9 @@ def test_invalid_definitions_raise_named_errors(build, error, message):
 
 
 def test_identity_map_is_a_valid_dynamics():
-    mdp = PiecewiseLinearMDP((_identity(),), (_identity(),), 3)  # s -> s approaches 1 only as a limit
+    mdp = PiecewiseLinearMDP(
+        (_identity(),), (_identity(),), 3
+    )  # s -> s approaches 1 only as a limit
     assert mdp.num_actions == 1
 
 

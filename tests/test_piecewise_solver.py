@@ -127,10 +127,12 @@ def _bit(s: np.ndarray, h: int) -> np.ndarray:
 
 
 def closed_form_v_star(s: np.ndarray, H: int, terms: int = 400) -> np.ndarray:
-    """`equ:optimal_v`, the infinite sum truncated after ``terms`` (tail < gamma^terms / (1-gamma))."""
+    """`equ:optimal_v`, the sum truncated after ``terms`` (tail < gamma^terms / (1-gamma))."""
     gamma = 1 - 1 / H
     v = sum(gamma ** (h - 1) * _bit(s, h) for h in range(1, H + 1))
-    v = v + sum(gamma ** (h - 1) * (1 + 2 * (_bit(s, h + 1) - _bit(s, h))) for h in range(H + 1, terms))
+    v = v + sum(
+        gamma ** (h - 1) * (1 + 2 * (_bit(s, h + 1) - _bit(s, h))) for h in range(H + 1, terms)
+    )
     return v + gamma ** (H - 1) * (2 * _bit(s, H + 1) - 2)
 
 

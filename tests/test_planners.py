@@ -6,7 +6,6 @@ import itertools
 
 import pytest
 import torch
-from boots_trl.envs import expressivity_mdp, paper_semi_rand_mdp
 from tensordict import TensorDict
 from tensordict.nn import NormalParamExtractor, TensorDictModule
 from torch import nn
@@ -14,6 +13,7 @@ from torchrl.data import Bounded, Categorical, OneHot, Unbounded
 from torchrl.modules import MLP, ProbabilisticActor, QValueActor, TanhNormal, ValueOperator
 
 from boots_trl import keys
+from boots_trl.envs import PiecewiseLinearMDPEnv, expressivity_mdp, paper_semi_rand_mdp
 from boots_trl.piecewise import solve
 from boots_trl.planners import BootsPlanner, CEMConfig, functional, reparametrise
 
@@ -194,20 +194,28 @@ def test_beam_search_exact_when_wide_and_bounded_when_narrow():
     obs = torch.rand(6, 2, generator=torch.Generator().manual_seed(2), dtype=torch.float64)
     exact = brute_force(problem, obs, 3, 4, 0.9)
     common = dict(done=problem.done, action_spec=Categorical(3), horizon=4, gamma=0.9)
-    wide = BootsPlanner(problem.dynamics, problem.reward, problem.q, method="beam",
-                        beam_width=27, **common)
+    wide = BootsPlanner(
+        problem.dynamics, problem.reward, problem.q, method="beam", beam_width=27, **common
+    )
     out = wide(TensorDict({keys.OBSERVATION: obs}, [6]))
     torch.testing.assert_close(out["boots", "value"][:, 0], exact.amax(-1))
-    narrow = BootsPlanner(problem.dynamics, problem.reward, problem.q, method="beam",
-                          beam_width=2, **common)
+    narrow = BootsPlanner(
+        problem.dynamics, problem.reward, problem.q, method="beam", beam_width=2, **common
+    )
     value = narrow(TensorDict({keys.OBSERVATION: obs}, [6]))["boots", "value"][:, 0]
     assert (value <= exact.amax(-1) + 1e-12).all()
 
 
 def test_exhaustive_memory_guard_and_batch_shapes():
     problem = RandomProblem(2)
-    planner = BootsPlanner(problem.dynamics, problem.reward, problem.q,
-                           action_spec=Categorical(2), horizon=10, max_memory_bytes=10**5)
+    planner = BootsPlanner(
+        problem.dynamics,
+        problem.reward,
+        problem.q,
+        action_spec=Categorical(2),
+        horizon=10,
+        max_memory_bytes=10**5,
+    )
     obs = torch.rand(8, 2, dtype=torch.float64)
     with pytest.raises(ValueError, match="beam_width"):
         planner(TensorDict({keys.OBSERVATION: obs}, [8]))
@@ -222,7 +230,10 @@ def test_exhaustive_memory_guard_and_batch_shapes():
     one_hot = BootsPlanner(  # one-hot specs: the model callables receive one-hot actions
         lambda s, a: problem.dynamics(s, a.argmax(-1)),
         lambda s, a, n: problem.reward(s, a.argmax(-1), n),
-        problem.q, horizon=2, action_spec=OneHot(2, dtype=torch.float64))
+        problem.q,
+        horizon=2,
+        action_spec=OneHot(2, dtype=torch.float64),
+    )
     action = one_hot(TensorDict({keys.OBSERVATION: obs}, [8]))[keys.ACTION]
     torch.testing.assert_close(action, nn.functional.one_hot(index, 2).double())
 
@@ -240,8 +251,15 @@ def semi_rand():
 def test_zero_q_full_horizon_is_optimal(semi_rand):
     mdp, solution, states = semi_rand
     zero_q = lambda obs: obs.new_zeros(*obs.shape[:-1], mdp.num_actions)  # noqa: E731
-    planner = BootsPlanner(mdp.dynamics, mdp_reward(mdp), zero_q, action_spec=Categorical(2),
-                           horizon=mdp.horizon, gamma=mdp.gamma, max_episode_steps=mdp.horizon)
+    planner = BootsPlanner(
+        mdp.dynamics,
+        mdp_reward(mdp),
+        zero_q,
+        action_spec=Categorical(2),
+        horizon=mdp.horizon,
+        gamma=mdp.gamma,
+        max_episode_steps=mdp.horizon,
+    )
     returns = rollout_returns(mdp, planner, states, mdp.horizon, mdp.gamma)
     torch.testing.assert_close(returns, solution.v(states[:, 0]), rtol=1e-9, atol=1e-9)
     stderr = 3 * returns.std().item() / returns.numel() ** 0.5
@@ -251,19 +269,58 @@ def test_zero_q_full_horizon_is_optimal(semi_rand):
 @pytest.mark.parametrize("k", [0, 1, 3])
 def test_exact_q_star_any_k_is_optimal(semi_rand, k):
     mdp, solution, states = semi_rand
-    planner = BootsPlanner(mdp.dynamics, mdp_reward(mdp), time_indexed_q(mdp),
-                           action_spec=Categorical(2), horizon=k, gamma=mdp.gamma,
-                           max_episode_steps=mdp.horizon)
+    planner = BootsPlanner(
+        mdp.dynamics,
+        mdp_reward(mdp),
+        time_indexed_q(mdp),
+        action_spec=Categorical(2),
+        horizon=k,
+        gamma=mdp.gamma,
+        max_episode_steps=mdp.horizon,
+    )
     returns = rollout_returns(mdp, planner, states, mdp.horizon, mdp.gamma)
     torch.testing.assert_close(returns, solution.v(states[:, 0]), rtol=1e-9, atol=1e-9)
+
+
+def test_env_rollout_and_collector(semi_rand):
+    """``env.rollout(n, policy=planner)``: exact Q* (read from step_count) + k=2 is optimal."""
+    mdp, solution, _ = semi_rand
+    env = PiecewiseLinearMDPEnv(mdp, batch_size=[64], dtype=torch.float64, seed=0)
+    planner = BootsPlanner.from_env(
+        env,
+        mdp.dynamics,
+        mdp_reward(mdp),
+        time_indexed_q(mdp),
+        horizon=2,
+        gamma=mdp.gamma,
+        max_episode_steps=mdp.horizon,
+    )
+    rollout = env.rollout(mdp.horizon, policy=planner)
+    assert rollout.batch_size == (64, mdp.horizon)
+    assert rollout[planner.planner_key, "value"].shape == (64, mdp.horizon, 1)
+    returns = rollout["next", keys.REWARD].sum((1, 2))
+    states = rollout[keys.OBSERVATION][:, 0, 0]
+    torch.testing.assert_close(returns, solution.v(states), rtol=1e-9, atol=1e-9)
+    # the planner's value at t = 0 is the exact V*(s_0) (true model, exact Q*)
+    torch.testing.assert_close(rollout[planner.planner_key, "value"][:, 0, 0], solution.v(states))
+
+    from torchrl.collectors import Collector
+
+    collector = Collector(
+        env, planner, frames_per_batch=128, total_frames=128, auto_register_policy_transforms=False
+    )
+    batch = next(iter(collector))
+    collector.shutdown()
+    assert batch.numel() == 128 and (batch[keys.ACTION] >= 0).all()
 
 
 def test_k0_is_greedy_with_q_value_actor():
     net = MLP(in_features=1, out_features=2, num_cells=[16], activation_class=nn.ReLU)
     actor = QValueActor(net, in_keys=[keys.OBSERVATION], spec=Categorical(2))
     mdp = paper_semi_rand_mdp()
-    planner = BootsPlanner(mdp.dynamics, mdp_reward(mdp), actor, action_spec=Categorical(2),
-                           horizon=0)
+    planner = BootsPlanner(
+        mdp.dynamics, mdp_reward(mdp), actor, action_spec=Categorical(2), horizon=0
+    )
     td = TensorDict({keys.OBSERVATION: torch.rand(64, 1)}, [64])
     expected = actor(td.clone())[keys.ACTION]
     torch.testing.assert_close(planner(td)[keys.ACTION], expected)
@@ -278,14 +335,17 @@ def test_thm_planning_indicator_q(H):
     common = dict(action_spec=Categorical(2), gamma=mdp.gamma)
     td = TensorDict({keys.OBSERVATION: states}, [2048])
     for k in range(1, H + 1):
-        planner = BootsPlanner(mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma),
-                               horizon=k, **common)
+        planner = BootsPlanner(
+            mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma), horizon=k, **common
+        )
         torch.testing.assert_close(planner(td.clone())[keys.ACTION], optimal)
     k = 2
-    boots = BootsPlanner(mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma),
-                         horizon=k, **common)
-    greedy = BootsPlanner(mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma),
-                          horizon=0, **common)
+    boots = BootsPlanner(
+        mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma), horizon=k, **common
+    )
+    greedy = BootsPlanner(
+        mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma), horizon=0, **common
+    )
     steps = 3 * H
     boots_return = rollout_returns(mdp, boots, states[:256], steps, mdp.gamma)
 
@@ -314,10 +374,14 @@ class LQR:
         self.gamma = gamma
         p = torch.eye(2, dtype=torch.float64)
         for _ in range(2000):  # value iteration on P converges geometrically
-            gain = torch.linalg.solve(self.r + gamma * self.b.T @ p @ self.b,
-                                      gamma * self.b.T @ p @ self.a)
-            p = self.m + gain.T @ self.r @ gain + gamma * (self.a - self.b @ gain).T @ p @ (
-                self.a - self.b @ gain)
+            gain = torch.linalg.solve(
+                self.r + gamma * self.b.T @ p @ self.b, gamma * self.b.T @ p @ self.a
+            )
+            p = (
+                self.m
+                + gain.T @ self.r @ gain
+                + gamma * (self.a - self.b @ gain).T @ p @ (self.a - self.b @ gain)
+            )
         self.p, self.gain = p, gain
 
     def dynamics(self, obs, action):
@@ -338,11 +402,15 @@ class LQR:
 
 def tanh_actor(low: float, high: float, seed: int = 0) -> ProbabilisticActor:
     torch.manual_seed(seed)
-    net = nn.Sequential(MLP(in_features=2, out_features=2, num_cells=[32],
-                            activation_class=nn.ReLU), NormalParamExtractor())
+    net = nn.Sequential(
+        MLP(in_features=2, out_features=2, num_cells=[32], activation_class=nn.ReLU),
+        NormalParamExtractor(),
+    )
     module = TensorDictModule(net, in_keys=[keys.OBSERVATION], out_keys=["loc", "scale"])
     return ProbabilisticActor(
-        module, in_keys=["loc", "scale"], distribution_class=TanhNormal,
+        module,
+        in_keys=["loc", "scale"],
+        distribution_class=TanhNormal,
         distribution_kwargs={"low": low, "high": high},
         spec=Bounded(low=low, high=high, shape=(1,), dtype=torch.float64),
     ).double()
@@ -354,8 +422,12 @@ FAST_CEM = CEMConfig(num_candidates=300, num_iterations=12, num_elites=30)
 
 @pytest.mark.parametrize(
     ("method", "k", "tol"),
-    [("cem_action", 0, 0.02), ("cem_action", 2, 0.03), ("cem_noise", 2, 0.03),
-     ("random_shooting", 1, 0.15)],
+    [
+        ("cem_action", 0, 0.02),
+        ("cem_action", 2, 0.03),
+        ("cem_noise", 2, 0.03),
+        ("random_shooting", 1, 0.15),
+    ],
 )
 def test_cem_finds_lqr_optimum(method, k, tol):
     lqr = LQR()
@@ -363,8 +435,18 @@ def test_cem_finds_lqr_optimum(method, k, tol):
     policy = tanh_actor(-3.0, 3.0) if method == "cem_noise" else None
     shooting = CEMConfig(num_candidates=2000, num_iterations=1)
     cem = shooting if method == "random_shooting" else FAST_CEM
-    planner = BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=k,
-                           gamma=lqr.gamma, policy=policy, method=method, cem=cem, seed=0)
+    planner = BootsPlanner(
+        lqr.dynamics,
+        lqr.reward,
+        lqr.q,
+        action_spec=spec,
+        horizon=k,
+        gamma=lqr.gamma,
+        policy=policy,
+        method=method,
+        cem=cem,
+        seed=0,
+    )
     action = planner(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))[keys.ACTION]
     torch.testing.assert_close(action, lqr.optimal_action(LQR_STATES), atol=tol, rtol=0)
 
@@ -380,12 +462,22 @@ def test_cem_twin_q_sac_critics_bounds_and_seed():
         def forward(self, obs, action):
             return lqr.q(obs, action) + self.offset
 
-    critics = [ValueOperator(Critic(off), in_keys=[keys.OBSERVATION, keys.ACTION])
-               for off in (0.0, 5.0)]
+    critics = [
+        ValueOperator(Critic(off), in_keys=[keys.OBSERVATION, keys.ACTION]) for off in (0.0, 5.0)
+    ]
     spec = Bounded(low=-0.05, high=0.05, shape=(1,), dtype=torch.float64)
     policy = tanh_actor(-0.05, 0.05)
-    planner = BootsPlanner(lqr.dynamics, lqr.reward, critics, action_spec=spec, horizon=1,
-                           gamma=lqr.gamma, policy=policy, cem=FAST_CEM, seed=3)
+    planner = BootsPlanner(
+        lqr.dynamics,
+        lqr.reward,
+        critics,
+        action_spec=spec,
+        horizon=1,
+        gamma=lqr.gamma,
+        policy=policy,
+        cem=FAST_CEM,
+        seed=3,
+    )
     td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
     action = planner(td.clone())[keys.ACTION]
     assert ((action >= -0.05) & (action <= 0.05)).all()
@@ -396,8 +488,17 @@ def test_cem_twin_q_sac_critics_bounds_and_seed():
     torch.testing.assert_close(planner(td.clone())[keys.ACTION], action, atol=0, rtol=0)
     # min over the twin Qs is the first critic: the planned value is the offset-free one
     ensemble = lambda obs, act: torch.stack([lqr.q(obs, act), lqr.q(obs, act) + 5.0])  # noqa: E731
-    stacked = BootsPlanner(lqr.dynamics, lqr.reward, ensemble, action_spec=spec, horizon=1,
-                           gamma=lqr.gamma, policy=policy, cem=FAST_CEM, seed=3)
+    stacked = BootsPlanner(
+        lqr.dynamics,
+        lqr.reward,
+        ensemble,
+        action_spec=spec,
+        horizon=1,
+        gamma=lqr.gamma,
+        policy=policy,
+        cem=FAST_CEM,
+        seed=3,
+    )
     out = stacked(td.clone())
     torch.testing.assert_close(out[keys.ACTION], action, atol=0, rtol=0)
 
@@ -405,16 +506,27 @@ def test_cem_twin_q_sac_critics_bounds_and_seed():
 def test_warm_start_shifts_and_resets():
     lqr = LQR()
     spec = Unbounded(shape=(1,), dtype=torch.float64)
-    planner = BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=3,
-                           gamma=lqr.gamma, method="cem_action", cem=FAST_CEM, seed=0)
-    td = TensorDict({keys.OBSERVATION: LQR_STATES, "is_init": torch.ones(4, 1, dtype=torch.bool)},
-                    [4])
+    planner = BootsPlanner(
+        lqr.dynamics,
+        lqr.reward,
+        lqr.q,
+        action_spec=spec,
+        horizon=3,
+        gamma=lqr.gamma,
+        method="cem_action",
+        cem=FAST_CEM,
+        seed=0,
+    )
+    td = TensorDict(
+        {keys.OBSERVATION: LQR_STATES, "is_init": torch.ones(4, 1, dtype=torch.bool)}, [4]
+    )
     planner(td.clone())
     mean = planner._mean.clone()
     assert mean.shape == (4, 4, 1)  # K = k + 1: the terminal action is optimised too
     assert (mean[:, -1] == 0).all() and (planner._std[:, -1] == 1).all()
-    warm = planner._warm_start(td.set("is_init", torch.tensor([[True], [False]] * 2)), 4, 4,
-                               LQR_STATES)[0]
+    warm = planner._warm_start(
+        td.set("is_init", torch.tensor([[True], [False]] * 2)), 4, 4, LQR_STATES
+    )[0]
     torch.testing.assert_close(warm[1], mean[1])
     assert (warm[0] == 0).all()
 
@@ -423,8 +535,9 @@ def test_reparametrise_matches_tanh_normal():
     policy = tanh_actor(-2.0, 2.0)
     td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
     dist = policy.get_dist(td)
-    torch.testing.assert_close(reparametrise(dist, torch.zeros(4, 1, dtype=torch.float64)),
-                               dist.deterministic_sample)
+    torch.testing.assert_close(
+        reparametrise(dist, torch.zeros(4, 1, dtype=torch.float64)), dist.deterministic_sample
+    )
     noise = torch.randn(4, 1, dtype=torch.float64)
     root = dist.root_dist
     expected = 2.0 * torch.tanh(root.loc + root.scale * noise)
@@ -452,8 +565,9 @@ def test_bad_input_errors():
     planner = BootsPlanner(*args, action_spec=spec, horizon=1, cem=FAST_CEM)
     with pytest.raises(KeyError, match="keys present"):
         planner(TensorDict({"obs": LQR_STATES}, [4]))
-    bad_shape = BootsPlanner(lambda s, a: s[..., :1], lqr.reward, lqr.q, action_spec=spec,
-                             horizon=1, cem=FAST_CEM)
+    bad_shape = BootsPlanner(
+        lambda s, a: s[..., :1], lqr.reward, lqr.q, action_spec=spec, horizon=1, cem=FAST_CEM
+    )
     with pytest.raises(ValueError, match="must match"):
         bad_shape(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))
     needs_steps = BootsPlanner(*args, action_spec=spec, horizon=1, max_episode_steps=5)
@@ -469,16 +583,32 @@ def test_nonfinite_raise_or_mask():
         nxt = lqr.dynamics(obs, action)
         return torch.where(action > 0, torch.full_like(nxt, float("nan")), nxt)
 
-    raising = BootsPlanner(exploding, lqr.reward, lqr.q, action_spec=spec, horizon=1,
-                           cem=FAST_CEM, seed=0)
+    raising = BootsPlanner(
+        exploding, lqr.reward, lqr.q, action_spec=spec, horizon=1, cem=FAST_CEM, seed=0
+    )
     td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
     with pytest.raises(ValueError, match="dynamics produced non-finite"):
         raising(td.clone())
-    masking = BootsPlanner(exploding, lqr.reward, lqr.q, action_spec=spec, horizon=1,
-                           cem=FAST_CEM, nonfinite="mask", seed=0)
+    masking = BootsPlanner(
+        exploding,
+        lqr.reward,
+        lqr.q,
+        action_spec=spec,
+        horizon=1,
+        cem=FAST_CEM,
+        nonfinite="mask",
+        seed=0,
+    )
     action = masking(td.clone())[keys.ACTION]
     assert (action <= 0).all()
-    all_nan = BootsPlanner(lambda s, a: s * float("nan"), lqr.reward, lqr.q, action_spec=spec,
-                           horizon=1, cem=FAST_CEM, nonfinite="mask")
+    all_nan = BootsPlanner(
+        lambda s, a: s * float("nan"),
+        lqr.reward,
+        lqr.q,
+        action_spec=spec,
+        horizon=1,
+        cem=FAST_CEM,
+        nonfinite="mask",
+    )
     with pytest.raises(ValueError, match="every candidate"):
         all_nan(td.clone())

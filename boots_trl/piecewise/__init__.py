@@ -9,6 +9,7 @@ from boots_trl.piecewise.functions import (
     pointwise_max,
     select_by_policy,
 )
+from boots_trl.piecewise.monte_carlo import MonteCarloEstimate, monte_carlo_return
 from boots_trl.piecewise.solver import (
     ExactSolution,
     StageSolution,
@@ -20,12 +21,14 @@ from boots_trl.piecewise.solver import (
 
 __all__ = [
     "ExactSolution",
+    "MonteCarloEstimate",
     "PiecewiseConstant",
     "PiecewiseLinear",
     "StageSolution",
     "bellman_backup",
     "compose",
     "evaluate_policy",
+    "monte_carlo_return",
     "pointwise_max",
     "policy_value",
     "select_by_policy",

@@ -86,6 +86,17 @@ class PiecewiseLinear:
 
     # ----------------------------------------------------------------------------- builders
     @classmethod
+    def _trusted(
+        cls, breaks: np.ndarray, left_values: np.ndarray, slopes: np.ndarray
+    ) -> PiecewiseLinear:
+        """Internal constructor for arrays produced by our own (validated) operations."""
+        function = object.__new__(cls)
+        for name, array in (("breaks", breaks), ("left_values", left_values), ("slopes", slopes)):
+            array.setflags(write=False)
+            object.__setattr__(function, name, array)
+        return function
+
+    @classmethod
     def from_lines(
         cls, breaks: Sequence[float], slopes: Sequence[float], intercepts: Sequence[float]
     ) -> PiecewiseLinear:
@@ -165,7 +176,9 @@ class PiecewiseLinear:
     def left_limit(self, states: Any) -> np.ndarray:
         """Evaluate ``f(s^-)`` (left-continuous version; at ``s = 0`` the first piece)."""
         array = np.asarray(states, dtype=np.float64)
-        index = np.clip(np.searchsorted(self.breaks, array, side="left") - 1, 0, self.slopes.size - 1)
+        index = np.clip(
+            np.searchsorted(self.breaks, array, side="left") - 1, 0, self.slopes.size - 1
+        )
         return self.left_values[index] + self.slopes[index] * (array - self.breaks[index])
 
     def integral(self) -> float:
@@ -179,18 +192,24 @@ class PiecewiseLinear:
     # ----------------------------------------------------------------------------- algebra
     def __add__(self, other: PiecewiseLinear | float) -> PiecewiseLinear:
         if not isinstance(other, PiecewiseLinear):
-            return PiecewiseLinear(self.breaks, self.left_values + float(other), self.slopes)
+            return PiecewiseLinear._trusted(
+                self.breaks, self.left_values + float(other), self.slopes
+            )
         breaks = np.union1d(self.breaks, other.breaks)
         mine, theirs = self._values_on(breaks), other._values_on(breaks)
-        return PiecewiseLinear(breaks, mine[0] + theirs[0], mine[1] + theirs[1]).canonical()
+        return PiecewiseLinear._trusted(
+            breaks, mine[0] + theirs[0], mine[1] + theirs[1]
+        ).canonical()
 
     __radd__ = __add__
 
     def __mul__(self, scale: float) -> PiecewiseLinear:
         scale = float(scale)
+        if not np.isfinite(scale):
+            raise ValueError(f"scale must be finite, got {scale}")
         if scale == 0.0:
             return PiecewiseLinear.constant(0.0)
-        return PiecewiseLinear(self.breaks, self.left_values * scale, self.slopes * scale)
+        return PiecewiseLinear._trusted(self.breaks, self.left_values * scale, self.slopes * scale)
 
     __rmul__ = __mul__
 
@@ -201,11 +220,16 @@ class PiecewiseLinear:
         return self + (-other)
 
     def _piece_index(self, points: np.ndarray) -> np.ndarray:
-        return np.clip(np.searchsorted(self.breaks, points, side="right") - 1, 0, self.slopes.size - 1)
+        return np.clip(
+            np.searchsorted(self.breaks, points, side="right") - 1, 0, self.slopes.size - 1
+        )
 
-    def _values_on(self, breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _values_on(
+        self, breaks: np.ndarray, index: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Left values and slopes on a refinement ``breaks`` of this function's breakpoints."""
-        index = self._piece_index(breaks[:-1])
+        if index is None:
+            index = self._piece_index(breaks[:-1])
         left = self.left_values[index] + self.slopes[index] * (breaks[:-1] - self.breaks[index])
         return left, self.slopes[index]
 
@@ -244,7 +268,7 @@ class PiecewiseLinear:
                 breaks = np.concatenate((breaks[:-1][starts], [1.0]))
         if breaks is self.breaks:
             return self
-        return PiecewiseLinear(breaks, left_values, slopes)
+        return PiecewiseLinear._trusted(breaks, left_values, slopes)
 
     def equals(self, other: PiecewiseLinear, atol: float = 1e-9) -> bool:
         """True when both functions agree (within ``atol``) at every breakpoint of either."""
@@ -302,9 +326,7 @@ def compose(outer: PiecewiseLinear, inner: PiecewiseLinear) -> PiecewiseLinear:
     k = np.where(increasing[owner], first[owner] + local, last[owner] - 1 - local)
     cross = d[owner] + (interior[k] - y[owner]) / alpha[owner]
     sub_outer = np.where(increasing[owner], k + 1, k)
-    sub_values = np.where(
-        increasing[owner], w[k + 1], w[k] + c[k] * (interior[k] - x[k])
-    )
+    sub_values = np.where(increasing[owner], w[k + 1], w[k] + c[k] * (interior[k] - x[k]))
 
     size = num_inner + total
     head_pos = offsets + np.arange(num_inner)
@@ -322,8 +344,8 @@ def compose(outer: PiecewiseLinear, inner: PiecewiseLinear) -> PiecewiseLinear:
     # rounding can push a pulled-back breakpoint onto its neighbour: order is guaranteed by
     # construction, so only exact ties need removing before validation
     new_breaks[1:-1] = np.maximum.accumulate(new_breaks[1:-1])
-    keep = np.concatenate(([True], np.diff(new_breaks[:-1]) > 0))
-    return PiecewiseLinear(
+    keep = np.concatenate(([True], np.diff(new_breaks[:-1]) > 0)) & (new_breaks[:-1] < 1.0)
+    return PiecewiseLinear._trusted(
         np.concatenate((new_breaks[:-1][keep], [1.0])), new_values[keep], new_slopes[keep]
     ).canonical()
 
@@ -344,9 +366,13 @@ class PiecewiseConstant:
         breaks = _as_float_array("breaks", self.breaks)
         values = np.asarray(self.values)
         if values.ndim != 1 or not np.issubdtype(values.dtype, np.integer):
-            raise ValueError(f"values must be a 1-D integer array, got {values.dtype} {values.shape}")
+            raise ValueError(
+                f"values must be a 1-D integer array, got {values.dtype} {values.shape}"
+            )
         if breaks.size != values.size + 1:
-            raise ValueError(f"{values.size} pieces need {values.size + 1} breaks, got {breaks.size}")
+            raise ValueError(
+                f"{values.size} pieces need {values.size + 1} breaks, got {breaks.size}"
+            )
         if breaks[0] != 0.0 or breaks[-1] != 1.0 or np.any(np.diff(breaks) <= 0):
             raise ValueError("breaks must increase strictly from 0 to 1")
         breaks.setflags(write=False)
@@ -389,14 +415,18 @@ class PiecewiseConstant:
             index = torch.searchsorted(breaks, states.contiguous(), right=True) - 1
             return values[index.clamp(0, self.values.size - 1)]
         array = np.asarray(states, dtype=np.float64)
-        index = np.clip(np.searchsorted(self.breaks, array, side="right") - 1, 0, self.values.size - 1)
+        index = np.clip(
+            np.searchsorted(self.breaks, array, side="right") - 1, 0, self.values.size - 1
+        )
         return self.values[index]
 
     def __repr__(self) -> str:
         return f"PiecewiseConstant(num_pieces={self.num_pieces})"
 
 
-def pointwise_max(functions: Sequence[PiecewiseLinear]) -> tuple[PiecewiseLinear, PiecewiseConstant]:
+def pointwise_max(
+    functions: Sequence[PiecewiseLinear],
+) -> tuple[PiecewiseLinear, PiecewiseConstant]:
     """``max_a f_a(s)`` and its argmax (ties go to the lowest index), e.g. ``V = max_a Q(., a)``.
 
     Crossing points of the running maximum and the next function are inserted exactly, so the
@@ -417,26 +447,35 @@ def _max_pair(
 ) -> tuple[PiecewiseLinear, np.ndarray]:
     """Pointwise max of the running maximum (with labels) and one more function."""
     union = np.union1d(best.breaks, candidate.breaks)
-    best_left, best_slope = best._values_on(union)
+    best_index = best._piece_index(union[:-1])
+    best_left, best_slope = best._values_on(union, best_index)
     cand_left, cand_slope = candidate._values_on(union)
     lengths = np.diff(union)
     gap_left = cand_left - best_left
     gap_right = gap_left + (cand_slope - best_slope) * lengths
     crosses = gap_left * gap_right < 0
-    fraction = gap_left[crosses] / (gap_left[crosses] - gap_right[crosses])
-    crossings = union[:-1][crosses] + fraction * lengths[crosses]
-    crossings = crossings[(crossings > union[:-1][crosses]) & (crossings < union[1:][crosses])]
-    refined = np.union1d(union, crossings)
-    best_left, best_slope = best._values_on(refined)
-    cand_left, cand_slope = candidate._values_on(refined)
-    half = 0.5 * np.diff(refined)
-    best_mid = best_left + best_slope * half
-    cand_mid = cand_left + cand_slope * half
+    # split every union piece where the two lines cross; both halves keep their lines
+    crossing = np.where(
+        crosses, union[:-1] + gap_left / np.where(crosses, gap_left - gap_right, 1.0) * lengths, 0.0
+    )
+    crosses &= (crossing > union[:-1]) & (crossing < union[1:])
+    piece = np.repeat(np.arange(lengths.size), 1 + crosses)
+    second = np.zeros(piece.size, dtype=bool)
+    second[1:] = piece[1:] == piece[:-1]
+    starts = np.where(second, crossing[piece], union[:-1][piece])
+    shift = starts - union[:-1][piece]
+    best_start = best_left[piece] + best_slope[piece] * shift
+    cand_start = cand_left[piece] + cand_slope[piece] * shift
+    half = 0.5 * (np.append(starts[1:], 1.0) - starts)
+    best_mid = best_start + best_slope[piece] * half
+    cand_mid = cand_start + cand_slope[piece] * half
     scale = np.maximum(1.0, np.maximum(np.abs(best_mid), np.abs(cand_mid)))
     take = cand_mid > best_mid + MERGE_RTOL * scale  # ties keep the lower action
-    refined_labels = np.where(take, action, labels[best._piece_index(refined[:-1])])
-    result = PiecewiseLinear(
-        refined, np.where(take, cand_left, best_left), np.where(take, cand_slope, best_slope)
+    refined_labels = np.where(take, action, labels[best_index[piece]])
+    result = PiecewiseLinear._trusted(
+        np.append(starts, 1.0),
+        np.where(take, cand_start, best_start),
+        np.where(take, cand_slope[piece], best_slope[piece]),
     )
     return result, refined_labels
 
@@ -457,4 +496,6 @@ def select_by_policy(
     values = np.stack([f._values_on(breaks)[0] for f in functions])
     slopes = np.stack([f._values_on(breaks)[1] for f in functions])
     pieces = np.arange(breaks.size - 1)
-    return PiecewiseLinear(breaks, values[actions, pieces], slopes[actions, pieces]).canonical()
+    return PiecewiseLinear._trusted(
+        breaks, values[actions, pieces], slopes[actions, pieces]
+    ).canonical()

@@ -101,7 +101,7 @@ class ExactSolution:
 def bellman_backup(
     mdp: PiecewiseLinearMDPLike, v_next: PiecewiseLinear
 ) -> tuple[tuple[PiecewiseLinear, ...], PiecewiseLinear, PiecewiseConstant]:
-    """One exact backup (`equ:bellman_equation`): ``Q(s,a) = r(s,a) + gamma V(f(s,a))``, ``V = max_a Q``."""
+    """One exact backup (`equ:bellman_equation`): ``Q = r + gamma V(f(s, a))``, ``V = max_a Q``."""
     q = tuple(
         reward + mdp.gamma * v_next.compose(dynamics)
         for dynamics, reward in zip(mdp.dynamics_functions, mdp.reward_functions, strict=True)
@@ -149,7 +149,9 @@ def policy_value(
             )
         for h, step_policy in enumerate(per_step):
             if not isinstance(step_policy, PiecewiseConstant):
-                raise TypeError(f"policy[{h}] must be a PiecewiseConstant, got {type(step_policy).__name__}")
+                raise TypeError(
+                    f"policy[{h}] must be a PiecewiseConstant, got {type(step_policy).__name__}"
+                )
     v = PiecewiseLinear.constant(0.0)
     for step_policy in reversed(per_step):
         reward_pi = select_by_policy(step_policy, mdp.reward_functions)

@@ -205,8 +205,8 @@ class BootsPlanner(TensorDictModuleBase):
                 f"policy must be a ProbabilisticActor (with get_dist), got {type(policy).__name__}"
             )
         if terminal_action is None:
-            terminal_action = "previous" if objective == "authors" else (
-                "max" if self.discrete else "optimise"
+            terminal_action = (
+                "previous" if objective == "authors" else ("max" if self.discrete else "optimise")
             )
         valid_terminal = ("max", "previous") if self.discrete else TERMINAL_ACTIONS
         if terminal_action not in valid_terminal:
@@ -260,11 +260,13 @@ class BootsPlanner(TensorDictModuleBase):
         self._generators: dict[torch.device, torch.Generator] = {}
         self._mean: torch.Tensor | None = None
         self._std: torch.Tensor | None = None
+        self._root_steps: torch.Tensor | None = None  # [M, 1, 1] during a call
+        self._finite: list = []  # (name, finite flag) pairs during a call
 
     @classmethod
     def from_env(cls, env, dynamics: Callable, reward: Callable, qvalue, **kwargs) -> BootsPlanner:
         """Build with the env's action spec stripped of its batch dims."""
-        spec = env.full_action_spec[kwargs.pop("action_key", keys.ACTION)]
+        spec = env.full_action_spec[kwargs.get("action_key", keys.ACTION)]
         for _ in env.batch_size:
             spec = spec[0]
         return cls(dynamics, reward, qvalue, action_spec=spec, **kwargs)
@@ -423,8 +425,10 @@ class BootsPlanner(TensorDictModuleBase):
     def _sample(self, mean: torch.Tensor, std: torch.Tensor, num: int) -> torch.Tensor:
         shape = (mean.shape[0], num, *mean.shape[1:])
         generator = self._generator(mean.device)
-        if self.method == "random_shooting" and self.policy is None and isinstance(
-            self.action_spec, Bounded
+        if (
+            self.method == "random_shooting"
+            and self.policy is None
+            and isinstance(self.action_spec, Bounded)
         ):
             low = self.action_spec.space.low.to(mean)
             high = self.action_spec.space.high.to(mean)
@@ -436,16 +440,20 @@ class BootsPlanner(TensorDictModuleBase):
     def _plan_discrete(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``obs [M, D]`` -> ``(action index [M], value [M])``."""
         num_roots, obs_dim = obs.shape
-        args = (self._step, lambda s, h: self._q(s, None, h), self.num_actions, self.horizon)
-        weights = (self.reward_weights, self.terminal_weight)
+        k, weights = self.horizon, (self.reward_weights, self.terminal_weight)
+        if self.max_episode_steps is not None and self.objective == "paper":
+            # Steps past the time limit count zero, so the tree need not go deeper than the
+            # most remaining steps: same values, A^(k - k') times less work (one host sync).
+            remaining = self.max_episode_steps - int(self._root_steps.min())
+            k = max(0, min(k, remaining))
+            weights = F.objective_weights(k, self.gamma, self.objective)
+        args = (self._step, lambda s, h: self._q(s, None, h), self.num_actions, k)
         if self.method == "exhaustive":
-            need = F.exhaustive_bytes(
-                num_roots, self.num_actions, self.horizon, obs_dim, obs.element_size()
-            )
+            need = F.exhaustive_bytes(num_roots, self.num_actions, k, obs_dim, obs.element_size())
             if need > self.max_memory_bytes:
                 raise ValueError(
-                    f"exhaustive search over {self.num_actions}^{self.horizon} = "
-                    f"{self.num_actions**self.horizon} sequences for {num_roots} states needs "
+                    f"exhaustive search over {self.num_actions}^{k} = "
+                    f"{self.num_actions**k} sequences for {num_roots} states needs "
                     f"~{need / 2**30:.2f} GiB > max_memory_bytes={self.max_memory_bytes}; use "
                     "method='beam' with a beam_width, a smaller horizon, fewer states per "
                     "call, or raise max_memory_bytes"

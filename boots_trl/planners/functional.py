@@ -103,7 +103,7 @@ def exhaustive_bytes(
 
 
 def _terminal(action_values: torch.Tensor, last_action: torch.Tensor | None) -> torch.Tensor:
-    """``max_a Q(s_k, a)`` when ``last_action`` is None, else ``Q(s_k, last_action)``; ``[..., 1]``."""
+    """``max_a Q(s_k, a)``, or ``Q(s_k, last_action)`` when given; returns ``[..., 1]``."""
     if last_action is None:
         return action_values.amax(-1, keepdim=True)
     return action_values.gather(-1, last_action.unsqueeze(-1))

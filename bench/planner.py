@@ -1,0 +1,308 @@
+"""Planned actions per second of `BootsPlanner` (issue 3), vs TorchRL's `CEMPlanner`.
+
+(a) exhaustive search on the toy MDP (`app:implement_toy`), k = 4 and 8, 1 and 4096 states;
+(b) CEM in the policy's noise space with HalfCheetah- and Humanoid-sized networks (the
+    authors' settings: 500 candidates, 5 iterations, 50 elites, k = 4), 1 and 64 states;
+(c) TorchRL's `CEMPlanner` on the same model and population, printed as a ratio.
+Achieved FLOP rates (matmul FLOPs counted analytically, 2 * in * out per linear per sample)
+are printed next to the machine's measured dense-matmul rate.
+
+Usage: ``python bench/planner.py [--quick] [--threads N] [--device cpu|cuda]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+
+import torch
+from tensordict import TensorDict
+from tensordict.nn import NormalParamExtractor, TensorDictModule
+from torch import nn
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import ModelBasedEnvBase
+from torchrl.modules import MLP, CEMPlanner, ProbabilisticActor, QValueActor, TanhNormal
+
+from boots_trl import keys
+from boots_trl.envs import paper_semi_rand_mdp
+from boots_trl.planners import BootsPlanner, CEMConfig
+
+# Network sizes from official-code.md: model width x (1 + 2 * Fixup blocks) hidden layers.
+SIZES = {
+    "HalfCheetah": dict(obs_dim=18, act_dim=6, model_cells=[200] * 5),
+    "Humanoid": dict(obs_dim=377, act_dim=17, model_cells=[500] * 3),
+}
+HIDDEN = [256, 256]  # Q and policy
+CEM = CEMConfig(num_candidates=500, num_iterations=5, num_elites=50, smoothing=0.5)
+K = 4
+
+
+def machine() -> str:
+    cpu = platform.processor() or "unknown CPU"
+    if os.path.exists("/proc/cpuinfo"):
+        with open("/proc/cpuinfo") as f:
+            names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
+        cpu = names[0] if names else cpu
+    return (
+        f"cpu: {cpu} | cores: {os.cpu_count()} | torch {torch.__version__} | "
+        f"threads: {torch.get_num_threads()} | cuda: {torch.cuda.is_available()} | "
+        f"load average: {os.getloadavg()[0]:.2f}"
+    )
+
+
+def timed(fn: Callable[[], object], repeats: int, device: torch.device) -> float:
+    """Median wall seconds of ``fn`` over ``repeats`` calls, after one warm-up call."""
+    fn()
+    return statistics.median(_once(fn, device) for _ in range(repeats))
+
+
+def timed_pair(
+    fn_a, fn_b, repeats: int, device: torch.device, warmup: bool = True
+) -> tuple[float, float]:
+    """Median seconds of ``fn_a`` and ``fn_b``, calls alternated so both see the same load."""
+    if warmup:
+        fn_a(), fn_b()
+    times_a, times_b = [], []
+    for _ in range(repeats):
+        times_a.append(_once(fn_a, device))
+        times_b.append(_once(fn_b, device))
+    return statistics.median(times_a), statistics.median(times_b)
+
+
+def _once(fn, device: torch.device) -> float:
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+    start = time.perf_counter()
+    fn()
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+    return time.perf_counter() - start
+
+
+def matmul_rate(device: torch.device, size: int = 2048) -> float:
+    """Measured dense float32 matmul FLOP/s (``size^3`` GEMM)."""
+    a = torch.randn(size, size, device=device)
+    b = torch.randn(size, size, device=device)
+    seconds = timed(lambda: a @ b, 5, device)
+    return 2 * size**3 / seconds
+
+
+def linear_flops(sizes: list[int]) -> int:
+    """Matmul FLOPs of one sample through an MLP with layer sizes ``[in, h1, ..., out]``."""
+    return sum(2 * i * o for i, o in zip(sizes[:-1], sizes[1:], strict=True))
+
+
+def mlp(in_dim: int, out_dim: int, cells: list[int]) -> nn.Module:
+    return MLP(in_features=in_dim, out_features=out_dim, num_cells=cells, activation_class=nn.ReLU)
+
+
+class Dynamics(nn.Module):
+    """``s' = s + MLP([s, a])``: a learned-model stand-in of the authors' size."""
+
+    def __init__(self, obs_dim: int, act_dim: int, cells: list[int]) -> None:
+        super().__init__()
+        self.net = mlp(obs_dim + act_dim, obs_dim, cells)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return obs + self.net(torch.cat([obs, action], -1))
+
+
+def forward_reward(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor):
+    """HalfCheetah-style (s, a, s') reward: forward velocity minus control cost."""
+    return (next_obs[..., :1] - obs[..., :1]) / 0.05 - 0.1 * action.pow(2).sum(-1, keepdim=True)
+
+
+class WorldModel(nn.Module):
+    """Next observation and reward in one call, for TorchRL's model-based env."""
+
+    def __init__(self, dynamics: Dynamics) -> None:
+        super().__init__()
+        self.dynamics = dynamics
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor):
+        next_obs = self.dynamics(obs, action)
+        return next_obs, forward_reward(obs, action, next_obs)
+
+
+class ModelEnv(ModelBasedEnvBase):
+    """The same model as a TorchRL env (what `CEMPlanner` plans through)."""
+
+    def __init__(self, dynamics: Dynamics, obs_dim: int, act_dim: int, device) -> None:
+        world = TensorDictModule(
+            WorldModel(dynamics),
+            in_keys=[keys.OBSERVATION, keys.ACTION],
+            out_keys=[keys.OBSERVATION, keys.REWARD],
+        )
+        super().__init__(world, device=device, batch_size=None)
+        self.observation_spec = Composite(observation=Unbounded((obs_dim,), device=device))
+        self.action_spec = Bounded(-1.0, 1.0, (act_dim,), device=device)
+        self.reward_spec = Unbounded((1,), device=device)
+
+    def _reset(self, tensordict=None, **kwargs):
+        return TensorDict(self.observation_spec.zero(), batch_size=self.batch_size)
+
+
+def bench_exhaustive(device, repeats: int, quick: bool) -> list[str]:
+    mdp = paper_semi_rand_mdp()
+    torch.manual_seed(0)
+    net = mlp(1, 2, [64]).to(device)  # the paper's BOOTS-DQN Q width
+    qvalue = QValueActor(net, in_keys=[keys.OBSERVATION], spec=Categorical(2))
+    rows = []
+    for k in (4, 8):
+        planner = BootsPlanner(
+            mdp.dynamics,
+            lambda s, a, n: mdp.reward(s, a),
+            qvalue,
+            action_spec=Categorical(2),
+            horizon=k,
+            gamma=mdp.gamma,
+        )
+        for states in (1, 4096):
+            if quick and states == 4096 and k == 8:
+                continue
+            obs = torch.rand(states, 1, device=device)
+            td = TensorDict({keys.OBSERVATION: obs}, [states], device=device)
+            seconds = timed(lambda planner=planner, td=td: planner(td), repeats, device)
+            rows.append(
+                f"(a) exhaustive  k={k}  states={states:5d}  {seconds * 1e3:9.2f} ms/call  "
+                f"{states / seconds:12.1f} actions/s  ({2**k * states} leaves)"
+            )
+    return rows
+
+
+def make_continuous(name: str, device):
+    size = SIZES[name]
+    obs_dim, act_dim = size["obs_dim"], size["act_dim"]
+    torch.manual_seed(0)
+    dynamics = Dynamics(obs_dim, act_dim, size["model_cells"]).to(device).eval()
+    actor_net = nn.Sequential(mlp(obs_dim, 2 * act_dim, HIDDEN), NormalParamExtractor())
+    policy = (
+        ProbabilisticActor(
+            TensorDictModule(actor_net, in_keys=[keys.OBSERVATION], out_keys=["loc", "scale"]),
+            in_keys=["loc", "scale"],
+            distribution_class=TanhNormal,
+            spec=Bounded(-1.0, 1.0, (act_dim,)),
+        )
+        .to(device)
+        .eval()
+    )
+
+    class Critic(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.net = mlp(obs_dim + act_dim, 1, HIDDEN)
+
+        def forward(self, obs, action):
+            return self.net(torch.cat([obs, action], -1))
+
+    twin_q = [
+        TensorDictModule(
+            Critic().to(device).eval(),
+            in_keys=[keys.OBSERVATION, keys.ACTION],
+            out_keys=[keys.STATE_ACTION_VALUE],
+        )
+        for _ in range(2)
+    ]
+    flops = {
+        "model": linear_flops([obs_dim + act_dim, *size["model_cells"], obs_dim]),
+        "policy": linear_flops([obs_dim, *HIDDEN, 2 * act_dim]),
+        "q": 2 * linear_flops([obs_dim + act_dim, *HIDDEN, 1]),
+    }
+    return dynamics, policy, twin_q, flops, obs_dim, act_dim
+
+
+def bench_continuous(name: str, device, repeats: dict, peak: float) -> list[str]:
+    """``repeats``: states -> timed repeats (only the first size is warmed up: same code)."""
+    dynamics, policy, twin_q, flops, obs_dim, act_dim = make_continuous(name, device)
+    boots = BootsPlanner(
+        dynamics,
+        forward_reward,
+        twin_q,
+        action_spec=Bounded(-1.0, 1.0, (act_dim,)),
+        horizon=K,
+        gamma=0.99,
+        policy=policy,
+        method="cem_noise",
+        cem=CEM,
+        seed=0,
+    )
+    env = ModelEnv(dynamics, obs_dim, act_dim, device)
+    cem = CEMPlanner(
+        env,
+        planning_horizon=K,
+        optim_steps=CEM.num_iterations,
+        num_candidates=CEM.num_candidates,
+        top_k=CEM.num_elites,
+    )
+    population = CEM.num_candidates * CEM.num_iterations
+    # per candidate and iteration: k model steps, k + 1 policy calls (a_k optimised), twin Q
+    boots_flops = population * (K * flops["model"] + (K + 1) * flops["policy"] + flops["q"])
+    cem_flops = population * K * flops["model"]
+    rows = []
+    for i, (states, count) in enumerate(repeats.items()):
+        obs = torch.randn(states, obs_dim, device=device)
+        td = TensorDict({keys.OBSERVATION: obs}, [states], device=device)
+        with torch.no_grad():
+            t_boots, t_cem = timed_pair(
+                lambda td=td: boots(td.clone()),
+                lambda td=td: cem(td.clone()),
+                count,
+                device,
+                warmup=i == 0,
+            )
+        rate_boots = states * boots_flops / t_boots
+        rate_cem = states * cem_flops / t_cem
+        rows.append(f"    ({count} timed repeat(s), median)")
+        rows.append(
+            f"(b) BOOTS cem_noise {name:11s} states={states:3d}  {t_boots * 1e3:9.1f} ms/call  "
+            f"{states / t_boots:9.2f} actions/s  {rate_boots / 1e9:7.1f} GFLOP/s "
+            f"({100 * rate_boots / peak:5.1f}% of matmul)"
+        )
+        rows.append(
+            f"(c) TorchRL CEMPlanner {name:8s} states={states:3d}  {t_cem * 1e3:9.1f} ms/call  "
+            f"{states / t_cem:9.2f} actions/s  {rate_cem / 1e9:7.1f} GFLOP/s "
+            f"({100 * rate_cem / peak:5.1f}% of matmul)"
+        )
+        rows.append(
+            f"    speed ratio BOOTS/CEMPlanner (actions/s) = {t_cem / t_boots:5.2f}x  "
+            f"(BOOTS does {boots_flops / cem_flops:.2f}x the FLOPs: policy prior + twin Q; "
+            f"per FLOP {t_cem * boots_flops / (t_boots * cem_flops):.2f}x)"
+        )
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
+    parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    device = torch.device(args.device)
+    print(machine(), f"| device: {device}")
+    peak = matmul_rate(device)
+    print(f"measured dense float32 matmul (2048^3): {peak / 1e9:.1f} GFLOP/s")
+    repeats = 2 if args.quick else 5
+    for row in bench_exhaustive(device, repeats, args.quick):
+        print(row, flush=True)
+    # The 64-state Humanoid call is ~1.5 TFLOP: one timed repeat keeps the run near 5 minutes.
+    plan = {
+        "HalfCheetah": {1: 2, 16: 1} if args.quick else {1: 5, 64: 2},
+        "Humanoid": {1: 1, 16: 1} if args.quick else {1: 3, 64: 1},
+    }
+    for name in SIZES:
+        for row in bench_continuous(name, device, plan[name], peak):
+            print(row, flush=True)
+    print(
+        f"dense float32 matmul re-measured at the end: {matmul_rate(device) / 1e9:.1f} GFLOP/s "
+        f"(load average {os.getloadavg()[0]:.2f})"
+    )
+
+
+if __name__ == "__main__":
+    main()

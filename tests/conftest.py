@@ -1,0 +1,27 @@
+"""Shared test helpers: load a recipe script as a module, run tests away from the repo root."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+RECIPES = Path(__file__).resolve().parents[1] / "recipes"
+
+
+def load_recipe(name: str) -> ModuleType:
+    """Import ``recipes/<name>.py`` (recipes are scripts, not an installed package)."""
+    spec = importlib.util.spec_from_file_location(f"recipes_{name}", RECIPES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses resolve annotations through sys.modules
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(autouse=True)
+def _run_in_tmp_dir(tmp_path, monkeypatch):
+    """MuJoCo and loggers write files into the working directory: keep them out of the repo."""
+    monkeypatch.chdir(tmp_path)
