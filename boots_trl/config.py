@@ -76,3 +76,20 @@ def _set_path(node: Any, parts: list[str], text: str, full: str) -> Any:
 def config_to_dict(config: Any) -> dict:
     """The resolved config as a plain dict (for logging)."""
     return dataclasses.asdict(config)
+
+
+def config_to_hparams(config: Any) -> dict[str, int | float | str | bool]:
+    """Flat ``section.key -> scalar`` view for TensorBoard hparams (sequences become strings)."""
+    flat: dict[str, int | float | str | bool] = {}
+
+    def visit(prefix: str, value: Any) -> None:
+        if isinstance(value, dict):
+            for key, item in value.items():
+                visit(f"{prefix}.{key}" if prefix else key, item)
+        elif isinstance(value, (bool, int, float, str)):
+            flat[prefix] = value
+        else:
+            flat[prefix] = str(value)
+
+    visit("", config_to_dict(config))
+    return flat

@@ -6,10 +6,12 @@ paper's 8.6% / 68.7%, the dynamics and Q* of two example MDPs (`fig:truly_random
 piece counts of the listed MDP next to the paper's 765 and ~4e4.
 
     python recipes/q_complexity.py                       # 1000 + 1000 MDPs, both cores
-    python recipes/q_complexity.py num_mdps=100 workers=1 output_dir=/tmp/qc
+    python recipes/q_complexity.py num_mdps=100 workers=1 horizons=10 output_dir=/tmp/qc
 
-Counting convention: pieces of the first decision step (10 steps to go), undiscounted
-(gamma = 1), neighbours merged when slope and value agree to 1e-9 (relative).
+Counting convention: pieces of the first decision step, undiscounted (gamma = 1), neighbours
+merged when slope and value agree to 1e-9 (relative). Two horizons are reported: T = 10
+decisions (the paper's "H = 10" read literally) and T = 11 (ten Bellman backups applied to
+Q = r), which is the reading that reproduces the paper's 8.6% and 68.7%.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import numpy as np  # noqa: E402
 from torchrl.record.loggers import TensorboardLogger  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from boots_trl.config import apply_overrides, config_to_dict  # noqa: E402
+from boots_trl.config import apply_overrides, config_to_dict, config_to_hparams  # noqa: E402
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.piecewise import PiecewiseLinear, solve  # noqa: E402
 from boots_trl.piecewise.batch import make_generated_mdp, solve_many  # noqa: E402
@@ -47,7 +49,9 @@ class QComplexityConfig:
     """Defaults of the recipe (override with ``key=value``)."""
 
     num_mdps: int = 1000
-    horizon: int = 10
+    # 10: H = 10 decisions, as the paper states. 11: ten Bellman backups applied to Q = r
+    # (eleven reward terms), the convention that reproduces the paper's fractions (results.md).
+    horizons: tuple[int, ...] = (10, 11)
     gamma: float = 1.0
     seed: int = 0
     workers: int = 2
@@ -56,15 +60,15 @@ class QComplexityConfig:
     exp_name: str = "q_complexity"
 
 
-def run_generator(kind: str, cfg: QComplexityConfig) -> list[dict]:
+def run_generator(kind: str, horizon: int, cfg: QComplexityConfig) -> list[dict]:
     """Solve ``cfg.num_mdps`` MDPs of one generator with a progress bar; sorted by seed."""
     seeds = range(cfg.seed, cfg.seed + cfg.num_mdps)
     results = [
         summary.as_dict()
         for summary in tqdm(
-            solve_many(kind, seeds, cfg.horizon, cfg.gamma, cfg.workers),
+            solve_many(kind, seeds, horizon, cfg.gamma, cfg.workers),
             total=cfg.num_mdps,
-            desc=f"solving {kind}",
+            desc=f"solving {kind} T={horizon}",
             mininterval=2.0,
         )
     ]
@@ -81,18 +85,22 @@ def fraction_above(pieces: np.ndarray, threshold: int) -> dict:
     }
 
 
-def plot_histograms(pieces: dict[str, np.ndarray], path: Path) -> plt.Figure:
-    """`fig:histogram`: histogram of optimal-policy pieces per generator."""
-    figure, axes = plt.subplots(1, 2, figsize=(8, 3), dpi=90)
-    for axis, (kind, counts) in zip(axes, pieces.items(), strict=True):
-        bins = np.logspace(0, np.log10(max(counts.max(), 10)) + 0.05, 30)
-        axis.hist(counts, bins=bins, color="tab:blue")
-        axis.axvline(THRESHOLDS[kind], color="tab:red", ls="--", label=f"{THRESHOLDS[kind]} pieces")
-        axis.set_xscale("log")
-        axis.set_xlabel("pieces of the optimal policy")
-        axis.set_title(f"{kind.upper().replace('_', '-')} ({counts.size} MDPs)")
-        axis.legend(fontsize=8)
-    axes[0].set_ylabel("MDPs")
+def plot_histograms(pieces: dict[int, dict[str, np.ndarray]], path: Path) -> plt.Figure:
+    """`fig:histogram`: histogram of optimal-policy pieces per generator (a row per horizon)."""
+    figure, axes = plt.subplots(len(pieces), 2, figsize=(8, 2.8 * len(pieces)), dpi=90)
+    for row, (horizon, per_kind) in zip(np.atleast_2d(axes), pieces.items(), strict=True):
+        for axis, (kind, counts) in zip(row, per_kind.items(), strict=True):
+            bins = np.logspace(0, np.log10(max(counts.max(), 10)) + 0.05, 30)
+            axis.hist(counts, bins=bins, color="tab:blue")
+            threshold = THRESHOLDS[kind]
+            share = np.mean(counts > threshold)
+            axis.axvline(threshold, color="tab:red", ls="--", label=f"> {threshold}: {share:.1%}")
+            axis.set_xscale("log")
+            axis.set_xlabel("pieces of the optimal policy")
+            name = kind.upper().replace("_", "-")
+            axis.set_title(f"{name}, T = {horizon} ({counts.size} MDPs)")
+            axis.legend(fontsize=8)
+        row[0].set_ylabel("MDPs")
     figure.tight_layout()
     figure.savefig(path)
     return figure
@@ -146,44 +154,62 @@ def listed_mdp_counts(horizon: int, gamma: float) -> dict:
     return out
 
 
+def summarise(rows: list[dict], kind: str) -> dict:
+    """Fraction above the paper's threshold and piece statistics of one generator."""
+    counts = np.array([r["policy_pieces"] for r in rows])
+    q_total = np.array([sum(r["q_pieces"]) for r in rows])
+    return {
+        "above_threshold": fraction_above(counts, THRESHOLDS[kind]),
+        "policy_pieces_median": float(np.median(counts)),
+        "policy_pieces_max": int(counts.max()),
+        "q_pieces_total_median": float(np.median(q_total)),
+    }
+
+
 def main(cfg: QComplexityConfig) -> dict:
     """Run the experiment; returns (and writes) the JSON summary."""
+    if not cfg.horizons:
+        raise ValueError("horizons must list at least one horizon, e.g. horizons=10,11")
     output_dir = Path(cfg.output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     logger = TensorboardLogger(exp_name=cfg.exp_name, log_dir=cfg.log_dir)
-    logger.log_hparams(config_to_dict(cfg))
-    start = time.perf_counter()
-    per_kind = {kind: run_generator(kind, cfg) for kind in ("rand", "semi_rand")}
-    solve_seconds = time.perf_counter() - start
-    pieces = {kind: np.array([r["policy_pieces"] for r in rows]) for kind, rows in per_kind.items()}
+    logger.log_hparams(config_to_hparams(cfg))
+    summary: dict = {"config": config_to_dict(cfg), "paper": PAPER, "horizons": {}}
+    per_mdp: dict = {}
+    pieces: dict[int, dict[str, np.ndarray]] = {}
+    for horizon in cfg.horizons:
+        start = time.perf_counter()
+        rows = {kind: run_generator(kind, horizon, cfg) for kind in ("rand", "semi_rand")}
+        result = {kind: summarise(rows[kind], kind) for kind in rows}
+        result["solve_seconds"] = time.perf_counter() - start
+        result["listed_mdp"] = listed_mdp_counts(horizon, cfg.gamma)
+        summary["horizons"][str(horizon)] = result
+        per_mdp[str(horizon)] = rows
+        pieces[horizon] = {k: np.array([r["policy_pieces"] for r in rows[k]]) for k in rows}
+        for kind in rows:
+            tag = f"T{horizon}/{kind}"
+            fraction = result[kind]["above_threshold"]["fraction"]
+            logger.log_scalar(f"{tag}/fraction_above_{THRESHOLDS[kind]}", fraction, 0)
+            logger.log_scalar(
+                f"{tag}/policy_pieces_median", result[kind]["policy_pieces_median"], 0
+            )
+            logger.log_histogram(
+                f"{tag}/policy_pieces_log10", np.log10(pieces[horizon][kind]), step=0, bins=30
+            )
+        for name, counts in result["listed_mdp"].items():
+            logger.log_scalar(f"T{horizon}/listed/{name}/policy_pieces", counts["policy_pieces"], 0)
+            logger.log_scalar(
+                f"T{horizon}/listed/{name}/q_pieces_total", counts["q_pieces_total"], 0
+            )
 
-    summary: dict = {"config": config_to_dict(cfg), "solve_seconds": solve_seconds, "paper": PAPER}
-    for kind, counts in pieces.items():
-        q_total = np.array([sum(r["q_pieces"]) for r in per_kind[kind]])
-        summary[kind] = {
-            "above_threshold": fraction_above(counts, THRESHOLDS[kind]),
-            "policy_pieces_median": float(np.median(counts)),
-            "policy_pieces_max": int(counts.max()),
-            "q_pieces_total_median": float(np.median(q_total)),
-        }
-        logger.log_scalar(
-            f"{kind}/fraction_above_{THRESHOLDS[kind]}",
-            summary[kind]["above_threshold"]["fraction"],
-            0,
-        )
-        logger.log_scalar(f"{kind}/policy_pieces_median", summary[kind]["policy_pieces_median"], 0)
-        logger.log_histogram(f"{kind}/policy_pieces_log10", np.log10(counts), step=0, bins=30)
-    summary["listed_mdp"] = listed_mdp_counts(cfg.horizon, cfg.gamma)
-    for name, counts in summary["listed_mdp"].items():
-        logger.log_scalar(f"listed/{name}/policy_pieces", counts["policy_pieces"], 0)
-        logger.log_scalar(f"listed/{name}/q_pieces_total", counts["q_pieces_total"], 0)
-
-    most_complex_rand = per_kind["rand"][int(np.argmax(pieces["rand"]))]["seed"]
+    horizon = cfg.horizons[0]
+    rand_rows = per_mdp[str(horizon)]["rand"]
+    most_complex_rand = rand_rows[int(np.argmax(pieces[horizon]["rand"]))]["seed"]
     examples = {
-        f"RAND seed {most_complex_rand}": make_generated_mdp(
-            "rand", most_complex_rand, cfg.horizon, cfg.gamma
+        f"RAND seed {most_complex_rand}, T={horizon}": make_generated_mdp(
+            "rand", most_complex_rand, horizon, cfg.gamma
         ),
-        "SEMI-RAND listed (app:implement_toy)": paper_semi_rand_mdp(cfg.horizon, cfg.gamma),
+        f"SEMI-RAND listed, T={horizon}": paper_semi_rand_mdp(horizon, cfg.gamma),
     }
     figures = {
         "histogram": plot_histograms(pieces, output_dir / "policy_pieces_histogram.png"),
@@ -196,12 +222,8 @@ def main(cfg: QComplexityConfig) -> dict:
     with open(output_dir / "summary.json", "w") as handle:
         json.dump(summary, handle, indent=2)
     with open(output_dir / "per_mdp.json", "w") as handle:
-        json.dump(per_kind, handle)
-    print(
-        json.dumps(
-            {k: summary[k] for k in ("rand", "semi_rand", "listed_mdp", "solve_seconds")}, indent=2
-        )
-    )
+        json.dump(per_mdp, handle)
+    print(json.dumps(summary["horizons"], indent=2))
     return summary
 
 

@@ -126,14 +126,18 @@ def _bit(s: np.ndarray, h: int) -> np.ndarray:
     return np.fmod(np.floor(s * 2.0**h), 2.0).astype(np.int64)  # float: exact, no overflow
 
 
-def closed_form_v_star(s: np.ndarray, H: int, terms: int = 400) -> np.ndarray:
-    """`equ:optimal_v`, the sum truncated after ``terms`` (tail < gamma^terms / (1-gamma))."""
+def closed_form_v_star(s: np.ndarray, H: int, bits: int = 70) -> np.ndarray:
+    """`equ:optimal_v`, exact for states with at most ``bits`` binary digits (floats >= 2^-17).
+
+    Beyond the last digit every bit is 0, so the terms for ``h > bits`` are ``gamma^(h-1)``
+    and their sum is ``gamma^bits / (1 - gamma)`` in closed form.
+    """
     gamma = 1 - 1 / H
     v = sum(gamma ** (h - 1) * _bit(s, h) for h in range(1, H + 1))
     v = v + sum(
-        gamma ** (h - 1) * (1 + 2 * (_bit(s, h + 1) - _bit(s, h))) for h in range(H + 1, terms)
+        gamma ** (h - 1) * (1 + 2 * (_bit(s, h + 1) - _bit(s, h))) for h in range(H + 1, bits + 1)
     )
-    return v + gamma ** (H - 1) * (2 * _bit(s, H + 1) - 2)
+    return v + gamma**bits / (1 - gamma) + gamma ** (H - 1) * (2 * _bit(s, H + 1) - 2)
 
 
 @pytest.mark.parametrize("H", [4, 5, 6])
@@ -141,12 +145,12 @@ def test_thm_optimal_pi_closed_form_satisfies_bellman(H):
     """`thm:optimal_pi`: V* of `equ:optimal_v` solves the Bellman equation, pi* = 1[s^(H+1) = 0]."""
     gamma, kappa = 1 - 1 / H, 2.0**-H
     epsilon = 2 * (gamma ** (H - 1) - gamma**H)
-    s = np.random.default_rng(H).integers(0, 2**45, size=20_000) / 2**45  # exact in float64
+    s = np.random.default_rng(H).integers(0, 2**45, size=20_000) / 2**45  # 45 binary digits
     reward = (s >= 0.5).astype(float)
-    q0 = reward + gamma * closed_form_v_star((2 * s) % 1, H)
-    q1 = reward - epsilon + gamma * closed_form_v_star((2 * s + kappa) % 1, H)
-    tail = gamma**400 / (1 - gamma) * 3
-    np.testing.assert_allclose(np.maximum(q0, q1), closed_form_v_star(s, H), atol=tail + 1e-12)
+    q0 = reward + gamma * closed_form_v_star((2 * s) % 1, H, bits=46)
+    q1 = reward - epsilon + gamma * closed_form_v_star((2 * s + kappa) % 1, H, bits=46)
+    v = closed_form_v_star(s, H, bits=46)
+    np.testing.assert_allclose(np.maximum(q0, q1), v, rtol=0, atol=1e-12)
     np.testing.assert_array_equal((q1 > q0).astype(int), (_bit(s, H + 1) == 0).astype(int))
 
 

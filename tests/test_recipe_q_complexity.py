@@ -16,29 +16,37 @@ def test_q_complexity_recipe_writes_figures_json_and_tensorboard(tmp_path):
         [
             "num_mdps=12",
             "workers=2",
+            "horizons=6,10",
             f"output_dir={tmp_path / 'out'}",
             f"log_dir={tmp_path / 'tb'}",
         ],
     )
+    assert cfg.horizons == (6, 10)
     summary = recipe.main(cfg)
     out = tmp_path / "out"
     assert (out / "policy_pieces_histogram.png").stat().st_size > 5_000
     assert (out / "truly_random_examples.png").stat().st_size > 5_000
     written = json.loads((out / "summary.json").read_text())
-    assert written["semi_rand"]["above_threshold"]["threshold"] == 1000
-    assert 0.0 <= written["rand"]["above_threshold"]["fraction"] <= 1.0
-    listed = written["listed_mdp"]["as_printed"]
-    assert listed["policy_pieces"] > 100 and listed["q_pieces_total"] > listed["policy_pieces"]
+    assert set(written["horizons"]) == {"6", "10"}
+    at_10 = written["horizons"]["10"]
+    assert at_10["semi_rand"]["above_threshold"]["threshold"] == 1000
+    assert 0.0 <= at_10["rand"]["above_threshold"]["fraction"] <= 1.0
+    listed = at_10["listed_mdp"]["as_printed"]
+    # the exact counts of the listed MDP at T = 10 (checked against brute force in results.md)
+    assert listed["policy_pieces"] == 1226 and listed["q_pieces_per_action"] == [16137, 15391]
+    # a longer horizon can only refine the piece structure of these MDPs
+    shorter = written["horizons"]["6"]["listed_mdp"]["as_printed"]
+    assert shorter["policy_pieces"] < listed["policy_pieces"]
     per_mdp = json.loads((out / "per_mdp.json").read_text())
-    assert [row["seed"] for row in per_mdp["rand"]] == list(range(12))
-    assert summary["listed_mdp"] == written["listed_mdp"]
+    assert [row["seed"] for row in per_mdp["10"]["rand"]] == list(range(12))
+    assert summary["horizons"]["10"]["listed_mdp"] == at_10["listed_mdp"]
     events = EventAccumulator(str(next((tmp_path / "tb").rglob("events.out.tfevents.*")).parent))
     events.Reload()
     scalars = set(events.Tags()["scalars"])
     assert {
-        "rand/fraction_above_100",
-        "semi_rand/fraction_above_1000",
-        "listed/as_printed/policy_pieces",
+        "T10/rand/fraction_above_100",
+        "T10/semi_rand/fraction_above_1000",
+        "T6/listed/as_printed/policy_pieces",
     } <= scalars
     assert "figures/histogram" in events.Tags()["images"]
 
