@@ -239,8 +239,10 @@ def bench_continuous(name: str, device, repeats: dict, peak: float) -> list[str]
         top_k=CEM.num_elites,
     )
     population = CEM.num_candidates * CEM.num_iterations
-    # per candidate and iteration: k model steps, k + 1 policy calls (a_k optimised), twin Q
-    boots_flops = population * (K * flops["model"] + (K + 1) * flops["policy"] + flops["q"])
+    # per candidate and iteration: k model steps, k policy calls at imagined states s_1..s_k
+    # (a_k optimised; the root's policy call is shared by all candidates), twin Q
+    boots_flops = population * (K * flops["model"] + K * flops["policy"] + flops["q"])
+    boots_flops += CEM.num_iterations * flops["policy"]  # the shared root call
     cem_flops = population * K * flops["model"]
     rows = []
     for i, (states, count) in enumerate(repeats.items()):

@@ -451,6 +451,20 @@ def test_cem_finds_lqr_optimum(method, k, tol):
     torch.testing.assert_close(action, lqr.optimal_action(LQR_STATES), atol=tol, rtol=0)
 
 
+def test_policy_prior_at_the_shared_root_equals_per_candidate_evaluation():
+    """The root policy is evaluated once per root and broadcast: same actions as per candidate."""
+    lqr = LQR()
+    spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
+    planner = BootsPlanner(
+        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, policy=tanh_actor(-3, 3)
+    )
+    noise = torch.randn(4, 50, 1, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    expanded = LQR_STATES.unsqueeze(1).expand(4, 50, 2)
+    shared = planner._policy_action(expanded, noise, 0)
+    separate = planner._policy_action(expanded.contiguous(), noise, 0)
+    torch.testing.assert_close(shared, separate, rtol=0, atol=1e-12)
+
+
 def test_cem_twin_q_sac_critics_bounds_and_seed():
     lqr = LQR()
 

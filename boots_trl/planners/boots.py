@@ -373,6 +373,10 @@ class BootsPlanner(TensorDictModuleBase):
         return value.to(obs.dtype)
 
     def _policy_action(self, obs: torch.Tensor, noise: torch.Tensor, depth: int) -> torch.Tensor:
+        if obs.ndim >= 3 and obs.stride(-2) == 0:
+            # the root state expanded over candidates: evaluate the policy once per root and
+            # broadcast loc/scale over the candidates' noise (same result, 1/N of the work)
+            obs = obs[..., :1, :]
         td = TensorDict({self.observation_key: obs}, batch_size=obs.shape[:-1])
         action = reparametrise(self.policy.get_dist(td), noise)
         if action.shape[-1] != self.action_dim:
