@@ -10,6 +10,7 @@ from boots_trl.piecewise.functions import (
     select_by_policy,
 )
 from boots_trl.piecewise.monte_carlo import MonteCarloEstimate, monte_carlo_return
+from boots_trl.piecewise.relu import from_relu_mlp, greedy_policy_pieces
 from boots_trl.piecewise.solver import (
     ExactSolution,
     StageSolution,
@@ -28,6 +29,8 @@ __all__ = [
     "bellman_backup",
     "compose",
     "evaluate_policy",
+    "from_relu_mlp",
+    "greedy_policy_pieces",
     "monte_carlo_return",
     "pointwise_max",
     "policy_value",
