@@ -12,3 +12,5 @@ STEP_COUNT = "step_count"
 ACTION_VALUE = "action_value"
 STATE_ACTION_VALUE = "state_action_value"
 NEXT = "next"
+# full simulator state (qpos, qvel[, qacc_warmstart]) carried for oracle dynamics (MuJoCo)
+SIM_STATE = "sim_state"

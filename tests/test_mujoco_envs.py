@@ -1,0 +1,168 @@
+"""MuJoCo v5 envs for planning: specs, reward/termination functions vs the simulator, oracle."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import check_env_specs
+
+from boots_trl.envs.mujoco_envs import (
+    LAYOUTS,
+    MUJOCO_ENV_NAMES,
+    SIM_STATE,
+    OracleDynamics,
+    make_mujoco_env,
+    make_planning_gym_env,
+    reward_fn,
+    termination_fn,
+)
+from boots_trl.keys import OBSERVATION
+
+# float32 observations: (x' - x) / dt loses ~ulp(x) / dt (dt = 0.008 for Hopper/Walker2d).
+FLOAT32_REWARD_ATOL = 1e-4
+FLOAT64_ATOL = 1e-5
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def _float64_transitions(name: str, num: int = 2000, seed: int = 0) -> dict[str, np.ndarray]:
+    """Half uniform-random actions, half a noisy random-walk policy with state perturbations."""
+    env = make_planning_gym_env(name)
+    u = env.unwrapped
+    rng = np.random.default_rng(seed)
+    low, high = env.action_space.low, env.action_space.high
+    obs, _ = env.reset(seed=seed)
+    action = np.zeros_like(low)
+    rows = {k: [] for k in ("obs", "action", "next_obs", "reward", "terminated", "qvel_abs")}
+    for t in range(num):
+        perturbed = t >= num // 2
+        if perturbed:
+            action = np.clip(action + 0.3 * (high - low) * rng.normal(size=low.shape), low, high)
+            if t % 20 == 0:  # jump to a nearby off-trajectory state
+                u.set_state(
+                    u.data.qpos + 0.05 * rng.normal(size=u.model.nq),
+                    u.data.qvel + 0.5 * rng.normal(size=u.model.nv),
+                )
+                obs = env.current()
+        else:
+            action = rng.uniform(low, high)
+        next_obs, reward, terminated, truncated, _ = env.step(action)
+        for k, v in zip(
+            rows,
+            (obs[OBSERVATION], action, next_obs[OBSERVATION], reward, terminated),
+            strict=False,
+        ):
+            rows[k].append(np.asarray(v, dtype=np.float64))
+        rows["qvel_abs"].append(np.abs(u.data.qvel).max())
+        obs = next_obs
+        if terminated or truncated:
+            obs, _ = env.reset()
+    return {k: torch.as_tensor(np.stack(v)) for k, v in rows.items()}
+
+
+@pytest.mark.parametrize("name", MUJOCO_ENV_NAMES)
+def test_check_env_specs(name):
+    env = make_mujoco_env(name)
+    check_env_specs(env, seed=0)
+    td = env.reset()
+    assert td[OBSERVATION].shape == (LAYOUTS[name].obs_dim,)
+    assert td[OBSERVATION].dtype == torch.float32
+    assert td[SIM_STATE].dtype == torch.float64
+    assert SIM_STATE not in make_mujoco_env(name, sim_state=False).reset().keys()
+
+
+@pytest.mark.parametrize("name", MUJOCO_ENV_NAMES)
+def test_reward_and_termination_float64(name):
+    data = _float64_transitions(name)
+    reward = reward_fn(name)(data["obs"], data["action"], data["next_obs"])
+    torch.testing.assert_close(reward, data["reward"][:, None], atol=FLOAT64_ATOL, rtol=0)
+    terminated = termination_fn(name)(data["next_obs"])[:, 0]
+    expected = data["terminated"].bool()
+    if name == "Hopper":
+        # The observation clips qvel to [-10, 10]: |qvel| >= 100 (unhealthy) is invisible.
+        wrong = terminated != expected
+        assert (data["qvel_abs"][wrong] >= 100).all()
+    else:
+        assert torch.equal(terminated, expected)
+    if name != "HalfCheetah":
+        assert expected.any(), "the test data should contain terminations"
+
+
+@pytest.mark.parametrize("name", MUJOCO_ENV_NAMES)
+def test_reward_and_termination_float32_torchrl(name):
+    env = make_mujoco_env(name)
+    env.set_seed(1)
+    td = env.rollout(2000, break_when_any_done=False)
+    reward = reward_fn(name)(td[OBSERVATION], td["action"], td["next", OBSERVATION])
+    torch.testing.assert_close(reward, td["next", "reward"], atol=FLOAT32_REWARD_ATOL, rtol=1e-5)
+    assert torch.equal(termination_fn(name)(td["next", OBSERVATION]), td["next", "terminated"])
+    # batched over any leading shape: [2, 1000] gives the same as [2000]
+    fn = reward_fn(name)
+    folded = fn(
+        *(x.reshape(2, 1000, -1) for x in (td[OBSERVATION], td["action"], td["next", OBSERVATION]))
+    )
+    torch.testing.assert_close(folded.reshape(-1, 1), reward, atol=0, rtol=0)
+
+
+@pytest.mark.parametrize("name", MUJOCO_ENV_NAMES)
+def test_oracle_matches_env(name):
+    env = make_mujoco_env(name)
+    env.set_seed(2)
+    td = env.rollout(200, break_when_any_done=False)
+    keep = ~td["next", "done"][:, 0]  # after a done the env resets: not a transition
+    oracle = OracleDynamics(name)
+    next_obs, next_sim = oracle(td[OBSERVATION], td["action"], td[SIM_STATE])
+    torch.testing.assert_close(next_obs[keep], td["next", OBSERVATION][keep], atol=1e-6, rtol=1e-6)
+    torch.testing.assert_close(next_sim[keep], td["next", SIM_STATE][keep], atol=1e-9, rtol=0)
+    # any leading shape, and the tensordict interface
+    folded = TensorDict(
+        {k: td[k].reshape(4, 50, -1) for k in (OBSERVATION, "action", SIM_STATE)}, [4, 50]
+    )
+    out = oracle(folded)
+    torch.testing.assert_close(out["next", OBSERVATION].reshape(200, -1), next_obs, atol=0, rtol=0)
+    torch.testing.assert_close(out["next", SIM_STATE].reshape(200, -1), next_sim, atol=0, rtol=0)
+
+
+@pytest.mark.parametrize("name", ["HalfCheetah", "Ant"])
+def test_oracle_from_observation_only(name):
+    """HalfCheetah and Ant observations determine the simulator state (x included)."""
+    data = _float64_transitions(name, num=200)
+    next_obs, _ = OracleDynamics(name, sim_state_key=None)(data["obs"], data["action"])
+    torch.testing.assert_close(next_obs, data["next_obs"], atol=1e-6, rtol=1e-6)
+
+
+def test_unknown_name_and_bad_arguments():
+    with pytest.raises(ValueError, match="valid"):
+        make_mujoco_env("Swimmer")
+    with pytest.raises(ValueError, match="allowed"):
+        make_mujoco_env("Hopper", exclude_current_positions_from_observation=True)
+    with pytest.raises(ValueError, match="must end in 18"):
+        reward_fn("HalfCheetah")(torch.zeros(17), torch.zeros(6), torch.zeros(17))
+    oracle = OracleDynamics("Hopper-v5")
+    with pytest.raises(ValueError, match="action must have shape"):
+        oracle(torch.zeros(5, 12), torch.zeros(5, 2))
+    with pytest.raises(KeyError, match="action"):
+        oracle(TensorDict({OBSERVATION: torch.zeros(3, 12)}, [3]))
+
+
+def test_hopper_termination_misses_only_unobservable_velocity():
+    """v5 Hopper is unhealthy at |qvel| >= 100, which the clipped observation cannot show."""
+    env = make_planning_gym_env("Hopper")
+    env.reset(seed=0)
+    u = env.unwrapped
+    qvel = u.data.qvel.copy()
+    qvel[5] = 500.0  # foot joint spinning fast: still > 100 after one step
+    u.set_state(u.data.qpos.copy(), qvel)
+    next_obs, _, terminated, _, _ = env.step(np.zeros(3))
+    assert terminated and np.abs(u.data.qvel).max() >= 100
+    obs = torch.as_tensor(next_obs[OBSERVATION])
+    assert not termination_fn("Hopper")(obs).item()  # the documented omission
+    assert obs[6:].abs().max() <= 10
