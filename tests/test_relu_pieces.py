@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from torchrl.modules import MLP
 
@@ -75,9 +75,14 @@ def test_piece_counts_match_brute_force_slope_changes(depth, seed):
     for j, function in enumerate(from_relu_mlp(net)):
         gaps = np.diff(function.breaks)
         slope_jumps = np.abs(np.diff(function.slopes))
-        if gaps.min() < 5 * step or (slope_jumps.size and slope_jumps.min() < 1e-4):
-            pytest.skip("kinks too close for the grid count (rare seed)")
-        assert function.num_pieces == _brute_force_pieces(dense[:, j], step, tol=1e-6)
+        grid_count = _brute_force_pieces(dense[:, j], step, tol=1e-6)
+        # a grid can merge kinks closer than a few cells or miss tiny slope changes, never
+        # invent one: equality where every kink is resolvable, a lower bound elsewhere
+        resolvable = gaps.min() >= 5 * step and (slope_jumps.size == 0 or slope_jumps.min() >= 1e-4)
+        if resolvable:
+            assert function.num_pieces == grid_count
+        else:
+            assert grid_count <= function.num_pieces
 
 
 def test_known_network_pieces():

@@ -25,8 +25,10 @@ class DQNConfig:
     batch_size: int = 128
     buffer_size: int = 10_000
     gamma: float = 1.0  # the listed MDP is undiscounted over H = 10
-    # smooth_l1 is the PyTorch tutorial's loss (the paper's DQN is "based on" it)
-    loss_function: str = "smooth_l1"
+    # l2, not the PyTorch tutorial's smooth_l1: with a stationary Q (no time input) the Huber
+    # loss regresses towards the median TD target, ignores the 10% terminal targets and Q
+    # grows without bound (measured: Q ~ 40 after 1e3 trajectories; docs/toy.md)
+    loss_function: str = "l2"
 
 
 @dataclass

@@ -112,8 +112,9 @@ def from_relu_mlp(
     breaks, offsets, slopes = _propagate(layers, extra)
     left_values = offsets + slopes * breaks[:-1, None]
     return [
-        PiecewiseLinear._trusted(breaks.copy(), left_values[:, j].copy(), slopes[:, j].copy())
-        .canonical()
+        PiecewiseLinear._trusted(
+            breaks.copy(), left_values[:, j].copy(), slopes[:, j].copy()
+        ).canonical()
         for j in range(offsets.shape[1])
     ]
 

@@ -1,0 +1,451 @@
+"""Reproduce `fig:random-MDP`: DQN, model-based planning and BOOTS-DQN on the listed MDP.
+
+Agents (`app:implement_toy`), all on ``paper_semi_rand_mdp()`` (H = 10, r = s):
+
+- DQN of several widths (TorchRL ``DQNLoss`` + ``QValueActor``, SGD 1e-3 / 0.9, replay 1e4,
+  target every 50 updates, batch 128, eps = 0.01 + 0.89 exp(-t / 200) per episode);
+- BOOTS-DQN (`alg:boots`): the width-``boots_width`` DQN, acting at test time with
+  ``BootsPlanner`` (k-step exhaustive lookahead through a dynamics model learned from the
+  DQN's replay data, known reward r(s, a) = s, Q bootstrap at the leaves);
+- model-based planning: its own data, the same model class, exhaustive planning over the
+  whole remaining horizon with Q = 0 (the paper's exponential-time planner).
+
+Evaluation: return from U(0, 1) starts (``eval_states``) / the exact optimum of ``solve``,
+against the number of trajectories. Beyond the paper: exact linear pieces of the trained
+Q-networks and of their greedy policies (``from_relu_mlp``) next to those of Q* and pi*.
+
+    python recipes/toy_boots.py                        # default budget, 3 seeds (~10 min)
+    python recipes/toy_boots.py budget=paper           # the paper's scale (days on a CPU)
+    python recipes/toy_boots.py budget=tiny seeds=0 output_dir=/tmp/toy
+
+MBPO and SLBO (the model-based policy-optimisation baselines of the left panel) are not
+implemented yet (docs/toy.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from tensordict.nn import TensorDictSequential  # noqa: E402
+from torchrl.modules import EGreedyModule  # noqa: E402
+from torchrl.record.loggers import TensorboardLogger  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from boots_trl.agents import DQNConfig, make_dqn, toy_epsilon  # noqa: E402
+from boots_trl.config import apply_overrides, config_to_dict, config_to_hparams  # noqa: E402
+from boots_trl.envs import PiecewiseLinearMDPEnv, paper_semi_rand_mdp  # noqa: E402
+from boots_trl.models import ToyDynamicsModel, fit_dynamics  # noqa: E402
+from boots_trl.piecewise import greedy_policy_pieces, solve  # noqa: E402
+from boots_trl.planners import BootsPlanner  # noqa: E402
+from boots_trl.training import (  # noqa: E402
+    collect_and_train,
+    evaluate_return,
+    make_replay_buffer,
+)
+
+
+@dataclass(frozen=True)
+class ToyBootsConfig:
+    """Defaults of the recipe = the ``default`` budget (override with ``key=value``)."""
+
+    budget: str = "default"  # "default", "paper" or "tiny": presets, applied before overrides
+    seeds: tuple[int, ...] = (0, 1, 2)
+    widths: tuple[int, ...] = (16, 64, 256, 1024)  # DQN hidden widths (paper: 2^4 .. 2^14)
+    boots_width: int = 64  # the DQN that BOOTS plans on top of
+    boots_k: tuple[int, ...] = (1, 2, 3, 4)
+    num_trajectories: int = 4000  # per DQN run (paper: 1e6)
+    num_envs: int = 32  # parallel episodes per collector batch
+    updates_per_batch: int = 40  # gradient steps per batch (tutorial: one per env step = N * H)
+    num_evals: int = 8  # evaluation points along training
+    eval_states: int = 10_000  # U(0, 1) start states per evaluation
+    planning_chunk: int = 2000  # start states per exhaustive-planning call (memory)
+    planning_curve_states: int = 2000  # model-based planning along training (final: eval_states)
+    model_steps_per_eval: int = 1000  # Adam steps on the DQN's replay before each BOOTS eval
+    mb_trajectories: int = 1000  # model-based planning's own budget
+    mb_model_steps_per_batch: int = 300  # the model needs ~5e3 Adam steps to reach MSE 1e-5
+    time_feature: bool = False  # the paper's Q has no time input (docs/toy.md)
+    gamma: float = 1.0
+    threads: int = 1
+    output_dir: str = "outputs/toy_boots"
+    log_dir: str = "runs"
+    exp_name: str = "toy_boots"
+
+
+PRESETS: dict[str, dict[str, object]] = {
+    "default": {},
+    "tiny": {
+        "seeds": (0,),
+        "widths": (16,),
+        "boots_width": 16,
+        "boots_k": (1, 2),
+        "num_trajectories": 64,
+        "num_envs": 16,
+        "updates_per_batch": 4,
+        "num_evals": 2,
+        "eval_states": 512,
+        "planning_chunk": 256,
+        "planning_curve_states": 256,
+        "model_steps_per_eval": 20,
+        "mb_trajectories": 32,
+        "mb_model_steps_per_batch": 5,
+    },
+    "paper": {
+        "widths": tuple(2**p for p in range(4, 15, 2)),
+        "boots_k": (1, 2, 3, 4, 5),
+        "num_trajectories": 1_000_000,
+        "num_envs": 100,
+        "updates_per_batch": 1000,  # one update per env step, as in the PyTorch tutorial
+        "num_evals": 50,
+        "model_steps_per_eval": 5000,
+        "mb_trajectories": 20_000,
+    },
+}
+
+
+def resolve_config(argv: list[str]) -> ToyBootsConfig:
+    """Apply the ``budget=`` preset first, then the other ``key=value`` overrides."""
+    base = apply_overrides(ToyBootsConfig(), [a for a in argv if a.startswith("budget=")])
+    if base.budget not in PRESETS:
+        raise ValueError(f"budget must be one of {sorted(PRESETS)}, got {base.budget!r}")
+    return apply_overrides(dataclasses.replace(base, **PRESETS[base.budget]), argv)
+
+
+def known_reward(mdp):
+    """The known reward r(s, a) of `app:implement_toy` as the planner's ``(s, a, s') -> r``."""
+    return lambda obs, action, next_obs: mdp.reward(obs[..., :1], action)
+
+
+def eval_points(num_batches: int, num_evals: int) -> set[int]:
+    """Batch indices (1-based) after which to evaluate; always includes the last."""
+    return {int(round(x)) for x in np.linspace(0, num_batches, num_evals + 1)[1:]}
+
+
+def run_dqn(cfg, mdp, optimum, width, seed, logger, bar) -> dict:
+    """DQN (and, at ``boots_width``, BOOTS-DQN with a model fit on its replay data)."""
+    torch.manual_seed(seed)
+    env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
+    agent = make_dqn(
+        env.action_spec_unbatched,
+        env.observation_dim,
+        DQNConfig(width=width, gamma=cfg.gamma),
+    )
+    buffer = make_replay_buffer(10_000, 128)
+    with_boots = width == cfg.boots_width
+    model = ToyDynamicsModel(mdp.num_actions)
+    model_optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    points = eval_points(cfg.num_trajectories // cfg.num_envs, cfg.num_evals)
+    name = f"dqn{width}"
+    history: list[dict] = []
+    losses: list[float] = []
+
+    def before_batch(stats):
+        agent.exploration.eps.fill_(toy_epsilon(stats.trajectories))
+
+    def on_batch(data, stats):
+        buffer.extend(data.reshape(-1))
+        for _ in range(cfg.updates_per_batch):
+            loss = agent.loss(buffer.sample())["loss"]
+            agent.optimizer.zero_grad()
+            loss.backward()
+            agent.optimizer.step()
+            agent.target_updater.step()
+        losses.append(float(loss.detach()))
+        step = stats.trajectories
+        logger.log_scalar(f"loss/qvalue/{name}/seed{seed}", losses[-1], step)
+        logger.log_scalar(f"train/return/{name}/seed{seed}", stats.train_return, step)
+        if stats.batches not in points:
+            return
+        row = {"trajectories": step, "loss": losses[-1]}
+        row["dqn"] = evaluate_return(
+            mdp,
+            agent.actor,
+            optimum,
+            cfg.eval_states,
+            seed=10_000 + seed,
+            time_feature=cfg.time_feature,
+        ).normalised
+        logger.log_scalar(f"eval/policy_return/{name}/seed{seed}", row["dqn"], step)
+        if with_boots:
+            row["model_loss"] = fit_dynamics(
+                model, model_optimizer, buffer, cfg.model_steps_per_eval
+            )
+            logger.log_scalar(f"loss/model/{name}/seed{seed}", row["model_loss"], step)
+            row["boots"] = {}
+            for k in cfg.boots_k:
+                planner = BootsPlanner.from_env(
+                    env,
+                    model,
+                    known_reward(mdp),
+                    agent.actor,
+                    horizon=k,
+                    gamma=cfg.gamma,
+                    max_episode_steps=mdp.horizon,
+                )
+                row["boots"][k] = evaluate_return(
+                    mdp,
+                    planner,
+                    optimum,
+                    cfg.eval_states,
+                    cfg.planning_chunk,
+                    seed=10_000 + seed,
+                    time_feature=cfg.time_feature,
+                ).normalised
+                logger.log_scalar(f"eval/boots_return/k{k}/seed{seed}", row["boots"][k], step)
+        history.append(row)
+
+    collect_and_train(
+        env,
+        agent.policy,
+        cfg.num_trajectories,
+        on_batch,
+        before_batch=before_batch,
+        progress=bar.update,
+    )
+    extra = (0.0,) if cfg.time_feature else ()  # pieces at the first step
+    q, _, policy = greedy_policy_pieces(agent.qnet, extra)
+    return {
+        "history": history,
+        "q_pieces": [f.num_pieces for f in q],
+        "policy_pieces": policy.num_pieces,
+        "finite_losses": bool(np.all(np.isfinite(losses))),
+    }
+
+
+def run_model_based_planning(cfg, mdp, optimum, seed, logger, bar) -> dict:
+    """Model-based planning (`app:implement_toy`): learn f_hat, plan exhaustively to the end."""
+    torch.manual_seed(seed)
+    env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
+    model = ToyDynamicsModel(mdp.num_actions)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    model.eval()
+
+    def zero_q(obs):
+        return torch.zeros(*obs.shape[:-1], mdp.num_actions, dtype=obs.dtype, device=obs.device)
+
+    planner = BootsPlanner.from_env(
+        env,
+        model,
+        known_reward(mdp),
+        zero_q,
+        horizon=mdp.horizon,
+        gamma=cfg.gamma,
+        max_episode_steps=mdp.horizon,
+    )
+    exploration = EGreedyModule(env.action_spec_unbatched, toy_epsilon(0), toy_epsilon(0))
+    policy = TensorDictSequential(planner, exploration)
+    buffer = make_replay_buffer(10_000, 128)
+    num_batches = cfg.mb_trajectories // cfg.num_envs
+    points = eval_points(num_batches, cfg.num_evals)
+    history: list[dict] = []
+
+    def before_batch(stats):
+        exploration.eps.fill_(toy_epsilon(stats.trajectories))
+
+    def on_batch(data, stats):
+        buffer.extend(data.reshape(-1))
+        loss = fit_dynamics(model, optimizer, buffer, cfg.mb_model_steps_per_batch)
+        step = stats.trajectories
+        logger.log_scalar(f"loss/model/planning/seed{seed}", loss, step)
+        if stats.batches in points:
+            final = stats.batches == num_batches
+            states = cfg.eval_states if final else cfg.planning_curve_states
+            value = evaluate_return(
+                mdp,
+                planner,
+                optimum,
+                states,
+                cfg.planning_chunk,
+                seed=10_000 + seed,
+                time_feature=cfg.time_feature,
+            ).normalised
+            logger.log_scalar(f"eval/planning_return/seed{seed}", value, step)
+            history.append({"trajectories": step, "planning": value, "model_loss": loss})
+
+    collect_and_train(
+        env,
+        policy,
+        cfg.mb_trajectories,
+        on_batch,
+        before_batch=before_batch,
+        progress=bar.update,
+    )
+    return {"history": history}
+
+
+def _curves(runs: list[dict], key, sub=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Trajectories, mean and std over seeds of one curve."""
+    xs = np.array([row["trajectories"] for row in runs[0]["history"]])
+    ys = np.array(
+        [[row[key] if sub is None else row[key][sub] for row in r["history"]] for r in runs]
+    )
+    return xs, ys.mean(0), ys.std(0)
+
+
+def plot_panels(results: dict, cfg: ToyBootsConfig, path: Path) -> plt.Figure:
+    """`fig:random-MDP`: left DQN widths + model-based planning, right BOOTS-DQN per k."""
+    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=80)
+    for width in cfg.widths:
+        xs, mean, std = _curves(results["dqn"][width], "dqn")
+        left.plot(xs, mean, label=f"DQN-{width}")
+        left.fill_between(xs, mean - std, mean + std, alpha=0.2)
+    xs, mean, std = _curves(results["planning"], "planning")
+    for axis in (left, right):
+        axis.plot(xs, mean, "k--", label="model-based planning")
+        axis.axhline(1.0, color="tab:red", lw=1, label="optimal (exact)")
+        axis.set_xlabel("trajectories")
+        axis.set_xscale("log")
+        axis.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        axis.set_ylabel("return / optimal return")
+    boots_runs = results["dqn"][cfg.boots_width]
+    xs, mean, _ = _curves(boots_runs, "dqn")
+    right.plot(xs, mean, label=f"DQN-{cfg.boots_width} (k = 0)")
+    for k in cfg.boots_k:
+        xs, mean, std = _curves(boots_runs, "boots", k)
+        right.plot(xs, mean, label=f"BOOTS-DQN k = {k}")
+        right.fill_between(xs, mean - std, mean + std, alpha=0.2)
+    left.set_title("DQN and model-based planning")
+    right.set_title(f"BOOTS-DQN (DQN-{cfg.boots_width}, learned model)")
+    for axis in (left, right):
+        axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path)
+    return figure
+
+
+def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
+    """One row per method: final normalised return (mean, std over seeds) and piece counts."""
+
+    def row(method, setting, values, **extra):
+        values = np.asarray(values, dtype=float)
+        return {
+            "method": method,
+            "setting": setting,
+            "final_normalised_return": float(values.mean()),
+            "std": float(values.std()),
+            "seeds": list(cfg.seeds),
+            **extra,
+        }
+
+    rows = [row("optimal (exact solve)", "-", [1.0] * len(cfg.seeds), **exact)]
+    for width in cfg.widths:
+        runs = results["dqn"][width]
+        rows.append(
+            row(
+                "DQN",
+                f"width {width}",
+                [r["history"][-1]["dqn"] for r in runs],
+                q_pieces=[r["q_pieces"] for r in runs],
+                policy_pieces=[r["policy_pieces"] for r in runs],
+            )
+        )
+    for k in cfg.boots_k:
+        runs = results["dqn"][cfg.boots_width]
+        rows.append(
+            row(
+                "BOOTS-DQN",
+                f"width {cfg.boots_width}, k = {k}",
+                [r["history"][-1]["boots"][k] for r in runs],
+            )
+        )
+    rows.append(
+        row(
+            "model-based planning",
+            f"k = remaining horizon ({cfg.mb_trajectories} traj.)",
+            [r["history"][-1]["planning"] for r in results["planning"]],
+        )
+    )
+    return rows
+
+
+def table_markdown(rows: list[dict]) -> str:
+    """The table as markdown (pieces: per seed, ``Q(.,0)/Q(.,1)`` and the greedy policy)."""
+    lines = [
+        "| method | width / k | final return / optimal (mean +- std) | seeds | Q pieces | "
+        "policy pieces |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        q = r.get("q_pieces")
+        q_text = (
+            "; ".join("/".join(map(str, p)) for p in q)
+            if q and isinstance(q[0], list)
+            else ("/".join(map(str, q)) if q else "-")
+        )
+        p = r.get("policy_pieces")
+        p_text = ", ".join(map(str, p)) if isinstance(p, list) else (str(p) if p else "-")
+        lines.append(
+            f"| {r['method']} | {r['setting']} | {r['final_normalised_return']:.4f} +- "
+            f"{r['std']:.4f} | {len(r['seeds'])} | {q_text} | {p_text} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(cfg: ToyBootsConfig) -> dict:
+    """Run every agent for every seed; write PNG, JSON and markdown; return the summary."""
+    if cfg.boots_width not in cfg.widths:
+        raise ValueError(f"boots_width {cfg.boots_width} must be one of widths {cfg.widths}")
+    torch.set_num_threads(cfg.threads)
+    start = time.perf_counter()
+    output_dir = Path(cfg.output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    logger = TensorboardLogger(exp_name=cfg.exp_name, log_dir=cfg.log_dir)
+    logger.log_hparams(config_to_hparams(cfg))
+    mdp = paper_semi_rand_mdp(gamma=cfg.gamma)
+    solution = solve(mdp)
+    optimum = solution.optimal_return
+    exact = {
+        "q_pieces": list(solution.stage(0).num_q_pieces),
+        "policy_pieces": solution.num_policy_pieces,
+    }
+    total = len(cfg.seeds) * (len(cfg.widths) * cfg.num_trajectories + cfg.mb_trajectories)
+    results: dict = {"dqn": {w: [] for w in cfg.widths}, "planning": []}
+    with tqdm(total=total, desc="trajectories", mininterval=2.0) as bar:
+        for seed in cfg.seeds:
+            for width in cfg.widths:
+                bar.set_postfix_str(f"seed {seed} DQN-{width}")
+                results["dqn"][width].append(run_dqn(cfg, mdp, optimum, width, seed, logger, bar))
+            bar.set_postfix_str(f"seed {seed} planning")
+            results["planning"].append(
+                run_model_based_planning(cfg, mdp, optimum, seed, logger, bar)
+            )
+    rows = build_table(results, cfg, exact)
+    figure = plot_panels(results, cfg, output_dir / "random_mdp.png")
+    logger.experiment.add_figure("figures/random_mdp", figure, global_step=0)
+    plt.close(figure)
+    for r in rows:
+        tag = f"final/{r['method']}/{r['setting']}".replace(" ", "_")
+        logger.log_scalar(tag, r["final_normalised_return"], 0)
+    logger.experiment.flush()
+    summary = {
+        "config": config_to_dict(cfg),
+        "optimal_return": optimum,
+        "exact_pieces": exact,
+        "table": rows,
+        "runs": {
+            "dqn": {str(w): runs for w, runs in results["dqn"].items()},
+            "planning": results["planning"],
+        },
+        "seconds": time.perf_counter() - start,
+    }
+    with open(output_dir / "summary.json", "w") as handle:
+        json.dump(summary, handle, indent=1, default=str)
+    (output_dir / "table.md").write_text(table_markdown(rows))
+    print(table_markdown(rows))
+    print(f"total {summary['seconds']:.0f} s")
+    return summary
+
+
+if __name__ == "__main__":
+    main(resolve_config(sys.argv[1:]))
