@@ -1,0 +1,189 @@
+"""SAC (the base agent of BOOTS-SAC, `sec:benchmark`) from TorchRL parts.
+
+``make_sac`` returns a ``ProbabilisticActor`` (``TanhNormal`` over a ReLU MLP), twin Q
+``ValueOperator`` critics inside ``SACLoss`` (v2: no state-value net), a ``SoftUpdate`` of
+the target critics and Adam optimisers for actor, critics and temperature.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import NormalParamExtractor, TensorDictModule
+from torchrl.envs import EnvBase, ExplorationType
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import SACLoss, SoftUpdate
+
+from boots_trl import keys
+
+LOSS_FUNCTIONS = ("l2", "smooth_l1", "l1")
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """SAC hyper-parameters (issue defaults; the authors' MBSAC uses the same SAC numbers)."""
+
+    actor_cells: tuple[int, ...] = (256, 256)
+    qvalue_cells: tuple[int, ...] = (256, 256)
+    lr: float = 3e-4  # actor, critics and alpha
+    gamma: float = 0.99
+    tau: float = 5e-3  # soft target update: theta' <- (1 - tau) theta' + tau theta
+    batch_size: int = 256
+    alpha_init: float = 1.0  # the authors fix alpha per env (HalfCheetah 0.2): fixed_alpha=true
+    fixed_alpha: bool = False
+    target_entropy: str = "auto"  # "auto" = -dim(A), or a number as text
+    loss_function: str = "l2"  # 0.5 * MSE on both critics, as the authors
+    deactivate_vmap: bool = False  # set true if vmap breaks a stochastic module (pytorch/rl)
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` on out-of-range settings."""
+        if self.loss_function not in LOSS_FUNCTIONS:
+            raise ValueError(
+                f"loss_function must be one of {LOSS_FUNCTIONS}, got {self.loss_function!r}"
+            )
+        for name in ("lr", "batch_size", "alpha_init"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"tau must be in (0, 1], got {self.tau}")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
+        if not self.actor_cells or not self.qvalue_cells:
+            raise ValueError("actor_cells and qvalue_cells need at least one hidden layer")
+        if self.target_entropy != "auto":
+            try:
+                float(self.target_entropy)
+            except ValueError:
+                raise ValueError(
+                    f"target_entropy must be 'auto' or a number, got {self.target_entropy!r}"
+                ) from None
+
+
+@dataclass
+class SACAgent:
+    """What :func:`make_sac` returns."""
+
+    actor: ProbabilisticActor  # writes "loc", "scale", "action"; TanhNormal on the spec's box
+    qvalues: list[ValueOperator]  # the twin online critics, views of ``loss``'s parameters
+    loss: SACLoss
+    target_updater: SoftUpdate
+    optimizers: dict[str, torch.optim.Optimizer]  # "actor", "qvalue", "alpha" (absent if fixed)
+
+    def update(self, batch: TensorDictBase) -> TensorDictBase:
+        """One SAC update (critics, actor, alpha, then the soft target update)."""
+        losses = self.loss(batch)
+        total = losses["loss_qvalue"] + losses["loss_actor"]
+        if "alpha" in self.optimizers:
+            total = total + losses["loss_alpha"]
+        for optimizer in self.optimizers.values():
+            optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        for optimizer in self.optimizers.values():
+            optimizer.step()
+        self.target_updater.step()
+        return losses.detach()
+
+
+def make_sac(
+    env: EnvBase,
+    cfg: SACConfig | None = None,
+    *,
+    observation_key: str = keys.OBSERVATION,
+    action_key: str = keys.ACTION,
+) -> SACAgent:
+    """Build SAC for ``env`` (a continuous ``Bounded`` action spec; observation ``[*B, d]``)."""
+    cfg = cfg or SACConfig()
+    cfg.validate()
+    action_spec = env.full_action_spec[action_key]
+    for _ in env.batch_size:
+        action_spec = action_spec[0]
+    observation_spec = env.observation_spec
+    if observation_key not in observation_spec.keys(True, True):
+        raise KeyError(
+            f"observation_key {observation_key!r} not in the env's observation spec; "
+            f"keys: {list(observation_spec.keys(True, True))}"
+        )
+    obs_dim = int(observation_spec[observation_key].shape[-1])
+    act_dim = int(action_spec.shape[-1])
+
+    actor_net = torch.nn.Sequential(
+        MLP(
+            in_features=obs_dim,
+            out_features=2 * act_dim,
+            num_cells=list(cfg.actor_cells),
+            activation_class=torch.nn.ReLU,
+        ),
+        NormalParamExtractor(),  # scale = biased softplus (TorchRL default; authors clip log-std)
+    )
+    actor = ProbabilisticActor(
+        TensorDictModule(actor_net, in_keys=[observation_key], out_keys=["loc", "scale"]),
+        in_keys=["loc", "scale"],
+        out_keys=[action_key],
+        spec=action_spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={
+            "low": action_spec.space.low,
+            "high": action_spec.space.high,
+            "tanh_loc": False,
+        },
+        default_interaction_type=ExplorationType.RANDOM,
+        return_log_prob=False,
+    )
+    qvalue = ValueOperator(
+        MLP(
+            in_features=obs_dim + act_dim,
+            out_features=1,
+            num_cells=list(cfg.qvalue_cells),
+            activation_class=torch.nn.ReLU,
+        ),
+        in_keys=[observation_key, action_key],
+        out_keys=[keys.STATE_ACTION_VALUE],
+    )
+    target_entropy = (
+        cfg.target_entropy if cfg.target_entropy == "auto" else float(cfg.target_entropy)
+    )
+    loss = SACLoss(
+        actor,
+        qvalue,
+        num_qvalue_nets=2,
+        loss_function=cfg.loss_function,
+        alpha_init=cfg.alpha_init,
+        fixed_alpha=cfg.fixed_alpha,
+        target_entropy=target_entropy,
+        action_spec=action_spec,
+        delay_qvalue=True,
+        deactivate_vmap=cfg.deactivate_vmap,
+    )
+    loss.make_value_estimator(gamma=cfg.gamma)
+    target_updater = SoftUpdate(loss, tau=cfg.tau)
+    optimizers = {
+        "actor": torch.optim.Adam(loss.actor_network_params.values(True, True), lr=cfg.lr),
+        "qvalue": torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=cfg.lr),
+    }
+    if not cfg.fixed_alpha:
+        optimizers["alpha"] = torch.optim.Adam([loss.log_alpha], lr=cfg.lr)
+    return SACAgent(actor, twin_critics(loss, qvalue), loss, target_updater, optimizers)
+
+
+def twin_critics(loss: SACLoss, qvalue: ValueOperator) -> list[TensorDictModule]:
+    """The loss's online critics as two modules (for the planner's ``min(Q1, Q2)``)."""
+    critics = []
+    for index in range(loss.num_qvalue_nets):
+        params = loss.qvalue_network_params[index]
+        critics.append(_BoundCritic(qvalue, params))
+    return critics
+
+
+class _BoundCritic(TensorDictModule):
+    """``qvalue`` called with the ``index``-th parameter set of the loss (shares storage)."""
+
+    def __init__(self, qvalue: ValueOperator, params: TensorDictBase) -> None:
+        super().__init__(qvalue.module, in_keys=qvalue.in_keys, out_keys=qvalue.out_keys)
+        self._qvalue = [qvalue]  # not a submodule: parameters live in the loss
+        self._params = [params]
+
+    def forward(self, tensordict: TensorDictBase, *args, **kwargs) -> TensorDictBase:
+        with self._params[0].to_module(self._qvalue[0]):
+            return self._qvalue[0](tensordict)

@@ -1,0 +1,187 @@
+"""Learned MuJoCo dynamics for BOOTS (`alg:boots`, step 3): an MLP on the normalised delta.
+
+``s' = s + mean_d + std_d * f([norm(s), norm(a)])``: the network predicts the normalised state
+delta; running mean/std normalisers (buffers, so they are saved with ``state_dict``) for the
+state, the action and the delta are updated from the replay data, as in the authors' model.
+Departures from the authors: a plain ReLU MLP (their Fixup residual model is the MBSAC
+issue's), and a squared loss on the normalised delta (theirs: per-sample RMS, not squared).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torchrl.data import ReplayBuffer
+from torchrl.modules import MLP
+
+from boots_trl import keys
+
+
+class RunningNormalizer(torch.nn.Module):
+    """Running mean / population std of ``[*B, d]`` data (Chan et al.'s batched Welford)."""
+
+    def __init__(self, dim: int, eps: float = 1e-6) -> None:
+        super().__init__()
+        if dim < 1:
+            raise ValueError(f"dim must be >= 1, got {dim}")
+        self.eps = eps
+        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
+        self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
+        self.register_buffer("m2", torch.zeros(dim, dtype=torch.float64))
+
+    @torch.no_grad()
+    def update(self, data: torch.Tensor) -> None:
+        """Fold ``data [*B, d]`` into the statistics (float64 accumulators)."""
+        if data.shape[-1] != self.mean.shape[-1]:
+            raise ValueError(
+                f"data has last dim {data.shape[-1]}, normaliser expects {self.mean.shape[-1]}"
+            )
+        data = data.reshape(-1, data.shape[-1]).to(torch.float64)
+        if data.shape[0] == 0:
+            return
+        n = float(data.shape[0])
+        batch_mean = data.mean(0)
+        batch_m2 = ((data - batch_mean) ** 2).sum(0)
+        total = self.count + n
+        delta = batch_mean - self.mean
+        self.mean += delta * (n / total)
+        self.m2 += batch_m2 + delta**2 * (self.count * n / total)
+        self.count.fill_(total)
+
+    @property
+    def std(self) -> torch.Tensor:
+        """Population std (1 before any data), floored at ``eps``."""
+        if self.count == 0:
+            return torch.ones_like(self.mean)
+        return (self.m2 / self.count).sqrt().clamp_min(self.eps)
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        """``(x - mean) / std`` in ``x``'s dtype."""
+        return (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
+
+    def denormalize(self, z: torch.Tensor) -> torch.Tensor:
+        """``mean + std * z`` in ``z``'s dtype."""
+        return self.mean.to(z.dtype) + self.std.to(z.dtype) * z
+
+
+@dataclass(frozen=True)
+class DynamicsConfig:
+    """Model and fitting settings (the authors: lr 1e-3, batch 64, weight decay 1e-5)."""
+
+    cells: tuple[int, ...] = (200, 200, 200, 200)
+    lr: float = 1e-3
+    weight_decay: float = 1e-5
+    batch_size: int = 256
+    steps_per_fit: int = 1000  # Adam steps before each BOOTS evaluation
+    validation_fraction: float = 0.1
+    grad_clip: float = 1000.0
+
+
+class DeltaMLPDynamics(torch.nn.Module):
+    """``(obs [*B, d], action [*B, m]) -> next_obs [*B, d]`` via the normalised delta."""
+
+    def __init__(self, obs_dim: int, action_dim: int, cells: tuple[int, ...] = (200,) * 4):
+        super().__init__()
+        self.obs_dim, self.action_dim = obs_dim, action_dim
+        self.net = MLP(
+            in_features=obs_dim + action_dim,
+            out_features=obs_dim,
+            num_cells=list(cells),
+            activation_class=torch.nn.ReLU,
+        )
+        self.obs_norm = RunningNormalizer(obs_dim)
+        self.action_norm = RunningNormalizer(action_dim)
+        self.delta_norm = RunningNormalizer(obs_dim)
+        self.register_buffer("num_seen", torch.zeros((), dtype=torch.int64))
+
+    def update_normalizers(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor):
+        """Fold a batch of transitions into the three normalisers."""
+        self.obs_norm.update(obs)
+        self.action_norm.update(action)
+        self.delta_norm.update(next_obs - obs)
+
+    def predict_normalized_delta(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The network output: the normalised delta ``(s' - s - mean_d) / std_d``."""
+        inputs = torch.cat([self.obs_norm.normalize(obs), self.action_norm.normalize(action)], -1)
+        return self.net(inputs)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Predicted next observation."""
+        if obs.shape[-1] != self.obs_dim or action.shape[-1] != self.action_dim:
+            raise ValueError(
+                f"expected obs [..., {self.obs_dim}] and action [..., {self.action_dim}], got "
+                f"{tuple(obs.shape)} and {tuple(action.shape)}"
+            )
+        return obs + self.delta_norm.denormalize(self.predict_normalized_delta(obs, action))
+
+
+def _is_validation(index: torch.Tensor, fraction: float) -> torch.Tensor:
+    """A fixed hash split of storage indices (stable as the buffer grows)."""
+    if fraction <= 0:
+        return torch.zeros_like(index, dtype=torch.bool)
+    return ((index * 2654435761) % 1000) < int(round(1000 * fraction))
+
+
+def fit_dynamics_model(
+    model: DeltaMLPDynamics,
+    replay_buffer: ReplayBuffer,
+    steps: int,
+    batch_size: int = 256,
+    *,
+    optimizer: torch.optim.Optimizer | None = None,
+    validation_fraction: float = 0.1,
+    grad_clip: float = 1000.0,
+    observation_key: str = keys.OBSERVATION,
+    action_key: str = keys.ACTION,
+    next_observation_key: tuple[str, str] = (keys.NEXT, keys.OBSERVATION),
+    generator: torch.Generator | None = None,
+) -> dict[str, float]:
+    """Fit ``model`` on the buffer's transitions (`alg:boots` step 3); returns train/val MSE.
+
+    The normalisers first absorb the transitions added since the last fit (all of them when
+    the buffer has not wrapped). A fixed ``validation_fraction`` of storage slots (a hash of
+    the index) is held out. MSE is on the normalised delta, averaged over dims.
+    """
+    if steps < 0 or batch_size < 1:
+        raise ValueError(f"steps must be >= 0 and batch_size >= 1, got {steps}, {batch_size}")
+    size = len(replay_buffer)
+    if size < 2:
+        raise ValueError(f"the replay buffer holds {size} transitions; need at least 2")
+    data = replay_buffer.storage[:size]
+    for key in (observation_key, action_key, next_observation_key):
+        if key not in data.keys(True, True):
+            raise KeyError(f"replay data lacks {key!r}; keys: {list(data.keys(True, True))}")
+    obs = data.get(observation_key)
+    action = data.get(action_key)
+    next_obs = data.get(next_observation_key)
+    seen = int(model.num_seen)
+    if seen < size:
+        model.update_normalizers(obs[seen:], action[seen:], next_obs[seen:])
+        model.num_seen.fill_(size)
+    index = torch.arange(size)
+    val_mask = _is_validation(index, validation_fraction)
+    if val_mask.all() or not val_mask.any():
+        val_mask = index == 0 if validation_fraction > 0 else val_mask
+    train_index, val_index = index[~val_mask], index[val_mask]
+    if optimizer is None:
+        optimizer = torch.optim.Adam(model.parameters(), lr=1e-3, weight_decay=1e-5)
+
+    def loss_on(idx: torch.Tensor) -> torch.Tensor:
+        target = model.delta_norm.normalize(next_obs[idx] - obs[idx])
+        return (model.predict_normalized_delta(obs[idx], action[idx]) - target).pow(2).mean()
+
+    model.train()
+    train_loss = torch.tensor(float("nan"))
+    for _ in range(steps):
+        pick = torch.randint(len(train_index), (batch_size,), generator=generator)
+        loss = loss_on(train_index[pick])
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
+        optimizer.step()
+        train_loss = loss.detach()
+    model.eval()
+    with torch.no_grad():
+        val = loss_on(val_index) if len(val_index) else torch.tensor(float("nan"))
+    return {"train_mse": float(train_loss), "val_mse": float(val)}

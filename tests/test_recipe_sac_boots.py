@@ -1,0 +1,89 @@
+"""Smoke test of recipes/sac_boots.py (SAC + BOOTS-SAC, `alg:boots`): train, checkpoint, resume."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from conftest import load_recipe
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from boots_trl.agents.sac import SACConfig, make_sac
+from boots_trl.envs import make_mujoco_env
+
+torch.set_num_threads(1)
+
+
+def _scalars(log_dir) -> dict[str, list[int]]:
+    events = EventAccumulator(str(log_dir))
+    events.Reload()
+    return {tag: [e.step for e in events.Scalars(tag)] for tag in events.Tags()["scalars"]}
+
+
+def test_sac_boots_smoke_checkpoint_and_resume(tmp_path):
+    recipe = load_recipe("sac_boots")
+    run = tmp_path / "run"
+    first = recipe.main(
+        recipe.resolve_config(["preset=smoke", f"run_dir={run}", "eval.oracle=true"])
+    )
+    assert first["frames"] == 200 and first["updates"] == 100 and not first["resumed"]
+    assert first["finite_losses"] and first["losses"]["qvalue"]
+    (row,) = first["history"]
+    for key in ("policy_return", "stochastic_return", "boots_return", "boots_oracle_return"):
+        assert math.isfinite(row[key]), key
+    assert math.isfinite(row["model_val_mse"]) and row["boots_ms_per_action"] > 0
+    assert sorted(p.name for p in (run / "checkpoints").iterdir())[-1].endswith("200")
+
+    second = recipe.main(
+        recipe.resolve_config(["preset=smoke", f"run_dir={run}", "total_frames=400", "resume=true"])
+    )
+    assert second["resumed"] and second["start_frames"] == 200 and second["frames"] == 400
+    assert second["updates"] == 300  # 100 restored + 200 more (UTD 1)
+    assert second["replay_size"] == 400  # the replay buffer came back with the checkpoint
+    assert second["finite_losses"] and [r["frames"] for r in second["history"]] == [400]
+
+    scalars = _scalars(next((run / "tb").rglob("events.out.tfevents.*")).parent)
+    expected = {
+        "train/return",
+        "eval/policy_return",
+        "eval/stochastic_return",
+        "eval/boots_return",
+        "eval/boots_oracle_return",
+        "loss/qvalue",
+        "loss/actor",
+        "loss/alpha",
+        "train/alpha",
+        "model/val_mse",
+        "planner/ms_per_action",
+    }
+    assert expected <= set(scalars), expected - set(scalars)
+    assert scalars["eval/policy_return"] == [200, 400]  # the step count continued
+    assert max(scalars["loss/qvalue"]) == 400 and min(scalars["loss/qvalue"]) == 150
+
+
+def test_make_sac_updates_the_collection_actor():
+    torch.manual_seed(0)
+    env = make_mujoco_env("HalfCheetah", sim_state=False)
+    agent = make_sac(env, SACConfig(actor_cells=(16,), qvalue_cells=(16,), batch_size=8))
+    with torch.no_grad():
+        data = env.rollout(16, agent.actor)
+    before = [p.detach().clone() for p in agent.actor.parameters()]
+    losses = agent.update(data)
+    assert all(math.isfinite(float(losses[k])) for k in ("loss_qvalue", "loss_actor"))
+    assert any(not torch.equal(b, p) for b, p in zip(before, agent.actor.parameters(), strict=True))
+    assert len(agent.qvalues) == 2 and set(agent.optimizers) == {"actor", "qvalue", "alpha"}
+
+
+def test_sac_boots_config_errors():
+    recipe = load_recipe("sac_boots")
+    with pytest.raises(ValueError, match="preset must be one of"):
+        recipe.resolve_config(["preset=cartpole"])
+    with pytest.raises(ValueError, match="env must be one of"):
+        recipe.resolve_config(["env=Pendulum"])
+    with pytest.raises(KeyError, match="valid keys here"):
+        recipe.resolve_config(["sac.lrr=1"])
+    with pytest.raises(ValueError, match="loss_function must be one of"):
+        recipe.resolve_config(["sac.loss_function=huber"])
+    cfg = recipe.resolve_config(["preset=hopper", "seed=3"])
+    assert cfg.env == "Hopper" and cfg.seed == 3 and cfg.sac.batch_size == 256
