@@ -18,8 +18,9 @@ Q-networks and of their greedy policies (``from_relu_mlp``) next to those of Q* 
     python recipes/toy_boots.py budget=paper           # the paper's scale (days on a CPU)
     python recipes/toy_boots.py budget=tiny seeds=0 output_dir=/tmp/toy
 
-MBPO and SLBO (the model-based policy-optimisation baselines of the left panel) are not
-implemented yet (docs/toy.md).
+- MBPO (discrete SAC, ``DiscreteSACLoss``, on k-step rollouts of a learned model from real
+  replay states) and SLBO (PPO, ``ClipPPOLoss`` + GAE, on whole episodes of the learned
+  model): the model-based policy-optimisation baselines of the left panel (``baselines``).
 """
 
 from __future__ import annotations
@@ -43,15 +44,26 @@ from torchrl.modules import EGreedyModule  # noqa: E402
 from torchrl.record.loggers import TensorboardLogger  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from boots_trl.agents import DQNConfig, make_dqn, toy_epsilon  # noqa: E402
+from boots_trl.agents import (  # noqa: E402
+    DQNConfig,
+    MBPOConfig,
+    SLBOConfig,
+    make_dqn,
+    make_mbpo,
+    make_slbo,
+    mbpo_iteration,
+    slbo_iteration,
+    toy_epsilon,
+)
 from boots_trl.config import apply_overrides, config_to_dict, config_to_hparams  # noqa: E402
 from boots_trl.envs import PiecewiseLinearMDPEnv, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.models import ToyDynamicsModel, fit_dynamics  # noqa: E402
-from boots_trl.piecewise import greedy_policy_pieces, solve  # noqa: E402
+from boots_trl.piecewise import from_relu_mlp, greedy_policy_pieces, solve  # noqa: E402
 from boots_trl.planners import BootsPlanner  # noqa: E402
 from boots_trl.training import (  # noqa: E402
     collect_and_train,
     evaluate_return,
+    gradient_step,
     make_replay_buffer,
 )
 
@@ -75,6 +87,11 @@ class ToyBootsConfig:
     model_steps_per_eval: int = 1000  # Adam steps on the DQN's replay before each BOOTS eval
     mb_trajectories: int = 1000  # model-based planning's own budget
     mb_model_steps_per_batch: int = 300  # the model needs ~5e3 Adam steps to reach MSE 1e-5
+    baselines: tuple[str, ...] = ("mbpo", "slbo")  # model-based policy optimisation (left panel)
+    baseline_trajectories: int = 1000  # real trajectories per MBPO / SLBO run
+    baseline_iterations_per_batch: int = 8  # MBPO iterations (M rollouts + G updates) per batch
+    baseline_model_steps_per_batch: int = 300  # Adam steps on the real replay per batch
+    slbo_virtual_episodes: int = 256  # model episodes per PPO iteration
     time_feature: bool = False  # the paper's Q has no time input (docs/toy.md)
     gamma: float = 1.0
     threads: int = 1
@@ -100,6 +117,10 @@ PRESETS: dict[str, dict[str, object]] = {
         "model_steps_per_eval": 20,
         "mb_trajectories": 32,
         "mb_model_steps_per_batch": 5,
+        "baseline_trajectories": 32,
+        "baseline_iterations_per_batch": 2,
+        "baseline_model_steps_per_batch": 5,
+        "slbo_virtual_episodes": 32,
     },
     "paper": {
         "widths": tuple(2**p for p in range(4, 15, 2)),
@@ -110,8 +131,13 @@ PRESETS: dict[str, dict[str, object]] = {
         "num_evals": 50,
         "model_steps_per_eval": 5000,
         "mb_trajectories": 20_000,
+        "baseline_trajectories": 20_000,
+        "baseline_iterations_per_batch": 1000,  # M, G per env step, as in MBPO's Alg. 2
+        "slbo_virtual_episodes": 1000,
     },
 }
+
+BASELINES = ("mbpo", "slbo")
 
 
 def resolve_config(argv: list[str]) -> ToyBootsConfig:
@@ -130,6 +156,19 @@ def known_reward(mdp):
 def eval_points(num_batches: int, num_evals: int) -> set[int]:
     """Batch indices (1-based) after which to evaluate; always includes the last."""
     return {int(round(x)) for x in np.linspace(0, num_batches, num_evals + 1)[1:]}
+
+
+def evaluate(cfg, mdp, policy, optimum, seed, chunk: int | None = None) -> float:
+    """Normalised return of ``policy`` from ``cfg.eval_states`` U(0, 1) starts, `fig:random-MDP`."""
+    return evaluate_return(
+        mdp,
+        policy,
+        optimum,
+        cfg.eval_states,
+        chunk,
+        seed=10_000 + seed,
+        time_feature=cfg.time_feature,
+    ).normalised
 
 
 def run_dqn(cfg, mdp, optimum, width, seed, logger, bar) -> dict:
@@ -156,26 +195,16 @@ def run_dqn(cfg, mdp, optimum, width, seed, logger, bar) -> dict:
     def on_batch(data, stats):
         buffer.extend(data.reshape(-1))
         for _ in range(cfg.updates_per_batch):
-            loss = agent.loss(buffer.sample())["loss"]
-            agent.optimizer.zero_grad()
-            loss.backward()
-            agent.optimizer.step()
+            loss = gradient_step(agent.loss, agent.optimizer, buffer.sample())["loss"]
             agent.target_updater.step()
-        losses.append(float(loss.detach()))
+        losses.append(float(loss))
         step = stats.trajectories
         logger.log_scalar(f"loss/qvalue/{name}/seed{seed}", losses[-1], step)
         logger.log_scalar(f"train/return/{name}/seed{seed}", stats.train_return, step)
         if stats.batches not in points:
             return
         row = {"trajectories": step, "loss": losses[-1]}
-        row["dqn"] = evaluate_return(
-            mdp,
-            agent.actor,
-            optimum,
-            cfg.eval_states,
-            seed=10_000 + seed,
-            time_feature=cfg.time_feature,
-        ).normalised
+        row["dqn"] = evaluate(cfg, mdp, agent.actor, optimum, seed)
         logger.log_scalar(f"eval/policy_return/{name}/seed{seed}", row["dqn"], step)
         if with_boots:
             row["model_loss"] = fit_dynamics(
@@ -193,15 +222,7 @@ def run_dqn(cfg, mdp, optimum, width, seed, logger, bar) -> dict:
                     gamma=cfg.gamma,
                     max_episode_steps=mdp.horizon,
                 )
-                row["boots"][k] = evaluate_return(
-                    mdp,
-                    planner,
-                    optimum,
-                    cfg.eval_states,
-                    cfg.planning_chunk,
-                    seed=10_000 + seed,
-                    time_feature=cfg.time_feature,
-                ).normalised
+                row["boots"][k] = evaluate(cfg, mdp, planner, optimum, seed, cfg.planning_chunk)
                 logger.log_scalar(f"eval/boots_return/k{k}/seed{seed}", row["boots"][k], step)
         history.append(row)
 
@@ -284,6 +305,76 @@ def run_model_based_planning(cfg, mdp, optimum, seed, logger, bar) -> dict:
     return {"history": history}
 
 
+def run_policy_optimisation(cfg, mdp, optimum, method, seed, logger, bar) -> dict:
+    """MBPO or SLBO (`sec:random_mdp`): real data -> f_hat -> policy optimisation in f_hat."""
+    torch.manual_seed(seed)
+    env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
+    spec, dim = env.action_spec_unbatched, env.observation_dim
+    if method == "mbpo":
+        agent = make_mbpo(spec, dim, MBPOConfig(gamma=cfg.gamma))
+        iterations = cfg.baseline_iterations_per_batch
+        update = mbpo_iteration
+    else:
+        agent = make_slbo(
+            spec, dim, SLBOConfig(gamma=cfg.gamma, virtual_episodes=cfg.slbo_virtual_episodes)
+        )
+        iterations = 1  # one SLBO outer iteration (5 PPO iterations) per real batch
+        update = slbo_iteration
+    buffer = make_replay_buffer(10_000, 128)
+    model = ToyDynamicsModel(mdp.num_actions)
+    model_optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    points = eval_points(cfg.baseline_trajectories // cfg.num_envs, cfg.num_evals)
+    history: list[dict] = []
+    finite = True
+
+    def before_batch(stats):
+        agent.exploration.eps.fill_(agent.epsilon(stats.trajectories))
+
+    def on_batch(data, stats):
+        nonlocal finite
+        buffer.extend(data.reshape(-1))
+        model_loss = fit_dynamics(
+            model, model_optimizer, buffer, cfg.baseline_model_steps_per_batch
+        )
+        for _ in range(iterations):
+            losses = update(
+                agent,
+                model,
+                mdp.reward,  # known r(s, a) = s
+                buffer,
+                mdp.horizon,
+                time_feature=cfg.time_feature,
+            )
+        step = stats.trajectories
+        values = {name: float(value) for name, value in losses.items()}
+        finite = finite and bool(np.all(np.isfinite(list(values.values()) + [model_loss])))
+        for name, value in values.items():
+            logger.log_scalar(f"loss/{name.removeprefix('loss_')}/{method}/seed{seed}", value, step)
+        logger.log_scalar(f"loss/model/{method}/seed{seed}", model_loss, step)
+        logger.log_scalar(f"train/return/{method}/seed{seed}", stats.train_return, step)
+        if stats.batches in points:
+            value = evaluate(cfg, mdp, agent.greedy, optimum, seed)
+            logger.log_scalar(f"eval/policy_return/{method}/seed{seed}", value, step)
+            history.append(
+                {"trajectories": step, method: value, "model_loss": model_loss, **values}
+            )
+
+    collect_and_train(
+        env,
+        agent.policy,
+        cfg.baseline_trajectories,
+        on_batch,
+        before_batch=before_batch,
+        progress=bar.update,
+    )
+    extra = (0.0,) if cfg.time_feature else ()
+    _, _, policy = greedy_policy_pieces(agent.logits_net, extra)
+    result = {"history": history, "policy_pieces": policy.num_pieces, "finite_losses": finite}
+    if method == "mbpo":
+        result["q_pieces"] = [f.num_pieces for f in from_relu_mlp(agent.critic_net(), extra)]
+    return result
+
+
 def _curves(runs: list[dict], key, sub=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Trajectories, mean and std over seeds of one curve."""
     xs = np.array([row["trajectories"] for row in runs[0]["history"]])
@@ -300,6 +391,10 @@ def plot_panels(results: dict, cfg: ToyBootsConfig, path: Path) -> plt.Figure:
         xs, mean, std = _curves(results["dqn"][width], "dqn")
         left.plot(xs, mean, label=f"DQN-{width}")
         left.fill_between(xs, mean - std, mean + std, alpha=0.2)
+    for method in cfg.baselines:
+        xs, mean, std = _curves(results[method], method)
+        left.plot(xs, mean, "-.", label=method.upper())
+        left.fill_between(xs, mean - std, mean + std, alpha=0.2)
     xs, mean, std = _curves(results["planning"], "planning")
     for axis in (left, right):
         axis.plot(xs, mean, "k--", label="model-based planning")
@@ -315,7 +410,7 @@ def plot_panels(results: dict, cfg: ToyBootsConfig, path: Path) -> plt.Figure:
         xs, mean, std = _curves(boots_runs, "boots", k)
         right.plot(xs, mean, label=f"BOOTS-DQN k = {k}")
         right.fill_between(xs, mean - std, mean + std, alpha=0.2)
-    left.set_title("DQN and model-based planning")
+    left.set_title("DQN, MBPO, SLBO and model-based planning")
     right.set_title(f"BOOTS-DQN (DQN-{cfg.boots_width}, learned model)")
     for axis in (left, right):
         axis.legend(fontsize=7)
@@ -359,6 +454,23 @@ def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
                 [r["history"][-1]["boots"][k] for r in runs],
             )
         )
+    settings = {
+        "mbpo": "SAC, policy/Q 512, M = k = G = 5",
+        "slbo": "PPO, policy/V 512, 5 PPO iterations",
+    }
+    for method in cfg.baselines:
+        runs = results[method]
+        extra = {"policy_pieces": [r["policy_pieces"] for r in runs]}
+        if method == "mbpo":
+            extra["q_pieces"] = [r["q_pieces"] for r in runs]
+        rows.append(
+            row(
+                method.upper(),
+                f"{settings[method]} ({cfg.baseline_trajectories} traj.)",
+                [r["history"][-1][method] for r in runs],
+                **extra,
+            )
+        )
     rows.append(
         row(
             "model-based planning",
@@ -396,6 +508,15 @@ def main(cfg: ToyBootsConfig) -> dict:
     """Run every agent for every seed; write PNG, JSON and markdown; return the summary."""
     if cfg.boots_width not in cfg.widths:
         raise ValueError(f"boots_width {cfg.boots_width} must be one of widths {cfg.widths}")
+    unknown = [b for b in cfg.baselines if b not in BASELINES]
+    if unknown or len(set(cfg.baselines)) != len(cfg.baselines):
+        raise ValueError(
+            f"baselines must be distinct names from {BASELINES}, got {cfg.baselines!r}"
+        )
+    if cfg.baseline_iterations_per_batch < 1:
+        raise ValueError(
+            f"baseline_iterations_per_batch must be >= 1, got {cfg.baseline_iterations_per_batch}"
+        )
     torch.set_num_threads(cfg.threads)
     start = time.perf_counter()
     output_dir = Path(cfg.output_dir)
@@ -409,8 +530,11 @@ def main(cfg: ToyBootsConfig) -> dict:
         "q_pieces": list(solution.stage(0).num_q_pieces),
         "policy_pieces": solution.num_policy_pieces,
     }
-    total = len(cfg.seeds) * (len(cfg.widths) * cfg.num_trajectories + cfg.mb_trajectories)
+    per_seed = len(cfg.widths) * cfg.num_trajectories + cfg.mb_trajectories
+    per_seed += len(cfg.baselines) * cfg.baseline_trajectories
+    total = len(cfg.seeds) * per_seed
     results: dict = {"dqn": {w: [] for w in cfg.widths}, "planning": []}
+    results.update({method: [] for method in cfg.baselines})
     with tqdm(total=total, desc="trajectories", mininterval=2.0) as bar:
         for seed in cfg.seeds:
             for width in cfg.widths:
@@ -420,6 +544,11 @@ def main(cfg: ToyBootsConfig) -> dict:
             results["planning"].append(
                 run_model_based_planning(cfg, mdp, optimum, seed, logger, bar)
             )
+            for method in cfg.baselines:
+                bar.set_postfix_str(f"seed {seed} {method.upper()}")
+                results[method].append(
+                    run_policy_optimisation(cfg, mdp, optimum, method, seed, logger, bar)
+                )
     rows = build_table(results, cfg, exact)
     figure = plot_panels(results, cfg, output_dir / "random_mdp.png")
     logger.experiment.add_figure("figures/random_mdp", figure, global_step=0)
@@ -436,6 +565,7 @@ def main(cfg: ToyBootsConfig) -> dict:
         "runs": {
             "dqn": {str(w): runs for w, runs in results["dqn"].items()},
             "planning": results["planning"],
+            **{method: results[method] for method in cfg.baselines},
         },
         "seconds": time.perf_counter() - start,
     }

@@ -26,6 +26,8 @@ def test_toy_boots_recipe_tiny_budget(tmp_path):
         ("DQN", "width 16"),
         ("BOOTS-DQN", "width 16, k = 1"),
         ("BOOTS-DQN", "width 16, k = 2"),
+        ("MBPO", "SAC, policy/Q 512, M = k = G = 5 (32 traj.)"),
+        ("SLBO", "PPO, policy/V 512, 5 PPO iterations (32 traj.)"),
         ("model-based planning", "k = remaining horizon (32 traj.)"),
     ]
     for row in written["table"]:
@@ -35,7 +37,14 @@ def test_toy_boots_recipe_tiny_budget(tmp_path):
     assert dqn_run["finite_losses"]
     assert all(np.isfinite(row["loss"]) for row in dqn_run["history"])
     assert len(dqn_run["q_pieces"]) == 2 and dqn_run["policy_pieces"] >= 1
-    assert "| BOOTS-DQN | width 16, k = 2 |" in (out / "table.md").read_text()
+    for method in ("mbpo", "slbo"):
+        run = summary["runs"][method][0]
+        assert run["finite_losses"] and run["policy_pieces"] >= 1
+        assert [row["trajectories"] for row in run["history"]] == [16, 32]
+    assert len(summary["runs"]["mbpo"][0]["q_pieces"]) == 2
+    table = (out / "table.md").read_text()
+    assert "| BOOTS-DQN | width 16, k = 2 |" in table
+    assert "| MBPO |" in table and "| SLBO |" in table
     events = EventAccumulator(str(next((tmp_path / "tb").rglob("events.out.tfevents.*")).parent))
     events.Reload()
     scalars = set(events.Tags()["scalars"])
@@ -48,6 +57,15 @@ def test_toy_boots_recipe_tiny_budget(tmp_path):
         "eval/planning_return/seed0",
         "loss/model/dqn16/seed0",
         "loss/model/planning/seed0",
+        "eval/policy_return/mbpo/seed0",
+        "eval/policy_return/slbo/seed0",
+        "loss/qvalue/mbpo/seed0",
+        "loss/actor/mbpo/seed0",
+        "loss/objective/slbo/seed0",
+        "loss/critic/slbo/seed0",
+        "loss/model/mbpo/seed0",
+        "loss/model/slbo/seed0",
+        "train/return/slbo/seed0",
     } <= scalars
     assert "figures/random_mdp" in events.Tags()["images"]
 
@@ -58,6 +76,10 @@ def test_toy_boots_config_errors():
         recipe.resolve_config(["budget=huge"])
     with pytest.raises(KeyError, match="valid keys here"):
         recipe.resolve_config(["widht=3"])
+    with pytest.raises(ValueError, match="baselines must be distinct names from"):
+        recipe.main(recipe.resolve_config(["budget=tiny", "baselines=mbpo,trpo"]))
+    off = recipe.resolve_config(["budget=tiny", "baselines="])
+    assert off.baselines == ()
     paper = recipe.resolve_config(["budget=paper", "seeds=0"])
     assert paper.num_trajectories == 1_000_000 and paper.widths[-1] == 2**14
     assert paper.seeds == (0,)

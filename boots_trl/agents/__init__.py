@@ -2,6 +2,28 @@
 
 from __future__ import annotations
 
+from boots_trl.agents.categorical import GreedyPolicy, make_categorical_actor
 from boots_trl.agents.dqn import DQNAgent, DQNConfig, make_dqn, toy_epsilon
+from boots_trl.agents.mbpo import MBPOAgent, MBPOConfig, make_mbpo, mbpo_iteration
+from boots_trl.agents.sac import SACAgent, SACConfig, make_sac
+from boots_trl.agents.slbo import SLBOAgent, SLBOConfig, make_slbo, slbo_iteration
 
-__all__ = ["DQNAgent", "DQNConfig", "make_dqn", "toy_epsilon"]
+__all__ = [
+    "DQNAgent",
+    "DQNConfig",
+    "GreedyPolicy",
+    "MBPOAgent",
+    "MBPOConfig",
+    "SACAgent",
+    "SACConfig",
+    "SLBOAgent",
+    "SLBOConfig",
+    "make_categorical_actor",
+    "make_dqn",
+    "make_mbpo",
+    "make_sac",
+    "make_slbo",
+    "mbpo_iteration",
+    "slbo_iteration",
+    "toy_epsilon",
+]

@@ -44,9 +44,14 @@ class DQNAgent:
     optimizer: torch.optim.Optimizer
 
 
-def toy_epsilon(episode: int | float) -> float:
-    """`app:implement_toy`: ``eps = 0.01 + 0.89 exp(-t / 200)`` at the ``t``-th episode."""
-    return 0.01 + 0.89 * math.exp(-float(episode) / 200.0)
+def toy_epsilon(episode: int | float, decay: float = 200.0) -> float:
+    """`app:implement_toy`: ``eps = 0.01 + 0.89 exp(-t / decay)`` at the ``t``-th episode.
+
+    ``decay`` is 200 for DQN (and BOOTS, model-based planning, MBPO) and 20000 for SLBO.
+    """
+    if decay <= 0:
+        raise ValueError(f"epsilon decay must be > 0, got {decay}")
+    return 0.01 + 0.89 * math.exp(-float(episode) / decay)
 
 
 def make_dqn(
