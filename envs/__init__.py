@@ -21,6 +21,7 @@ _MUJOCO_NAMES = (
     "OracleDynamics",
     "make_mujoco_env",
     "make_planning_gym_env",
+    "position_indices",
     "reward_fn",
     "termination_fn",
 )

@@ -38,6 +38,7 @@ from torchrl.envs import DoubleToFloat, GymWrapper, RewardSum, StepCounter, Tran
 from boots_trl.keys import ACTION, NEXT, OBSERVATION, SIM_STATE
 
 __all__ = [
+    "position_indices",
     "LAYOUTS",
     "MUJOCO_ENV_NAMES",
     "SIM_STATE",
@@ -182,6 +183,21 @@ class _PlanningObservation(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         return self.current(obs), reward, terminated, truncated, info
+
+
+def position_indices(name: str) -> tuple[int, ...]:
+    """Observation entries holding absolute positions (x; y for Ant/Humanoid; the appended x).
+
+    gymnasium's default observation leaves these out because good behaviour does not depend on
+    where the robot is; we keep them for the reward of (s, a, s'), and agents that should be
+    blind to them (SAC's policy and critics) drop these entries from their input.
+    """
+    layout = _layout(name)
+    planar = name.removesuffix("-v5") in ("Ant", "Humanoid")
+    indices = [0, 1] if planar else [0]
+    if layout.extra_x is not None:
+        indices.append(layout.forward_x)
+    return tuple(indices)
 
 
 def make_planning_gym_env(name: str, **kw) -> gym.Env:

@@ -19,6 +19,7 @@ newest one; the interrupted episode restarts from a reset (env state is not save
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import math
 import sys
@@ -41,6 +42,7 @@ from boots_trl.envs import (
     MUJOCO_ENV_NAMES,
     OracleDynamics,
     make_mujoco_env,
+    position_indices,
     reward_fn,
     termination_fn,
 )
@@ -81,6 +83,9 @@ class SacBootsConfig:
     model: DynamicsConfig = field(default_factory=DynamicsConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     checkpoint_interval: int = 10_000  # env steps between checkpoints (and one at the end)
+    # actor and critics ignore absolute positions (gymnasium's default observation has none;
+    # the x kept for the reward would otherwise be an unbounded, irrelevant input)
+    position_blind_agent: bool = True
     run_dir: str = "outputs/sac_boots"  # checkpoints/ and tb/ go below
     exp_name: str = "sac_boots"
     resume: bool = False
@@ -165,7 +170,10 @@ def main(cfg: SacBootsConfig) -> dict:
     run_dir = Path(cfg.run_dir)
     env = make_mujoco_env(name, sim_state=False, max_episode_steps=cfg.max_episode_steps)
     eval_env = make_mujoco_env(name, sim_state=False, max_episode_steps=cfg.eval.max_steps)
-    agent = make_sac(env, cfg.sac)
+    sac_cfg = cfg.sac
+    if cfg.position_blind_agent:
+        sac_cfg = dataclasses.replace(sac_cfg, ignored_observation_indices=position_indices(name))
+    agent = make_sac(env, sac_cfg)
     obs_dim = int(env.observation_spec[keys.OBSERVATION].shape[-1])
     act_dim = int(env.full_action_spec[keys.ACTION].shape[-1])
     model = DeltaMLPDynamics(obs_dim, act_dim, cfg.model.cells)

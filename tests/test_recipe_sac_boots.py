@@ -8,9 +8,10 @@ import pytest
 import torch
 from conftest import load_recipe
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+from tensordict import TensorDict
 
 from boots_trl.agents.sac import SACConfig, make_sac
-from boots_trl.envs import make_mujoco_env
+from boots_trl.envs import make_mujoco_env, position_indices
 
 torch.set_num_threads(1)
 
@@ -87,3 +88,33 @@ def test_sac_boots_config_errors():
         recipe.resolve_config(["sac.loss_function=huber"])
     cfg = recipe.resolve_config(["preset=hopper", "seed=3"])
     assert cfg.env == "Hopper" and cfg.seed == 3 and cfg.sac.batch_size == 256
+
+
+def test_sac_networks_are_blind_to_absolute_position():
+    """With the position entries ignored, moving the robot along x changes no action or Q."""
+    env = make_mujoco_env("Ant", sim_state=False)
+    ignored = position_indices("Ant")
+    assert ignored == (0, 1, 107)
+    agent = make_sac(
+        env, SACConfig(actor_cells=(16,), qvalue_cells=(16,), ignored_observation_indices=ignored)
+    )
+    obs = torch.randn(5, 108)
+    moved = obs.clone()
+    moved[:, list(ignored)] += torch.randn(5, 3) * 100
+    action = torch.rand(5, 8) * 2 - 1
+    td = TensorDict({"observation": obs, "action": action}, [5])
+    td_moved = TensorDict({"observation": moved, "action": action}, [5])
+    loc = agent.actor.get_dist(td.clone()).loc
+    loc_moved = agent.actor.get_dist(td_moved.clone()).loc
+    torch.testing.assert_close(loc, loc_moved)
+    for critic in agent.qvalues:
+        torch.testing.assert_close(
+            critic(td.clone())["state_action_value"], critic(td_moved.clone())["state_action_value"]
+        )
+    # the other entries still matter
+    changed = obs.clone()
+    changed[:, 5] += 1.0
+    td_changed = TensorDict({"observation": changed, "action": action}, [5])
+    assert not torch.allclose(loc, agent.actor.get_dist(td_changed).loc)
+    with pytest.raises(ValueError, match="out of range"):
+        make_sac(env, SACConfig(ignored_observation_indices=(500,)))

@@ -36,6 +36,9 @@ class SACConfig:
     target_entropy: str = "auto"  # "auto" = -dim(A), or a number as text
     loss_function: str = "l2"  # 0.5 * MSE on both critics, as the authors
     deactivate_vmap: bool = False  # set true if vmap breaks a stochastic module (pytorch/rl)
+    # observation entries the actor and critics do not see (e.g. absolute x: see
+    # `boots_trl.envs.position_indices`); the planner still passes full observations
+    ignored_observation_indices: tuple[int, ...] = ()
 
     def validate(self) -> None:
         """Raise ``ValueError`` on out-of-range settings."""
@@ -50,6 +53,10 @@ class SACConfig:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
+        if any(i < 0 for i in self.ignored_observation_indices):
+            raise ValueError(
+                f"ignored_observation_indices must be >= 0, got {self.ignored_observation_indices}"
+            )
         if not self.actor_cells or not self.qvalue_cells:
             raise ValueError("actor_cells and qvalue_cells need at least one hidden layer")
         if self.target_entropy != "auto":
@@ -107,10 +114,18 @@ def make_sac(
         )
     obs_dim = int(observation_spec[observation_key].shape[-1])
     act_dim = int(action_spec.shape[-1])
+    ignored = set(cfg.ignored_observation_indices)
+    if ignored and max(ignored) >= obs_dim:
+        raise ValueError(
+            f"ignored_observation_indices {sorted(ignored)} out of range for observations of "
+            f"size {obs_dim}"
+        )
+    kept = [i for i in range(obs_dim) if i not in ignored]
 
     actor_net = torch.nn.Sequential(
+        SelectFeatures(kept, obs_dim),
         MLP(
-            in_features=obs_dim,
+            in_features=len(kept),
             out_features=2 * act_dim,
             num_cells=list(cfg.actor_cells),
             activation_class=torch.nn.ReLU,
@@ -132,11 +147,14 @@ def make_sac(
         return_log_prob=False,
     )
     qvalue = ValueOperator(
-        MLP(
-            in_features=obs_dim + act_dim,
-            out_features=1,
-            num_cells=list(cfg.qvalue_cells),
-            activation_class=torch.nn.ReLU,
+        CriticNet(
+            SelectFeatures(kept, obs_dim),
+            MLP(
+                in_features=len(kept) + act_dim,
+                out_features=1,
+                num_cells=list(cfg.qvalue_cells),
+                activation_class=torch.nn.ReLU,
+            ),
         ),
         in_keys=[observation_key, action_key],
         out_keys=[keys.STATE_ACTION_VALUE],
@@ -165,6 +183,29 @@ def make_sac(
     if not cfg.fixed_alpha:
         optimizers["alpha"] = torch.optim.Adam([loss.log_alpha], lr=cfg.lr)
     return SACAgent(actor, twin_critics(loss, qvalue), loss, target_updater, optimizers)
+
+
+class SelectFeatures(torch.nn.Module):
+    """Keep the observation entries ``kept`` (identity when nothing is dropped)."""
+
+    def __init__(self, kept: list[int], obs_dim: int) -> None:
+        super().__init__()
+        self.kept = None if len(kept) == obs_dim else list(kept)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return observation if self.kept is None else observation[..., self.kept]
+
+
+class CriticNet(torch.nn.Module):
+    """``Q(s, a) = mlp([select(s), a])``."""
+
+    def __init__(self, select: SelectFeatures, mlp: MLP) -> None:
+        super().__init__()
+        self.select = select
+        self.mlp = mlp
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.mlp(self.select(observation), action)
 
 
 def twin_critics(loss: SACLoss, qvalue: ValueOperator) -> list[TensorDictModule]:
