@@ -10,8 +10,6 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer
 
 from boots_trl.models import DeltaMLPDynamics, RunningNormalizer, fit_dynamics_model
 
-torch.set_num_threads(1)
-
 
 def test_running_normalizer_matches_numpy_over_uneven_batches():
     generator = np.random.default_rng(0)

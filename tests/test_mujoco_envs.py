@@ -25,14 +25,6 @@ FLOAT32_REWARD_ATOL = 1e-4
 FLOAT64_ATOL = 1e-5
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def _float64_transitions(name: str, num: int = 2000, seed: int = 0) -> dict[str, np.ndarray]:
     """Half uniform-random actions, half a noisy random-walk policy with state perturbations."""
     env = make_planning_gym_env(name)

@@ -40,16 +40,6 @@ from boots_trl.piecewise import (
 BATCH_SIZES = [None, [4], (2, 3)]
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    """One intra-op thread: on the shared 2-core machines the [1e5]-batch Monte-Carlo runs took
-    ~10 s with 2 threads under load and ~0.4 s with 1 (thread contention, not work)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 @pytest.fixture(scope="module")
 def mdp():
     return paper_semi_rand_mdp()

@@ -13,8 +13,6 @@ from tensordict import TensorDict
 from boots_trl.agents.sac import SACConfig, make_sac
 from boots_trl.envs import make_mujoco_env, position_indices
 
-torch.set_num_threads(1)
-
 
 def _scalars(log_dir) -> dict[str, list[int]]:
     events = EventAccumulator(str(log_dir))

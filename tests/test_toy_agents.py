@@ -16,14 +16,6 @@ from boots_trl.planners import BootsPlanner
 from boots_trl.training import collect_and_train, evaluate_return, make_replay_buffer
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def test_toy_epsilon_schedule():
     assert toy_epsilon(0) == pytest.approx(0.9)
     assert toy_epsilon(200) == pytest.approx(0.01 + 0.89 / math.e)

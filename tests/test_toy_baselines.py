@@ -27,14 +27,6 @@ SMALL_MBPO = MBPOConfig(policy_width=16, value_width=16)
 SMALL_SLBO = SLBOConfig(policy_width=16, value_width=16, virtual_episodes=16, batch_size=40)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def _env_and_replay(seed: int = 0):
     mdp = paper_semi_rand_mdp()
     env = PiecewiseLinearMDPEnv(mdp, [8], seed=seed)
