@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
+import sys
 import typing
 from collections.abc import Sequence
+from pathlib import Path
+from types import ModuleType
 from typing import Any, TypeVar
 
 ConfigT = TypeVar("ConfigT")
@@ -93,3 +97,43 @@ def config_to_hparams(config: Any) -> dict[str, int | float | str | bool]:
 
     visit("", config_to_dict(config))
     return flat
+
+
+def config_from_dict(cls: type[ConfigT], data: dict) -> ConfigT:
+    """Rebuild the dataclass ``cls`` from :func:`config_to_dict` output (missing keys: defaults).
+
+    Unknown keys raise ``KeyError`` (a config written by a newer version, or a typo).
+    """
+    hints = _field_types(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise KeyError(f"unknown config keys {sorted(unknown)} for {cls.__name__}; valid: {names}")
+    kwargs = {}
+    for name, value in data.items():
+        kind = hints[name]
+        if dataclasses.is_dataclass(kind):
+            value = config_from_dict(kind, value)
+        elif typing.get_origin(kind) is tuple:
+            value = tuple(value)
+        kwargs[name] = value
+    return cls(**kwargs)
+
+
+def import_script(path: str | Path) -> ModuleType:
+    """Import the script ``path`` (a recipe) as module ``recipes_<stem>``, once per process."""
+    path = Path(path)
+    name = f"recipes_{path.stem}"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or not path.is_file():
+        raise FileNotFoundError(f"no recipe script at {path}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses resolve annotations through sys.modules
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    return module

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from boots_trl.envs.model_env import LearnedModelEnv
 from boots_trl.envs.piecewise_env import PiecewiseLinearMDPEnv
 from boots_trl.envs.piecewise_mdp import (
     PiecewiseLinearMDP,
@@ -37,6 +38,7 @@ def __getattr__(name: str):
 
 __all__ = [
     *_MUJOCO_NAMES,
+    "LearnedModelEnv",
     "PiecewiseLinearMDP",
     "PiecewiseLinearMDPEnv",
     "expressivity_mdp",

@@ -20,7 +20,7 @@ newest one; the interrupted episode restarts from a reset (env state is not save
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
+import json
 import math
 import sys
 import time
@@ -28,16 +28,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
+from tensordict import TensorDictBase
 from torchrl.checkpoint import Checkpoint, GlobalRNGState, RunCheckpointer
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer
-from torchrl.envs import ExplorationType, set_exploration_type
+from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 from torchrl.record.loggers import TensorboardLogger
 from tqdm import tqdm
 
 from boots_trl import keys
 from boots_trl.agents.sac import SACAgent, SACConfig, make_sac
-from boots_trl.config import apply_overrides, config_to_dict, config_to_hparams
+from boots_trl.config import (
+    apply_overrides,
+    config_from_dict,
+    config_to_dict,
+    config_to_hparams,
+    import_script,
+)
 from boots_trl.envs import (
     MUJOCO_ENV_NAMES,
     OracleDynamics,
@@ -46,8 +53,9 @@ from boots_trl.envs import (
     reward_fn,
     termination_fn,
 )
-from boots_trl.models import DeltaMLPDynamics, DynamicsConfig, fit_dynamics_model
+from boots_trl.models import DynamicsConfig, fit_dynamics_model, make_dynamics_model
 from boots_trl.planners import BootsPlanner, CEMConfig
+from boots_trl.planners.functional import OBJECTIVES
 
 
 @dataclass(frozen=True)
@@ -64,6 +72,7 @@ class EvalConfig:
     num_candidates: int = 500
     num_iterations: int = 5
     num_elites: int = 50
+    objective: str = "paper"  # or "authors" (their coded off-by-one variant, docs/planner.md)
 
 
 @dataclass(frozen=True)
@@ -92,21 +101,23 @@ class SacBootsConfig:
     threads: int = 1
 
 
-def _presets() -> dict[str, list[str]]:
-    path = Path(__file__).resolve().parent / "configs" / "sac_presets.py"
-    spec = importlib.util.spec_from_file_location("sac_presets", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.PRESETS
+def load_presets(filename: str = "sac_presets.py") -> dict[str, list[str]]:
+    """``PRESETS`` of ``recipes/configs/<filename>``."""
+    return import_script(Path(__file__).resolve().parent / "configs" / filename).PRESETS
 
 
-def resolve_config(argv: list[str]) -> SacBootsConfig:
-    """Apply the ``preset=`` overrides first, then the command line's."""
-    presets = _presets()
-    base = apply_overrides(SacBootsConfig(), [a for a in argv if a.startswith("preset=")])
+def resolve_config(
+    argv: list[str],
+    config: SacBootsConfig | None = None,
+    presets_file: str = "sac_presets.py",
+    check=None,
+) -> SacBootsConfig:
+    """Apply the ``preset=`` overrides first, then the command line's; validate."""
+    presets = load_presets(presets_file)
+    base = apply_overrides(config or SacBootsConfig(), [a for a in argv if a.startswith("preset=")])
     if base.preset not in presets:
         raise ValueError(f"preset must be one of {sorted(presets)}, got {base.preset!r}")
-    return validate(apply_overrides(base, presets[base.preset] + list(argv)))
+    return (check or validate)(apply_overrides(base, presets[base.preset] + list(argv)))
 
 
 def validate(cfg: SacBootsConfig) -> SacBootsConfig:
@@ -121,7 +132,10 @@ def validate(cfg: SacBootsConfig) -> SacBootsConfig:
         raise ValueError(f"bad eval settings: {cfg.eval}")
     if cfg.updates_per_frame <= 0:
         raise ValueError(f"updates_per_frame must be > 0, got {cfg.updates_per_frame}")
+    if cfg.eval.objective not in OBJECTIVES:
+        raise ValueError(f"eval.objective must be one of {OBJECTIVES}, got {cfg.eval.objective!r}")
     cfg.sac.validate()
+    cfg.model.validate()
     return cfg
 
 
@@ -152,6 +166,7 @@ def make_planner(cfg: SacBootsConfig, env, agent: SACAgent, dynamics) -> BootsPl
         horizon=cfg.eval.horizon,
         gamma=cfg.sac.gamma,
         method="cem_noise",
+        objective=cfg.eval.objective,
         cem=CEMConfig(
             num_candidates=cfg.eval.num_candidates,
             num_iterations=cfg.eval.num_iterations,
@@ -161,11 +176,29 @@ def make_planner(cfg: SacBootsConfig, env, agent: SACAgent, dynamics) -> BootsPl
     )
 
 
-def main(cfg: SacBootsConfig) -> dict:
-    """Train SAC, evaluate SAC and BOOTS-SAC periodically; return the summary."""
-    cfg = validate(cfg)
-    torch.set_num_threads(cfg.threads)
-    torch.manual_seed(cfg.seed)
+CONFIG_CLASS = SacBootsConfig
+CONFIG_FILE = "config.json"  # the resolved config, written into run_dir by every run
+
+
+@dataclass
+class Run:
+    """Everything a training run holds (and its checkpoint saves)."""
+
+    cfg: SacBootsConfig
+    env: EnvBase
+    eval_env: EnvBase
+    agent: SACAgent
+    model: torch.nn.Module
+    model_optimizer: torch.optim.Optimizer
+    buffer: ReplayBuffer
+    state: dict
+    runner: RunCheckpointer
+    resumed: bool
+    update_credit: float = 0.0  # fractional updates carried between batches (UTD != 1)
+
+
+def build_run(cfg: SacBootsConfig) -> Run:
+    """Envs, agent, model, buffer and checkpointer; restores the newest checkpoint on resume."""
     name = cfg.env.removesuffix("-v5")
     run_dir = Path(cfg.run_dir)
     env = make_mujoco_env(name, sim_state=False, max_episode_steps=cfg.max_episode_steps)
@@ -176,11 +209,11 @@ def main(cfg: SacBootsConfig) -> dict:
     agent = make_sac(env, sac_cfg)
     obs_dim = int(env.observation_spec[keys.OBSERVATION].shape[-1])
     act_dim = int(env.full_action_spec[keys.ACTION].shape[-1])
-    model = DeltaMLPDynamics(obs_dim, act_dim, cfg.model.cells)
+    model = make_dynamics_model(cfg.model, obs_dim, act_dim)
     model_optimizer = torch.optim.Adam(
         model.parameters(), lr=cfg.model.lr, weight_decay=cfg.model.weight_decay
     )
-    buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.sac.batch_size)
+    buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size))  # sample(n) says n
     state = {"frames": 0, "updates": 0, "evals": 0, "episodes": 0}
     checkpoint = Checkpoint(
         loss=agent.loss,
@@ -192,13 +225,77 @@ def main(cfg: SacBootsConfig) -> dict:
         **{f"optimizer_{k}": opt for k, opt in agent.optimizers.items()},
     )
     checkpoints = run_dir / "checkpoints"
+    if cfg.resume and not checkpoints.is_dir():
+        raise FileNotFoundError(f"resume=true but {checkpoints} does not exist")
     runner = RunCheckpointer(
         checkpoint,
         directory=checkpoints,
         interval=cfg.checkpoint_interval,
         resume_path=checkpoints if cfg.resume else None,
     )
-    resumed = runner.restore()
+    resumed = bool(runner.restore())
+    return Run(cfg, env, eval_env, agent, model, model_optimizer, buffer, state, runner, resumed)
+
+
+def save_config(cfg: SacBootsConfig, recipe: str) -> None:
+    """Write ``run_dir/config.json`` (read back by :func:`load_config`, e.g. by the ablation)."""
+    run_dir = Path(cfg.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    payload = {"recipe": recipe, "config": config_to_dict(cfg)}
+    (run_dir / CONFIG_FILE).write_text(json.dumps(payload, indent=1))
+
+
+def load_run(run_dir: str | Path, recipes: dict[str, type]) -> Run:
+    """Rebuild a finished or interrupted run from ``run_dir`` (config.json + newest checkpoint).
+
+    ``recipes`` maps the recipe name stored in config.json to ``(config class, build function)``.
+    """
+    path = Path(run_dir) / CONFIG_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found: is {run_dir} a sac_boots / mbsac_boots run?")
+    payload = json.loads(path.read_text())
+    if payload["recipe"] not in recipes:
+        raise ValueError(f"{path} names recipe {payload['recipe']!r}; known: {sorted(recipes)}")
+    config_class, build = recipes[payload["recipe"]]
+    cfg = config_from_dict(config_class, payload["config"])
+    cfg = dataclasses.replace(cfg, run_dir=str(run_dir), resume=True)
+    run = build(cfg)
+    if not run.resumed:
+        raise FileNotFoundError(f"no checkpoint under {Path(run_dir) / 'checkpoints'}")
+    return run
+
+
+def sac_update(run: Run, data) -> TensorDictBase | None:
+    """UTD ``updates_per_frame`` SAC updates on replay samples after a collected batch."""
+    run.update_credit += data.numel() * run.cfg.updates_per_frame
+    losses = None
+    while run.update_credit >= 1.0:
+        losses = run.agent.update(run.buffer.sample(run.cfg.sac.batch_size))
+        run.update_credit -= 1.0
+        run.state["updates"] += 1
+    return losses
+
+
+def main(cfg: SacBootsConfig) -> dict:
+    """Train SAC, evaluate SAC and BOOTS-SAC periodically; return the summary."""
+    cfg = validate(cfg)
+    return train(cfg, build_run, sac_update, recipe="sac_boots")
+
+
+def train(cfg, build, update, *, recipe: str, before_updates=None) -> dict:
+    """The shared loop: collect, ``update(run, batch)`` after the warm-up, evaluate, checkpoint.
+
+    ``before_updates(run, logger)`` runs once when the random warm-up ends (MBSAC's model
+    pretraining).
+    """
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    name = cfg.env.removesuffix("-v5")
+    run_dir = Path(cfg.run_dir)
+    run = build(cfg)
+    env, eval_env, agent, state, runner = run.env, run.eval_env, run.agent, run.state, run.runner
+    resumed = run.resumed
+    save_config(cfg, recipe)
     start_frames = state["frames"]
     logger = TensorboardLogger(exp_name=cfg.exp_name, log_dir=str(run_dir / "tb"))
     if not resumed:
@@ -222,12 +319,11 @@ def main(cfg: SacBootsConfig) -> dict:
         exploration_type=ExplorationType.RANDOM,
         auto_register_policy_transforms=False,
     )
-    update_credit = 0.0
     bar = tqdm(total=cfg.total_frames, initial=start_frames, desc="env steps", mininterval=2.0)
     try:
         for data in collector:
             data = data.reshape(-1).exclude("loc", "scale")
-            buffer.extend(data)
+            run.buffer.extend(data)
             state["frames"] += data.numel()
             frames = state["frames"]
             bar.update(data.numel())
@@ -236,13 +332,12 @@ def main(cfg: SacBootsConfig) -> dict:
                 episode_return = data[keys.NEXT, "episode_reward"][done].mean()
                 state["episodes"] += int(done.sum())
                 logger.log_scalar("train/return", float(episode_return), frames)
+            warm = frames >= cfg.init_random_frames
+            if warm and before_updates is not None and not state.get("warmed_up", False):
+                before_updates(run, logger)  # on the random warm-up data only
+                state["warmed_up"] = True
             if frames > cfg.init_random_frames:
-                update_credit += data.numel() * cfg.updates_per_frame
-                losses = None
-                while update_credit >= 1.0:
-                    losses = agent.update(buffer.sample())
-                    update_credit -= 1.0
-                    state["updates"] += 1
+                losses = update(run, data)
                 if losses is not None:
                     for key in loss_log:
                         loss_log[key].append(float(losses[f"loss_{key}"]))
@@ -251,11 +346,7 @@ def main(cfg: SacBootsConfig) -> dict:
                     bar.set_postfix_str(f"q {loss_log['qvalue'][-1]:.3g}", refresh=False)
             if frames // cfg.eval.interval > state["evals"]:
                 state["evals"] = frames // cfg.eval.interval
-                history.append(
-                    run_evaluation(
-                        cfg, eval_env, agent, model, model_optimizer, buffer, oracle, logger, frames
-                    )
-                )
+                history.append(run_evaluation(run, oracle, logger, frames))
             runner.save(frames)
     finally:
         collector.shutdown()
@@ -274,12 +365,13 @@ def main(cfg: SacBootsConfig) -> dict:
         "steps_per_second": (state["frames"] - start_frames) / seconds,
         "config": config_to_dict(cfg),
         "resumed": resumed,
-        "replay_size": len(buffer),
+        "replay_size": len(run.buffer),
     }
 
 
-def run_evaluation(cfg, eval_env, agent, model, model_optimizer, buffer, oracle, logger, step):
+def run_evaluation(run: Run, oracle, logger, step: int) -> dict:
     """Deterministic / stochastic SAC and BOOTS-SAC (learned model, optionally oracle)."""
+    cfg, eval_env, agent, model = run.cfg, run.eval_env, run.agent, run.model
     row: dict = {"frames": step}
     row["policy_return"], _ = evaluate(
         eval_env, agent.actor, cfg.eval.episodes, cfg.eval.max_steps, ExplorationType.DETERMINISTIC
@@ -292,16 +384,18 @@ def run_evaluation(cfg, eval_env, agent, model, model_optimizer, buffer, oracle,
     if cfg.eval.boots:
         fit = fit_dynamics_model(
             model,
-            buffer,
+            run.buffer,
             cfg.model.steps_per_fit,
             cfg.model.batch_size,
-            optimizer=model_optimizer,
+            optimizer=run.model_optimizer,
             validation_fraction=cfg.model.validation_fraction,
             grad_clip=cfg.model.grad_clip,
+            loss=cfg.model.loss,
         )
-        row.update(model_train_mse=fit["train_mse"], model_val_mse=fit["val_mse"])
+        row.update(model_train_loss=fit["train_loss"], model_val_mse=fit["val_mse"])
         logger.log_scalar("model/val_mse", fit["val_mse"], step)
-        logger.log_scalar("model/train_mse", fit["train_mse"], step)
+        if cfg.model.steps_per_fit:
+            logger.log_scalar("model/train_loss", fit["train_loss"], step)
         variants = [("boots", model)]
         if oracle is not None:
             variants.append(("boots_oracle", lambda obs, action: oracle(obs, action)[0]))

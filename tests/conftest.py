@@ -2,24 +2,20 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 from types import ModuleType
 
 import pytest
 import torch
 
+from boots_trl.config import import_script
+
 RECIPES = Path(__file__).resolve().parents[1] / "recipes"
 
 
 def load_recipe(name: str) -> ModuleType:
     """Import ``recipes/<name>.py`` (recipes are scripts, not an installed package)."""
-    spec = importlib.util.spec_from_file_location(f"recipes_{name}", RECIPES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve annotations through sys.modules
-    spec.loader.exec_module(module)
-    return module
+    return import_script(RECIPES / f"{name}.py")
 
 
 @pytest.fixture(autouse=True)

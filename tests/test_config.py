@@ -51,3 +51,32 @@ def test_overrides_coerce_types_and_nest():
 def test_bad_overrides_raise_named_errors(override, error, message):
     with pytest.raises(error, match=message):
         apply_overrides(Outer(), [override])
+
+
+def test_config_round_trips_through_json_and_rejects_unknown_keys():
+    import json
+
+    from boots_trl.config import config_from_dict, config_to_dict
+
+    cfg = apply_overrides(Outer(), ["seed=3", "horizons=4,8", "inner.width=64"])
+    back = config_from_dict(Outer, json.loads(json.dumps(config_to_dict(cfg))))
+    assert back == cfg and isinstance(back.horizons, tuple)
+    assert config_from_dict(Outer, {"seed": 5}) == Outer(seed=5)  # missing keys keep defaults
+    with pytest.raises(KeyError, match="unknown config keys"):
+        config_from_dict(Outer, {"sede": 5})
+
+
+def test_sac_run_loads_back_from_its_directory(tmp_path):
+    from conftest import load_recipe
+
+    recipe = load_recipe("sac_boots")
+    run_dir = tmp_path / "run"
+    cfg = recipe.resolve_config(["preset=smoke", f"run_dir={run_dir}", "eval.boots=false"])
+    recipe.main(cfg)
+    run = recipe.load_run(run_dir, {"sac_boots": (recipe.CONFIG_CLASS, recipe.build_run)})
+    assert run.resumed and run.state["frames"] == 200 and len(run.buffer) == 200
+    import dataclasses
+
+    assert run.cfg == dataclasses.replace(cfg, resume=True)
+    with pytest.raises(FileNotFoundError, match="config.json"):
+        recipe.load_run(tmp_path, {})

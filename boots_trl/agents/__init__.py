@@ -5,6 +5,7 @@ from __future__ import annotations
 from boots_trl.agents.categorical import GreedyPolicy, make_categorical_actor
 from boots_trl.agents.dqn import DQNAgent, DQNConfig, make_dqn, toy_epsilon
 from boots_trl.agents.mbpo import MBPOAgent, MBPOConfig, make_mbpo, mbpo_iteration
+from boots_trl.agents.mbsac import MBSACConfig, imagine, mbsac_batch, mbsac_update
 from boots_trl.agents.sac import SACAgent, SACConfig, make_sac
 from boots_trl.agents.slbo import SLBOAgent, SLBOConfig, make_slbo, slbo_iteration
 
@@ -12,8 +13,10 @@ __all__ = [
     "DQNAgent",
     "DQNConfig",
     "GreedyPolicy",
+    "imagine",
     "MBPOAgent",
     "MBPOConfig",
+    "MBSACConfig",
     "SACAgent",
     "SACConfig",
     "SLBOAgent",
@@ -23,6 +26,8 @@ __all__ = [
     "make_mbpo",
     "make_sac",
     "make_slbo",
+    "mbsac_batch",
+    "mbsac_update",
     "mbpo_iteration",
     "slbo_iteration",
     "toy_epsilon",

@@ -5,16 +5,26 @@ from __future__ import annotations
 from boots_trl.models.dynamics import (
     DeltaMLPDynamics,
     DynamicsConfig,
+    NormalizedDeltaDynamics,
     RunningNormalizer,
     fit_dynamics_model,
+    make_dynamics_model,
+    normalized_delta_loss,
 )
+from boots_trl.models.fixup import FixupBlock, FixupDynamics, FixupNet
 from boots_trl.models.toy import ToyDynamicsModel, fit_dynamics
 
 __all__ = [
     "DeltaMLPDynamics",
     "DynamicsConfig",
+    "FixupBlock",
+    "FixupDynamics",
+    "FixupNet",
+    "NormalizedDeltaDynamics",
     "RunningNormalizer",
     "ToyDynamicsModel",
     "fit_dynamics",
     "fit_dynamics_model",
+    "make_dynamics_model",
+    "normalized_delta_loss",
 ]

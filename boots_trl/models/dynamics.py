@@ -3,8 +3,10 @@
 ``s' = s + mean_d + std_d * f([norm(s), norm(a)])``: the network predicts the normalised state
 delta; running mean/std normalisers (buffers, so they are saved with ``state_dict``) for the
 state, the action and the delta are updated from the replay data, as in the authors' model.
-Departures from the authors: a plain ReLU MLP (their Fixup residual model is the MBSAC
-issue's), and a squared loss on the normalised delta (theirs: per-sample RMS, not squared).
+Two networks share that wrapper: :class:`DeltaMLPDynamics` (a plain ReLU MLP, BOOTS-SAC's
+default) and :class:`~boots_trl.models.fixup.FixupDynamics` (the authors' MBSAC model). Losses:
+``"mse"`` (squared, ours for BOOTS-SAC) or ``"rms"`` (the authors' per-sample root mean square
+of the normalised delta error, not squared).
 """
 
 from __future__ import annotations
@@ -65,11 +67,20 @@ class RunningNormalizer(torch.nn.Module):
         return self.mean.to(z.dtype) + self.std.to(z.dtype) * z
 
 
+MODEL_KINDS = ("mlp", "fixup")
+LOSSES = ("mse", "rms")
+
+
 @dataclass(frozen=True)
 class DynamicsConfig:
     """Model and fitting settings (the authors: lr 1e-3, batch 64, weight decay 1e-5)."""
 
-    cells: tuple[int, ...] = (200, 200, 200, 200)
+    kind: str = "mlp"  # "mlp" (cells) or "fixup" (the authors' residual model)
+    cells: tuple[int, ...] = (200, 200, 200, 200)  # mlp hidden layers
+    fixup_units: int = 200  # fixup width (authors: 200 HalfCheetah/Walker2d, 500 Ant/Humanoid)
+    fixup_blocks: int = 2  # fixup residual blocks (authors: 2 / 1)
+    normalize_action: bool = True  # the authors feed clip(a, -1, 1) unnormalised (fixup preset)
+    loss: str = "mse"  # "mse" or "rms" (authors)
     lr: float = 1e-3
     weight_decay: float = 1e-5
     batch_size: int = 256
@@ -77,19 +88,39 @@ class DynamicsConfig:
     validation_fraction: float = 0.1
     grad_clip: float = 1000.0
 
+    def validate(self) -> None:
+        """Raise ``ValueError`` on out-of-range settings."""
+        if self.kind not in MODEL_KINDS:
+            raise ValueError(f"model.kind must be one of {MODEL_KINDS}, got {self.kind!r}")
+        if self.loss not in LOSSES:
+            raise ValueError(f"model.loss must be one of {LOSSES}, got {self.loss!r}")
+        if self.kind == "mlp" and not self.cells:
+            raise ValueError("model.cells needs at least one hidden layer")
+        if self.fixup_units < 1 or self.fixup_blocks < 0:
+            raise ValueError(
+                f"model.fixup_units must be >= 1 and fixup_blocks >= 0, got "
+                f"{self.fixup_units}, {self.fixup_blocks}"
+            )
+        for name in ("lr", "batch_size"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"model.{name} must be > 0, got {getattr(self, name)}")
+        if self.steps_per_fit < 0 or not 0.0 <= self.validation_fraction < 1.0:
+            raise ValueError(
+                f"model.steps_per_fit must be >= 0 and validation_fraction in [0, 1), got "
+                f"{self.steps_per_fit}, {self.validation_fraction}"
+            )
 
-class DeltaMLPDynamics(torch.nn.Module):
-    """``(obs [*B, d], action [*B, m]) -> next_obs [*B, d]`` via the normalised delta."""
 
-    def __init__(self, obs_dim: int, action_dim: int, cells: tuple[int, ...] = (200,) * 4):
+class NormalizedDeltaDynamics(torch.nn.Module):
+    """``(obs [*B, d], action [*B, m]) -> next_obs [*B, d]`` via ``net``'s normalised delta."""
+
+    def __init__(
+        self, obs_dim: int, action_dim: int, net: torch.nn.Module, normalize_action: bool = True
+    ) -> None:
         super().__init__()
         self.obs_dim, self.action_dim = obs_dim, action_dim
-        self.net = MLP(
-            in_features=obs_dim + action_dim,
-            out_features=obs_dim,
-            num_cells=list(cells),
-            activation_class=torch.nn.ReLU,
-        )
+        self.net = net
+        self.normalize_action = normalize_action
         self.obs_norm = RunningNormalizer(obs_dim)
         self.action_norm = RunningNormalizer(action_dim)
         self.delta_norm = RunningNormalizer(obs_dim)
@@ -103,8 +134,10 @@ class DeltaMLPDynamics(torch.nn.Module):
 
     def predict_normalized_delta(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """The network output: the normalised delta ``(s' - s - mean_d) / std_d``."""
-        inputs = torch.cat([self.obs_norm.normalize(obs), self.action_norm.normalize(action)], -1)
-        return self.net(inputs)
+        action_in = (
+            self.action_norm.normalize(action) if self.normalize_action else action.clamp(-1, 1)
+        )
+        return self.net(torch.cat([self.obs_norm.normalize(obs), action_in], -1))
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Predicted next observation."""
@@ -116,6 +149,56 @@ class DeltaMLPDynamics(torch.nn.Module):
         return obs + self.delta_norm.denormalize(self.predict_normalized_delta(obs, action))
 
 
+class DeltaMLPDynamics(NormalizedDeltaDynamics):
+    """The delta model with a plain ReLU MLP (``cells`` hidden layers)."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        cells: tuple[int, ...] = (200,) * 4,
+        normalize_action: bool = True,
+    ) -> None:
+        net = MLP(
+            in_features=obs_dim + action_dim,
+            out_features=obs_dim,
+            num_cells=list(cells),
+            activation_class=torch.nn.ReLU,
+        )
+        super().__init__(obs_dim, action_dim, net, normalize_action)
+
+
+def make_dynamics_model(
+    cfg: DynamicsConfig, obs_dim: int, action_dim: int
+) -> NormalizedDeltaDynamics:
+    """The model ``cfg.kind`` names."""
+    cfg.validate()
+    if cfg.kind == "fixup":
+        from boots_trl.models.fixup import FixupDynamics
+
+        return FixupDynamics(
+            obs_dim, action_dim, cfg.fixup_units, cfg.fixup_blocks, cfg.normalize_action
+        )
+    return DeltaMLPDynamics(obs_dim, action_dim, cfg.cells, cfg.normalize_action)
+
+
+def normalized_delta_loss(
+    model: NormalizedDeltaDynamics,
+    obs: torch.Tensor,
+    action: torch.Tensor,
+    next_obs: torch.Tensor,
+    kind: str = "mse",
+) -> torch.Tensor:
+    """Batch mean of the normalised-delta error: squared (``"mse"``) or per-sample RMS (authors)."""
+    target = model.delta_norm.normalize(next_obs - obs)
+    error = (model.predict_normalized_delta(obs, action) - target).pow(2).mean(-1)
+    if kind == "rms":
+        return (error + 1e-12).sqrt().mean()
+    if kind == "mse":
+        return error.mean()
+    raise ValueError(f"loss must be one of {LOSSES}, got {kind!r}")
+
+
 def _is_validation(index: torch.Tensor, fraction: float) -> torch.Tensor:
     """A fixed hash split of storage indices (stable as the buffer grows)."""
     if fraction <= 0:
@@ -124,7 +207,7 @@ def _is_validation(index: torch.Tensor, fraction: float) -> torch.Tensor:
 
 
 def fit_dynamics_model(
-    model: DeltaMLPDynamics,
+    model: NormalizedDeltaDynamics,
     replay_buffer: ReplayBuffer,
     steps: int,
     batch_size: int = 256,
@@ -132,17 +215,23 @@ def fit_dynamics_model(
     optimizer: torch.optim.Optimizer | None = None,
     validation_fraction: float = 0.1,
     grad_clip: float = 1000.0,
+    loss: str = "mse",
+    validate: bool = True,
     observation_key: str = keys.OBSERVATION,
     action_key: str = keys.ACTION,
     next_observation_key: tuple[str, str] = (keys.NEXT, keys.OBSERVATION),
     generator: torch.Generator | None = None,
 ) -> dict[str, float]:
-    """Fit ``model`` on the buffer's transitions (`alg:boots` step 3); returns train/val MSE.
+    """``steps`` Adam steps on the buffer's transitions (`alg:boots` step 3, `alg:mbsac`).
 
-    The normalisers first absorb the transitions added since the last fit (all of them when
+    The normalisers first absorb the transitions added since the last call (all of them when
     the buffer has not wrapped). A fixed ``validation_fraction`` of storage slots (a hash of
-    the index) is held out. MSE is on the normalised delta, averaged over dims.
+    the index) is held out. Trains on ``loss`` (``"mse"`` or the authors' ``"rms"``); returns
+    the last batch's ``train_loss`` and, if ``validate``, the validation MSE of the normalised
+    delta (``val_mse``, NaN otherwise) and its RMS (``val_rms``).
     """
+    if loss not in LOSSES:
+        raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
     if steps < 0 or batch_size < 1:
         raise ValueError(f"steps must be >= 0 and batch_size >= 1, got {steps}, {batch_size}")
     size = len(replay_buffer)
@@ -167,21 +256,23 @@ def fit_dynamics_model(
     if optimizer is None:
         optimizer = torch.optim.Adam(model.parameters(), lr=1e-3, weight_decay=1e-5)
 
-    def loss_on(idx: torch.Tensor) -> torch.Tensor:
-        target = model.delta_norm.normalize(next_obs[idx] - obs[idx])
-        return (model.predict_normalized_delta(obs[idx], action[idx]) - target).pow(2).mean()
+    def loss_on(idx: torch.Tensor, kind: str) -> torch.Tensor:
+        return normalized_delta_loss(model, obs[idx], action[idx], next_obs[idx], kind)
 
     model.train()
     train_loss = torch.tensor(float("nan"))
     for _ in range(steps):
         pick = torch.randint(len(train_index), (batch_size,), generator=generator)
-        loss = loss_on(train_index[pick])
+        batch_loss = loss_on(train_index[pick], loss)
         optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        batch_loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
         optimizer.step()
-        train_loss = loss.detach()
+        train_loss = batch_loss.detach()
     model.eval()
-    with torch.no_grad():
-        val = loss_on(val_index) if len(val_index) else torch.tensor(float("nan"))
-    return {"train_mse": float(train_loss), "val_mse": float(val)}
+    out = {"train_loss": float(train_loss), "val_mse": float("nan"), "val_rms": float("nan")}
+    if validate and len(val_index):
+        with torch.no_grad():
+            out["val_mse"] = float(loss_on(val_index, "mse"))
+            out["val_rms"] = float(loss_on(val_index, "rms"))
+    return out

@@ -1,0 +1,130 @@
+"""MBSAC (`alg:mbsac`): SAC on real transitions plus short imagined rollouts of a learned model.
+
+Per real env step, ``policy_updates_per_step`` times: ``model_updates_per_policy_update`` Adam
+steps of the dynamics model on real data, then one SAC update on ``real_batch_size`` real
+transitions + ``virtual_starts`` replay states rolled ``rollout_length`` steps through the model
+with the current stochastic policy (regenerated every update, no model buffer). The authors'
+numbers (``../shared/reference/official-code.md``): 64 + 64 x 3 = 256, 8 updates per step on
+HalfCheetah / Walker2d and 1 on Ant / Humanoid, model pretraining 10k steps on 10k random steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.data import ReplayBuffer
+from torchrl.envs import ExplorationType, set_exploration_type
+from torchrl.envs.utils import step_mdp
+
+from boots_trl import keys
+from boots_trl.agents.sac import SACAgent
+from boots_trl.envs.model_env import LearnedModelEnv
+from boots_trl.models.dynamics import DynamicsConfig, NormalizedDeltaDynamics, fit_dynamics_model
+
+# what SACLoss reads from a transition
+SAC_KEYS = (
+    keys.OBSERVATION,
+    keys.ACTION,
+    (keys.NEXT, keys.OBSERVATION),
+    (keys.NEXT, keys.REWARD),
+    (keys.NEXT, keys.DONE),
+    (keys.NEXT, keys.TERMINATED),
+)
+
+
+@dataclass(frozen=True)
+class MBSACConfig:
+    """MBSAC's schedule (defaults: the authors' HalfCheetah settings)."""
+
+    policy_updates_per_step: float = 8.0  # n_policy (fractions accumulate across steps)
+    model_updates_per_policy_update: int = 1  # n_model
+    real_batch_size: int = 64
+    virtual_starts: int = 64
+    rollout_length: int = 3
+    pretrain_steps: int = 10_000  # model Adam steps on the random warm-up data
+    virtual_terminations: bool = True  # termination_fn in imagination; the authors: never
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` on out-of-range settings."""
+        if self.policy_updates_per_step <= 0:
+            raise ValueError(
+                f"mbsac.policy_updates_per_step must be > 0, got {self.policy_updates_per_step}"
+            )
+        for name in ("model_updates_per_policy_update", "pretrain_steps", "rollout_length"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"mbsac.{name} must be >= 0, got {getattr(self, name)}")
+        if self.real_batch_size < 0 or self.virtual_starts < 0:
+            raise ValueError("mbsac.real_batch_size and mbsac.virtual_starts must be >= 0")
+        if self.real_batch_size + self.virtual_starts * self.rollout_length == 0:
+            raise ValueError("MBSAC batches would be empty: set real_batch_size or virtual_starts")
+
+
+@torch.no_grad()
+def imagine(
+    model_env: LearnedModelEnv,
+    policy: TensorDictModuleBase,
+    start_observation: torch.Tensor,
+    length: int,
+) -> TensorDictBase:
+    """``[N * length]`` imagined transitions from ``start_observation [N, d]`` (`alg:mbsac`).
+
+    Actions are sampled from the stochastic ``policy`` at each imagined state. Transitions after
+    an imagined termination (when the env reports them) are dropped.
+    """
+    start = TensorDict({keys.OBSERVATION: start_observation}, [start_observation.shape[0]])
+    td = model_env.reset(start)
+    steps = []
+    with set_exploration_type(ExplorationType.RANDOM):
+        for _ in range(length):
+            td = model_env.step(policy(td))
+            steps.append(td.select(*SAC_KEYS))
+            td = step_mdp(td, exclude_action=True)
+    rollout = torch.stack(steps, dim=1)  # [N, length]
+    done = rollout.get((keys.NEXT, keys.DONE)).squeeze(-1)
+    alive = torch.ones_like(done)
+    alive[:, 1:] = ~done[:, :-1].cumsum(1).bool()
+    return rollout[alive]
+
+
+def mbsac_batch(
+    replay_buffer: ReplayBuffer,
+    model_env: LearnedModelEnv,
+    policy: TensorDictModuleBase,
+    cfg: MBSACConfig,
+) -> TensorDictBase:
+    """One SAC batch: real transitions + imagined rollouts from real start states."""
+    parts = []
+    if cfg.real_batch_size:
+        parts.append(replay_buffer.sample(cfg.real_batch_size).select(*SAC_KEYS))
+    if cfg.virtual_starts and cfg.rollout_length:
+        starts = replay_buffer.sample(cfg.virtual_starts).get(keys.OBSERVATION)
+        parts.append(imagine(model_env, policy, starts, cfg.rollout_length))
+    return torch.cat(parts, 0)
+
+
+def mbsac_update(
+    agent: SACAgent,
+    model: NormalizedDeltaDynamics,
+    model_optimizer: torch.optim.Optimizer,
+    model_env: LearnedModelEnv,
+    replay_buffer: ReplayBuffer,
+    cfg: MBSACConfig,
+    model_cfg: DynamicsConfig,
+) -> TensorDictBase:
+    """``n_model`` model steps, then one SAC update on :func:`mbsac_batch`; SAC's losses."""
+    if cfg.model_updates_per_policy_update:
+        fit_dynamics_model(
+            model,
+            replay_buffer,
+            cfg.model_updates_per_policy_update,
+            model_cfg.batch_size,
+            optimizer=model_optimizer,
+            validation_fraction=model_cfg.validation_fraction,
+            grad_clip=model_cfg.grad_clip,
+            loss=model_cfg.loss,
+            validate=False,
+        )
+    return agent.update(mbsac_batch(replay_buffer, model_env, agent.actor, cfg))

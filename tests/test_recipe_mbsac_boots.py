@@ -1,0 +1,76 @@
+"""Smoke tests of recipes/mbsac_boots.py and recipes/boots_ablation.py on tiny budgets."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from conftest import load_recipe
+from test_recipe_sac_boots import _scalars
+
+
+def test_mbsac_boots_smoke_checkpoint_and_resume(tmp_path):
+    recipe = load_recipe("mbsac_boots")
+    run = tmp_path / "run"
+    first = recipe.main(recipe.resolve_config(["preset=smoke", f"run_dir={run}"]))
+    # 100 frames after the 100 random ones at 0.5 MBSAC updates per frame
+    assert first["frames"] == 200 and first["updates"] == 50 and first["finite_losses"]
+    (row,) = first["history"]
+    assert math.isfinite(row["boots_return"]) and math.isfinite(row["model_val_mse"])
+    config = json.loads((run / "config.json").read_text())
+    assert config["recipe"] == "mbsac_boots" and config["config"]["model"]["kind"] == "fixup"
+    assert config["config"]["sac"]["fixed_alpha"] and config["config"]["model"]["loss"] == "rms"
+
+    second = recipe.main(
+        recipe.resolve_config(["preset=smoke", f"run_dir={run}", "total_frames=300", "resume=true"])
+    )
+    assert second["resumed"] and second["start_frames"] == 200 and second["frames"] == 300
+    assert second["updates"] == 100 and second["replay_size"] == 300
+    scalars = _scalars(next((run / "tb").rglob("events.out.tfevents.*")).parent)
+    assert scalars["model/train_loss"] == [100]  # pretraining ran once, not again on resume
+    expected = {"eval/policy_return", "eval/boots_return", "loss/qvalue", "planner/ms_per_action"}
+    assert expected <= set(scalars)
+
+
+def test_mbsac_presets_follow_the_authors():
+    recipe = load_recipe("mbsac_boots")
+    humanoid = recipe.resolve_config(["preset=humanoid"])
+    assert humanoid.total_frames == 400_000 and humanoid.sac.alpha_init == 0.05
+    assert humanoid.mbsac.policy_updates_per_step == 1 and humanoid.model.fixup_units == 500
+    cheetah = recipe.resolve_config(["preset=halfcheetah"])
+    assert cheetah.mbsac.policy_updates_per_step == 8 and cheetah.model.fixup_blocks == 2
+    assert cheetah.sac.fixed_alpha and cheetah.sac.alpha_init == 0.2
+    with pytest.raises(ValueError, match="policy_updates_per_step"):
+        recipe.resolve_config(["mbsac.policy_updates_per_step=0"])
+
+
+def test_boots_ablation_on_a_smoke_run(tmp_path):
+    sac = load_recipe("sac_boots")
+    run = tmp_path / "sac"
+    sac.main(sac.resolve_config(["preset=smoke", f"run_dir={run}", "eval.boots=false"]))
+    ablation = load_recipe("boots_ablation")
+
+    def run_ablation(overrides):
+        return ablation.main(ablation.apply_overrides(ablation.AblationConfig(), overrides))
+
+    args = [f"runs={run}", "horizons=1,2", "max_steps=10", "num_candidates=16", "num_elites=4"]
+    out = tmp_path / "ablation"
+    result = run_ablation([*args, f"out_dir={out}"])
+    rows = result["rows"]
+    assert [(r["variant"], r["k"]) for r in rows] == [
+        ("policy", 0),
+        ("model", 1),
+        ("model", 2),
+        ("oracle", 1),
+        ("oracle", 2),
+    ]
+    for r in rows[1:]:
+        gain = (r["return"] - r["policy_return"]) / abs(r["policy_return"])
+        assert r["gain"] == pytest.approx(gain)
+    assert (out / "boots_ablation.png").stat().st_size > 1000 and (out / "table.md").is_file()
+    again = run_ablation([*args, f"out_dir={out}2"])
+    # every variant starts from the same seeded states: the evaluation is reproducible
+    assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
+    with pytest.raises(FileNotFoundError, match="config.json"):
+        run_ablation([f"runs={tmp_path}"])
