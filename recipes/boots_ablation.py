@@ -50,6 +50,7 @@ class AblationConfig:
     objective: str = ""  # "" = the run's eval.objective
     out_dir: str = "outputs/boots_ablation"
     threads: int = 1
+    device: str = ""  # "" = the device each run was trained on
 
 
 def validate(cfg: AblationConfig) -> AblationConfig:
@@ -77,12 +78,13 @@ def _recipe(name: str):
     return import_script(RECIPES_DIR / f"{name}.py")
 
 
-def load_trained_run(run_dir: str):
-    """The recipe module that trained ``run_dir`` and the restored run."""
+def load_trained_run(run_dir: str, device: str | None = None):
+    """The recipe module that trained ``run_dir`` and the restored run (optionally moved)."""
     sac_boots = _recipe("sac_boots")
     recipe = json.loads((Path(run_dir) / sac_boots.CONFIG_FILE).read_text())["recipe"]
     module = _recipe(recipe)
-    return module, sac_boots.load_run(run_dir, {recipe: (module.CONFIG_CLASS, module.build_run)})
+    recipes = {recipe: (module.CONFIG_CLASS, module.build_run)}
+    return module, sac_boots.load_run(run_dir, recipes, device)
 
 
 def relative_gain(boots_return: float, policy_return: float) -> float:
@@ -104,7 +106,7 @@ def oracle_next_observation(name: str):
 
 def evaluate_run(cfg: AblationConfig, run_dir: str, logger, rows: list[dict], save) -> None:
     """Policy, then BOOTS for every (dynamics, k) of one run; appends to ``rows``."""
-    module, run = load_trained_run(run_dir)
+    module, run = load_trained_run(run_dir, cfg.device or None)
     sac_boots = _recipe("sac_boots")
     label = Path(run_dir).name
     name = run.cfg.env.removesuffix("-v5")
@@ -116,7 +118,9 @@ def evaluate_run(cfg: AblationConfig, run_dir: str, logger, rows: list[dict], sa
         num_elites=cfg.num_elites or run.cfg.eval.num_elites,
         objective=cfg.objective or run.cfg.eval.objective,
     )
-    env = sac_boots.make_mujoco_env(name, sim_state=False, max_episode_steps=cfg.max_steps)
+    env = sac_boots.make_mujoco_env(
+        name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
+    )
     if cfg.refit_steps:
         sac_boots.fit_dynamics_model(
             run.model,

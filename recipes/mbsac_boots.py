@@ -66,8 +66,9 @@ def make_model_env(run) -> LearnedModelEnv:
     name = run.cfg.env.removesuffix("-v5")
     obs_dim = int(run.env.observation_spec[keys.OBSERVATION].shape[-1])
     done = termination_fn(name) if run.cfg.mbsac.virtual_terminations else None
+    action_spec = run.env.full_action_spec[keys.ACTION]
     return LearnedModelEnv(
-        run.model, reward_fn(name), done, run.env.full_action_spec[keys.ACTION], obs_dim
+        run.model, reward_fn(name), done, action_spec, obs_dim, device=run.env.device
     )
 
 

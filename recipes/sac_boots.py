@@ -99,6 +99,7 @@ class SacBootsConfig:
     exp_name: str = "sac_boots"
     resume: bool = False
     threads: int = 1
+    device: str = "cpu"  # networks, model, replay and env tensors ("cuda": simulator stays on CPU)
 
 
 def load_presets(filename: str = "sac_presets.py") -> dict[str, list[str]]:
@@ -132,6 +133,12 @@ def validate(cfg: SacBootsConfig) -> SacBootsConfig:
         raise ValueError(f"bad eval settings: {cfg.eval}")
     if cfg.updates_per_frame <= 0:
         raise ValueError(f"updates_per_frame must be > 0, got {cfg.updates_per_frame}")
+    try:
+        device = torch.device(cfg.device)
+    except RuntimeError:
+        raise ValueError(f"device must name a torch device, got {cfg.device!r}") from None
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device={cfg.device!r} but torch.cuda.is_available() is False")
     if cfg.eval.objective not in OBJECTIVES:
         raise ValueError(f"eval.objective must be one of {OBJECTIVES}, got {cfg.eval.objective!r}")
     cfg.sac.validate()
@@ -201,19 +208,24 @@ def build_run(cfg: SacBootsConfig) -> Run:
     """Envs, agent, model, buffer and checkpointer; restores the newest checkpoint on resume."""
     name = cfg.env.removesuffix("-v5")
     run_dir = Path(cfg.run_dir)
-    env = make_mujoco_env(name, sim_state=False, max_episode_steps=cfg.max_episode_steps)
-    eval_env = make_mujoco_env(name, sim_state=False, max_episode_steps=cfg.eval.max_steps)
+    device = torch.device(cfg.device)
+    env = make_mujoco_env(
+        name, sim_state=False, max_episode_steps=cfg.max_episode_steps, device=device
+    )
+    eval_env = make_mujoco_env(
+        name, sim_state=False, max_episode_steps=cfg.eval.max_steps, device=device
+    )
     sac_cfg = cfg.sac
     if cfg.position_blind_agent:
         sac_cfg = dataclasses.replace(sac_cfg, ignored_observation_indices=position_indices(name))
     agent = make_sac(env, sac_cfg)
     obs_dim = int(env.observation_spec[keys.OBSERVATION].shape[-1])
     act_dim = int(env.full_action_spec[keys.ACTION].shape[-1])
-    model = make_dynamics_model(cfg.model, obs_dim, act_dim)
+    model = make_dynamics_model(cfg.model, obs_dim, act_dim).to(device)
     model_optimizer = torch.optim.Adam(
         model.parameters(), lr=cfg.model.lr, weight_decay=cfg.model.weight_decay
     )
-    buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size))  # sample(n) says n
+    buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size, device=device))
     state = {"frames": 0, "updates": 0, "evals": 0, "episodes": 0}
     checkpoint = Checkpoint(
         loss=agent.loss,
@@ -245,10 +257,11 @@ def save_config(cfg: SacBootsConfig, recipe: str) -> None:
     (run_dir / CONFIG_FILE).write_text(json.dumps(payload, indent=1))
 
 
-def load_run(run_dir: str | Path, recipes: dict[str, type]) -> Run:
+def load_run(run_dir: str | Path, recipes: dict[str, tuple], device: str | None = None) -> Run:
     """Rebuild a finished or interrupted run from ``run_dir`` (config.json + newest checkpoint).
 
-    ``recipes`` maps the recipe name stored in config.json to ``(config class, build function)``.
+    ``recipes`` maps the recipe name stored in config.json to ``(config class, build function)``;
+    ``device`` (optional) loads it onto another device than it was trained on.
     """
     path = Path(run_dir) / CONFIG_FILE
     if not path.is_file():
@@ -259,7 +272,9 @@ def load_run(run_dir: str | Path, recipes: dict[str, type]) -> Run:
     config_class, build = recipes[payload["recipe"]]
     cfg = config_from_dict(config_class, payload["config"])
     cfg = dataclasses.replace(cfg, run_dir=str(run_dir), resume=True)
-    run = build(cfg)
+    if device is not None:
+        cfg = dataclasses.replace(cfg, device=device)
+    run = build(validate(cfg))
     if not run.resumed:
         raise FileNotFoundError(f"no checkpoint under {Path(run_dir) / 'checkpoints'}")
     return run

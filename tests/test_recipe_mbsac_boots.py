@@ -74,3 +74,21 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
     with pytest.raises(FileNotFoundError, match="config.json"):
         run_ablation([f"runs={tmp_path}"])
+
+
+def test_paper_scale_script_commands_resolve():
+    """The GPU script's training commands name real presets and keys (checked by the recipe)."""
+    import os
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "recipes" / "paper_scale_mbsac.sh"
+    env = {**os.environ, "DRY_RUN": "1", "DEVICE": "cpu"}
+    out = subprocess.run(["bash", str(script)], env=env, capture_output=True, text=True, check=True)
+    commands = out.stdout.strip().splitlines()
+    assert len(commands) == 10  # 2 envs x 5 seeds
+    recipe = load_recipe("mbsac_boots")
+    for line in commands:
+        argv = line.split()[2:]
+        cfg = recipe.resolve_config(argv)
+        assert cfg.total_frames == 400_000 and cfg.env in ("Humanoid", "Ant")

@@ -84,6 +84,13 @@ def test_sac_boots_config_errors():
         recipe.resolve_config(["sac.lrr=1"])
     with pytest.raises(ValueError, match="loss_function must be one of"):
         recipe.resolve_config(["sac.loss_function=huber"])
+    with pytest.raises(ValueError, match="device must name a torch device"):
+        recipe.resolve_config(["device=banana"])
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="cuda.is_available"):
+            recipe.resolve_config(["device=cuda"])
+    with pytest.raises(ValueError, match="objective must be one of"):
+        recipe.resolve_config(["eval.objective=greedy"])
     cfg = recipe.resolve_config(["preset=hopper", "seed=3"])
     assert cfg.env == "Hopper" and cfg.seed == 3 and cfg.sac.batch_size == 256
 

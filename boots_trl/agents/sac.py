@@ -100,7 +100,10 @@ def make_sac(
     observation_key: str = keys.OBSERVATION,
     action_key: str = keys.ACTION,
 ) -> SACAgent:
-    """Build SAC for ``env`` (a continuous ``Bounded`` action spec; observation ``[*B, d]``)."""
+    """Build SAC for ``env`` (a continuous ``Bounded`` action spec; observation ``[*B, d]``).
+
+    The networks live on ``env.device`` (CPU when the env has none).
+    """
     cfg = cfg or SACConfig()
     cfg.validate()
     action_spec = env.full_action_spec[action_key]
@@ -159,6 +162,9 @@ def make_sac(
         in_keys=[observation_key, action_key],
         out_keys=[keys.STATE_ACTION_VALUE],
     )
+    device = env.device if env.device is not None else torch.device("cpu")
+    actor.to(device)
+    qvalue.to(device)
     target_entropy = (
         cfg.target_entropy if cfg.target_entropy == "auto" else float(cfg.target_entropy)
     )
