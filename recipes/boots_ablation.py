@@ -51,10 +51,18 @@ class AblationConfig:
     out_dir: str = "outputs/boots_ablation"
     threads: int = 1
     device: str = ""  # "" = the device each run was trained on
+    # instead of evaluating: merge the rows of earlier results.json files (ablations of
+    # different runs done in parallel) and summarise / plot them together
+    merge: tuple[str, ...] = ()
 
 
 def validate(cfg: AblationConfig) -> AblationConfig:
     """Reject bad settings early, naming the key."""
+    if cfg.merge:
+        missing = [m for m in cfg.merge if not Path(m).is_file()]
+        if missing:
+            raise FileNotFoundError(f"merge: no such results.json: {missing}")
+        return cfg
     if not cfg.runs:
         raise ValueError("runs must name at least one run directory")
     missing = [r for r in cfg.runs if not (Path(r) / "config.json").is_file()]
@@ -272,12 +280,17 @@ def main(cfg: AblationConfig) -> dict:
         (out_dir / "table.md").write_text(markdown_table(summary))
 
     start = time.perf_counter()
-    for run_dir in cfg.runs:
-        evaluate_run(cfg, run_dir, logger, rows, save)
+    if cfg.merge:
+        for path in cfg.merge:
+            rows.extend(json.loads(Path(path).read_text())["rows"])
+    else:
+        for run_dir in cfg.runs:
+            evaluate_run(cfg, run_dir, logger, rows, save)
     save()
     summary = summarise(rows)
     episodes = f"{cfg.episodes} x {cfg.max_steps}-step episode(s)"
-    title = f"BOOTS ablation: {len(cfg.runs)} run(s), {episodes}"
+    num_runs = len({r["run"] for r in rows})
+    title = f"BOOTS ablation: {num_runs} run(s), {episodes}"
     plot(summary, out_dir / "boots_ablation.png", title)
     logger.experiment.flush()
     print(markdown_table(summary))

@@ -72,6 +72,10 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     again = run_ablation([*args, f"out_dir={out}2"])
     # every variant starts from the same seeded states: the evaluation is reproducible
     assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
+    merged = run_ablation([f"merge={out}/results.json,{out}2/results.json", f"out_dir={out}3"])
+    assert len(merged["rows"]) == 2 * len(rows)
+    model_k1 = next(s for s in merged["summary"] if (s["variant"], s["k"]) == ("model", 1))
+    assert model_k1["runs"] == 2 and model_k1["return_std"] == 0.0
     with pytest.raises(FileNotFoundError, match="config.json"):
         run_ablation([f"runs={tmp_path}"])
 
