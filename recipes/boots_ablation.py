@@ -24,10 +24,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from torchrl.envs import ExplorationType
+from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.record.loggers import TensorboardLogger
 
+from boots_trl import keys
 from boots_trl.config import apply_overrides, config_to_dict, import_script
+from boots_trl.envs import reward_fn
+from boots_trl.models import open_loop_errors
 
 RECIPES_DIR = Path(__file__).resolve().parent
 DYNAMICS = ("model", "oracle")
@@ -112,8 +115,31 @@ def oracle_next_observation(name: str):
     return lambda obs, action: oracle(obs, action)[0]
 
 
-def evaluate_run(cfg: AblationConfig, run_dir: str, logger, rows: list[dict], save) -> None:
-    """Policy, then BOOTS for every (dynamics, k) of one run; appends to ``rows``."""
+def trajectory_errors(cfg: AblationConfig, env, actor, dynamics, name: str) -> list[dict]:
+    """Open-loop h-step errors of ``dynamics`` along one deterministic-policy episode."""
+    env.set_seed(cfg.seed)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        episode = env.rollout(cfg.max_steps, actor, break_when_any_done=True)
+    obs = episode.get(keys.OBSERVATION)
+    observations = torch.cat([obs, episode.get((keys.NEXT, keys.OBSERVATION))[-1:]], 0)
+    horizons = [h for h in cfg.horizons if h <= obs.shape[0]]
+    if not horizons:
+        return []
+    return open_loop_errors(
+        dynamics,
+        reward_fn(name),
+        observations,
+        episode.get(keys.ACTION),
+        episode.get((keys.NEXT, keys.REWARD)),
+        horizons,
+        state_scale=observations.std(0).clamp_min(1e-6),
+    )
+
+
+def evaluate_run(
+    cfg: AblationConfig, run_dir: str, logger, rows: list[dict], errors: list[dict], save
+) -> None:
+    """Policy, model errors, then BOOTS for every (dynamics, k) of one run (appends rows)."""
     module, run = load_trained_run(run_dir, cfg.device or None)
     sac_boots = _recipe("sac_boots")
     label = Path(run_dir).name
@@ -146,8 +172,13 @@ def evaluate_run(cfg: AblationConfig, run_dir: str, logger, rows: list[dict], sa
     base["frames"] = int(run.state["frames"])
     rows.append({**base, "variant": "policy", "k": 0, "return": policy_return})
     print(f"[{label}] policy {policy_return:.1f}", flush=True)
-    for dynamics_name in cfg.dynamics:
-        dynamics = run.model if dynamics_name == "model" else oracle_next_observation(name)
+    models = {d: run.model if d == "model" else oracle_next_observation(name) for d in cfg.dynamics}
+    errors.extend(
+        {**base, "variant": d, **e}
+        for d, m in models.items()
+        for e in trajectory_errors(cfg, env, run.agent.actor, m, name)
+    )
+    for dynamics_name, dynamics in models.items():
         for k in cfg.horizons:
             run_cfg = dataclasses.replace(
                 run.cfg, seed=cfg.seed, eval=dataclasses.replace(eval_cfg, horizon=k)
@@ -231,6 +262,24 @@ def markdown_table(summary: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def errors_table(errors: list[dict]) -> str:
+    """Open-loop model errors (mean over runs) as a markdown table."""
+    lines = [
+        "| dynamics | h | runs | state RMS error (per-dim std units) | h-step reward-sum MAE "
+        "| mean abs h-step reward sum |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for variant, h in sorted({(e["variant"], e["h"]) for e in errors}):
+        picked = [e for e in errors if e["variant"] == variant and e["h"] == h]
+        state, _ = mean_std([e["state_rms"] for e in picked])
+        reward, _ = mean_std([e["reward_sum_mae"] for e in picked])
+        true, _ = mean_std([e["true_reward_sum_mean_abs"] for e in picked])
+        lines.append(
+            f"| {variant} | {h} | {len(picked)} | {state:.3g} | {reward:.3g} | {true:.3g} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def plot(summary: list[dict], path: Path, title: str) -> None:
     """Return and relative gain against k, one line per dynamics, the policy as a dashed line."""
     import matplotlib
@@ -272,20 +321,24 @@ def main(cfg: AblationConfig) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     logger = TensorboardLogger(exp_name="boots_ablation", log_dir=str(out_dir / "tb"))
     rows: list[dict] = []
+    errors: list[dict] = []
 
     def save() -> None:
         summary = summarise(rows)
         payload = {"config": config_to_dict(cfg), "rows": rows, "summary": summary}
+        payload["model_errors"] = errors
         (out_dir / "results.json").write_text(json.dumps(payload, indent=1))
-        (out_dir / "table.md").write_text(markdown_table(summary))
+        (out_dir / "table.md").write_text(markdown_table(summary) + "\n" + errors_table(errors))
 
     start = time.perf_counter()
     if cfg.merge:
         for path in cfg.merge:
-            rows.extend(json.loads(Path(path).read_text())["rows"])
+            payload = json.loads(Path(path).read_text())
+            rows.extend(payload["rows"])
+            errors.extend(payload.get("model_errors", []))
     else:
         for run_dir in cfg.runs:
-            evaluate_run(cfg, run_dir, logger, rows, save)
+            evaluate_run(cfg, run_dir, logger, rows, errors, save)
     save()
     summary = summarise(rows)
     episodes = f"{cfg.episodes} x {cfg.max_steps}-step episode(s)"
@@ -294,6 +347,7 @@ def main(cfg: AblationConfig) -> dict:
     plot(summary, out_dir / "boots_ablation.png", title)
     logger.experiment.flush()
     print(markdown_table(summary))
+    print(errors_table(errors))
     return {"rows": rows, "summary": summary, "seconds": time.perf_counter() - start}
 
 

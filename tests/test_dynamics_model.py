@@ -82,3 +82,39 @@ def test_fit_dynamics_model_errors():
         fit_dynamics_model(model, full, 1, observation_key="obs")
     with pytest.raises(ValueError, match="expected obs"):
         model(torch.zeros(3, 5), torch.zeros(3, 2))
+
+
+def test_open_loop_errors_against_exact_answers():
+    """A perfect model has zero error; a model off by a constant c per step is off by h * c."""
+    from boots_trl.models import open_loop_errors
+
+    torch.manual_seed(0)
+    a_mat = torch.eye(2) * 0.9
+    actions = torch.rand(20, 2) * 2 - 1
+    obs = [torch.randn(2)]
+    for a in actions:
+        obs.append(obs[-1] @ a_mat.T + a)
+    obs = torch.stack(obs)
+
+    def true_model(s, a):
+        return s @ a_mat.T + a
+
+    def reward(s, a, s_next):
+        return s_next[..., :1]
+
+    rewards = reward(obs[:-1], actions, obs[1:]).squeeze(-1)
+    exact = open_loop_errors(true_model, reward, obs, actions, rewards, [1, 3, 5])
+    assert [e["h"] for e in exact] == [1, 3, 5]
+    assert max(e["state_rms"] + e["reward_sum_mae"] for e in exact) < 1e-5
+
+    c = 0.1
+    biased = open_loop_errors(
+        lambda s, a: true_model(s, a) + c, reward, obs, actions, rewards, [1, 3]
+    )
+    # error after j steps: c * (1 + 0.9 + ... + 0.9^(j-1)); the reward sums those for j <= h
+    drift = [c * sum(0.9**i for i in range(j)) for j in (1, 2, 3)]
+    assert biased[0]["state_rms"] == pytest.approx(drift[0], rel=1e-4)
+    assert biased[1]["state_rms"] == pytest.approx(drift[2], rel=1e-4)
+    assert biased[1]["reward_sum_mae"] == pytest.approx(sum(drift), rel=1e-4)
+    with pytest.raises(ValueError, match="horizons must lie"):
+        open_loop_errors(true_model, reward, obs, actions, rewards, [21])

@@ -10,6 +10,7 @@ from boots_trl.models.dynamics import (
     fit_dynamics_model,
     make_dynamics_model,
     normalized_delta_loss,
+    open_loop_errors,
 )
 from boots_trl.models.fixup import FixupBlock, FixupDynamics, FixupNet
 from boots_trl.models.toy import ToyDynamicsModel, fit_dynamics
@@ -27,4 +28,5 @@ __all__ = [
     "fit_dynamics_model",
     "make_dynamics_model",
     "normalized_delta_loss",
+    "open_loop_errors",
 ]

@@ -11,6 +11,7 @@ of the normalised delta error, not squared).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import torch
@@ -275,4 +276,60 @@ def fit_dynamics_model(
         with torch.no_grad():
             out["val_mse"] = float(loss_on(val_index, "mse"))
             out["val_rms"] = float(loss_on(val_index, "rms"))
+    return out
+
+
+@torch.no_grad()
+def open_loop_errors(
+    model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    reward_fn: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor],
+    observations: torch.Tensor,
+    actions: torch.Tensor,
+    rewards: torch.Tensor,
+    horizons: Sequence[int],
+    state_scale: torch.Tensor | None = None,
+) -> list[dict[str, float]]:
+    """h-step open-loop errors of ``model`` along one real trajectory (BOOTS's k-step lookahead).
+
+    From every start ``t``, apply the real actions ``a_t .. a_{t+h-1}`` in the model and compare
+    with the real trajectory: the RMS state error at ``t + h`` (divided by ``state_scale``
+    per dimension when given) and the mean absolute error of the h-step reward sum.
+
+    Args:
+        observations: ``[T + 1, d]`` real states ``s_0 .. s_T`` of one episode.
+        actions: ``[T, m]``; rewards: ``[T]`` or ``[T, 1]`` (the real ones).
+        horizons: the h to report (each ``1 <= h <= T``).
+    """
+    num_steps = actions.shape[0]
+    if observations.shape[0] != num_steps + 1:
+        raise ValueError(
+            f"need T + 1 = {num_steps + 1} observations for {num_steps} actions, "
+            f"got {observations.shape[0]}"
+        )
+    if not horizons or min(horizons) < 1 or max(horizons) > num_steps:
+        raise ValueError(f"horizons must lie in [1, {num_steps}], got {list(horizons)}")
+    rewards = rewards.reshape(num_steps)
+    longest = max(horizons)
+    starts = num_steps - longest + 1  # the same start states for every h
+    state = observations[:starts]
+    reward_sum = torch.zeros(starts, dtype=observations.dtype, device=observations.device)
+    true_sum = torch.zeros_like(reward_sum)
+    scale = 1.0 if state_scale is None else state_scale.to(observations.dtype)
+    out = []
+    for h in range(1, longest + 1):  # sequential in h by nature; batched over starts
+        action = actions[h - 1 : h - 1 + starts]
+        next_state = model(state, action).to(observations.dtype)
+        reward_sum += reward_fn(state, action, next_state).reshape(starts)
+        true_sum += rewards[h - 1 : h - 1 + starts]
+        state = next_state
+        if h in horizons:
+            error = (state - observations[h : h + starts]) / scale
+            out.append(
+                {
+                    "h": h,
+                    "state_rms": float(error.pow(2).mean().sqrt()),
+                    "reward_sum_mae": float((reward_sum - true_sum).abs().mean()),
+                    "true_reward_sum_mean_abs": float(true_sum.abs().mean()),
+                }
+            )
     return out
