@@ -69,6 +69,17 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         gain = (r["return"] - r["policy_return"]) / abs(r["policy_return"])
         assert r["gain"] == pytest.approx(gain)
     assert (out / "boots_ablation.png").stat().st_size > 1000 and (out / "table.md").is_file()
+    errors = json.loads((out / "results.json").read_text())["model_errors"]
+    assert sorted((e["variant"], e["h"]) for e in errors) == [
+        ("model", 1),
+        ("model", 2),
+        ("oracle", 1),
+        ("oracle", 2),
+    ]
+    # the oracle reproduces the real trajectory (float32 observations), the model does not
+    oracle_errors = [e for e in errors if e["variant"] == "oracle"]
+    assert max(e["state_rms"] + e["reward_sum_mae"] for e in oracle_errors) < 1e-3
+    assert min(e["state_rms"] for e in errors if e["variant"] == "model") > 1e-3
     again = run_ablation([*args, f"out_dir={out}2"])
     # every variant starts from the same seeded states: the evaluation is reproducible
     assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
