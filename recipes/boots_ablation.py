@@ -137,7 +137,13 @@ def trajectory_errors(cfg: AblationConfig, env, actor, dynamics, name: str) -> l
 
 
 def evaluate_run(
-    cfg: AblationConfig, run_dir: str, logger, rows: list[dict], errors: list[dict], save
+    cfg: AblationConfig,
+    run_dir: str,
+    logger,
+    rows: list[dict],
+    errors: list[dict],
+    fits: list[dict],
+    save,
 ) -> None:
     """Policy, model errors, then BOOTS for every (dynamics, k) of one run (appends rows)."""
     module, run = load_trained_run(run_dir, cfg.device or None)
@@ -155,21 +161,25 @@ def evaluate_run(
     env = sac_boots.make_mujoco_env(
         name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
     )
-    if cfg.refit_steps:
-        sac_boots.fit_dynamics_model(
-            run.model,
-            run.buffer,
-            cfg.refit_steps,
-            run.cfg.model.batch_size,
-            optimizer=run.model_optimizer,
-        )
+    base = {"run": label, "recipe": module.__name__.removeprefix("recipes_")}
+    base["frames"] = int(run.state["frames"])
+    fit = sac_boots.fit_dynamics_model(
+        run.model,
+        run.buffer,
+        cfg.refit_steps,
+        run.cfg.model.batch_size,
+        optimizer=run.model_optimizer,
+        validation_fraction=run.cfg.model.validation_fraction,
+        grad_clip=run.cfg.model.grad_clip,
+        loss=run.cfg.model.loss,
+    )  # 0 steps: only the held-out error of the saved model
+    fits.append({**base, "refit_steps": cfg.refit_steps, **fit})
+    print(f"[{label}] model after {cfg.refit_steps} refit steps: val MSE {fit['val_mse']:.4g}")
     run.model.eval()
     env.set_seed(cfg.seed)
     policy_return, _ = sac_boots.evaluate(
         env, run.agent.actor, cfg.episodes, cfg.max_steps, ExplorationType.DETERMINISTIC
     )
-    base = {"run": label, "recipe": module.__name__.removeprefix("recipes_")}
-    base["frames"] = int(run.state["frames"])
     rows.append({**base, "variant": "policy", "k": 0, "return": policy_return})
     print(f"[{label}] policy {policy_return:.1f}", flush=True)
     models = {d: run.model if d == "model" else oracle_next_observation(name) for d in cfg.dynamics}
@@ -322,11 +332,12 @@ def main(cfg: AblationConfig) -> dict:
     logger = TensorboardLogger(exp_name="boots_ablation", log_dir=str(out_dir / "tb"))
     rows: list[dict] = []
     errors: list[dict] = []
+    fits: list[dict] = []
 
     def save() -> None:
         summary = summarise(rows)
         payload = {"config": config_to_dict(cfg), "rows": rows, "summary": summary}
-        payload["model_errors"] = errors
+        payload["model_errors"], payload["model_fits"] = errors, fits
         (out_dir / "results.json").write_text(json.dumps(payload, indent=1))
         (out_dir / "table.md").write_text(markdown_table(summary) + "\n" + errors_table(errors))
 
@@ -336,9 +347,10 @@ def main(cfg: AblationConfig) -> dict:
             payload = json.loads(Path(path).read_text())
             rows.extend(payload["rows"])
             errors.extend(payload.get("model_errors", []))
+            fits.extend(payload.get("model_fits", []))
     else:
         for run_dir in cfg.runs:
-            evaluate_run(cfg, run_dir, logger, rows, errors, save)
+            evaluate_run(cfg, run_dir, logger, rows, errors, fits, save)
     save()
     summary = summarise(rows)
     episodes = f"{cfg.episodes} x {cfg.max_steps}-step episode(s)"
