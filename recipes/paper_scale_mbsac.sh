@@ -8,7 +8,9 @@
 #   DEVICE=cpu SEEDS="0 1" ENVS=ant bash recipes/paper_scale_mbsac.sh
 #
 # Interrupted runs continue with RESUME=true (checkpoints every 10k steps). DRY_RUN=1 prints
-# the commands instead of running them.
+# the training commands instead of running them. TRAIN_EXTRA (more training overrides),
+# HORIZONS, MODEL_STEPS and ORACLE_STEPS exist so that CI can run the whole script on a tiny
+# budget (tests/test_recipe_mbsac_boots.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DEVICE=${DEVICE:-cuda}
@@ -16,11 +18,15 @@ SEEDS=${SEEDS:-"0 1 2 3 4"}
 ENVS=${ENVS:-"humanoid ant"}
 OUT=${OUT:-outputs/paper_scale}
 RESUME=${RESUME:-false}
+TRAIN_EXTRA=${TRAIN_EXTRA:-}
+HORIZONS=${HORIZONS:-1,2,4,8,16}
+MODEL_STEPS=${MODEL_STEPS:-1000}
+ORACLE_STEPS=${ORACLE_STEPS:-300}
 if [ -n "${DRY_RUN:-}" ]; then
   for env in $ENVS; do for seed in $SEEDS; do
     echo "python recipes/mbsac_boots.py preset=$env seed=$seed device=$DEVICE threads=1" \
       "eval.interval=50000 eval.episodes=5 eval.boots_episodes=1 resume=$RESUME" \
-      "run_dir=$OUT/mbsac_${env}_s${seed}"
+      "run_dir=$OUT/mbsac_${env}_s${seed}" $TRAIN_EXTRA
   done; done
   exit 0
 fi
@@ -32,7 +38,7 @@ for env in $ENVS; do
     run="$OUT/mbsac_${env}_s${seed}"
     python recipes/mbsac_boots.py "preset=$env" "seed=$seed" "device=$DEVICE" threads=1 \
       eval.interval=50000 eval.episodes=5 eval.boots_episodes=1 "resume=$RESUME" \
-      "run_dir=$run" > "$run.log" 2>&1 &
+      "run_dir=$run" $TRAIN_EXTRA > "$run.log" 2>&1 &
     pids+=($!)
   done
 done
@@ -40,14 +46,27 @@ status=0
 for pid in "${pids[@]}"; do wait "$pid" || status=1; done
 if [ "$status" -ne 0 ]; then echo "a training run failed: see $OUT/*.log" >&2; exit 1; fi
 
+# one ablation job per run (model: k = 1..16 over full episodes; oracle: k = 4, 300 steps),
+# all at once, then one merged table per env
+pids=()
 for env in $ENVS; do
-  runs=""
-  for seed in $SEEDS; do runs="$runs,$OUT/mbsac_${env}_s${seed}"; done
-  runs=${runs#,}
-  python recipes/boots_ablation.py "runs=$runs" horizons=1,2,4,8,16 dynamics=model \
-    max_steps=1000 "device=$DEVICE" "out_dir=$OUT/ablation_${env}_model" &
-  python recipes/boots_ablation.py "runs=$runs" horizons=4 dynamics=model,oracle \
-    max_steps=300 "device=$DEVICE" "out_dir=$OUT/ablation_${env}_oracle" &
+  for seed in $SEEDS; do
+    run="$OUT/mbsac_${env}_s${seed}"
+    ( python recipes/boots_ablation.py "runs=$run" "horizons=$HORIZONS" dynamics=model \
+        "max_steps=$MODEL_STEPS" "device=$DEVICE" "out_dir=${run}_ablation_model" &&
+      python recipes/boots_ablation.py "runs=$run" horizons=4 dynamics=model,oracle \
+        "max_steps=$ORACLE_STEPS" "device=$DEVICE" "out_dir=${run}_ablation_oracle" \
+    ) > "${run}_ablation.log" 2>&1 &
+    pids+=($!)
+  done
 done
-wait
+for pid in "${pids[@]}"; do wait "$pid" || status=1; done
+if [ "$status" -ne 0 ]; then echo "an ablation failed: see $OUT/*_ablation.log" >&2; exit 1; fi
+for env in $ENVS; do
+  for kind in model oracle; do
+    merge=""
+    for seed in $SEEDS; do merge="$merge,$OUT/mbsac_${env}_s${seed}_ablation_${kind}/results.json"; done
+    python recipes/boots_ablation.py "merge=${merge#,}" "out_dir=$OUT/ablation_${env}_${kind}"
+  done
+done
 echo "done: $OUT"
