@@ -37,7 +37,12 @@ class MbsacBootsConfig(sac_boots.SacBootsConfig):
     sac: SACConfig = field(default_factory=lambda: SACConfig(alpha_init=0.2, fixed_alpha=True))
     model: DynamicsConfig = field(
         default_factory=lambda: DynamicsConfig(
-            kind="fixup", loss="rms", batch_size=64, normalize_action=False, steps_per_fit=0
+            kind="fixup",
+            loss="rms",
+            batch_size=64,
+            normalize_action=False,
+            steps_per_fit=0,
+            updates_per_frame=0.0,  # MBSAC trains the model in its own update
         )
     )
     mbsac: MBSACConfig = field(default_factory=MBSACConfig)
@@ -53,6 +58,11 @@ def validate(cfg: MbsacBootsConfig) -> MbsacBootsConfig:
     """sac_boots.py's checks plus MBSAC's."""
     cfg = sac_boots.validate(cfg)
     cfg.mbsac.validate()
+    if cfg.model.updates_per_frame:
+        raise ValueError(
+            "model.updates_per_frame is sac_boots.py's schedule; MBSAC trains its model with "
+            "mbsac.model_updates_per_policy_update"
+        )
     return cfg
 
 

@@ -202,6 +202,7 @@ class Run:
     runner: RunCheckpointer
     resumed: bool
     update_credit: float = 0.0  # fractional updates carried between batches (UTD != 1)
+    model_credit: float = 0.0  # fractional model steps (model.updates_per_frame)
 
 
 def build_run(cfg: SacBootsConfig) -> Run:
@@ -281,13 +282,30 @@ def load_run(run_dir: str | Path, recipes: dict[str, tuple], device: str | None 
 
 
 def sac_update(run: Run, data) -> TensorDictBase | None:
-    """UTD ``updates_per_frame`` SAC updates on replay samples after a collected batch."""
-    run.update_credit += data.numel() * run.cfg.updates_per_frame
+    """After a collected batch: ``updates_per_frame`` SAC updates on replay samples and
+    ``model.updates_per_frame`` dynamics-model steps (the model trained alongside SAC)."""
+    cfg = run.cfg
+    run.update_credit += data.numel() * cfg.updates_per_frame
     losses = None
     while run.update_credit >= 1.0:
-        losses = run.agent.update(run.buffer.sample(run.cfg.sac.batch_size))
+        losses = run.agent.update(run.buffer.sample(cfg.sac.batch_size))
         run.update_credit -= 1.0
         run.state["updates"] += 1
+    run.model_credit += data.numel() * cfg.model.updates_per_frame
+    model_steps = int(run.model_credit)
+    if model_steps:
+        run.model_credit -= model_steps
+        fit_dynamics_model(
+            run.model,
+            run.buffer,
+            model_steps,
+            cfg.model.batch_size,
+            optimizer=run.model_optimizer,
+            validation_fraction=cfg.model.validation_fraction,
+            grad_clip=cfg.model.grad_clip,
+            loss=cfg.model.loss,
+            validate=False,
+        )
     return losses
 
 

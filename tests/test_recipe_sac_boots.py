@@ -123,3 +123,22 @@ def test_sac_networks_are_blind_to_absolute_position():
     assert not torch.allclose(loc, agent.actor.get_dist(td_changed).loc)
     with pytest.raises(ValueError, match="out of range"):
         make_sac(env, SACConfig(ignored_observation_indices=(500,)))
+
+
+def test_sac_boots_trains_the_model_alongside_sac(tmp_path):
+    """``model.updates_per_frame`` steps the model during training (no BOOTS evaluation here)."""
+    recipe = load_recipe("sac_boots")
+    runs = {}
+    recipes = {"sac_boots": (recipe.CONFIG_CLASS, recipe.build_run)}
+    for rate in ("0.2", "0"):
+        run_dir = tmp_path / rate
+        args = ["preset=smoke", f"run_dir={run_dir}", "eval.boots=false"]
+        recipe.main(recipe.resolve_config([*args, f"model.updates_per_frame={rate}"]))
+        runs[rate] = recipe.load_run(run_dir, recipes)
+    # 100 post-warm-up frames x 0.2 = 20 Adam steps; the normalisers saw all 200 transitions
+    assert int(runs["0.2"].model.num_seen) == 200
+    assert runs["0.2"].model_optimizer.state_dict()["state"][0]["step"] == 20
+    assert int(runs["0"].model.num_seen) == 0
+    assert not runs["0"].model_optimizer.state_dict()["state"]
+    with pytest.raises(ValueError, match="updates_per_frame must be >= 0"):
+        recipe.resolve_config(["model.updates_per_frame=-1"])

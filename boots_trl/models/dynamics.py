@@ -86,6 +86,7 @@ class DynamicsConfig:
     weight_decay: float = 1e-5
     batch_size: int = 256
     steps_per_fit: int = 1000  # Adam steps before each BOOTS evaluation
+    updates_per_frame: float = 0.2  # sac_boots: model steps alongside SAC per env step
     validation_fraction: float = 0.1
     grad_clip: float = 1000.0
 
@@ -105,6 +106,8 @@ class DynamicsConfig:
         for name in ("lr", "batch_size"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"model.{name} must be > 0, got {getattr(self, name)}")
+        if self.updates_per_frame < 0:
+            raise ValueError(f"model.updates_per_frame must be >= 0, got {self.updates_per_frame}")
         if self.steps_per_fit < 0 or not 0.0 <= self.validation_fraction < 1.0:
             raise ValueError(
                 f"model.steps_per_fit must be >= 0 and validation_fraction in [0, 1), got "
