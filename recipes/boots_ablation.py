@@ -225,7 +225,8 @@ def evaluate_run(
 def summarise(rows: list[dict]) -> list[dict]:
     """Mean / std over runs of the return and the relative gain per (dynamics, k)."""
     out = []
-    policy = [r["return"] for r in rows if r["variant"] == "policy"]
+    # one policy return per run (merged jobs of the same run each evaluated it)
+    policy = list({r["run"]: r["return"] for r in rows if r["variant"] == "policy"}.values())
     if policy:
         mean, std = mean_std(policy)
         out.append(

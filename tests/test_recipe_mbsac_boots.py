@@ -87,6 +87,8 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     assert len(merged["rows"]) == 2 * len(rows)
     model_k1 = next(s for s in merged["summary"] if (s["variant"], s["k"]) == ("model", 1))
     assert model_k1["runs"] == 2 and model_k1["return_std"] == 0.0
+    policy = next(s for s in merged["summary"] if s["variant"] == "policy")
+    assert policy["runs"] == 1  # the same run evaluated twice counts once
     with pytest.raises(FileNotFoundError, match="config.json"):
         run_ablation([f"runs={tmp_path}"])
 
