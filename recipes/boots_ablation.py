@@ -30,7 +30,7 @@ from torchrl.record.loggers import TensorboardLogger
 from boots_trl import keys
 from boots_trl.config import apply_overrides, config_to_dict, import_script
 from boots_trl.envs import reward_fn
-from boots_trl.models import open_loop_errors
+from boots_trl.models import fit_with_config, open_loop_errors
 
 RECIPES_DIR = Path(__file__).resolve().parent
 DYNAMICS = ("model", "oracle")
@@ -163,15 +163,8 @@ def evaluate_run(
     )
     base = {"run": label, "recipe": module.__name__.removeprefix("recipes_")}
     base["frames"] = int(run.state["frames"])
-    fit = sac_boots.fit_dynamics_model(
-        run.model,
-        run.buffer,
-        cfg.refit_steps,
-        run.cfg.model.batch_size,
-        optimizer=run.model_optimizer,
-        validation_fraction=run.cfg.model.validation_fraction,
-        grad_clip=run.cfg.model.grad_clip,
-        loss=run.cfg.model.loss,
+    fit = fit_with_config(
+        run.model, run.buffer, cfg.refit_steps, run.cfg.model, run.model_optimizer
     )  # 0 steps: only the held-out error of the saved model
     fits.append({**base, "refit_steps": cfg.refit_steps, **fit})
     print(f"[{label}] model after {cfg.refit_steps} refit steps: val MSE {fit['val_mse']:.4g}")

@@ -24,7 +24,7 @@ from boots_trl import keys
 from boots_trl.agents import MBSACConfig, SACConfig, mbsac_update
 from boots_trl.config import import_script
 from boots_trl.envs import LearnedModelEnv, reward_fn, termination_fn
-from boots_trl.models import DynamicsConfig, fit_dynamics_model
+from boots_trl.models import DynamicsConfig, fit_with_config
 
 sac_boots = import_script(Path(__file__).resolve().parent / "sac_boots.py")
 
@@ -85,15 +85,8 @@ def make_model_env(run) -> LearnedModelEnv:
 def pretrain_model(run, logger) -> None:
     """Fit the model ``mbsac.pretrain_steps`` steps on the random warm-up data (`alg:mbsac`)."""
     cfg = run.cfg
-    fit = fit_dynamics_model(
-        run.model,
-        run.buffer,
-        cfg.mbsac.pretrain_steps,
-        cfg.model.batch_size,
-        optimizer=run.model_optimizer,
-        validation_fraction=cfg.model.validation_fraction,
-        grad_clip=cfg.model.grad_clip,
-        loss=cfg.model.loss,
+    fit = fit_with_config(
+        run.model, run.buffer, cfg.mbsac.pretrain_steps, cfg.model, run.model_optimizer
     )
     frames = run.state["frames"]
     logger.log_scalar("model/val_mse", fit["val_mse"], frames)

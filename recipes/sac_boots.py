@@ -53,7 +53,7 @@ from boots_trl.envs import (
     reward_fn,
     termination_fn,
 )
-from boots_trl.models import DynamicsConfig, fit_dynamics_model, make_dynamics_model
+from boots_trl.models import DynamicsConfig, fit_with_config, make_dynamics_model
 from boots_trl.planners import BootsPlanner, CEMConfig
 from boots_trl.planners.functional import OBJECTIVES
 
@@ -295,16 +295,8 @@ def sac_update(run: Run, data) -> TensorDictBase | None:
     model_steps = int(run.model_credit)
     if model_steps:
         run.model_credit -= model_steps
-        fit_dynamics_model(
-            run.model,
-            run.buffer,
-            model_steps,
-            cfg.model.batch_size,
-            optimizer=run.model_optimizer,
-            validation_fraction=cfg.model.validation_fraction,
-            grad_clip=cfg.model.grad_clip,
-            loss=cfg.model.loss,
-            validate=False,
+        fit_with_config(
+            run.model, run.buffer, model_steps, cfg.model, run.model_optimizer, validate=False
         )
     return losses
 
@@ -415,15 +407,8 @@ def run_evaluation(run: Run, oracle, logger, step: int) -> dict:
     logger.log_scalar("eval/policy_return", row["policy_return"], step)
     logger.log_scalar("eval/stochastic_return", row["stochastic_return"], step)
     if cfg.eval.boots:
-        fit = fit_dynamics_model(
-            model,
-            run.buffer,
-            cfg.model.steps_per_fit,
-            cfg.model.batch_size,
-            optimizer=run.model_optimizer,
-            validation_fraction=cfg.model.validation_fraction,
-            grad_clip=cfg.model.grad_clip,
-            loss=cfg.model.loss,
+        fit = fit_with_config(
+            model, run.buffer, cfg.model.steps_per_fit, cfg.model, run.model_optimizer
         )
         row.update(model_train_loss=fit["train_loss"], model_val_mse=fit["val_mse"])
         logger.log_scalar("model/val_mse", fit["val_mse"], step)

@@ -22,7 +22,7 @@ from torchrl.envs.utils import step_mdp
 from boots_trl import keys
 from boots_trl.agents.sac import SACAgent
 from boots_trl.envs.model_env import LearnedModelEnv
-from boots_trl.models.dynamics import DynamicsConfig, NormalizedDeltaDynamics, fit_dynamics_model
+from boots_trl.models.dynamics import DynamicsConfig, NormalizedDeltaDynamics, fit_with_config
 
 # what SACLoss reads from a transition
 SAC_KEYS = (
@@ -116,15 +116,12 @@ def mbsac_update(
 ) -> TensorDictBase:
     """``n_model`` model steps, then one SAC update on :func:`mbsac_batch`; SAC's losses."""
     if cfg.model_updates_per_policy_update:
-        fit_dynamics_model(
+        fit_with_config(
             model,
             replay_buffer,
             cfg.model_updates_per_policy_update,
-            model_cfg.batch_size,
-            optimizer=model_optimizer,
-            validation_fraction=model_cfg.validation_fraction,
-            grad_clip=model_cfg.grad_clip,
-            loss=model_cfg.loss,
+            model_cfg,
+            model_optimizer,
             validate=False,
         )
     return agent.update(mbsac_batch(replay_buffer, model_env, agent.actor, cfg))

@@ -336,3 +336,26 @@ def open_loop_errors(
                 }
             )
     return out
+
+
+def fit_with_config(
+    model: NormalizedDeltaDynamics,
+    replay_buffer: ReplayBuffer,
+    steps: int,
+    cfg: DynamicsConfig,
+    optimizer: torch.optim.Optimizer,
+    *,
+    validate: bool = True,
+) -> dict[str, float]:
+    """:func:`fit_dynamics_model` with ``cfg``'s batch size, split, clip and loss."""
+    return fit_dynamics_model(
+        model,
+        replay_buffer,
+        steps,
+        cfg.batch_size,
+        optimizer=optimizer,
+        validation_fraction=cfg.validation_fraction,
+        grad_clip=cfg.grad_clip,
+        loss=cfg.loss,
+        validate=validate,
+    )

@@ -7,6 +7,12 @@ Fixup model units x blocks, policy width. Every paper-scale preset runs 400k env
 
 from __future__ import annotations
 
+from pathlib import Path
+
+from boots_trl.config import import_script
+
+SMOKE_SHARED = import_script(Path(__file__).with_name("sac_presets.py")).SMOKE_SHARED
+
 _PAPER = ["total_frames=400000", "init_random_frames=10000", "mbsac.pretrain_steps=10000"]
 
 PRESETS: dict[str, list[str]] = {
@@ -58,29 +64,14 @@ PRESETS: dict[str, list[str]] = {
         "model.fixup_blocks=2",
         "eval.interval=10000",
     ],
-    # a few hundred steps, tiny networks and a tiny CEM: the recipe smoke test
+    # sac_presets.py's smoke run with a tiny Fixup model and tiny MBSAC batches
     "smoke": [
-        "env=HalfCheetah",
-        "total_frames=200",
-        "init_random_frames=100",
-        "max_episode_steps=100",
-        "frames_per_batch=50",
-        "buffer_size=10000",
-        "sac.actor_cells=[32,32]",
-        "sac.qvalue_cells=[32,32]",
+        *SMOKE_SHARED,
         "model.fixup_units=32",
         "model.fixup_blocks=1",
         "mbsac.pretrain_steps=20",
         "mbsac.policy_updates_per_step=0.5",
         "mbsac.real_batch_size=16",
         "mbsac.virtual_starts=8",
-        "eval.interval=200",
-        "eval.episodes=1",
-        "eval.max_steps=50",
-        "eval.boots_episodes=1",
-        "eval.num_candidates=16",
-        "eval.num_iterations=2",
-        "eval.num_elites=4",
-        "checkpoint_interval=100",
     ],
 }
