@@ -115,8 +115,8 @@ def oracle_next_observation(name: str):
     return lambda obs, action: oracle(obs, action)[0]
 
 
-def trajectory_errors(cfg: AblationConfig, env, actor, dynamics, name: str) -> list[dict]:
-    """Open-loop h-step errors of ``dynamics`` along one deterministic-policy episode."""
+def trajectory_errors(cfg: AblationConfig, env, actor, models: dict, name: str) -> list[dict]:
+    """Open-loop h-step errors of each of ``models`` along one deterministic-policy episode."""
     env.set_seed(cfg.seed)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         episode = env.rollout(cfg.max_steps, actor, break_when_any_done=True)
@@ -125,15 +125,21 @@ def trajectory_errors(cfg: AblationConfig, env, actor, dynamics, name: str) -> l
     horizons = [h for h in cfg.horizons if h <= obs.shape[0]]
     if not horizons:
         return []
-    return open_loop_errors(
-        dynamics,
-        reward_fn(name),
-        observations,
-        episode.get(keys.ACTION),
-        episode.get((keys.NEXT, keys.REWARD)),
-        horizons,
-        state_scale=observations.std(0).clamp_min(1e-6),
-    )
+    errors = []
+    for variant, dynamics in models.items():
+        errors += [
+            {"variant": variant, **e}
+            for e in open_loop_errors(
+                dynamics,
+                reward_fn(name),
+                observations,
+                episode.get(keys.ACTION),
+                episode.get((keys.NEXT, keys.REWARD)),
+                horizons,
+                state_scale=observations.std(0).clamp_min(1e-6),
+            )
+        ]
+    return errors
 
 
 def evaluate_run(
@@ -176,11 +182,7 @@ def evaluate_run(
     rows.append({**base, "variant": "policy", "k": 0, "return": policy_return})
     print(f"[{label}] policy {policy_return:.1f}", flush=True)
     models = {d: run.model if d == "model" else oracle_next_observation(name) for d in cfg.dynamics}
-    errors.extend(
-        {**base, "variant": d, **e}
-        for d, m in models.items()
-        for e in trajectory_errors(cfg, env, run.agent.actor, m, name)
-    )
+    errors.extend({**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, name))
     for dynamics_name, dynamics in models.items():
         for k in cfg.horizons:
             run_cfg = dataclasses.replace(

@@ -104,9 +104,8 @@ def make_mbsac_update():
         if not model_env:
             model_env.append(make_model_env(run))
         cfg = run.cfg
-        run.update_credit += data.numel() * cfg.mbsac.policy_updates_per_step
         losses = None
-        while run.update_credit >= 1.0:
+        for _ in range(run.due("mbsac", data.numel(), cfg.mbsac.policy_updates_per_step)):
             losses = mbsac_update(
                 run.agent,
                 run.model,
@@ -116,7 +115,6 @@ def make_mbsac_update():
                 cfg.mbsac,
                 cfg.model,
             )
-            run.update_credit -= 1.0
             run.state["updates"] += 1
         return losses
 

@@ -201,8 +201,14 @@ class Run:
     state: dict
     runner: RunCheckpointer
     resumed: bool
-    update_credit: float = 0.0  # fractional updates carried between batches (UTD != 1)
-    model_credit: float = 0.0  # fractional model steps (model.updates_per_frame)
+    # fractional update counts carried between collected batches, per schedule
+    credit: dict[str, float] = field(default_factory=dict)
+
+    def due(self, schedule: str, frames: int, per_frame: float) -> int:
+        """Whole updates ``schedule`` owes for ``frames`` new frames at ``per_frame``."""
+        owed = self.credit.get(schedule, 0.0) + frames * per_frame
+        self.credit[schedule] = owed - int(owed)
+        return int(owed)
 
 
 def build_run(cfg: SacBootsConfig) -> Run:
@@ -285,16 +291,12 @@ def sac_update(run: Run, data) -> TensorDictBase | None:
     """After a collected batch: ``updates_per_frame`` SAC updates on replay samples and
     ``model.updates_per_frame`` dynamics-model steps (the model trained alongside SAC)."""
     cfg = run.cfg
-    run.update_credit += data.numel() * cfg.updates_per_frame
     losses = None
-    while run.update_credit >= 1.0:
+    for _ in range(run.due("sac", data.numel(), cfg.updates_per_frame)):
         losses = run.agent.update(run.buffer.sample(cfg.sac.batch_size))
-        run.update_credit -= 1.0
         run.state["updates"] += 1
-    run.model_credit += data.numel() * cfg.model.updates_per_frame
-    model_steps = int(run.model_credit)
+    model_steps = run.due("model", data.numel(), cfg.model.updates_per_frame)
     if model_steps:
-        run.model_credit -= model_steps
         fit_with_config(
             run.model, run.buffer, model_steps, cfg.model, run.model_optimizer, validate=False
         )
