@@ -1,84 +1,40 @@
-"""Typed recipe configs: dataclasses hold the defaults, ``section.key=value`` overrides them."""
+"""Typed recipe configs: dataclasses hold the defaults, Hydra + OmegaConf compose them.
+
+Every recipe has a primary YAML ``recipes/configs/<name>.yaml`` whose defaults list starts with
+the dataclass schema (registered in Hydra's ``ConfigStore`` as ``<name>_schema`` by
+:func:`register_schema`), then the recipe's config groups (``env=``, ``preset=``, ``budget=``,
+YAML files under ``recipes/configs/<name>/<group>/``). Overrides are TorchRL's
+``section.key=value``.
+
+- :func:`compose_config` builds the dataclass from overrides (tests, the CLI's early check);
+- :func:`run_cli` is a recipe's entry point: it checks every override and the whole config
+  *before* anything is built (a mistake is one line on stderr and exit status 2, no traceback),
+  then hands over to ``hydra.main`` for ``--help``, ``--cfg job`` and ``-m`` (multirun: the
+  joblib launcher, one process per job, each job in ``<run dir>/<overrides>``).
+"""
 
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
+import os
 import sys
 import typing
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from types import ModuleType
 from typing import Any, TypeVar
 
 ConfigT = TypeVar("ConfigT")
+HYDRA_FLAGS = ("--help", "-h", "--hydra-help", "--cfg", "-c", "--info", "--shell-completion")
+MULTIRUN_FLAGS = ("-m", "--multirun")
 
 
-def _field_types(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
+class ConfigError(ValueError):
+    """A user's configuration mistake; the CLI prints it as one line."""
 
 
-def _coerce(text: str, kind: Any, key: str) -> Any:
-    """Parse ``text`` as ``kind`` (bool, int, float, str, or an Optional of those)."""
-    origin = typing.get_origin(kind)
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
-        options = [a for a in typing.get_args(kind) if a is not type(None)]
-        if text.lower() in ("none", "null"):
-            return None
-        kind = options[0]
-    if kind is bool:
-        lowered = text.lower()
-        if lowered in ("1", "true", "yes", "on"):
-            return True
-        if lowered in ("0", "false", "no", "off"):
-            return False
-        raise ValueError(f"{key} expects a bool (true/false), got {text!r}")
-    if kind in (int, float, str):
-        try:
-            return kind(text)
-        except ValueError:
-            raise ValueError(f"{key} expects {kind.__name__}, got {text!r}") from None
-    if typing.get_origin(kind) in (tuple, list):
-        (item,) = set(typing.get_args(kind)) - {Ellipsis}
-        values = [_coerce(part, item, key) for part in text.strip("[]()").split(",") if part]
-        return typing.get_origin(kind)(values)
-    raise TypeError(f"cannot override {key} of type {kind} from the command line")
-
-
-def apply_overrides(config: ConfigT, overrides: Sequence[str]) -> ConfigT:
-    """Return a copy of the dataclass ``config`` with ``key=value`` / ``section.key=value`` applied.
-
-    Unknown keys raise ``KeyError`` listing the valid ones.
-    """
-    for override in overrides:
-        if "=" not in override:
-            raise ValueError(f"overrides look like key=value, got {override!r}")
-        path, text = override.split("=", 1)
-        config = _set_path(config, path.split("."), text, path)
-    return config
-
-
-def _set_path(node: Any, parts: list[str], text: str, full: str) -> Any:
-    names = [f.name for f in dataclasses.fields(node)]
-    if parts[0] not in names:
-        raise KeyError(f"unknown config key {full!r}; valid keys here: {names}")
-    current = getattr(node, parts[0])
-    if len(parts) > 1:
-        if not dataclasses.is_dataclass(current):
-            raise KeyError(f"{full!r}: {parts[0]!r} has no sub-keys")
-        value = _set_path(current, parts[1:], text, full)
-    else:
-        if dataclasses.is_dataclass(current):
-            raise KeyError(
-                f"{full!r} is a section; set one of its keys: "
-                f"{[f.name for f in dataclasses.fields(current)]}"
-            )
-        value = _coerce(text, _field_types(type(node))[parts[0]], full)
-    return dataclasses.replace(node, **{parts[0]: value})
-
-
+# ---------------------------------------------------------------- dataclass <-> dict
 def config_to_dict(config: Any) -> dict:
-    """The resolved config as a plain dict (for logging)."""
+    """The resolved config as a plain dict (for JSON and logging)."""
     return dataclasses.asdict(config)
 
 
@@ -104,9 +60,9 @@ def config_from_dict(cls: type[ConfigT], data: dict) -> ConfigT:
 
     Unknown keys raise ``KeyError`` (a config written by a newer version, or a typo).
     """
-    hints = _field_types(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(data) - names
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = set(data) - set(names)
     if unknown:
         raise KeyError(f"unknown config keys {sorted(unknown)} for {cls.__name__}; valid: {names}")
     kwargs = {}
@@ -114,26 +70,248 @@ def config_from_dict(cls: type[ConfigT], data: dict) -> ConfigT:
         kind = hints[name]
         if dataclasses.is_dataclass(kind):
             value = config_from_dict(kind, value)
-        elif typing.get_origin(kind) is tuple:
+        elif _sequence_type(kind) is not None:
             value = tuple(value)
         kwargs[name] = value
     return cls(**kwargs)
 
 
-def import_script(path: str | Path) -> ModuleType:
-    """Import the script ``path`` (a recipe) as module ``recipes_<stem>``, once per process."""
-    path = Path(path)
-    name = f"recipes_{path.stem}"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, path)
-    if spec is None or not path.is_file():
-        raise FileNotFoundError(f"no recipe script at {path}")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses resolve annotations through sys.modules
+def _sequence_type(kind: Any) -> type | None:
+    """``tuple`` / ``list`` for a (possibly Optional) sequence annotation, else None."""
+    options = [a for a in typing.get_args(kind) if a is not type(None)]
+    if typing.get_origin(kind) in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        kind = options[0] if len(options) == 1 else kind
+    origin = typing.get_origin(kind)
+    return origin if origin in (tuple, list) else None
+
+
+def field_type(cls: type, path: Sequence[str]) -> Any:
+    """The annotation of ``a.b.c`` in dataclass ``cls``; ``ConfigError`` listing valid keys."""
+    node: Any = cls
+    for depth, part in enumerate(path):
+        full = ".".join(path)
+        if not dataclasses.is_dataclass(node):
+            parent = ".".join(path[:depth])
+            raise ConfigError(f"unknown config key {full!r}: {parent!r} has no sub-keys")
+        hints = typing.get_type_hints(node)
+        if part not in hints:
+            where = ".".join(path[:depth]) or "the top level"
+            valid = [f.name for f in dataclasses.fields(node)]
+            raise ConfigError(f"unknown config key {full!r}; valid keys in {where}: {valid}")
+        node = hints[part]
+    return node
+
+
+def log_config(logger: Any, cfg: object, recipe: str, metrics: tuple[str, ...]) -> None:
+    """The resolved config as hparams tied to ``metrics`` (scalar tags of the same run) and as
+    a YAML text summary, so settings and returns sit side by side in TensorBoard."""
+    from omegaconf import OmegaConf
+    from torch.utils.tensorboard.summary import hparams
+
+    params = {"recipe": recipe, **config_to_hparams(cfg)}
+    for summary in hparams(params, {metric: float("nan") for metric in metrics}):
+        logger.experiment.file_writer.add_summary(summary)
+    text = OmegaConf.to_yaml(OmegaConf.create(config_to_dict(cfg)))
+    logger.experiment.add_text("config", f"```yaml\n# {recipe}\n{text}```", 0)
+
+
+# ---------------------------------------------------------------- Hydra schema
+def writable_schema(cls: type) -> Any:
+    """``OmegaConf.structured(cls)`` with the read-only flags of frozen fields / tuples cleared.
+
+    Frozen dataclasses and tuple fields become read-only nodes, which presets and overrides
+    could not merge into; the types and the struct flag (unknown keys fail) stay.
+    """
+    from omegaconf import DictConfig, ListConfig, OmegaConf
+
+    def clear(node: Any) -> None:
+        node._set_flag("readonly", None)
+        if isinstance(node, DictConfig):
+            for key in node.keys():
+                child = node._get_node(key)
+                if isinstance(child, (DictConfig, ListConfig)):
+                    clear(child)
+
+    schema = OmegaConf.structured(cls)
+    clear(schema)
+    return schema
+
+
+def register_schema(name: str, cls: type) -> None:
+    """Store ``cls`` as ``<name>_schema`` in Hydra's ConfigStore (the first default)."""
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(name=f"{name}_schema", node=writable_schema(cls))
+
+
+def config_groups(config_dir: Path) -> dict[str, list[str]]:
+    """The recipe's config groups and their options (``<config_dir>/<group>/*.yaml``)."""
+    return {
+        group.name: sorted(p.stem for p in group.glob("*.yaml"))
+        for group in sorted(Path(config_dir).iterdir())
+        if group.is_dir()
+    }
+
+
+def _search_path(config_dir: Path) -> list[str]:
+    """``hydra.searchpath`` override adding ``<config_dir>/../common`` (configs recipes share)."""
+    common = Path(config_dir).resolve().parent / "common"
+    return [f"hydra.searchpath=[file://{common}]"] if common.is_dir() else []
+
+
+# ---------------------------------------------------------------- overrides
+def _parse(overrides: Sequence[str]) -> list:
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import OverrideParseException
+
     try:
-        spec.loader.exec_module(module)
-    except BaseException:
-        del sys.modules[name]
-        raise
-    return module
+        return OverridesParser.create().parse_overrides(list(overrides))
+    except OverrideParseException as error:
+        first = str(error).strip().splitlines()[0]
+        raise ConfigError(f"cannot parse the overrides: {first}") from None
+
+
+def normalise_overrides(
+    cls: type, overrides: Sequence[str], groups: dict[str, list[str]], multirun: bool
+) -> list[str]:
+    """Check ``overrides`` against the schema and groups; returns them in Hydra's syntax.
+
+    Refuses (``ConfigError``, one line): a key given twice, an unknown key (listing the valid
+    ones), an unknown group option (listing the options). Outside multirun, a sequence key
+    given the pre-Hydra way (``horizons=1,2,4``, ``baselines=``) becomes ``horizons=[1,2,4]``
+    / ``baselines=[]`` (in multirun ``a,b`` is a sweep, as in Hydra).
+    """
+    out, seen = [], {}
+    for text, override in zip(overrides, _parse(overrides), strict=True):
+        key = override.key_or_group.removeprefix("+").removeprefix("~")
+        if key.startswith("hydra.") or key == "hydra":
+            out.append(text)
+            continue
+        if key in seen:
+            raise ConfigError(f"{key!r} given twice ({seen[key]!r} and {text!r}); give it once")
+        seen[key] = text
+        if key in groups:
+            values = override.value()
+            choices = [str(v) for v in (values.list if override.is_sweep_override() else [values])]
+            # env=HalfCheetah / env=HalfCheetah-v5, as before the YAML groups, select halfcheetah
+            choices = [c if c in groups[key] else c.lower().removesuffix("-v5") for c in choices]
+            bad = [c for c in choices if c not in groups[key]]
+            if bad:
+                raise ConfigError(f"{key} must be one of {groups[key]}, got {bad[0]!r}")
+            out.append(f"{key}={','.join(choices)}")
+            continue
+        kind = field_type(cls, key.split("."))
+        value_text = text.split("=", 1)[1] if "=" in text else ""
+        sequence = _sequence_type(kind)
+        if sequence is not None and not multirun and not value_text.startswith("["):
+            out.append(f"{key}=[{value_text}]")
+            continue
+        if override.is_sweep_override() and not multirun:
+            raise ConfigError(f"{text!r} is a sweep; run with -m (multirun) or give one value")
+        out.append(text)
+    return out
+
+
+def _format_omegaconf_error(error: Exception) -> str:
+    """One line from an OmegaConf / Hydra composition error."""
+    cause = error
+    while getattr(cause, "__cause__", None) is not None and not hasattr(cause, "full_key"):
+        cause = cause.__cause__
+    message = str(cause).strip().splitlines()[0] if str(cause).strip() else type(cause).__name__
+    key = getattr(cause, "full_key", None)
+    return f"{key}: {message}" if key else message
+
+
+def compose_config(
+    cls: type[ConfigT], name: str, config_dir: str | Path, overrides: Sequence[str] = ()
+) -> ConfigT:
+    """The dataclass ``cls`` from ``<config_dir>/<name>.yaml`` and ``overrides`` (no validation
+    beyond types; call the recipe's ``validate``). Errors: ``ConfigError``, one line."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    config_dir = Path(config_dir).resolve()
+    overrides = normalise_overrides(cls, overrides, config_groups(config_dir), multirun=False)
+    register_schema(name, cls)
+    if GlobalHydra.instance().is_initialized():
+        GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(str(config_dir), version_base=None, job_name=name):
+            composed = compose(config_name=name, overrides=[*overrides, *_search_path(config_dir)])
+        data = OmegaConf.to_container(composed, resolve=True)
+    except (HydraException, OmegaConfBaseException) as error:
+        raise ConfigError(_format_omegaconf_error(error)) from None
+    data.pop("hydra", None)
+    return config_from_dict(cls, data)
+
+
+# ---------------------------------------------------------------- the entry point
+def _message(error: Exception) -> str:
+    """The text of an error (a ``KeyError``'s without the quotes ``str`` adds)."""
+    return str(error.args[0]) if isinstance(error, KeyError) and error.args else str(error)
+
+
+def fail(message: str, code: int = 2) -> typing.NoReturn:
+    """Print ``error: message`` on stderr and exit (the CLI's answer to a user's mistake)."""
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(code)
+
+
+def run_cli(
+    name: str,
+    cls: type[ConfigT],
+    validate: Callable[[ConfigT], ConfigT],
+    main: Callable[[ConfigT], Any],
+    config_dir: str | Path,
+    *,
+    dir_key: str = "run_dir",
+    argv: Sequence[str] | None = None,
+) -> None:
+    """Run a recipe from the command line: check, then ``hydra.main`` (help, cfg, multirun).
+
+    ``dir_key`` names the field holding the output directory; in multirun each job writes
+    below ``<dir>/<its overrides>`` (e.g. ``outputs/sac_boots/seed=1``).
+    """
+    import hydra
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+    from omegaconf import OmegaConf
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    flags = [a for a in argv if a.startswith("-")]
+    overrides = [a for a in argv if not a.startswith("-") and a not in ("job", "hydra", "all")]
+    config_dir = Path(config_dir).resolve()
+    register_schema(name, cls)
+    multirun = any(f in MULTIRUN_FLAGS for f in flags)
+    helping = any(f.split("=")[0] in HYDRA_FLAGS and f != "--cfg" and f != "-c" for f in flags)
+    try:
+        overrides = normalise_overrides(cls, overrides, config_groups(config_dir), multirun)
+        if not (multirun or helping):  # a sweep is checked job by job, before each builds
+            validate(compose_config(cls, name, config_dir, overrides))
+    except (ValueError, KeyError, TypeError, FileNotFoundError) as error:
+        fail(_message(error))
+    rest = [a for a in argv if a.startswith("-") or a in ("job", "hydra", "all")]
+    swept = {o.key_or_group for o in _parse(overrides) if o.is_sweep_override()}
+
+    def task(composed: Any) -> Any:
+        data = OmegaConf.to_container(composed, resolve=True)
+        data.pop("hydra", None)
+        cfg = config_from_dict(cls, data)
+        hydra_cfg = HydraConfig.get()
+        if hydra_cfg.mode == RunMode.MULTIRUN:  # <dir>/<the swept keys' values>, e.g. seed=1
+            job = [o for o in hydra_cfg.overrides.task if o.split("=", 1)[0] in swept]
+            subdir = ",".join(job) or str(hydra_cfg.job.num)
+            cfg = dataclasses.replace(cfg, **{dir_key: str(Path(getattr(cfg, dir_key)) / subdir)})
+        try:
+            cfg = validate(cfg)
+        except (ValueError, KeyError, TypeError, FileNotFoundError) as error:
+            fail(_message(error))
+        return main(cfg)
+
+    sweep_dir = [f"hydra.sweep.dir=${{{dir_key}}}"] if multirun else []  # multirun.yaml there
+    sys.argv = [sys.argv[0], *rest, *overrides, *_search_path(config_dir), *sweep_dir]
+    os.environ.setdefault("HYDRA_FULL_ERROR", "0")
+    hydra.main(config_path=str(config_dir), config_name=name, version_base=None)(task)()

@@ -1,363 +1,40 @@
 """BOOTS ablations on trained SAC / MBSAC runs (`fig:oracle-planning`, `fig:oracle-planning-gain`,
 `fig:ablation-horizon`).
 
-Loads each run directory written by ``recipes/sac_boots.py`` or ``recipes/mbsac_boots.py``
-(config.json + newest checkpoint), then evaluates from the same start states (the eval env is
-reseeded with ``seed`` before every variant): the deterministic policy, and BOOTS with the
-learned model and with the oracle dynamics (``OracleDynamics``) for every planning horizon k.
-Reports the mean and std over runs of the return and of the per-run relative gain
-``(BOOTS - policy) / |policy|``, as the paper's figures do; writes results.json, table.md, a
-PNG and TensorBoard scalars under ``out_dir``.
+Loads each run directory of ``recipes/sac_boots.py`` / ``recipes/mbsac_boots.py``, evaluates
+the deterministic policy and BOOTS with the learned model and with the oracle for every
+planning horizon k from the same start states, and writes results.json, table.md, a PNG and
+TensorBoard runs under ``out_dir``. The experiment lives in ``boots_trl.experiments.ablation``.
 
-    python recipes/boots_ablation.py runs=outputs/sac_hc_s0,outputs/sac_hc_s1 \\
-        horizons=1,2,4,8,16 dynamics=model,oracle max_steps=200
+    python recipes/boots_ablation.py runs=[outputs/sac_hc_s0,outputs/sac_hc_s1] \\
+        horizons=[1,2,4,8,16] dynamics=[model,oracle] max_steps=200
+    python recipes/boots_ablation.py merge=[a/results.json,b/results.json] out_dir=outputs/all
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
-import math
-import sys
-import time
-from dataclasses import dataclass
 from pathlib import Path
 
-import torch
-from torchrl.envs import ExplorationType, set_exploration_type
-from torchrl.record.loggers import TensorboardLogger
+from boots_trl.config import compose_config, run_cli
+from boots_trl.experiments.ablation import AblationConfig, run, validate
 
-from boots_trl import keys
-from boots_trl.config import apply_overrides, config_to_dict, import_script
-from boots_trl.envs import reward_fn
-from boots_trl.models import fit_with_config, open_loop_errors
-
-RECIPES_DIR = Path(__file__).resolve().parent
-DYNAMICS = ("model", "oracle")
+NAME = "boots_ablation"
+CONFIG_DIR = Path(__file__).resolve().parent / "configs" / NAME
 
 
-@dataclass(frozen=True)
-class AblationConfig:
-    """What to evaluate; planner settings default to each run's own ``eval`` section."""
-
-    runs: tuple[str, ...] = ("outputs/sac_boots",)
-    horizons: tuple[int, ...] = (1, 2, 4, 8, 16)
-    dynamics: tuple[str, ...] = DYNAMICS
-    episodes: int = 1  # per variant, from the same start states
-    max_steps: int = 1000  # episode cap
-    seed: int = 0  # eval env and planner seed
-    refit_steps: int = 0  # extra model fitting on the run's buffer first (0: the saved model)
-    num_candidates: int = 0  # 0 = the run's eval.num_candidates
-    num_iterations: int = 0
-    num_elites: int = 0
-    objective: str = ""  # "" = the run's eval.objective
-    out_dir: str = "outputs/boots_ablation"
-    threads: int = 1
-    device: str = ""  # "" = the device each run was trained on
-    # instead of evaluating: merge the rows of earlier results.json files (ablations of
-    # different runs done in parallel) and summarise / plot them together
-    merge: tuple[str, ...] = ()
-
-
-def validate(cfg: AblationConfig) -> AblationConfig:
-    """Reject bad settings early, naming the key."""
-    if cfg.merge:
-        missing = [m for m in cfg.merge if not Path(m).is_file()]
-        if missing:
-            raise FileNotFoundError(f"merge: no such results.json: {missing}")
-        return cfg
-    if not cfg.runs:
-        raise ValueError("runs must name at least one run directory")
-    missing = [r for r in cfg.runs if not (Path(r) / "config.json").is_file()]
-    if missing:
-        raise FileNotFoundError(f"runs without config.json (not a training run dir?): {missing}")
-    if not cfg.horizons or min(cfg.horizons) < 1:
-        raise ValueError(f"horizons must be >= 1, got {cfg.horizons}")
-    bad = [d for d in cfg.dynamics if d not in DYNAMICS]
-    if bad or not cfg.dynamics:
-        raise ValueError(f"dynamics must be a non-empty subset of {DYNAMICS}, got {cfg.dynamics}")
-    for key in ("episodes", "max_steps", "threads"):
-        if getattr(cfg, key) < 1:
-            raise ValueError(f"{key} must be >= 1, got {getattr(cfg, key)}")
-    if cfg.refit_steps < 0:
-        raise ValueError(f"refit_steps must be >= 0, got {cfg.refit_steps}")
-    return cfg
-
-
-def _recipe(name: str):
-    """Import ``recipes/<name>.py`` (recipes are scripts beside this one)."""
-    return import_script(RECIPES_DIR / f"{name}.py")
-
-
-def load_trained_run(run_dir: str, device: str | None = None):
-    """The recipe module that trained ``run_dir`` and the restored run (optionally moved)."""
-    sac_boots = _recipe("sac_boots")
-    recipe = json.loads((Path(run_dir) / sac_boots.CONFIG_FILE).read_text())["recipe"]
-    module = _recipe(recipe)
-    recipes = {recipe: (module.CONFIG_CLASS, module.build_run)}
-    return module, sac_boots.load_run(run_dir, recipes, device)
-
-
-def relative_gain(boots_return: float, policy_return: float) -> float:
-    """Per-run relative gain of BOOTS over its policy (`fig:oracle-planning-gain`)."""
-    return (boots_return - policy_return) / max(abs(policy_return), 1e-8)
-
-
-def mean_std(values: list[float]) -> tuple[float, float]:
-    """Mean and population std (0 for one value)."""
-    mean = sum(values) / len(values)
-    return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / len(values))
-
-
-def oracle_next_observation(name: str):
-    """``(obs, action) -> next_obs`` of the true simulator (one thread)."""
-    oracle = _recipe("sac_boots").OracleDynamics(name, sim_state_key=None, num_threads=1)
-    return lambda obs, action: oracle(obs, action)[0]
-
-
-def trajectory_errors(cfg: AblationConfig, env, actor, models: dict, name: str) -> list[dict]:
-    """Open-loop h-step errors of each of ``models`` along one deterministic-policy episode."""
-    env.set_seed(cfg.seed)
-    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        episode = env.rollout(cfg.max_steps, actor, break_when_any_done=True)
-    obs = episode.get(keys.OBSERVATION)
-    observations = torch.cat([obs, episode.get((keys.NEXT, keys.OBSERVATION))[-1:]], 0)
-    horizons = [h for h in cfg.horizons if h <= obs.shape[0]]
-    if not horizons:
-        return []
-    errors = []
-    for variant, dynamics in models.items():
-        errors += [
-            {"variant": variant, **e}
-            for e in open_loop_errors(
-                dynamics,
-                reward_fn(name),
-                observations,
-                episode.get(keys.ACTION),
-                episode.get((keys.NEXT, keys.REWARD)),
-                horizons,
-                state_scale=observations.std(0).clamp_min(1e-6),
-            )
-        ]
-    return errors
-
-
-def evaluate_run(
-    cfg: AblationConfig,
-    run_dir: str,
-    logger,
-    rows: list[dict],
-    errors: list[dict],
-    fits: list[dict],
-    save,
-) -> None:
-    """Policy, model errors, then BOOTS for every (dynamics, k) of one run (appends rows)."""
-    module, run = load_trained_run(run_dir, cfg.device or None)
-    sac_boots = _recipe("sac_boots")
-    label = Path(run_dir).name
-    name = run.cfg.env.removesuffix("-v5")
-    eval_cfg = dataclasses.replace(
-        run.cfg.eval,
-        max_steps=cfg.max_steps,
-        num_candidates=cfg.num_candidates or run.cfg.eval.num_candidates,
-        num_iterations=cfg.num_iterations or run.cfg.eval.num_iterations,
-        num_elites=cfg.num_elites or run.cfg.eval.num_elites,
-        objective=cfg.objective or run.cfg.eval.objective,
-    )
-    env = sac_boots.make_mujoco_env(
-        name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
-    )
-    base = {"run": label, "recipe": module.__name__.removeprefix("recipes_")}
-    base["frames"] = int(run.state["frames"])
-    fit = fit_with_config(
-        run.model, run.buffer, cfg.refit_steps, run.cfg.model, run.model_optimizer
-    )  # 0 steps: only the held-out error of the saved model
-    fits.append({**base, "refit_steps": cfg.refit_steps, **fit})
-    print(f"[{label}] model after {cfg.refit_steps} refit steps: val MSE {fit['val_mse']:.4g}")
-    run.model.eval()
-    env.set_seed(cfg.seed)
-    policy_return, _ = sac_boots.evaluate(
-        env, run.agent.actor, cfg.episodes, cfg.max_steps, ExplorationType.DETERMINISTIC
-    )
-    rows.append({**base, "variant": "policy", "k": 0, "return": policy_return})
-    print(f"[{label}] policy {policy_return:.1f}", flush=True)
-    models = {d: run.model if d == "model" else oracle_next_observation(name) for d in cfg.dynamics}
-    errors.extend({**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, name))
-    for dynamics_name, dynamics in models.items():
-        for k in cfg.horizons:
-            run_cfg = dataclasses.replace(
-                run.cfg, seed=cfg.seed, eval=dataclasses.replace(eval_cfg, horizon=k)
-            )
-            planner = sac_boots.make_planner(run_cfg, env, run.agent, dynamics)
-            env.set_seed(cfg.seed)
-            tic = time.perf_counter()
-            boots_return, steps = sac_boots.evaluate(
-                env, planner, cfg.episodes, cfg.max_steps, ExplorationType.RANDOM
-            )
-            ms = 1e3 * (time.perf_counter() - tic) / max(steps, 1)
-            gain = relative_gain(boots_return, policy_return)
-            rows.append(
-                {
-                    **base,
-                    "variant": dynamics_name,
-                    "k": k,
-                    "return": boots_return,
-                    "policy_return": policy_return,
-                    "gain": gain,
-                    "ms_per_action": ms,
-                }
-            )
-            logger.log_scalar(f"ablation/{label}/{dynamics_name}_return", boots_return, k)
-            logger.log_scalar(f"ablation/{label}/{dynamics_name}_gain", gain, k)
-            print(
-                f"[{label}] {dynamics_name} k={k}: {boots_return:.1f} (policy {policy_return:.1f},"
-                f" gain {gain:+.3f}), {ms:.0f} ms/action",
-                flush=True,
-            )
-            save()
-
-
-def summarise(rows: list[dict]) -> list[dict]:
-    """Mean / std over runs of the return and the relative gain per (dynamics, k)."""
-    out = []
-    # one policy return per run (merged jobs of the same run each evaluated it)
-    policy = list({r["run"]: r["return"] for r in rows if r["variant"] == "policy"}.values())
-    if policy:
-        mean, std = mean_std(policy)
-        out.append(
-            {
-                "variant": "policy",
-                "k": 0,
-                "runs": len(policy),
-                "return_mean": mean,
-                "return_std": std,
-                "gain_mean": 0.0,
-                "gain_std": 0.0,
-            }
-        )
-    variants = sorted({(r["variant"], r["k"]) for r in rows if r["variant"] != "policy"})
-    for variant, k in variants:
-        picked = [r for r in rows if r["variant"] == variant and r["k"] == k]
-        ret_mean, ret_std = mean_std([r["return"] for r in picked])
-        gain_mean, gain_std = mean_std([r["gain"] for r in picked])
-        out.append(
-            {
-                "variant": variant,
-                "k": k,
-                "runs": len(picked),
-                "return_mean": ret_mean,
-                "return_std": ret_std,
-                "gain_mean": gain_mean,
-                "gain_std": gain_std,
-            }
-        )
-    return out
-
-
-def markdown_table(summary: list[dict]) -> str:
-    """The summary as a markdown table."""
-    lines = [
-        "| variant | k | runs | return (mean +- std) | relative gain over policy (mean +- std) |",
-        "| --- | --- | --- | --- | --- |",
-    ]
-    for s in summary:
-        lines.append(
-            f"| {s['variant']} | {s['k']} | {s['runs']} | {s['return_mean']:.0f} +- "
-            f"{s['return_std']:.0f} | {s['gain_mean']:+.3f} +- {s['gain_std']:.3f} |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-def errors_table(errors: list[dict]) -> str:
-    """Open-loop model errors (mean over runs) as a markdown table."""
-    lines = [
-        "| dynamics | h | runs | state RMS error (per-dim std units) | h-step reward-sum MAE "
-        "| mean abs h-step reward sum |",
-        "| --- | --- | --- | --- | --- | --- |",
-    ]
-    for variant, h in sorted({(e["variant"], e["h"]) for e in errors}):
-        picked = [e for e in errors if e["variant"] == variant and e["h"] == h]
-        state, _ = mean_std([e["state_rms"] for e in picked])
-        reward, _ = mean_std([e["reward_sum_mae"] for e in picked])
-        true, _ = mean_std([e["true_reward_sum_mean_abs"] for e in picked])
-        lines.append(
-            f"| {variant} | {h} | {len(picked)} | {state:.3g} | {reward:.3g} | {true:.3g} |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-def plot(summary: list[dict], path: Path, title: str) -> None:
-    """Return and relative gain against k, one line per dynamics, the policy as a dashed line."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_ret, ax_gain) = plt.subplots(1, 2, figsize=(8, 3.2), dpi=90)
-    for variant in DYNAMICS:
-        picked = [s for s in summary if s["variant"] == variant]
-        if not picked:
-            continue
-        ks = [s["k"] for s in picked]
-        for ax, key in ((ax_ret, "return"), (ax_gain, "gain")):
-            mean = torch.tensor([s[f"{key}_mean"] for s in picked])
-            std = torch.tensor([s[f"{key}_std"] for s in picked])
-            ax.plot(ks, mean, marker="o", label=f"BOOTS, {variant}")
-            ax.fill_between(ks, mean - std, mean + std, alpha=0.2)
-    policy = [s for s in summary if s["variant"] == "policy"]
-    if policy:
-        ax_ret.axhline(policy[0]["return_mean"], color="k", ls="--", label="policy")
-    ax_gain.axhline(0.0, color="k", ls="--")
-    for ax, ylabel in ((ax_ret, "return"), (ax_gain, "relative gain")):
-        ax.set_xscale("log", base=2)
-        ax.set_xlabel("planning horizon k")
-        ax.set_ylabel(ylabel)
-    ax_ret.legend(fontsize=7)
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+def resolve_config(overrides: list[str]) -> AblationConfig:
+    """The validated config for ``key=value`` overrides (tests, notebooks)."""
+    return validate(compose_config(AblationConfig, NAME, CONFIG_DIR, overrides))
 
 
 def main(cfg: AblationConfig) -> dict:
-    """Evaluate every run, summarise, write the outputs; return the summary."""
-    cfg = validate(cfg)
-    torch.set_num_threads(cfg.threads)
-    out_dir = Path(cfg.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    logger = TensorboardLogger(exp_name="boots_ablation", log_dir=str(out_dir / "tb"))
-    rows: list[dict] = []
-    errors: list[dict] = []
-    fits: list[dict] = []
-
-    def save() -> None:
-        summary = summarise(rows)
-        payload = {"config": config_to_dict(cfg), "rows": rows, "summary": summary}
-        payload["model_errors"], payload["model_fits"] = errors, fits
-        (out_dir / "results.json").write_text(json.dumps(payload, indent=1))
-        (out_dir / "table.md").write_text(markdown_table(summary) + "\n" + errors_table(errors))
-
-    start = time.perf_counter()
-    if cfg.merge:
-        for path in cfg.merge:
-            payload = json.loads(Path(path).read_text())
-            rows.extend(payload["rows"])
-            errors.extend(payload.get("model_errors", []))
-            fits.extend(payload.get("model_fits", []))
-    else:
-        for run_dir in cfg.runs:
-            evaluate_run(cfg, run_dir, logger, rows, errors, fits, save)
-    save()
-    summary = summarise(rows)
-    episodes = f"{cfg.episodes} x {cfg.max_steps}-step episode(s)"
-    num_runs = len({r["run"] for r in rows})
-    title = f"BOOTS ablation: {num_runs} run(s), {episodes}"
-    plot(summary, out_dir / "boots_ablation.png", title)
-    logger.experiment.flush()
-    print(markdown_table(summary))
-    print(errors_table(errors))
-    return {"rows": rows, "summary": summary, "seconds": time.perf_counter() - start}
+    """Evaluate, summarise, plot; return the summary (tables printed by the experiment)."""
+    result = run(cfg)
+    print(
+        f"{NAME}: {len(result['rows'])} rows in {result['seconds']:.0f} s; outputs in {cfg.out_dir}"
+    )
+    return result
 
 
 if __name__ == "__main__":
-    main(apply_overrides(AblationConfig(), sys.argv[1:]))
+    run_cli(NAME, AblationConfig, validate, main, CONFIG_DIR, dir_key="out_dir")

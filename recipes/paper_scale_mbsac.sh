@@ -24,7 +24,7 @@ MODEL_STEPS=${MODEL_STEPS:-1000}
 ORACLE_STEPS=${ORACLE_STEPS:-300}
 if [ -n "${DRY_RUN:-}" ]; then
   for env in $ENVS; do for seed in $SEEDS; do
-    echo "python recipes/mbsac_boots.py preset=$env seed=$seed device=$DEVICE threads=1" \
+    echo "python recipes/mbsac_boots.py env=$env seed=$seed device=$DEVICE threads=1" \
       "eval.interval=50000 eval.episodes=5 eval.boots_episodes=1 resume=$RESUME" \
       "run_dir=$OUT/mbsac_${env}_s${seed}" $TRAIN_EXTRA
   done; done
@@ -36,7 +36,7 @@ pids=()
 for env in $ENVS; do
   for seed in $SEEDS; do
     run="$OUT/mbsac_${env}_s${seed}"
-    python recipes/mbsac_boots.py "preset=$env" "seed=$seed" "device=$DEVICE" threads=1 \
+    python recipes/mbsac_boots.py "env=$env" "seed=$seed" "device=$DEVICE" threads=1 \
       eval.interval=50000 eval.episodes=5 eval.boots_episodes=1 "resume=$RESUME" \
       "run_dir=$run" $TRAIN_EXTRA > "$run.log" 2>&1 &
     pids+=($!)

@@ -2,20 +2,27 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from pathlib import Path
 from types import ModuleType
 
 import pytest
 import torch
 
-from boots_trl.config import import_script
-
 RECIPES = Path(__file__).resolve().parents[1] / "recipes"
 
 
 def load_recipe(name: str) -> ModuleType:
-    """Import ``recipes/<name>.py`` (recipes are scripts, not an installed package)."""
-    return import_script(RECIPES / f"{name}.py")
+    """Import ``recipes/<name>.py`` for a test (recipes are entry points, not a package; they
+    import nothing from each other, only ``boots_trl``)."""
+    module_name = f"recipe_{name}"
+    if module_name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(module_name, RECIPES / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        sys.modules[module_name] = module
+    return sys.modules[module_name]
 
 
 @pytest.fixture(autouse=True)

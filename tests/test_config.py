@@ -1,12 +1,20 @@
-"""Typed config overrides: coercion, nesting and clear errors."""
+"""Configs: Hydra composition over dataclass schemas, clear one-line errors, the CLI."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import os
+import subprocess
+import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import pytest
 
-from boots_trl.config import apply_overrides, config_to_hparams
+from boots_trl.config import ConfigError, compose_config, config_from_dict, config_to_dict
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -17,6 +25,7 @@ class Inner:
 
 @dataclass(frozen=True)
 class Outer:
+    preset: str = "small"
     seed: int = 0
     name: str = "run"
     verbose: bool = False
@@ -24,41 +33,53 @@ class Outer:
     inner: Inner = field(default_factory=Inner)
 
 
-def test_overrides_coerce_types_and_nest():
-    cfg = apply_overrides(
-        Outer(), ["seed=3", "verbose=true", "horizons=4,8", "inner.lr=0.5", "inner.width=64"]
+@pytest.fixture
+def config_dir(tmp_path) -> Path:
+    """A recipe-shaped config dir: primary YAML over the schema, a ``preset`` group."""
+    root = tmp_path / "configs" / "demo"
+    (root / "preset").mkdir(parents=True)
+    (root / "demo.yaml").write_text("defaults:\n  - demo_schema\n  - preset: small\n  - _self_\n")
+    (root / "preset" / "small.yaml").write_text("# @package _global_\npreset: small\n")
+    (root / "preset" / "big.yaml").write_text(
+        "# @package _global_\npreset: big\nhorizons: [4, 8]\ninner:\n  width: 512\n"
     )
-    assert cfg == Outer(3, "run", True, (4, 8), Inner(0.5, 64))
-    assert apply_overrides(cfg, ["inner.width=none"]).inner.width is None
-    assert Outer().seed == 0  # the defaults are untouched
-    assert config_to_hparams(cfg) == {
-        "seed": 3, "name": "run", "verbose": True, "horizons": "(4, 8)",
-        "inner.lr": 0.5, "inner.width": 64,
-    }  # fmt: skip
+    return root
+
+
+def test_compose_applies_the_group_then_overrides(config_dir):
+    cfg = compose_config(Outer, "demo", config_dir, ["preset=big", "seed=3", "inner.lr=0.5"])
+    assert cfg == Outer("big", 3, "run", False, (4, 8), Inner(0.5, 512))
+    assert isinstance(cfg.horizons, tuple)
+    assert compose_config(Outer, "demo", config_dir) == Outer()  # the dataclass defaults
+    # the pre-Hydra spellings of sequences still work outside multirun
+    assert compose_config(Outer, "demo", config_dir, ["horizons=1,2"]).horizons == (1, 2)
+    assert compose_config(Outer, "demo", config_dir, ["horizons="]).horizons == ()
+    assert compose_config(Outer, "demo", config_dir, ["inner.width=null"]).inner.width is None
 
 
 @pytest.mark.parametrize(
-    ("override", "error", "message"),
+    ("overrides", "message"),
     [
-        ("sed=1", KeyError, r"valid keys here: \['seed', 'name'"),
-        ("inner.depth=2", KeyError, r"valid keys here: \['lr', 'width'\]"),
-        ("inner=3", KeyError, "is a section"),
-        ("seed=abc", ValueError, "seed expects int"),
-        ("verbose=maybe", ValueError, "expects a bool"),
-        ("seed", ValueError, "key=value"),
+        (["sed=1"], r"unknown config key 'sed'; valid keys in the top level: \['preset', 'seed'"),
+        (["inner.depth=2"], r"valid keys in inner: \['lr', 'width'\]"),
+        (["seed.x=2"], r"'seed' has no sub-keys"),
+        (["seed=abc"], r"^seed: Value 'abc' of type 'str' could not be converted to Integer"),
+        (["verbose=maybe"], r"^verbose: "),
+        (["inner=3"], r"^inner: "),
+        (["preset=huge"], r"preset must be one of \['big', 'small'\], got 'huge'"),
+        (["seed=1", "seed=2"], r"'seed' given twice \('seed=1' and 'seed=2'\)"),
+        (["seed=1,2"], r"is a sweep; run with -m"),
+        (["seed"], r"cannot parse the overrides"),
     ],
 )
-def test_bad_overrides_raise_named_errors(override, error, message):
-    with pytest.raises(error, match=message):
-        apply_overrides(Outer(), [override])
+def test_bad_overrides_raise_one_line_errors(config_dir, overrides, message):
+    with pytest.raises(ConfigError, match=message) as error:
+        compose_config(Outer, "demo", config_dir, overrides)
+    assert "\n" not in str(error.value)
 
 
-def test_config_round_trips_through_json_and_rejects_unknown_keys():
-    import json
-
-    from boots_trl.config import config_from_dict, config_to_dict
-
-    cfg = apply_overrides(Outer(), ["seed=3", "horizons=4,8", "inner.width=64"])
+def test_config_round_trips_through_json_and_rejects_unknown_keys(config_dir):
+    cfg = compose_config(Outer, "demo", config_dir, ["seed=3", "horizons=[4,8]", "inner.width=64"])
     back = config_from_dict(Outer, json.loads(json.dumps(config_to_dict(cfg))))
     assert back == cfg and isinstance(back.horizons, tuple)
     assert config_from_dict(Outer, {"seed": 5}) == Outer(seed=5)  # missing keys keep defaults
@@ -66,17 +87,65 @@ def test_config_round_trips_through_json_and_rejects_unknown_keys():
         config_from_dict(Outer, {"sede": 5})
 
 
+def _cli(*argv: str, cwd: Path, timeout: float = 240) -> subprocess.CompletedProcess:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    command = [sys.executable, str(REPO / "recipes" / "sac_boots.py"), *argv]
+    return subprocess.run(
+        command, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["no_such_key=1"], "unknown config key 'no_such_key'"),
+        (["preset=smoke", "eval.num_elites=100"], "eval.num_elites must be in [1, num_candidates"),
+        (["env=cartpole"], "env must be one of ['ant', 'halfcheetah'"),
+        (["threads=0"], "threads must be >= 1, got 0"),
+    ],
+)
+def test_cli_mistakes_are_one_line_without_traceback(tmp_path, argv, message):
+    result = _cli(*argv, f"run_dir={tmp_path / 'run'}", cwd=tmp_path, timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip().splitlines() == [f"error: {result.stderr.strip()[7:]}"]
+    assert message in result.stderr and "Traceback" not in result.stderr + result.stdout
+    assert not (tmp_path / "run").exists()  # refused before anything was built
+
+
+def test_cli_help_and_resolved_config(tmp_path):
+    help_text = _cli("--help", cwd=tmp_path, timeout=120).stdout
+    assert "env: ant, halfcheetah, hopper, humanoid, walker2d" in help_text
+    assert "preset: default, halfcheetah, hopper, smoke" in help_text
+    assert "num_candidates: 500" in help_text  # the keys with their defaults
+    resolved = _cli("env=hopper", "eval.horizon=8", "--cfg", "job", cwd=tmp_path, timeout=120)
+    assert resolved.returncode == 0, resolved.stderr
+    assert "env: Hopper" in resolved.stdout and "horizon: 8" in resolved.stdout
+
+
+def test_multirun_runs_each_job_in_its_own_process_and_directory(tmp_path):
+    base = tmp_path / "sweep"
+    args = ["-m", "seed=0,1", "preset=smoke", "eval.boots=false", f"run_dir={base}"]
+    result = _cli(*args, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    for seed in (0, 1):
+        stored = json.loads((base / f"seed={seed}" / "config.json").read_text())
+        assert stored["config"]["seed"] == seed
+        assert stored["config"]["run_dir"] == str(base / f"seed={seed}")
+        assert (base / f"seed={seed}" / "checkpoints").is_dir()
+    assert not list(tmp_path.glob("multirun*")) and not (tmp_path / ".hydra").exists()
+
+
 def test_sac_run_loads_back_from_its_directory(tmp_path):
     from conftest import load_recipe
+
+    from boots_trl.training import load_run
 
     recipe = load_recipe("sac_boots")
     run_dir = tmp_path / "run"
     cfg = recipe.resolve_config(["preset=smoke", f"run_dir={run_dir}", "eval.boots=false"])
     recipe.main(cfg)
-    run = recipe.load_run(run_dir, {"sac_boots": (recipe.CONFIG_CLASS, recipe.build_run)})
+    run = load_run(run_dir)
     assert run.resumed and run.state["frames"] == 200 and len(run.buffer) == 200
-    import dataclasses
-
-    assert run.cfg == dataclasses.replace(cfg, resume=True)
+    assert run.cfg == dataclasses.replace(cfg, resume=True) and run.recipe == "sac_boots"
     with pytest.raises(FileNotFoundError, match="config.json"):
-        recipe.load_run(tmp_path, {})
+        load_run(tmp_path)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 import pytest
 from conftest import load_recipe
@@ -52,9 +53,10 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     ablation = load_recipe("boots_ablation")
 
     def run_ablation(overrides):
-        return ablation.main(ablation.apply_overrides(ablation.AblationConfig(), overrides))
+        return ablation.main(ablation.resolve_config(overrides))
 
-    args = [f"runs={run}", "horizons=1,2", "max_steps=10", "num_candidates=16", "num_elites=4"]
+    args = [f"runs=[{run}]", "horizons=[1,2]", "max_steps=10", "num_candidates=16"]
+    args.append("num_elites=4")
     out = tmp_path / "ablation"
     result = run_ablation([*args, f"out_dir={out}"])
     rows = result["rows"]
@@ -83,13 +85,13 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     again = run_ablation([*args, f"out_dir={out}2"])
     # every variant starts from the same seeded states: the evaluation is reproducible
     assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
-    merged = run_ablation([f"merge={out}/results.json,{out}2/results.json", f"out_dir={out}3"])
+    merged = run_ablation([f"merge=[{out}/results.json,{out}2/results.json]", f"out_dir={out}3"])
     assert len(merged["rows"]) == 2 * len(rows)
     model_k1 = next(s for s in merged["summary"] if (s["variant"], s["k"]) == ("model", 1))
     assert model_k1["runs"] == 2 and model_k1["return_std"] == 0.0
     policy = next(s for s in merged["summary"] if s["variant"] == "policy")
     assert policy["runs"] == 1  # the same run evaluated twice counts once
-    with pytest.raises(FileNotFoundError, match="config.json"):
+    with pytest.raises(ValueError, match="config.json"):
         run_ablation([f"runs={tmp_path}"])
 
 
@@ -120,11 +122,12 @@ def test_paper_scale_script_end_to_end_on_a_tiny_budget(tmp_path):
     script = Path(__file__).resolve().parents[1] / "recipes" / "paper_scale_mbsac.sh"
     env = {
         **os.environ,
+        "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
         "DEVICE": "cpu",
         "SEEDS": "0 1",
         "ENVS": "ant",
         "OUT": str(tmp_path),
-        "TRAIN_EXTRA": "preset=smoke env=Ant total_frames=150 eval.boots=false",
+        "TRAIN_EXTRA": "preset=smoke total_frames=150 eval.boots=false",
         "HORIZONS": "1,2",
         "MODEL_STEPS": "4",
         "ORACLE_STEPS": "3",

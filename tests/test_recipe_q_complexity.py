@@ -11,17 +11,15 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 def test_q_complexity_recipe_writes_figures_json_and_tensorboard(tmp_path):
     recipe = load_recipe("q_complexity")
-    cfg = recipe.apply_overrides(
-        recipe.QComplexityConfig(),
+    cfg = recipe.resolve_config(
         [
             "num_mdps=12",
             "workers=2",
             "horizons=6,10",
             f"output_dir={tmp_path / 'out'}",
-            f"log_dir={tmp_path / 'tb'}",
         ],
     )
-    assert cfg.horizons == (6, 10)
+    assert cfg.horizons == (6, 10)  # the pre-Hydra spelling horizons=6,10 still works
     summary = recipe.main(cfg)
     out = tmp_path / "out"
     assert (out / "policy_pieces_histogram.png").stat().st_size > 5_000
@@ -40,7 +38,9 @@ def test_q_complexity_recipe_writes_figures_json_and_tensorboard(tmp_path):
     per_mdp = json.loads((out / "per_mdp.json").read_text())
     assert [row["seed"] for row in per_mdp["10"]["rand"]] == list(range(12))
     assert summary["horizons"]["10"]["listed_mdp"] == at_10["listed_mdp"]
-    events = EventAccumulator(str(next((tmp_path / "tb").rglob("events.out.tfevents.*")).parent))
+    events = EventAccumulator(
+        str(next((tmp_path / "out" / "tb").rglob("events.out.tfevents.*")).parent)
+    )
     events.Reload()
     scalars = set(events.Tags()["scalars"])
     assert {
@@ -53,5 +53,7 @@ def test_q_complexity_recipe_writes_figures_json_and_tensorboard(tmp_path):
 
 def test_q_complexity_rejects_unknown_keys():
     recipe = load_recipe("q_complexity")
-    with pytest.raises(KeyError, match="valid keys here"):
-        recipe.apply_overrides(recipe.QComplexityConfig(), ["num_mpds=3"])
+    with pytest.raises(ValueError, match="valid keys in the top level"):
+        recipe.resolve_config(["num_mpds=3"])
+    with pytest.raises(ValueError, match="num_mdps must be >= 1, got -3"):
+        recipe.resolve_config(["num_mdps=-3"])

@@ -80,7 +80,7 @@ def test_sac_boots_config_errors():
         recipe.resolve_config(["preset=cartpole"])
     with pytest.raises(ValueError, match="env must be one of"):
         recipe.resolve_config(["env=Pendulum"])
-    with pytest.raises(KeyError, match="valid keys here"):
+    with pytest.raises(ValueError, match="valid keys in sac"):
         recipe.resolve_config(["sac.lrr=1"])
     with pytest.raises(ValueError, match="loss_function must be one of"):
         recipe.resolve_config(["sac.loss_function=huber"])
@@ -93,6 +93,22 @@ def test_sac_boots_config_errors():
         recipe.resolve_config(["eval.objective=greedy"])
     cfg = recipe.resolve_config(["preset=hopper", "seed=3"])
     assert cfg.env == "Hopper" and cfg.seed == 3 and cfg.sac.batch_size == 256
+    assert recipe.resolve_config(["env=hopper", "eval.horizon=8"]).eval.horizon == 8
+    assert recipe.resolve_config(["env=Walker2d-v5"]).env == "Walker2d"  # old spelling
+    bad = {
+        "init_random_frames=-10": "init_random_frames must be >= 0",
+        "sac.actor_cells=[0]": "sac.actor_cells needs at least one hidden layer",
+        "threads=0": "threads must be >= 1",
+        "max_episode_steps=-1": "max_episode_steps must be >= 1",
+        "eval.num_elites=600": "eval.num_elites must be in",
+        "eval.horizon=-1": "eval.horizon must be >= 0",
+        "seed=abc": "seed: Value 'abc'",
+    }
+    for override, message in bad.items():
+        with pytest.raises(ValueError, match=message):
+            recipe.resolve_config([override])
+    with pytest.raises(ValueError, match="'seed' given twice"):
+        recipe.resolve_config(["seed=1", "seed=2"])
 
 
 def test_sac_networks_are_blind_to_absolute_position():
@@ -127,14 +143,15 @@ def test_sac_networks_are_blind_to_absolute_position():
 
 def test_sac_boots_trains_the_model_alongside_sac(tmp_path):
     """``model.updates_per_frame`` steps the model during training (no BOOTS evaluation here)."""
+    from boots_trl.training import load_run
+
     recipe = load_recipe("sac_boots")
     runs = {}
-    recipes = {"sac_boots": (recipe.CONFIG_CLASS, recipe.build_run)}
     for rate in ("0.2", "0"):
         run_dir = tmp_path / rate
         args = ["preset=smoke", f"run_dir={run_dir}", "eval.boots=false"]
         recipe.main(recipe.resolve_config([*args, f"model.updates_per_frame={rate}"]))
-        runs[rate] = recipe.load_run(run_dir, recipes)
+        runs[rate] = load_run(run_dir)
     # 100 post-warm-up frames x 0.2 = 20 Adam steps; the normalisers saw all 200 transitions
     assert int(runs["0.2"].model.num_seen) == 200
     assert runs["0.2"].model_optimizer.state_dict()["state"][0]["step"] == 20

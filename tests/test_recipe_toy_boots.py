@@ -74,10 +74,10 @@ def test_toy_boots_config_errors():
     recipe = load_recipe("toy_boots")
     with pytest.raises(ValueError, match="budget must be one of"):
         recipe.resolve_config(["budget=huge"])
-    with pytest.raises(KeyError, match="valid keys here"):
+    with pytest.raises(ValueError, match="valid keys in the top level"):
         recipe.resolve_config(["widht=3"])
     with pytest.raises(ValueError, match="baselines must be distinct names from"):
-        recipe.main(recipe.resolve_config(["budget=tiny", "baselines=mbpo,trpo"]))
+        recipe.resolve_config(["budget=tiny", "baselines=mbpo,trpo"])
     off = recipe.resolve_config(["budget=tiny", "baselines="])
     assert off.baselines == ()
     paper = recipe.resolve_config(["budget=paper", "seeds=0"])

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import NormalParamExtractor, TensorDictModule
+from torchrl.data import Bounded
 from torchrl.envs import EnvBase, ExplorationType
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import SACLoss, SoftUpdate
@@ -57,8 +58,13 @@ class SACConfig:
             raise ValueError(
                 f"ignored_observation_indices must be >= 0, got {self.ignored_observation_indices}"
             )
-        if not self.actor_cells or not self.qvalue_cells:
-            raise ValueError("actor_cells and qvalue_cells need at least one hidden layer")
+        for name in ("actor_cells", "qvalue_cells"):
+            cells = getattr(self, name)
+            if not cells or min(cells) < 1:
+                raise ValueError(
+                    f"sac.{name} needs at least one hidden layer, each of >= 1 units, got "
+                    f"{list(cells)}"
+                )
         if self.target_entropy != "auto":
             try:
                 float(self.target_entropy)
@@ -102,13 +108,13 @@ def make_sac(
 ) -> SACAgent:
     """Build SAC for ``env`` (a continuous ``Bounded`` action spec; observation ``[*B, d]``).
 
-    The networks live on ``env.device`` (CPU when the env has none).
+    The networks live on ``env.device`` (CPU when the env has none). The pieces, as in
+    TorchRL's ``sota-implementations/sac/utils.py``: :func:`make_sac_actor`,
+    :func:`make_sac_critic`, :func:`make_sac_loss`, :func:`make_sac_optimizers`.
     """
     cfg = cfg or SACConfig()
     cfg.validate()
-    action_spec = env.full_action_spec[action_key]
-    for _ in env.batch_size:
-        action_spec = action_spec[0]
+    action_spec = env.full_action_spec_unbatched[action_key]
     observation_spec = env.observation_spec
     if observation_key not in observation_spec.keys(True, True):
         raise KeyError(
@@ -116,15 +122,43 @@ def make_sac(
             f"keys: {list(observation_spec.keys(True, True))}"
         )
     obs_dim = int(observation_spec[observation_key].shape[-1])
-    act_dim = int(action_spec.shape[-1])
-    ignored = set(cfg.ignored_observation_indices)
+    kept = kept_features(obs_dim, cfg.ignored_observation_indices)
+    device = env.device if env.device is not None else torch.device("cpu")
+    actor = make_sac_actor(cfg, action_spec, kept, obs_dim, observation_key, action_key)
+    qvalue = make_sac_critic(cfg, action_spec, kept, obs_dim, observation_key, action_key)
+    actor.to(device)
+    qvalue.to(device)
+    loss = make_sac_loss(cfg, actor, qvalue, action_spec)
+    return SACAgent(
+        actor,
+        twin_critics(loss, qvalue),
+        loss,
+        SoftUpdate(loss, tau=cfg.tau),
+        make_sac_optimizers(cfg, loss),
+    )
+
+
+def kept_features(obs_dim: int, ignored_indices: tuple[int, ...]) -> list[int]:
+    """The observation entries the networks see (all but ``ignored_indices``)."""
+    ignored = set(ignored_indices)
     if ignored and max(ignored) >= obs_dim:
         raise ValueError(
             f"ignored_observation_indices {sorted(ignored)} out of range for observations of "
             f"size {obs_dim}"
         )
-    kept = [i for i in range(obs_dim) if i not in ignored]
+    return [i for i in range(obs_dim) if i not in ignored]
 
+
+def make_sac_actor(
+    cfg: SACConfig,
+    action_spec: Bounded,
+    kept: list[int],
+    obs_dim: int,
+    observation_key: str = keys.OBSERVATION,
+    action_key: str = keys.ACTION,
+) -> ProbabilisticActor:
+    """``TanhNormal`` actor over a ReLU MLP of the kept observation entries."""
+    act_dim = int(action_spec.shape[-1])
     actor_net = torch.nn.Sequential(
         SelectFeatures(kept, obs_dim),
         MLP(
@@ -135,7 +169,7 @@ def make_sac(
         ),
         NormalParamExtractor(),  # scale = biased softplus (TorchRL default; authors clip log-std)
     )
-    actor = ProbabilisticActor(
+    return ProbabilisticActor(
         TensorDictModule(actor_net, in_keys=[observation_key], out_keys=["loc", "scale"]),
         in_keys=["loc", "scale"],
         out_keys=[action_key],
@@ -149,11 +183,22 @@ def make_sac(
         default_interaction_type=ExplorationType.RANDOM,
         return_log_prob=False,
     )
-    qvalue = ValueOperator(
+
+
+def make_sac_critic(
+    cfg: SACConfig,
+    action_spec: Bounded,
+    kept: list[int],
+    obs_dim: int,
+    observation_key: str = keys.OBSERVATION,
+    action_key: str = keys.ACTION,
+) -> ValueOperator:
+    """``Q(s, a)``: a ReLU MLP of the kept observation entries and the action."""
+    return ValueOperator(
         CriticNet(
             SelectFeatures(kept, obs_dim),
             MLP(
-                in_features=len(kept) + act_dim,
+                in_features=len(kept) + int(action_spec.shape[-1]),
                 out_features=1,
                 num_cells=list(cfg.qvalue_cells),
                 activation_class=torch.nn.ReLU,
@@ -162,9 +207,12 @@ def make_sac(
         in_keys=[observation_key, action_key],
         out_keys=[keys.STATE_ACTION_VALUE],
     )
-    device = env.device if env.device is not None else torch.device("cpu")
-    actor.to(device)
-    qvalue.to(device)
+
+
+def make_sac_loss(
+    cfg: SACConfig, actor: ProbabilisticActor, qvalue: ValueOperator, action_spec: Bounded
+) -> SACLoss:
+    """TorchRL ``SACLoss`` (v2, twin Q, delayed target critics) with ``cfg``'s alpha and gamma."""
     target_entropy = (
         cfg.target_entropy if cfg.target_entropy == "auto" else float(cfg.target_entropy)
     )
@@ -181,14 +229,18 @@ def make_sac(
         deactivate_vmap=cfg.deactivate_vmap,
     )
     loss.make_value_estimator(gamma=cfg.gamma)
-    target_updater = SoftUpdate(loss, tau=cfg.tau)
+    return loss
+
+
+def make_sac_optimizers(cfg: SACConfig, loss: SACLoss) -> dict[str, torch.optim.Optimizer]:
+    """Adam for the actor, the critics and (unless fixed) the temperature."""
     optimizers = {
         "actor": torch.optim.Adam(loss.actor_network_params.values(True, True), lr=cfg.lr),
         "qvalue": torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=cfg.lr),
     }
     if not cfg.fixed_alpha:
         optimizers["alpha"] = torch.optim.Adam([loss.log_alpha], lr=cfg.lr)
-    return SACAgent(actor, twin_critics(loss, qvalue), loss, target_updater, optimizers)
+    return optimizers
 
 
 class SelectFeatures(torch.nn.Module):

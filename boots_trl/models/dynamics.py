@@ -96,8 +96,10 @@ class DynamicsConfig:
             raise ValueError(f"model.kind must be one of {MODEL_KINDS}, got {self.kind!r}")
         if self.loss not in LOSSES:
             raise ValueError(f"model.loss must be one of {LOSSES}, got {self.loss!r}")
-        if self.kind == "mlp" and not self.cells:
-            raise ValueError("model.cells needs at least one hidden layer")
+        if self.kind == "mlp" and (not self.cells or min(self.cells) < 1):
+            raise ValueError(
+                f"model.cells needs at least one hidden layer of >= 1 units, got {list(self.cells)}"
+            )
         if self.fixup_units < 1 or self.fixup_blocks < 0:
             raise ValueError(
                 f"model.fixup_units must be >= 1 and fixup_blocks >= 0, got "

@@ -1,6 +1,15 @@
-"""Shared loop pieces of the recipes: collection, replay, updates, imagination, evaluation."""
+"""Training: the online MuJoCo trainer and the loop pieces the toy agents share.
+
+- the online trainer (:mod:`~boots_trl.training.online`, :mod:`~boots_trl.training.algorithms`,
+  :mod:`~boots_trl.training.boots_eval`, :mod:`~boots_trl.training.run_dir`): ``train``,
+  ``load_run``, the configs; loaded on first use (they import the agents, which import the
+  loop pieces below);
+- the toy loop pieces: collection, replay, gradient steps, imagination, evaluation.
+"""
 
 from __future__ import annotations
+
+import importlib
 
 from boots_trl.training.evaluation import NormalisedReturn, evaluate_return
 from boots_trl.training.imagination import imagine_rollouts
@@ -12,7 +21,36 @@ from boots_trl.training.loop import (
     make_replay_buffer,
 )
 
+_LAZY = {
+    "ALGORITHMS": "algorithms",
+    "Algorithm": "algorithms",
+    "train": "algorithms",
+    "sac_update": "algorithms",
+    "make_mbsac_update": "algorithms",
+    "OnlineRun": "online",
+    "OnlineTrainer": "online",
+    "build_run": "online",
+    "EvalConfig": "config",
+    "SacBootsConfig": "config",
+    "MbsacBootsConfig": "config",
+    "validate_sac_boots": "config",
+    "validate_mbsac_boots": "config",
+    "load_run": "run_dir",
+    "read_config": "run_dir",
+    "evaluate_episodes": "boots_eval",
+    "make_boots_planner": "boots_eval",
+    "relative_gain": "boots_eval",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"boots_trl.training.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'boots_trl.training' has no attribute {name!r}")
+
+
 __all__ = [
+    *_LAZY,
     "CollectionStats",
     "NormalisedReturn",
     "collect_and_train",

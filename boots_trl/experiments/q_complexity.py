@@ -1,0 +1,240 @@
+"""The Q*/pi* complexity experiment (`sec:random_mdp`, `app:random_generated_mdps`).
+
+Generates RAND and SEMI-RAND MDPs (H = 10), solves each exactly, and writes the histograms of
+optimal-policy pieces (`fig:histogram`), the fractions above 100 / 1000 pieces next to the
+paper's 8.6% / 68.7%, the dynamics and Q* of two example MDPs (`fig:truly_random`), and the
+piece counts of the listed MDP next to the paper's 765 and ~4e4.
+
+    python recipes/q_complexity.py                       # 1000 + 1000 MDPs, both cores
+    python recipes/q_complexity.py num_mdps=100 workers=1 horizons=[10] output_dir=/tmp/qc
+
+Counting convention: pieces of the first decision step, undiscounted (gamma = 1), neighbours
+merged when slope and value agree to 1e-9 (relative). Two horizons are reported: T = 10
+decisions (the paper's "H = 10" read literally) and T = 11 (ten Bellman backups applied to
+Q = r), which is the reading that reproduces the paper's 8.6% and 68.7%.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from torchrl.record.loggers import TensorboardLogger  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from boots_trl.config import ConfigError, config_to_dict, log_config  # noqa: E402
+from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
+from boots_trl.piecewise import PiecewiseLinear, solve  # noqa: E402
+from boots_trl.piecewise.batch import make_generated_mdp, solve_many  # noqa: E402
+
+PAPER = {
+    "rand_fraction_above_100": 0.086,
+    "semi_rand_fraction_above_1000": 0.687,
+    "listed_policy_pieces": 765,
+    "listed_q_pieces_approx": 4e4,
+}
+THRESHOLDS = {"rand": 100, "semi_rand": 1000}
+
+
+@dataclass(frozen=True)
+class QComplexityConfig:
+    """Defaults of the recipe (override with ``key=value``)."""
+
+    num_mdps: int = 1000
+    # 10: H = 10 decisions, as the paper states. 11: ten Bellman backups applied to Q = r
+    # (eleven reward terms), the convention that reproduces the paper's fractions (results.md).
+    horizons: tuple[int, ...] = (10, 11)
+    gamma: float = 1.0
+    seed: int = 0
+    workers: int = 2
+    output_dir: str = "outputs/q_complexity"
+    log_dir: str = ""  # TensorBoard; "" = <output_dir>/tb
+
+
+def validate(cfg: QComplexityConfig) -> QComplexityConfig:
+    """Reject bad settings before solving anything, naming the key."""
+    for name in ("num_mdps", "workers"):
+        if getattr(cfg, name) < 1:
+            raise ConfigError(f"{name} must be >= 1, got {getattr(cfg, name)}")
+    if not cfg.horizons or min(cfg.horizons) < 1:
+        raise ConfigError(
+            f"horizons must list horizons >= 1, e.g. horizons=[10,11]; got {cfg.horizons}"
+        )
+    if not 0.0 <= cfg.gamma <= 1.0:
+        raise ConfigError(f"gamma must be in [0, 1], got {cfg.gamma}")
+    if cfg.seed < 0:
+        raise ConfigError(f"seed must be >= 0, got {cfg.seed}")
+    return cfg
+
+
+def run_generator(kind: str, horizon: int, cfg: QComplexityConfig) -> list[dict]:
+    """Solve ``cfg.num_mdps`` MDPs of one generator with a progress bar; sorted by seed."""
+    seeds = range(cfg.seed, cfg.seed + cfg.num_mdps)
+    results = [
+        summary.as_dict()
+        for summary in tqdm(
+            solve_many(kind, seeds, horizon, cfg.gamma, cfg.workers),
+            total=cfg.num_mdps,
+            desc=f"solving {kind} T={horizon}",
+            mininterval=2.0,
+        )
+    ]
+    return sorted(results, key=lambda r: r["seed"])
+
+
+def fraction_above(pieces: np.ndarray, threshold: int) -> dict:
+    """Fraction of MDPs whose optimal policy has more than ``threshold`` pieces, with its s.e."""
+    p = float(np.mean(pieces > threshold))
+    return {
+        "threshold": threshold,
+        "fraction": p,
+        "std_error": float(np.sqrt(p * (1 - p) / pieces.size)),
+    }
+
+
+def plot_histograms(pieces: dict[int, dict[str, np.ndarray]], path: Path) -> plt.Figure:
+    """`fig:histogram`: histogram of optimal-policy pieces per generator (a row per horizon)."""
+    figure, axes = plt.subplots(len(pieces), 2, figsize=(8, 2.8 * len(pieces)), dpi=90)
+    for row, (horizon, per_kind) in zip(np.atleast_2d(axes), pieces.items(), strict=True):
+        for axis, (kind, counts) in zip(row, per_kind.items(), strict=True):
+            bins = np.logspace(0, np.log10(max(counts.max(), 10)) + 0.05, 30)
+            axis.hist(counts, bins=bins, color="tab:blue")
+            threshold = THRESHOLDS[kind]
+            share = np.mean(counts > threshold)
+            axis.axvline(threshold, color="tab:red", ls="--", label=f"> {threshold}: {share:.1%}")
+            axis.set_xscale("log")
+            axis.set_xlabel("pieces of the optimal policy")
+            name = kind.upper().replace("_", "-")
+            axis.set_title(f"{name}, T = {horizon} ({counts.size} MDPs)")
+            axis.legend(fontsize=8)
+        row[0].set_ylabel("MDPs")
+    figure.tight_layout()
+    figure.savefig(path)
+    return figure
+
+
+def plot_examples(examples: dict[str, PiecewiseLinearMDP], path: Path) -> plt.Figure:
+    """`fig:truly_random`: dynamics f(s, a) and Q*(s, a) of two example MDPs."""
+    grid = np.linspace(0.0, 1.0, 4001)[:-1]
+    figure, axes = plt.subplots(len(examples), 2, figsize=(8, 3 * len(examples)), dpi=90)
+    for row, (title, mdp) in zip(np.atleast_2d(axes), examples.items(), strict=True):
+        solution = solve(mdp)
+        for action in range(mdp.num_actions):
+            row[0].plot(grid, mdp.dynamics_functions[action](grid), label=f"f(s, {action})")
+            row[1].plot(grid, solution.q[action](grid), lw=0.6, label=f"Q*(s, {action})")
+        row[0].set_title(f"{title}: dynamics")
+        q_pieces = "/".join(str(n) for n in solution.stage(0).num_q_pieces)
+        row[1].set_title(f"Q*: {q_pieces} pieces, pi*: {solution.num_policy_pieces}")
+        for axis in row:
+            axis.set_xlabel("s")
+            axis.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path)
+    return figure
+
+
+def listed_mdp_counts(horizon: int, gamma: float) -> dict:
+    """Piece counts of the `app:implement_toy` MDP, as printed and with exact kinks 1/3, 2/3."""
+    listed = paper_semi_rand_mdp(horizon=horizon, gamma=gamma)
+    thirds = PiecewiseLinearMDP(
+        tuple(
+            PiecewiseLinear.from_points(
+                np.arange(4) / 3, np.append(f.left_values, f.right_limits[-1])
+            )
+            for f in listed.dynamics_functions
+        ),
+        listed.reward_functions,
+        horizon,
+        gamma,
+        name="listed_exact_thirds",
+    )
+    out = {}
+    for name, mdp in (("as_printed", listed), ("exact_thirds", thirds)):
+        solution = solve(mdp)
+        out[name] = {
+            "policy_pieces": solution.num_policy_pieces,
+            "q_pieces_per_action": list(solution.stage(0).num_q_pieces),
+            "q_pieces_total": int(sum(solution.stage(0).num_q_pieces)),
+            "v_pieces": solution.v.num_pieces,
+            "optimal_return": solution.optimal_return,
+        }
+    return out
+
+
+def summarise(rows: list[dict], kind: str) -> dict:
+    """Fraction above the paper's threshold and piece statistics of one generator."""
+    counts = np.array([r["policy_pieces"] for r in rows])
+    q_total = np.array([sum(r["q_pieces"]) for r in rows])
+    return {
+        "above_threshold": fraction_above(counts, THRESHOLDS[kind]),
+        "policy_pieces_median": float(np.median(counts)),
+        "policy_pieces_max": int(counts.max()),
+        "q_pieces_total_median": float(np.median(q_total)),
+    }
+
+
+def run(cfg: QComplexityConfig) -> dict:
+    """Run the experiment; returns (and writes) the JSON summary."""
+    cfg = validate(cfg)
+    output_dir = Path(cfg.output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    logger = TensorboardLogger(exp_name="tb", log_dir=cfg.log_dir or str(output_dir))
+    log_config(logger, cfg, "q_complexity", ())
+    summary: dict = {"config": config_to_dict(cfg), "paper": PAPER, "horizons": {}}
+    per_mdp: dict = {}
+    pieces: dict[int, dict[str, np.ndarray]] = {}
+    for horizon in cfg.horizons:
+        start = time.perf_counter()
+        rows = {kind: run_generator(kind, horizon, cfg) for kind in ("rand", "semi_rand")}
+        result = {kind: summarise(rows[kind], kind) for kind in rows}
+        result["solve_seconds"] = time.perf_counter() - start
+        result["listed_mdp"] = listed_mdp_counts(horizon, cfg.gamma)
+        summary["horizons"][str(horizon)] = result
+        per_mdp[str(horizon)] = rows
+        pieces[horizon] = {k: np.array([r["policy_pieces"] for r in rows[k]]) for k in rows}
+        for kind in rows:
+            tag = f"T{horizon}/{kind}"
+            fraction = result[kind]["above_threshold"]["fraction"]
+            logger.log_scalar(f"{tag}/fraction_above_{THRESHOLDS[kind]}", fraction, 0)
+            logger.log_scalar(
+                f"{tag}/policy_pieces_median", result[kind]["policy_pieces_median"], 0
+            )
+            logger.log_histogram(
+                f"{tag}/policy_pieces_log10", np.log10(pieces[horizon][kind]), step=0, bins=30
+            )
+        for name, counts in result["listed_mdp"].items():
+            logger.log_scalar(f"T{horizon}/listed/{name}/policy_pieces", counts["policy_pieces"], 0)
+            logger.log_scalar(
+                f"T{horizon}/listed/{name}/q_pieces_total", counts["q_pieces_total"], 0
+            )
+
+    horizon = cfg.horizons[0]
+    rand_rows = per_mdp[str(horizon)]["rand"]
+    most_complex_rand = rand_rows[int(np.argmax(pieces[horizon]["rand"]))]["seed"]
+    examples = {
+        f"RAND seed {most_complex_rand}, T={horizon}": make_generated_mdp(
+            "rand", most_complex_rand, horizon, cfg.gamma
+        ),
+        f"SEMI-RAND listed, T={horizon}": paper_semi_rand_mdp(horizon, cfg.gamma),
+    }
+    figures = {
+        "histogram": plot_histograms(pieces, output_dir / "policy_pieces_histogram.png"),
+        "truly_random": plot_examples(examples, output_dir / "truly_random_examples.png"),
+    }
+    for tag, figure in figures.items():
+        logger.experiment.add_figure(f"figures/{tag}", figure, global_step=0)
+        plt.close(figure)
+    logger.experiment.flush()
+    with open(output_dir / "summary.json", "w") as handle:
+        json.dump(summary, handle, indent=2)
+    with open(output_dir / "per_mdp.json", "w") as handle:
+        json.dump(per_mdp, handle)
+    print(json.dumps(summary["horizons"], indent=2))
+    return summary

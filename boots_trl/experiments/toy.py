@@ -1,0 +1,554 @@
+"""The toy experiment of `fig:random-MDP`: DQN, model-based planning and BOOTS-DQN.
+
+Agents (`app:implement_toy`), all on ``paper_semi_rand_mdp()`` (H = 10, r = s):
+
+- DQN of several widths (TorchRL ``DQNLoss`` + ``QValueActor``, SGD 1e-3 / 0.9, replay 1e4,
+  target every 50 updates, batch 128, eps = 0.01 + 0.89 exp(-t / 200) per episode);
+- BOOTS-DQN (`alg:boots`): the width-``boots_width`` DQN, acting at test time with
+  ``BootsPlanner`` (k-step exhaustive lookahead through a dynamics model learned from the
+  DQN's replay data, known reward r(s, a) = s, Q bootstrap at the leaves);
+- model-based planning: its own data, the same model class, exhaustive planning over the
+  whole remaining horizon with Q = 0 (the paper's exponential-time planner).
+
+Evaluation: return from U(0, 1) starts (``eval_states``) / the exact optimum of ``solve``,
+against the number of trajectories. Beyond the paper: exact linear pieces of the trained
+Q-networks and of their greedy policies (``from_relu_mlp``) next to those of Q* and pi*.
+
+    python recipes/toy_boots.py                        # default budget, 3 seeds (~10 min)
+    python recipes/toy_boots.py budget=paper           # the paper's scale (days on a CPU)
+    python recipes/toy_boots.py budget=tiny seeds=0 output_dir=/tmp/toy
+
+- MBPO (discrete SAC, ``DiscreteSACLoss``, on k-step rollouts of a learned model from real
+  replay states) and SLBO (PPO, ``ClipPPOLoss`` + GAE, on whole episodes of the learned
+  model): the model-based policy-optimisation baselines of the left panel (``baselines``).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from tensordict.nn import TensorDictSequential  # noqa: E402
+from torchrl.modules import EGreedyModule  # noqa: E402
+from torchrl.record.loggers import TensorboardLogger  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from boots_trl.agents import (  # noqa: E402
+    DQNConfig,
+    MBPOConfig,
+    SLBOConfig,
+    make_dqn,
+    make_mbpo,
+    make_slbo,
+    mbpo_iteration,
+    slbo_iteration,
+    toy_epsilon,
+)
+from boots_trl.config import ConfigError, config_to_dict, log_config  # noqa: E402
+from boots_trl.envs import PiecewiseLinearMDPEnv, paper_semi_rand_mdp  # noqa: E402
+from boots_trl.models import ToyDynamicsModel, fit_dynamics  # noqa: E402
+from boots_trl.piecewise import from_relu_mlp, greedy_policy_pieces, solve  # noqa: E402
+from boots_trl.planners import BootsPlanner  # noqa: E402
+from boots_trl.training import (  # noqa: E402
+    collect_and_train,
+    evaluate_return,
+    gradient_step,
+    make_replay_buffer,
+)
+
+
+@dataclass(frozen=True)
+class ToyBootsConfig:
+    """Defaults of the recipe = the ``default`` budget (override with ``key=value``)."""
+
+    budget: str = "default"  # the budget group's choice (recipes/configs/toy_boots/budget)
+    seeds: tuple[int, ...] = (0, 1, 2)
+    widths: tuple[int, ...] = (16, 64, 256, 1024)  # DQN hidden widths (paper: 2^4 .. 2^14)
+    boots_width: int = 64  # the DQN that BOOTS plans on top of
+    boots_k: tuple[int, ...] = (1, 2, 3, 4)
+    num_trajectories: int = 4000  # per DQN run (paper: 1e6)
+    num_envs: int = 32  # parallel episodes per collector batch
+    updates_per_batch: int = 40  # gradient steps per batch (tutorial: one per env step = N * H)
+    num_evals: int = 8  # evaluation points along training
+    eval_states: int = 10_000  # U(0, 1) start states per evaluation
+    planning_chunk: int = 2000  # start states per exhaustive-planning call (memory)
+    planning_curve_states: int = 2000  # model-based planning along training (final: eval_states)
+    model_steps_per_eval: int = 1000  # Adam steps on the DQN's replay before each BOOTS eval
+    mb_trajectories: int = 1000  # model-based planning's own budget
+    mb_model_steps_per_batch: int = 300  # the model needs ~5e3 Adam steps to reach MSE 1e-5
+    baselines: tuple[str, ...] = ("mbpo", "slbo")  # model-based policy optimisation (left panel)
+    baseline_trajectories: int = 1000  # real trajectories per MBPO / SLBO run
+    baseline_iterations_per_batch: int = 8  # MBPO iterations (M rollouts + G updates) per batch
+    baseline_model_steps_per_batch: int = 300  # Adam steps on the real replay per batch
+    slbo_virtual_episodes: int = 256  # model episodes per PPO iteration
+    time_feature: bool = False  # the paper's Q has no time input (docs/toy.md)
+    gamma: float = 1.0
+    threads: int = 1
+    output_dir: str = "outputs/toy_boots"
+    log_dir: str = ""  # TensorBoard goes to <log_dir>/tb; "" = <output_dir>/tb
+
+
+BASELINES = ("mbpo", "slbo")
+
+
+def validate(cfg: ToyBootsConfig) -> ToyBootsConfig:
+    """Reject bad settings before any agent is built, naming the key."""
+    if not cfg.seeds or not cfg.widths or min(cfg.widths) < 1:
+        raise ConfigError(
+            f"seeds and widths (>= 1) must be non-empty, got {cfg.seeds}, {cfg.widths}"
+        )
+    if cfg.boots_width not in cfg.widths:
+        raise ConfigError(f"boots_width {cfg.boots_width} must be one of widths {cfg.widths}")
+    if not cfg.boots_k or min(cfg.boots_k) < 1:
+        raise ConfigError(f"boots_k must list horizons >= 1, got {cfg.boots_k}")
+    unknown = [b for b in cfg.baselines if b not in BASELINES]
+    if unknown or len(set(cfg.baselines)) != len(cfg.baselines):
+        raise ConfigError(
+            f"baselines must be distinct names from {BASELINES}, got {cfg.baselines!r}"
+        )
+    positive = (
+        "num_trajectories", "num_envs", "num_evals", "eval_states", "planning_chunk",
+        "planning_curve_states", "mb_trajectories", "baseline_trajectories",
+        "baseline_iterations_per_batch", "slbo_virtual_episodes", "threads",
+    )  # fmt: skip
+    for key in positive:
+        if getattr(cfg, key) < 1:
+            raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
+    for key in ("updates_per_batch", "model_steps_per_eval", "mb_model_steps_per_batch"):
+        if getattr(cfg, key) < 0:
+            raise ConfigError(f"{key} must be >= 0, got {getattr(cfg, key)}")
+    if cfg.num_trajectories < cfg.num_envs:
+        raise ConfigError(
+            f"num_trajectories ({cfg.num_trajectories}) must be >= num_envs ({cfg.num_envs})"
+        )
+    if not 0.0 <= cfg.gamma <= 1.0:
+        raise ConfigError(f"gamma must be in [0, 1], got {cfg.gamma}")
+    return cfg
+
+
+def known_reward(mdp):
+    """The known reward r(s, a) of `app:implement_toy` as the planner's ``(s, a, s') -> r``."""
+    return lambda obs, action, next_obs: mdp.reward(obs[..., :1], action)
+
+
+def eval_points(num_batches: int, num_evals: int) -> set[int]:
+    """Batch indices (1-based) after which to evaluate; always includes the last."""
+    return {int(round(x)) for x in np.linspace(0, num_batches, num_evals + 1)[1:]}
+
+
+def evaluate(cfg, mdp, policy, optimum, seed, chunk: int | None = None) -> float:
+    """Normalised return of ``policy`` from ``cfg.eval_states`` U(0, 1) starts, `fig:random-MDP`."""
+    return evaluate_return(
+        mdp,
+        policy,
+        optimum,
+        cfg.eval_states,
+        chunk,
+        seed=10_000 + seed,
+        time_feature=cfg.time_feature,
+    ).normalised
+
+
+def run_dqn(cfg, mdp, optimum, width, seed, logger, bar) -> dict:
+    """DQN (and, at ``boots_width``, BOOTS-DQN with a model fit on its replay data)."""
+    torch.manual_seed(seed)
+    env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
+    agent = make_dqn(
+        env.action_spec_unbatched,
+        env.observation_dim,
+        DQNConfig(width=width, gamma=cfg.gamma),
+    )
+    buffer = make_replay_buffer(10_000, 128)
+    with_boots = width == cfg.boots_width
+    model = ToyDynamicsModel(mdp.num_actions)
+    model_optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    points = eval_points(cfg.num_trajectories // cfg.num_envs, cfg.num_evals)
+    name = f"dqn{width}"
+    history: list[dict] = []
+    losses: list[float] = []
+
+    def before_batch(stats):
+        agent.exploration.eps.fill_(toy_epsilon(stats.trajectories))
+
+    def on_batch(data, stats):
+        buffer.extend(data.reshape(-1))
+        for _ in range(cfg.updates_per_batch):
+            loss = gradient_step(agent.loss, agent.optimizer, buffer.sample())["loss"]
+            agent.target_updater.step()
+        losses.append(float(loss))
+        step = stats.trajectories
+        logger.log_scalar(f"loss/qvalue/{name}/seed{seed}", losses[-1], step)
+        logger.log_scalar(f"train/return/{name}/seed{seed}", stats.train_return, step)
+        if stats.batches not in points:
+            return
+        row = {"trajectories": step, "loss": losses[-1]}
+        row["dqn"] = evaluate(cfg, mdp, agent.actor, optimum, seed)
+        logger.log_scalar(f"eval/policy_return/{name}/seed{seed}", row["dqn"], step)
+        if with_boots:
+            row["model_loss"] = fit_dynamics(
+                model, model_optimizer, buffer, cfg.model_steps_per_eval
+            )
+            logger.log_scalar(f"loss/model/{name}/seed{seed}", row["model_loss"], step)
+            row["boots"] = {}
+            for k in cfg.boots_k:
+                planner = BootsPlanner.from_env(
+                    env,
+                    model,
+                    known_reward(mdp),
+                    agent.actor,
+                    horizon=k,
+                    gamma=cfg.gamma,
+                    max_episode_steps=mdp.horizon,
+                )
+                row["boots"][k] = evaluate(cfg, mdp, planner, optimum, seed, cfg.planning_chunk)
+                logger.log_scalar(f"eval/boots_return/k{k}/seed{seed}", row["boots"][k], step)
+        history.append(row)
+
+    collect_and_train(
+        env,
+        agent.policy,
+        cfg.num_trajectories,
+        on_batch,
+        before_batch=before_batch,
+        progress=bar.update,
+    )
+    extra = (0.0,) if cfg.time_feature else ()  # pieces at the first step
+    q, _, policy = greedy_policy_pieces(agent.qnet, extra)
+    return {
+        "history": history,
+        "q_pieces": [f.num_pieces for f in q],
+        "policy_pieces": policy.num_pieces,
+        "finite_losses": bool(np.all(np.isfinite(losses))),
+    }
+
+
+def run_model_based_planning(cfg, mdp, optimum, seed, logger, bar) -> dict:
+    """Model-based planning (`app:implement_toy`): learn f_hat, plan exhaustively to the end."""
+    torch.manual_seed(seed)
+    env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
+    model = ToyDynamicsModel(mdp.num_actions)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    model.eval()
+
+    def zero_q(obs):
+        return torch.zeros(*obs.shape[:-1], mdp.num_actions, dtype=obs.dtype, device=obs.device)
+
+    planner = BootsPlanner.from_env(
+        env,
+        model,
+        known_reward(mdp),
+        zero_q,
+        horizon=mdp.horizon,
+        gamma=cfg.gamma,
+        max_episode_steps=mdp.horizon,
+    )
+    exploration = EGreedyModule(env.action_spec_unbatched, toy_epsilon(0), toy_epsilon(0))
+    policy = TensorDictSequential(planner, exploration)
+    buffer = make_replay_buffer(10_000, 128)
+    num_batches = cfg.mb_trajectories // cfg.num_envs
+    points = eval_points(num_batches, cfg.num_evals)
+    history: list[dict] = []
+
+    def before_batch(stats):
+        exploration.eps.fill_(toy_epsilon(stats.trajectories))
+
+    def on_batch(data, stats):
+        buffer.extend(data.reshape(-1))
+        loss = fit_dynamics(model, optimizer, buffer, cfg.mb_model_steps_per_batch)
+        step = stats.trajectories
+        logger.log_scalar(f"loss/model/planning/seed{seed}", loss, step)
+        if stats.batches in points:
+            final = stats.batches == num_batches
+            states = cfg.eval_states if final else cfg.planning_curve_states
+            value = evaluate_return(
+                mdp,
+                planner,
+                optimum,
+                states,
+                cfg.planning_chunk,
+                seed=10_000 + seed,
+                time_feature=cfg.time_feature,
+            ).normalised
+            logger.log_scalar(f"eval/planning_return/seed{seed}", value, step)
+            history.append({"trajectories": step, "planning": value, "model_loss": loss})
+
+    collect_and_train(
+        env,
+        policy,
+        cfg.mb_trajectories,
+        on_batch,
+        before_batch=before_batch,
+        progress=bar.update,
+    )
+    return {"history": history}
+
+
+def run_policy_optimisation(cfg, mdp, optimum, method, seed, logger, bar) -> dict:
+    """MBPO or SLBO (`sec:random_mdp`): real data -> f_hat -> policy optimisation in f_hat."""
+    torch.manual_seed(seed)
+    env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
+    spec, dim = env.action_spec_unbatched, env.observation_dim
+    if method == "mbpo":
+        agent = make_mbpo(spec, dim, MBPOConfig(gamma=cfg.gamma))
+        iterations = cfg.baseline_iterations_per_batch
+        update = mbpo_iteration
+    else:
+        agent = make_slbo(
+            spec, dim, SLBOConfig(gamma=cfg.gamma, virtual_episodes=cfg.slbo_virtual_episodes)
+        )
+        iterations = 1  # one SLBO outer iteration (5 PPO iterations) per real batch
+        update = slbo_iteration
+    buffer = make_replay_buffer(10_000, 128)
+    model = ToyDynamicsModel(mdp.num_actions)
+    model_optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    points = eval_points(cfg.baseline_trajectories // cfg.num_envs, cfg.num_evals)
+    history: list[dict] = []
+    finite = True
+
+    def before_batch(stats):
+        agent.exploration.eps.fill_(agent.epsilon(stats.trajectories))
+
+    def on_batch(data, stats):
+        nonlocal finite
+        buffer.extend(data.reshape(-1))
+        model_loss = fit_dynamics(
+            model, model_optimizer, buffer, cfg.baseline_model_steps_per_batch
+        )
+        for _ in range(iterations):
+            losses = update(
+                agent,
+                model,
+                mdp.reward,  # known r(s, a) = s
+                buffer,
+                mdp.horizon,
+                time_feature=cfg.time_feature,
+            )
+        step = stats.trajectories
+        values = {name: float(value) for name, value in losses.items()}
+        finite = finite and bool(np.all(np.isfinite(list(values.values()) + [model_loss])))
+        for name, value in values.items():
+            logger.log_scalar(f"loss/{name.removeprefix('loss_')}/{method}/seed{seed}", value, step)
+        logger.log_scalar(f"loss/model/{method}/seed{seed}", model_loss, step)
+        logger.log_scalar(f"train/return/{method}/seed{seed}", stats.train_return, step)
+        if stats.batches in points:
+            value = evaluate(cfg, mdp, agent.greedy, optimum, seed)
+            logger.log_scalar(f"eval/policy_return/{method}/seed{seed}", value, step)
+            history.append(
+                {"trajectories": step, method: value, "model_loss": model_loss, **values}
+            )
+
+    collect_and_train(
+        env,
+        agent.policy,
+        cfg.baseline_trajectories,
+        on_batch,
+        before_batch=before_batch,
+        progress=bar.update,
+    )
+    extra = (0.0,) if cfg.time_feature else ()
+    _, _, policy = greedy_policy_pieces(agent.logits_net, extra)
+    result = {"history": history, "policy_pieces": policy.num_pieces, "finite_losses": finite}
+    if method == "mbpo":
+        result["q_pieces"] = [f.num_pieces for f in from_relu_mlp(agent.critic_net(), extra)]
+    return result
+
+
+def _curves(runs: list[dict], key, sub=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Trajectories, mean and std over seeds of one curve."""
+    xs = np.array([row["trajectories"] for row in runs[0]["history"]])
+    ys = np.array(
+        [[row[key] if sub is None else row[key][sub] for row in r["history"]] for r in runs]
+    )
+    return xs, ys.mean(0), ys.std(0)
+
+
+def plot_panels(results: dict, cfg: ToyBootsConfig, path: Path) -> plt.Figure:
+    """`fig:random-MDP`: left DQN widths + model-based planning, right BOOTS-DQN per k."""
+    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=80)
+    for width in cfg.widths:
+        xs, mean, std = _curves(results["dqn"][width], "dqn")
+        left.plot(xs, mean, label=f"DQN-{width}")
+        left.fill_between(xs, mean - std, mean + std, alpha=0.2)
+    for method in cfg.baselines:
+        xs, mean, std = _curves(results[method], method)
+        left.plot(xs, mean, "-.", label=method.upper())
+        left.fill_between(xs, mean - std, mean + std, alpha=0.2)
+    xs, mean, std = _curves(results["planning"], "planning")
+    for axis in (left, right):
+        axis.plot(xs, mean, "k--", label="model-based planning")
+        axis.axhline(1.0, color="tab:red", lw=1, label="optimal (exact)")
+        axis.set_xlabel("trajectories")
+        axis.set_xscale("log")
+        axis.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        axis.set_ylabel("return / optimal return")
+    boots_runs = results["dqn"][cfg.boots_width]
+    xs, mean, _ = _curves(boots_runs, "dqn")
+    right.plot(xs, mean, label=f"DQN-{cfg.boots_width} (k = 0)")
+    for k in cfg.boots_k:
+        xs, mean, std = _curves(boots_runs, "boots", k)
+        right.plot(xs, mean, label=f"BOOTS-DQN k = {k}")
+        right.fill_between(xs, mean - std, mean + std, alpha=0.2)
+    left.set_title("DQN, MBPO, SLBO and model-based planning")
+    right.set_title(f"BOOTS-DQN (DQN-{cfg.boots_width}, learned model)")
+    for axis in (left, right):
+        axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path)
+    return figure
+
+
+def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
+    """One row per method: final normalised return (mean, std over seeds) and piece counts."""
+
+    def row(method, setting, values, **extra):
+        values = np.asarray(values, dtype=float)
+        return {
+            "method": method,
+            "setting": setting,
+            "final_normalised_return": float(values.mean()),
+            "std": float(values.std()),
+            "seeds": list(cfg.seeds),
+            **extra,
+        }
+
+    rows = [row("optimal (exact solve)", "-", [1.0] * len(cfg.seeds), **exact)]
+    for width in cfg.widths:
+        runs = results["dqn"][width]
+        rows.append(
+            row(
+                "DQN",
+                f"width {width}",
+                [r["history"][-1]["dqn"] for r in runs],
+                q_pieces=[r["q_pieces"] for r in runs],
+                policy_pieces=[r["policy_pieces"] for r in runs],
+            )
+        )
+    for k in cfg.boots_k:
+        runs = results["dqn"][cfg.boots_width]
+        rows.append(
+            row(
+                "BOOTS-DQN",
+                f"width {cfg.boots_width}, k = {k}",
+                [r["history"][-1]["boots"][k] for r in runs],
+            )
+        )
+    settings = {
+        "mbpo": "SAC, policy/Q 512, M = k = G = 5",
+        "slbo": "PPO, policy/V 512, 5 PPO iterations",
+    }
+    for method in cfg.baselines:
+        runs = results[method]
+        extra = {"policy_pieces": [r["policy_pieces"] for r in runs]}
+        if method == "mbpo":
+            extra["q_pieces"] = [r["q_pieces"] for r in runs]
+        rows.append(
+            row(
+                method.upper(),
+                f"{settings[method]} ({cfg.baseline_trajectories} traj.)",
+                [r["history"][-1][method] for r in runs],
+                **extra,
+            )
+        )
+    rows.append(
+        row(
+            "model-based planning",
+            f"k = remaining horizon ({cfg.mb_trajectories} traj.)",
+            [r["history"][-1]["planning"] for r in results["planning"]],
+        )
+    )
+    return rows
+
+
+def table_markdown(rows: list[dict]) -> str:
+    """The table as markdown (pieces: per seed, ``Q(.,0)/Q(.,1)`` and the greedy policy)."""
+    lines = [
+        "| method | width / k | final return / optimal (mean +- std) | seeds | Q pieces | "
+        "policy pieces |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        q = r.get("q_pieces")
+        q_text = (
+            "; ".join("/".join(map(str, p)) for p in q)
+            if q and isinstance(q[0], list)
+            else ("/".join(map(str, q)) if q else "-")
+        )
+        p = r.get("policy_pieces")
+        p_text = ", ".join(map(str, p)) if isinstance(p, list) else (str(p) if p else "-")
+        lines.append(
+            f"| {r['method']} | {r['setting']} | {r['final_normalised_return']:.4f} +- "
+            f"{r['std']:.4f} | {len(r['seeds'])} | {q_text} | {p_text} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def run(cfg: ToyBootsConfig) -> dict:
+    """Run every agent for every seed; write PNG, JSON and markdown; return the summary."""
+    cfg = validate(cfg)
+    torch.set_num_threads(cfg.threads)
+    start = time.perf_counter()
+    output_dir = Path(cfg.output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    logger = TensorboardLogger(exp_name="tb", log_dir=cfg.log_dir or str(output_dir))
+    log_config(logger, cfg, "toy_boots", ())
+    mdp = paper_semi_rand_mdp(gamma=cfg.gamma)
+    solution = solve(mdp)
+    optimum = solution.optimal_return
+    exact = {
+        "q_pieces": list(solution.stage(0).num_q_pieces),
+        "policy_pieces": solution.num_policy_pieces,
+    }
+    per_seed = len(cfg.widths) * cfg.num_trajectories + cfg.mb_trajectories
+    per_seed += len(cfg.baselines) * cfg.baseline_trajectories
+    total = len(cfg.seeds) * per_seed
+    results: dict = {"dqn": {w: [] for w in cfg.widths}, "planning": []}
+    results.update({method: [] for method in cfg.baselines})
+    with tqdm(total=total, desc="trajectories", mininterval=2.0) as bar:
+        for seed in cfg.seeds:
+            for width in cfg.widths:
+                bar.set_postfix_str(f"seed {seed} DQN-{width}")
+                results["dqn"][width].append(run_dqn(cfg, mdp, optimum, width, seed, logger, bar))
+            bar.set_postfix_str(f"seed {seed} planning")
+            results["planning"].append(
+                run_model_based_planning(cfg, mdp, optimum, seed, logger, bar)
+            )
+            for method in cfg.baselines:
+                bar.set_postfix_str(f"seed {seed} {method.upper()}")
+                results[method].append(
+                    run_policy_optimisation(cfg, mdp, optimum, method, seed, logger, bar)
+                )
+    rows = build_table(results, cfg, exact)
+    figure = plot_panels(results, cfg, output_dir / "random_mdp.png")
+    logger.experiment.add_figure("figures/random_mdp", figure, global_step=0)
+    plt.close(figure)
+    for r in rows:
+        tag = f"final/{r['method']}/{r['setting']}".replace(" ", "_")
+        logger.log_scalar(tag, r["final_normalised_return"], 0)
+    logger.experiment.flush()
+    summary = {
+        "config": config_to_dict(cfg),
+        "optimal_return": optimum,
+        "exact_pieces": exact,
+        "table": rows,
+        "runs": {
+            "dqn": {str(w): runs for w, runs in results["dqn"].items()},
+            "planning": results["planning"],
+            **{method: results[method] for method in cfg.baselines},
+        },
+        "seconds": time.perf_counter() - start,
+    }
+    with open(output_dir / "summary.json", "w") as handle:
+        json.dump(summary, handle, indent=1, default=str)
+    (output_dir / "table.md").write_text(table_markdown(rows))
+    print(table_markdown(rows))
+    print(f"total {summary['seconds']:.0f} s")
+    return summary

@@ -1,0 +1,129 @@
+"""The algorithms the online trainer runs: SAC and MBSAC, each an update plus optional hooks.
+
+An :class:`Algorithm` names its config class, validation, the ``update(run, batch)`` factory
+and the once-only ``before_updates`` hook; :data:`ALGORITHMS` is the registry ``train`` and
+``load_run`` look recipe names up in (a new agent registers here, no recipe changes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from tensordict import TensorDictBase
+from tqdm import tqdm
+
+from boots_trl import keys
+from boots_trl.agents.mbsac import mbsac_update
+from boots_trl.models import fit_with_config
+from boots_trl.training.config import (
+    MbsacBootsConfig,
+    SacBootsConfig,
+    validate_mbsac_boots,
+    validate_sac_boots,
+)
+from boots_trl.training.online import Hook, OnlineRun, OnlineTrainer, Update, build_run
+
+
+def sac_update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
+    """After a collected batch: ``updates_per_frame`` SAC updates on replay samples and
+    ``model.updates_per_frame`` dynamics-model steps (the model trained alongside SAC)."""
+    cfg = run.cfg
+    losses = None
+    for _ in range(run.due("sac", data.numel(), cfg.updates_per_frame)):
+        losses = run.agent.update(run.buffer.sample(cfg.sac.batch_size))
+        run.state["updates"] += 1
+    model_steps = run.due("model", data.numel(), cfg.model.updates_per_frame)
+    if model_steps:
+        fit_with_config(
+            run.model, run.buffer, model_steps, cfg.model, run.model_optimizer, validate=False
+        )
+    return losses
+
+
+def make_model_env(run: OnlineRun):
+    """The imagination env over the run's model, with the env's reward / termination."""
+    from boots_trl.envs import LearnedModelEnv, reward_fn, termination_fn
+
+    name = run.env_name
+    obs_dim = int(run.env.observation_spec[keys.OBSERVATION].shape[-1])
+    done = termination_fn(name) if run.cfg.mbsac.virtual_terminations else None
+    action_spec = run.env.full_action_spec_unbatched[keys.ACTION]
+    return LearnedModelEnv(
+        run.model, reward_fn(name), done, action_spec, obs_dim, device=run.env.device
+    )
+
+
+def pretrain_model(run: OnlineRun, logger) -> None:
+    """Fit the model ``mbsac.pretrain_steps`` steps on the random warm-up data (`alg:mbsac`)."""
+    cfg = run.cfg
+    fit = fit_with_config(
+        run.model, run.buffer, cfg.mbsac.pretrain_steps, cfg.model, run.model_optimizer
+    )
+    frames = run.state["frames"]
+    logger.log_scalar("model/val_mse", fit["val_mse"], frames)
+    logger.log_scalar("model/train_loss", fit["train_loss"], frames)
+    tqdm.write(
+        f"[model pretraining] {cfg.mbsac.pretrain_steps} steps: val MSE {fit['val_mse']:.4g}"
+    )
+
+
+def make_mbsac_update(run: OnlineRun) -> Update:
+    """``update(run, batch)``: MBSAC's updates for the collected frames (`alg:mbsac`)."""
+    model_env = make_model_env(run)
+
+    def update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
+        cfg = run.cfg
+        losses = None
+        for _ in range(run.due("mbsac", data.numel(), cfg.mbsac.policy_updates_per_step)):
+            losses = mbsac_update(
+                run.agent, run.model, run.model_optimizer, model_env, run.buffer, cfg.mbsac,
+                cfg.model,
+            )  # fmt: skip
+            run.state["updates"] += 1
+        return losses
+
+    return update
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """What differs between the online agents."""
+
+    config_class: type
+    validate: Callable
+    make_update: Callable[[OnlineRun], Update]
+    before_updates: Hook | None = None
+
+
+ALGORITHMS: dict[str, Algorithm] = {
+    "sac_boots": Algorithm(SacBootsConfig, validate_sac_boots, lambda run: sac_update),
+    "mbsac_boots": Algorithm(
+        MbsacBootsConfig, validate_mbsac_boots, make_mbsac_update, pretrain_model
+    ),
+}
+
+
+def algorithm(recipe: str) -> Algorithm:
+    """The registered algorithm ``recipe``; ``KeyError`` listing the known ones."""
+    if recipe not in ALGORITHMS:
+        raise KeyError(f"unknown algorithm {recipe!r}; known: {sorted(ALGORITHMS)}")
+    return ALGORITHMS[recipe]
+
+
+def train(cfg: SacBootsConfig, recipe: str) -> dict:
+    """Validate, build (or resume) the run of ``recipe`` and train it; the summary dict."""
+    import torch
+
+    from boots_trl.training.run_dir import save_config
+
+    algo = algorithm(recipe)
+    cfg = algo.validate(cfg)
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    run = build_run(cfg)
+    save_config(cfg, recipe)
+    trainer = OnlineTrainer(
+        run, algo.make_update(run), recipe=recipe, before_updates=algo.before_updates
+    )
+    return trainer.train()

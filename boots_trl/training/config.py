@@ -1,0 +1,154 @@
+"""Configs of the online MuJoCo trainer (SAC / MBSAC + BOOTS evaluation), validated up front.
+
+The dataclasses are the one home of the defaults; ``recipes/configs/<recipe>/`` holds the
+per-env and budget YAML presets Hydra merges onto them (:mod:`boots_trl.config`). Every
+``validate_*`` checks the whole config, planner and evaluation settings included, before any
+env, network or buffer is built.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+
+from boots_trl.agents.mbsac import MBSACConfig
+from boots_trl.agents.sac import SACConfig
+from boots_trl.config import ConfigError
+from boots_trl.models import DynamicsConfig
+from boots_trl.planners import CEMConfig
+from boots_trl.planners.functional import OBJECTIVES
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Evaluation schedule and the BOOTS planner (the authors' CEM: 500 x 5, 50 elites, k 4)."""
+
+    interval: int = 10_000  # env steps between evaluations
+    episodes: int = 5  # per policy (deterministic, stochastic)
+    max_steps: int = 1000  # episode cap
+    boots: bool = True
+    boots_episodes: int = 1  # planning costs ~0.1 s per action on 2 cores (docs/planner.md)
+    oracle: bool = False  # also BOOTS with the true dynamics (OracleDynamics)
+    horizon: int = 4
+    num_candidates: int = 500
+    num_iterations: int = 5
+    num_elites: int = 50
+    objective: str = "paper"  # or "authors" (their coded off-by-one variant, docs/planner.md)
+
+    def cem(self) -> CEMConfig:
+        """The planner's optimiser settings."""
+        return CEMConfig(
+            num_candidates=self.num_candidates,
+            num_iterations=self.num_iterations,
+            num_elites=self.num_elites,
+        )
+
+
+@dataclass(frozen=True)
+class SacBootsConfig:
+    """``recipes/sac_boots.py``: SAC training, SAC / BOOTS-SAC evaluation, checkpoints."""
+
+    preset: str = "default"  # the preset group's choice (recipes/configs/sac_boots/preset)
+    env: str = "HalfCheetah"  # MuJoCo task (the env group sets it: env=hopper)
+    seed: int = 0
+    max_episode_steps: int = 1000  # training episodes (gymnasium TimeLimit, truncation)
+    total_frames: int = 100_000
+    init_random_frames: int = 5_000  # uniform-random actions, no updates before
+    frames_per_batch: int = 50  # collector batch; UTD 1 = frames_per_batch updates per batch
+    updates_per_frame: float = 1.0
+    buffer_size: int = 1_000_000
+    sac: SACConfig = field(default_factory=SACConfig)
+    model: DynamicsConfig = field(default_factory=DynamicsConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    checkpoint_interval: int = 10_000  # env steps between checkpoints (and one at the end)
+    # actor and critics ignore absolute positions (gymnasium's default observation has none;
+    # the x kept for the reward would otherwise be an unbounded, irrelevant input)
+    position_blind_agent: bool = True
+    run_dir: str = "outputs/sac_boots"  # config.json, checkpoints/ and tb/ go below
+    resume: bool = False
+    threads: int = 1
+    device: str = "cpu"  # networks, model, replay and env tensors ("cuda": simulator stays on CPU)
+
+
+@dataclass(frozen=True)
+class MbsacBootsConfig(SacBootsConfig):
+    """``recipes/mbsac_boots.py``: sac_boots' config with MBSAC's defaults and section."""
+
+    init_random_frames: int = 10_000
+    sac: SACConfig = field(default_factory=lambda: SACConfig(alpha_init=0.2, fixed_alpha=True))
+    model: DynamicsConfig = field(
+        default_factory=lambda: DynamicsConfig(
+            kind="fixup",
+            loss="rms",
+            batch_size=64,
+            normalize_action=False,
+            steps_per_fit=0,
+            updates_per_frame=0.0,  # MBSAC trains the model in its own update
+        )
+    )
+    mbsac: MBSACConfig = field(default_factory=MBSACConfig)
+    run_dir: str = "outputs/mbsac_boots"
+
+
+def _at_least(cfg: object, minimum: int, *names: str, prefix: str = "") -> None:
+    for name in names:
+        value = getattr(cfg, name)
+        if value < minimum:
+            raise ConfigError(f"{prefix}{name} must be >= {minimum}, got {value}")
+
+
+def validate_eval(cfg: EvalConfig) -> None:
+    """The evaluation schedule and the planner's settings (checked once, before training)."""
+    _at_least(cfg, 1, "interval", "max_steps", prefix="eval.")
+    _at_least(cfg, 0, "episodes", "boots_episodes", "horizon", prefix="eval.")
+    if cfg.objective not in OBJECTIVES:
+        raise ConfigError(f"eval.objective must be one of {OBJECTIVES}, got {cfg.objective!r}")
+    try:
+        cfg.cem().validate()
+    except ValueError as error:
+        raise ConfigError(f"eval.{error}") from None
+
+
+def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
+    """Reject bad settings of sac_boots early, naming the key and what is allowed."""
+    from boots_trl.envs import MUJOCO_ENV_NAMES
+
+    if cfg.env.removesuffix("-v5") not in MUJOCO_ENV_NAMES:
+        raise ConfigError(f"env must be one of {list(MUJOCO_ENV_NAMES)}, got {cfg.env!r}")
+    _at_least(cfg, 1, "total_frames", "frames_per_batch", "buffer_size", "checkpoint_interval")
+    _at_least(cfg, 1, "max_episode_steps", "threads")
+    _at_least(cfg, 0, "init_random_frames", "seed")
+    if cfg.updates_per_frame <= 0:
+        raise ConfigError(f"updates_per_frame must be > 0, got {cfg.updates_per_frame}")
+    try:
+        device = torch.device(cfg.device)
+    except RuntimeError:
+        raise ConfigError(f"device must name a torch device, got {cfg.device!r}") from None
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"device={cfg.device!r} but torch.cuda.is_available() is False")
+    validate_eval(cfg.eval)
+    for section, check in (("sac", cfg.sac.validate), ("model", cfg.model.validate)):
+        try:
+            check()
+        except ValueError as error:
+            text = str(error)
+            raise ConfigError(
+                text if text.startswith(f"{section}.") else f"{section}.{text}"
+            ) from None
+    return cfg
+
+
+def validate_mbsac_boots(cfg: MbsacBootsConfig) -> MbsacBootsConfig:
+    """sac_boots' checks plus MBSAC's."""
+    validate_sac_boots(cfg)
+    try:
+        cfg.mbsac.validate()
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    if cfg.model.updates_per_frame:
+        raise ConfigError(
+            "model.updates_per_frame is sac_boots' schedule; MBSAC trains its model with "
+            "mbsac.model_updates_per_policy_update (set model.updates_per_frame=0)"
+        )
+    return cfg

@@ -1,0 +1,259 @@
+"""The online MuJoCo trainer: collect, update, evaluate (policy and BOOTS), log, checkpoint.
+
+The shape of TD-MPC2's ``trainer/online_trainer.py``: :func:`build_run` makes everything a run
+holds (envs, agent, model, replay, checkpointer) and restores the newest checkpoint on resume;
+:class:`OnlineTrainer` runs the loop with the algorithm's ``update(run, batch)`` and optional
+``before_updates(run, logger)`` hook (MBSAC's model pretraining) passed in
+(:mod:`boots_trl.training.algorithms`). TorchRL parts throughout: ``Collector``,
+``ReplayBuffer``, ``TensorboardLogger``, ``torchrl.checkpoint``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.checkpoint import Checkpoint, GlobalRNGState, RunCheckpointer
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.envs import EnvBase, ExplorationType
+from torchrl.record.loggers import TensorboardLogger
+from tqdm import tqdm
+
+from boots_trl import keys
+from boots_trl.agents.sac import SACAgent, make_sac
+from boots_trl.config import config_to_dict, log_config
+from boots_trl.models import make_dynamics_model
+from boots_trl.training.boots_eval import FINAL_METRICS, run_evaluation
+from boots_trl.training.config import SacBootsConfig
+
+Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
+Hook = Callable[["OnlineRun", TensorboardLogger], None]
+LOSS_NAMES = ("qvalue", "actor", "alpha")
+TB_DIR = "tb"  # the run's one TensorBoard run: <run_dir>/tb
+
+
+@dataclass
+class OnlineRun:
+    """Everything a training run holds (and its checkpoint saves)."""
+
+    cfg: SacBootsConfig
+    env: EnvBase
+    eval_env: EnvBase
+    agent: SACAgent
+    model: torch.nn.Module
+    model_optimizer: torch.optim.Optimizer
+    buffer: ReplayBuffer
+    state: dict
+    checkpointer: RunCheckpointer
+    resumed: bool
+    # fractional update counts carried between collected batches, per schedule
+    credit: dict[str, float] = field(default_factory=dict)
+    recipe: str = ""  # set by load_run: the algorithm that trained it
+
+    @property
+    def env_name(self) -> str:
+        """The MuJoCo task without its version suffix."""
+        return self.cfg.env.removesuffix("-v5")
+
+    def due(self, schedule: str, frames: int, per_frame: float) -> int:
+        """Whole updates ``schedule`` owes for ``frames`` new frames at ``per_frame``."""
+        owed = self.credit.get(schedule, 0.0) + frames * per_frame
+        self.credit[schedule] = owed - int(owed)
+        return int(owed)
+
+
+def quiet_torchrl() -> None:
+    """TorchRL's INFO lines ("Initialized LazyTensorStorage ...") would break progress bars."""
+    logging.getLogger("torchrl").setLevel(logging.WARNING)
+
+
+def build_run(cfg: SacBootsConfig) -> OnlineRun:
+    """Envs, agent, model, buffer and checkpointer; restores the newest checkpoint on resume."""
+    from boots_trl.envs import make_mujoco_env, position_indices
+
+    quiet_torchrl()
+    name = cfg.env.removesuffix("-v5")
+    device = torch.device(cfg.device)
+    env = make_mujoco_env(
+        name, sim_state=False, max_episode_steps=cfg.max_episode_steps, device=device
+    )
+    eval_env = make_mujoco_env(
+        name, sim_state=False, max_episode_steps=cfg.eval.max_steps, device=device
+    )
+    sac_cfg = cfg.sac
+    if cfg.position_blind_agent:
+        sac_cfg = dataclasses.replace(sac_cfg, ignored_observation_indices=position_indices(name))
+    agent = make_sac(env, sac_cfg)
+    obs_dim = int(env.observation_spec[keys.OBSERVATION].shape[-1])
+    act_dim = int(env.full_action_spec_unbatched[keys.ACTION].shape[-1])
+    model = make_dynamics_model(cfg.model, obs_dim, act_dim).to(device)
+    model_optimizer = torch.optim.Adam(
+        model.parameters(), lr=cfg.model.lr, weight_decay=cfg.model.weight_decay
+    )
+    buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size, device=device))
+    state = {"frames": 0, "updates": 0, "evals": 0, "episodes": 0}
+    checkpoint = Checkpoint(
+        loss=agent.loss,
+        model=model,
+        model_optimizer=model_optimizer,
+        replay_buffer=buffer,
+        rng=GlobalRNGState(),
+        run_state=state,
+        **{f"optimizer_{k}": opt for k, opt in agent.optimizers.items()},
+    )
+    checkpoints = Path(cfg.run_dir) / "checkpoints"
+    if cfg.resume and not checkpoints.is_dir():
+        raise FileNotFoundError(f"resume=true but {checkpoints} does not exist")
+    checkpointer = RunCheckpointer(
+        checkpoint,
+        directory=checkpoints,
+        interval=cfg.checkpoint_interval,
+        resume_path=checkpoints if cfg.resume else None,
+    )
+    resumed = bool(checkpointer.restore())
+    return OnlineRun(
+        cfg, env, eval_env, agent, model, model_optimizer, buffer, state, checkpointer, resumed
+    )
+
+
+def make_logger(run: OnlineRun, recipe: str) -> TensorboardLogger:
+    """``<run_dir>/tb``: one TensorBoard run; a fresh run logs its config as hparams + text."""
+    logger = TensorboardLogger(exp_name=TB_DIR, log_dir=str(run.cfg.run_dir))
+    if not run.resumed:
+        log_config(logger, run.cfg, recipe, FINAL_METRICS)
+    return logger
+
+
+class OnlineTrainer:
+    """Collect with the agent's actor, ``update`` after the warm-up, evaluate, checkpoint.
+
+    ``before_updates(run, logger)`` runs once when the random warm-up ends (recorded in the
+    checkpoint, so a resume does not repeat it).
+    """
+
+    def __init__(
+        self, run: OnlineRun, update: Update, *, recipe: str, before_updates: Hook | None = None
+    ) -> None:
+        self.run, self.update, self.recipe, self.before_updates = (
+            run,
+            update,
+            recipe,
+            before_updates,
+        )
+        self.cfg = run.cfg
+        self.logger = make_logger(run, recipe)
+        self.start_frames = run.state["frames"]
+        self.history: list[dict] = []
+        self.losses: dict[str, list[float]] = {name: [] for name in LOSS_NAMES}
+        self.oracle = None
+        if self.cfg.eval.oracle:
+            from boots_trl.envs import OracleDynamics
+
+            self.oracle = OracleDynamics(run.env_name, sim_state_key=None)
+
+    def train(self) -> dict:
+        """Run to ``total_frames`` (from the restored step on resume); the summary dict."""
+        cfg, run = self.cfg, self.run
+        run.env.set_seed(cfg.seed + self.start_frames)
+        run.eval_env.set_seed(cfg.seed + 10_000)
+        start = time.perf_counter()
+        remaining = cfg.total_frames - self.start_frames
+        if remaining > 0:
+            self._loop(remaining)
+        run.checkpointer.save(run.state["frames"], force=True)
+        self.logger.experiment.flush()
+        return self.summary(time.perf_counter() - start)
+
+    def _loop(self, remaining: int) -> None:
+        cfg, run = self.cfg, self.run
+        collector = Collector(
+            run.env,
+            run.agent.actor,
+            frames_per_batch=cfg.frames_per_batch,
+            total_frames=remaining,
+            init_random_frames=max(0, cfg.init_random_frames - self.start_frames),
+            exploration_type=ExplorationType.RANDOM,
+            auto_register_policy_transforms=False,
+        )
+        bar = tqdm(
+            total=cfg.total_frames, initial=self.start_frames, desc="env steps", mininterval=2
+        )
+        tic = time.perf_counter()
+        try:
+            for data in collector:
+                self.step(data.reshape(-1).exclude("loc", "scale"))
+                bar.update(data.numel())
+                if self.losses["qvalue"]:
+                    bar.set_postfix_str(f"q {self.losses['qvalue'][-1]:.3g}", refresh=False)
+                frames = run.state["frames"]
+                seconds = time.perf_counter() - tic
+                self.logger.log_scalar(
+                    "train/env_steps_per_second", (frames - self.start_frames) / seconds, frames
+                )
+        finally:
+            collector.shutdown()
+            bar.close()
+
+    def step(self, data: TensorDictBase) -> None:
+        """One collected batch: store, log episodes, update, evaluate when due, checkpoint."""
+        cfg, run, state = self.cfg, self.run, self.run.state
+        run.buffer.extend(data)
+        state["frames"] += data.numel()
+        frames = state["frames"]
+        self._log_episodes(data, frames)
+        if frames >= cfg.init_random_frames and self.before_updates is not None:
+            if not state.get("warmed_up", False):
+                self.before_updates(run, self.logger)  # on the random warm-up data only
+                state["warmed_up"] = True
+        if frames > cfg.init_random_frames:
+            self._log_losses(self.update(run, data), frames)
+        self.logger.log_scalar("train/updates", state["updates"], frames)
+        self.logger.log_scalar("train/replay_size", len(run.buffer), frames)
+        if frames // cfg.eval.interval > state["evals"]:
+            state["evals"] = frames // cfg.eval.interval
+            self.history.append(run_evaluation(run, self.oracle, self.logger, frames))
+        run.checkpointer.save(frames)
+
+    def _log_episodes(self, data: TensorDictBase, frames: int) -> None:
+        done = data[keys.NEXT, keys.DONE].squeeze(-1)
+        if not done.any():
+            return
+        self.run.state["episodes"] += int(done.sum())
+        episode_return = data[keys.NEXT, "episode_reward"][done].mean()
+        length = data[keys.NEXT, keys.STEP_COUNT][done].float().mean()
+        self.logger.log_scalar("train/return", float(episode_return), frames)
+        self.logger.log_scalar("train/episode_length", float(length), frames)
+
+    def _log_losses(self, losses: TensorDictBase | None, frames: int) -> None:
+        if losses is None:
+            return
+        for name in LOSS_NAMES:
+            self.losses[name].append(float(losses[f"loss_{name}"]))
+            self.logger.log_scalar(f"loss/{name}", self.losses[name][-1], frames)
+        self.logger.log_scalar("train/alpha", float(losses["alpha"]), frames)
+
+    def summary(self, seconds: float) -> dict:
+        """What ``main`` returns (and the recipe prints)."""
+        state = self.run.state
+        return {
+            "frames": state["frames"],
+            "start_frames": self.start_frames,
+            "updates": state["updates"],
+            "history": self.history,
+            "losses": self.losses,
+            "finite_losses": all(math.isfinite(v) for vs in self.losses.values() for v in vs),
+            "seconds": seconds,
+            "steps_per_second": (state["frames"] - self.start_frames) / max(seconds, 1e-9),
+            "config": config_to_dict(self.cfg),
+            "resumed": self.run.resumed,
+            "replay_size": len(self.run.buffer),
+            "run_dir": str(self.cfg.run_dir),
+        }

@@ -1,0 +1,20 @@
+# @package _global_
+# The smoke-test run sac_boots and mbsac_boots share: a few hundred steps, tiny networks,
+# tiny CEM, one evaluation and checkpoints every 100 steps.
+total_frames: 200
+init_random_frames: 100
+max_episode_steps: 100
+frames_per_batch: 50
+buffer_size: 10000
+checkpoint_interval: 100
+sac:
+  actor_cells: [32, 32]
+  qvalue_cells: [32, 32]
+eval:
+  interval: 200
+  episodes: 1
+  max_steps: 50
+  boots_episodes: 1
+  num_candidates: 16
+  num_iterations: 2
+  num_elites: 4

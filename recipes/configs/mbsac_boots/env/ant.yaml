@@ -1,0 +1,15 @@
+# @package _global_
+# The authors' MBSAC settings for Ant-v5 (shared/reference/official-code.md): fixed alpha,
+# policy updates per env step, Fixup width x blocks, policy width; 400k steps after 10k random.
+env: Ant
+total_frames: 400000
+init_random_frames: 10000
+sac:
+  alpha_init: 0.05
+  actor_cells: [256, 256]
+mbsac:
+  pretrain_steps: 10000
+  policy_updates_per_step: 1
+model:
+  fixup_units: 500
+  fixup_blocks: 1

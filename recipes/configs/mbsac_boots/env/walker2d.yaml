@@ -1,0 +1,15 @@
+# @package _global_
+# The authors' MBSAC settings for Walker2d-v5 (shared/reference/official-code.md): fixed alpha,
+# policy updates per env step, Fixup width x blocks, policy width; 400k steps after 10k random.
+env: Walker2d
+total_frames: 400000
+init_random_frames: 10000
+sac:
+  alpha_init: 0.2
+  actor_cells: [32, 32]
+mbsac:
+  pretrain_steps: 10000
+  policy_updates_per_step: 8
+model:
+  fixup_units: 200
+  fixup_blocks: 2

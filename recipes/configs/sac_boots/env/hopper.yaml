@@ -1,0 +1,3 @@
+# @package _global_
+# SAC on Hopper-v5: the recipe's defaults (100k steps, 5k uniform-random first).
+env: Hopper

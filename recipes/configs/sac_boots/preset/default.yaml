@@ -1,0 +1,3 @@
+# @package _global_
+# The recipe's defaults as they stand (100k env steps, evaluations every 10k).
+preset: default
