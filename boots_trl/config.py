@@ -171,7 +171,7 @@ def _parse(overrides: Sequence[str]) -> list:
         raise ConfigError(f"cannot parse the overrides: {first}") from None
 
 
-def normalise_overrides(
+def normalize_overrides(
     cls: type, overrides: Sequence[str], groups: dict[str, list[str]], multirun: bool
 ) -> list[str]:
     """Check ``overrides`` against the schema and groups; returns them in Hydra's syntax.
@@ -234,7 +234,7 @@ def compose_config(
     from omegaconf.errors import OmegaConfBaseException
 
     config_dir = Path(config_dir).resolve()
-    overrides = normalise_overrides(cls, overrides, config_groups(config_dir), multirun=False)
+    overrides = normalize_overrides(cls, overrides, config_groups(config_dir), multirun=False)
     register_schema(name, cls)
     if GlobalHydra.instance().is_initialized():
         GlobalHydra.instance().clear()
@@ -288,7 +288,7 @@ def run_cli(
     multirun = any(f in MULTIRUN_FLAGS for f in flags)
     helping = any(f.split("=")[0] in HYDRA_FLAGS and f != "--cfg" and f != "-c" for f in flags)
     try:
-        overrides = normalise_overrides(cls, overrides, config_groups(config_dir), multirun)
+        overrides = normalize_overrides(cls, overrides, config_groups(config_dir), multirun)
         if not (multirun or helping):  # a sweep is checked job by job, before each builds
             validate(compose_config(cls, name, config_dir, overrides))
     except (ValueError, KeyError, TypeError, FileNotFoundError) as error:

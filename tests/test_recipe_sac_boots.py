@@ -152,7 +152,7 @@ def test_sac_boots_trains_the_model_alongside_sac(tmp_path):
         args = ["preset=smoke", f"run_dir={run_dir}", "eval.boots=false"]
         recipe.main(recipe.resolve_config([*args, f"model.updates_per_frame={rate}"]))
         runs[rate] = load_run(run_dir)
-    # 100 post-warm-up frames x 0.2 = 20 Adam steps; the normalisers saw all 200 transitions
+    # 100 post-warm-up frames x 0.2 = 20 Adam steps; the normalizers saw all 200 transitions
     assert int(runs["0.2"].model.num_seen) == 200
     assert runs["0.2"].model_optimizer.state_dict()["state"][0]["step"] == 20
     assert int(runs["0"].model.num_seen) == 0

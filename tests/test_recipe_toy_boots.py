@@ -31,7 +31,7 @@ def test_toy_boots_recipe_tiny_budget(tmp_path):
         ("model-based planning", "k = remaining horizon (32 traj.)"),
     ]
     for row in written["table"]:
-        assert 0.0 < row["final_normalised_return"] <= 1.05
+        assert 0.0 < row["final_normalized_return"] <= 1.05
     assert written["exact_pieces"] == {"q_pieces": [16137, 15391], "policy_pieces": 1226}
     dqn_run = summary["runs"]["dqn"]["16"][0]
     assert dqn_run["finite_losses"]

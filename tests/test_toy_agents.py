@@ -101,7 +101,7 @@ def test_toy_model_learns_dynamics_and_plans_near_optimally():
     )
     result = evaluate_return(mdp, planner, optimum, num_states=1000, chunk_size=500)
     assert result.num_states == 1000
-    assert result.normalised > 0.75  # random actions ~0.67
+    assert result.normalized > 0.75  # random actions ~0.67
 
 
 def test_fit_dynamics_and_evaluate_errors():

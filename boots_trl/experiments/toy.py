@@ -146,7 +146,7 @@ def eval_points(num_batches: int, num_evals: int) -> set[int]:
 
 
 def evaluate(cfg, mdp, policy, optimum, seed, chunk: int | None = None) -> float:
-    """Normalised return of ``policy`` from ``cfg.eval_states`` U(0, 1) starts, `fig:random-MDP`."""
+    """Normalized return of ``policy`` from ``cfg.eval_states`` U(0, 1) starts, `fig:random-MDP`."""
     return evaluate_return(
         mdp,
         policy,
@@ -155,7 +155,7 @@ def evaluate(cfg, mdp, policy, optimum, seed, chunk: int | None = None) -> float
         chunk,
         seed=10_000 + seed,
         time_feature=cfg.time_feature,
-    ).normalised
+    ).normalized
 
 
 def run_dqn(cfg, mdp, optimum, width, seed, logger, bar) -> dict:
@@ -277,7 +277,7 @@ def run_model_based_planning(cfg, mdp, optimum, seed, logger, bar) -> dict:
                 cfg.planning_chunk,
                 seed=10_000 + seed,
                 time_feature=cfg.time_feature,
-            ).normalised
+            ).normalized
             logger.log_scalar(f"eval/planning_return/seed{seed}", value, step)
             history.append({"trajectories": step, "planning": value, "model_loss": loss})
 
@@ -407,14 +407,14 @@ def plot_panels(results: dict, cfg: ToyBootsConfig, path: Path) -> plt.Figure:
 
 
 def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
-    """One row per method: final normalised return (mean, std over seeds) and piece counts."""
+    """One row per method: final normalized return (mean, std over seeds) and piece counts."""
 
     def row(method, setting, values, **extra):
         values = np.asarray(values, dtype=float)
         return {
             "method": method,
             "setting": setting,
-            "final_normalised_return": float(values.mean()),
+            "final_normalized_return": float(values.mean()),
             "std": float(values.std()),
             "seeds": list(cfg.seeds),
             **extra,
@@ -485,7 +485,7 @@ def table_markdown(rows: list[dict]) -> str:
         p = r.get("policy_pieces")
         p_text = ", ".join(map(str, p)) if isinstance(p, list) else (str(p) if p else "-")
         lines.append(
-            f"| {r['method']} | {r['setting']} | {r['final_normalised_return']:.4f} +- "
+            f"| {r['method']} | {r['setting']} | {r['final_normalized_return']:.4f} +- "
             f"{r['std']:.4f} | {len(r['seeds'])} | {q_text} | {p_text} |"
         )
     return "\n".join(lines) + "\n"
@@ -532,7 +532,7 @@ def run(cfg: ToyBootsConfig) -> dict:
     plt.close(figure)
     for r in rows:
         tag = f"final/{r['method']}/{r['setting']}".replace(" ", "_")
-        logger.log_scalar(tag, r["final_normalised_return"], 0)
+        logger.log_scalar(tag, r["final_normalized_return"], 0)
     logger.experiment.flush()
     summary = {
         "config": config_to_dict(cfg),

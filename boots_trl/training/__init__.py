@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import importlib
 
-from boots_trl.training.evaluation import NormalisedReturn, evaluate_return
+from boots_trl.training.evaluation import NormalizedReturn, evaluate_return
 from boots_trl.training.imagination import imagine_rollouts
 from boots_trl.training.loop import (
     CollectionStats,
@@ -52,7 +52,7 @@ def __getattr__(name: str):
 __all__ = [
     *_LAZY,
     "CollectionStats",
-    "NormalisedReturn",
+    "NormalizedReturn",
     "collect_and_train",
     "evaluate_return",
     "gradient_step",

@@ -12,12 +12,12 @@ from boots_trl.piecewise.monte_carlo import monte_carlo_return
 
 
 @dataclass(frozen=True)
-class NormalisedReturn:
+class NormalizedReturn:
     """Monte-Carlo return ``eta(pi)``, its s.e. and ``eta(pi) / eta*`` (`fig:random-MDP`)."""
 
     mean: float
     std_error: float
-    normalised: float
+    normalized: float
     num_states: int
 
 
@@ -30,14 +30,14 @@ def evaluate_return(
     seed: int = 0,
     dtype: torch.dtype = torch.float32,
     time_feature: bool = False,
-) -> NormalisedReturn:
+) -> NormalizedReturn:
     """``eta(pi) = E_{s ~ U(0,1)} sum_t gamma^t r_t`` over ``num_states`` starts, in chunks.
 
     Chunks (independent start states, seeds ``seed, seed + 1, ...``) bound the memory of
     exhaustive planners; their means are pooled with equal weights.
     """
     if optimal_return <= 0:
-        raise ValueError(f"optimal_return must be > 0 to normalise, got {optimal_return}")
+        raise ValueError(f"optimal_return must be > 0 to normalize, got {optimal_return}")
     chunk_size = num_states if chunk_size is None else min(chunk_size, num_states)
     if chunk_size < 2:
         raise ValueError(f"chunk_size must be >= 2, got {chunk_size}")
@@ -50,4 +50,4 @@ def evaluate_return(
     ]
     mean = sum(e.mean for e in estimates) / num_chunks
     std_error = math.sqrt(sum(e.std_error**2 for e in estimates)) / num_chunks
-    return NormalisedReturn(mean, std_error, mean / optimal_return, chunk_size * num_chunks)
+    return NormalizedReturn(mean, std_error, mean / optimal_return, chunk_size * num_chunks)
