@@ -309,7 +309,10 @@ def run_cli(
             cfg = validate(cfg)
         except (ValueError, KeyError, TypeError, FileNotFoundError) as error:
             fail(_message(error))
-        return main(cfg)
+        try:
+            return main(cfg)
+        except ConfigError as error:  # e.g. a run directory in use or holding another run
+            fail(_message(error))
 
     sweep_dir = [f"hydra.sweep.dir=${{{dir_key}}}"] if multirun else []  # multirun.yaml there
     sys.argv = [sys.argv[0], *rest, *overrides, *_search_path(config_dir), *sweep_dir]

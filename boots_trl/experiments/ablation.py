@@ -182,39 +182,49 @@ def evaluate_run(
     }
     errors.extend({**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, name))
     for dynamics_name, dynamics in models.items():
-        for k in cfg.horizons:
-            planner = make_boots_planner(
-                name, env, run.agent, dynamics, dataclasses.replace(eval_cfg, horizon=k),
-                run.cfg.sac.gamma, cfg.seed,
-            )  # fmt: skip
-            env.set_seed(cfg.seed)
-            tic = time.perf_counter()
-            result = evaluate_episodes(
-                env, planner, cfg.episodes, cfg.max_steps, ExplorationType.RANDOM
-            )
-            ms = 1e3 * (time.perf_counter() - tic) / max(result["steps"], 1)
-            gain = relative_gain(result["return"], policy_return)
-            rows.append(
-                {
-                    **base,
-                    "variant": dynamics_name,
-                    "k": k,
-                    "return": result["return"],
-                    "policy_return": policy_return,
-                    "gain": gain,
-                    "ms_per_action": ms,
-                }
-            )
-            logger.log_scalar(f"ablation/{dynamics_name}_return", result["return"], k)
-            logger.log_scalar(f"ablation/{dynamics_name}_gain", gain, k)
-            logger.log_scalar(f"planner/ms_per_action_{dynamics_name}", ms, k)
-            print(
-                f"[{label}] {dynamics_name} k={k}: {result['return']:.1f} (policy "
-                f"{policy_return:.1f}, gain {gain:+.3f}), {ms:.0f} ms/action",
-                flush=True,
-            )
-            save()
+        variant = {**base, "variant": dynamics_name, "policy_return": policy_return}
+        sweep_horizons(cfg, run, env, eval_cfg, dynamics, variant, logger, rows, save)
     logger.experiment.flush()
+
+
+def sweep_horizons(
+    cfg: AblationConfig,
+    run,
+    env,
+    eval_cfg,
+    dynamics,
+    variant: dict,
+    logger,
+    rows: list[dict],
+    save,
+) -> None:
+    """BOOTS through ``dynamics`` for every k of ``cfg.horizons`` from the seeded start states;
+    appends one row per k to ``rows`` (``variant``: the row's run and dynamics fields)."""
+    dynamics_name, policy_return = variant["variant"], variant["policy_return"]
+    for k in cfg.horizons:
+        planner = make_boots_planner(
+            run.env_name, env, run.agent, dynamics, dataclasses.replace(eval_cfg, horizon=k),
+            run.cfg.sac.gamma, cfg.seed,
+        )  # fmt: skip
+        env.set_seed(cfg.seed)
+        tic = time.perf_counter()
+        result = evaluate_episodes(
+            env, planner, cfg.episodes, cfg.max_steps, ExplorationType.RANDOM
+        )
+        ms = 1e3 * (time.perf_counter() - tic) / max(result["steps"], 1)
+        gain = relative_gain(result["return"], policy_return)
+        rows.append(
+            {**variant, "k": k, "return": result["return"], "gain": gain, "ms_per_action": ms}
+        )
+        logger.log_scalar(f"ablation/{dynamics_name}_return", result["return"], k)
+        logger.log_scalar(f"ablation/{dynamics_name}_gain", gain, k)
+        logger.log_scalar(f"planner/ms_per_action_{dynamics_name}", ms, k)
+        print(
+            f"[{variant['run']}] {dynamics_name} k={k}: {result['return']:.1f} (policy "
+            f"{policy_return:.1f}, gain {gain:+.3f}), {ms:.0f} ms/action",
+            flush=True,
+        )
+        save()
 
 
 def summarise(rows: list[dict]) -> list[dict]:

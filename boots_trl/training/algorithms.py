@@ -31,6 +31,8 @@ def sac_update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
     cfg = run.cfg
     losses = None
     for _ in range(run.due("sac", data.numel(), cfg.updates_per_frame)):
+        if run.stopping:  # finish the update under way, checkpoint, exit
+            break
         losses = run.agent.update(run.buffer.sample(cfg.sac.batch_size))
         run.state["updates"] += 1
     model_steps = run.due("model", data.numel(), cfg.model.updates_per_frame)
@@ -76,6 +78,8 @@ def make_mbsac_update(run: OnlineRun) -> Update:
         cfg = run.cfg
         losses = None
         for _ in range(run.due("mbsac", data.numel(), cfg.mbsac.policy_updates_per_step)):
+            if run.stopping:
+                break
             losses = mbsac_update(
                 run.agent, run.model, run.model_optimizer, model_env, run.buffer, cfg.mbsac,
                 cfg.model,
@@ -115,15 +119,19 @@ def train(cfg: SacBootsConfig, recipe: str) -> dict:
     """Validate, build (or resume) the run of ``recipe`` and train it; the summary dict."""
     import torch
 
-    from boots_trl.training.run_dir import save_config
+    from boots_trl.training.run_dir import prepare_run_dir, save_config
 
     algo = algorithm(recipe)
     cfg = algo.validate(cfg)
-    torch.set_num_threads(cfg.threads)
-    torch.manual_seed(cfg.seed)
-    run = build_run(cfg)
-    save_config(cfg, recipe)
-    trainer = OnlineTrainer(
-        run, algo.make_update(run), recipe=recipe, before_updates=algo.before_updates
-    )
-    return trainer.train()
+    cfg, lock, resume_from = prepare_run_dir(cfg, recipe, report=tqdm.write)
+    try:
+        torch.set_num_threads(cfg.threads)
+        torch.manual_seed(cfg.seed)
+        run = build_run(cfg, resume_from)
+        save_config(cfg, recipe)
+        trainer = OnlineTrainer(
+            run, algo.make_update(run), recipe=recipe, before_updates=algo.before_updates
+        )
+        return trainer.train()
+    finally:
+        lock.release()

@@ -19,6 +19,8 @@ from boots_trl.models import DynamicsConfig
 from boots_trl.planners import CEMConfig
 from boots_trl.planners.functional import OBJECTIVES
 
+RUN_DIR_POLICIES = ("refuse", "new")
+
 
 @dataclass(frozen=True)
 class EvalConfig:
@@ -67,6 +69,9 @@ class SacBootsConfig:
     position_blind_agent: bool = True
     run_dir: str = "outputs/sac_boots"  # config.json, checkpoints/ and tb/ go below
     resume: bool = False
+    # a fresh run (resume=false) in a run_dir that holds a run: "refuse" or "new" (the next
+    # free <run_dir>_<n>)
+    if_run_dir_exists: str = "refuse"
     threads: int = 1
     device: str = "cpu"  # networks, model, replay and env tensors ("cuda": simulator stays on CPU)
 
@@ -121,6 +126,10 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     _at_least(cfg, 0, "init_random_frames", "seed")
     if cfg.updates_per_frame <= 0:
         raise ConfigError(f"updates_per_frame must be > 0, got {cfg.updates_per_frame}")
+    if cfg.if_run_dir_exists not in RUN_DIR_POLICIES:
+        raise ConfigError(
+            f"if_run_dir_exists must be one of {RUN_DIR_POLICIES}, got {cfg.if_run_dir_exists!r}"
+        )
     try:
         device = torch.device(cfg.device)
     except RuntimeError:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.checkpoint import Checkpoint, GlobalRNGState, RunCheckpointer
+from torchrl.checkpoint import Checkpoint, GlobalRNGState, RunCheckpointer, StopOnSignal
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.envs import EnvBase, ExplorationType
@@ -32,6 +32,7 @@ from boots_trl.agents.sac import SACAgent, make_sac
 from boots_trl.config import config_to_dict, log_config
 from boots_trl.models import make_dynamics_model
 from boots_trl.training.boots_eval import FINAL_METRICS, run_evaluation
+from boots_trl.training.checkpoints import FilledReplayBuffer, VerifiedRunCheckpointer
 from boots_trl.training.config import SacBootsConfig
 
 Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
@@ -57,6 +58,12 @@ class OnlineRun:
     # fractional update counts carried between collected batches, per schedule
     credit: dict[str, float] = field(default_factory=dict)
     recipe: str = ""  # set by load_run: the algorithm that trained it
+    stop: StopOnSignal | None = None  # set while training: SIGINT / SIGTERM received
+
+    @property
+    def stopping(self) -> bool:
+        """Whether a stop was requested (update loops end early, the trainer checkpoints)."""
+        return self.stop is not None and self.stop.requested
 
     @property
     def env_name(self) -> str:
@@ -75,8 +82,13 @@ def quiet_torchrl() -> None:
     logging.getLogger("torchrl").setLevel(logging.WARNING)
 
 
-def build_run(cfg: SacBootsConfig) -> OnlineRun:
-    """Envs, agent, model, buffer and checkpointer; restores the newest checkpoint on resume."""
+def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun:
+    """Envs, agent, model, buffer and checkpointer; restores ``resume_from`` when given.
+
+    ``resume_from`` is a verified checkpoint folder (:func:`~boots_trl.training.run_dir.
+    prepare_run_dir` picks the newest intact one); checkpoints are saved with checksums and
+    the replay buffer at its filled size.
+    """
     from boots_trl.envs import make_mujoco_env, position_indices
 
     quiet_torchrl()
@@ -104,19 +116,19 @@ def build_run(cfg: SacBootsConfig) -> OnlineRun:
         loss=agent.loss,
         model=model,
         model_optimizer=model_optimizer,
-        replay_buffer=buffer,
+        replay=FilledReplayBuffer(buffer),
+        replay_buffer=buffer,  # TorchRL's full-capacity dump: read from older runs, never saved
         rng=GlobalRNGState(),
         run_state=state,
         **{f"optimizer_{k}": opt for k, opt in agent.optimizers.items()},
     )
-    checkpoints = Path(cfg.run_dir) / "checkpoints"
-    if cfg.resume and not checkpoints.is_dir():
-        raise FileNotFoundError(f"resume=true but {checkpoints} does not exist")
-    checkpointer = RunCheckpointer(
+    checkpointer = VerifiedRunCheckpointer(
         checkpoint,
-        directory=checkpoints,
+        directory=Path(cfg.run_dir) / "checkpoints",
         interval=cfg.checkpoint_interval,
-        resume_path=checkpoints if cfg.resume else None,
+        exclude=("replay_buffer",),
+        optional=("replay", "replay_buffer"),
+        resume_path=resume_from,
     )
     resumed = bool(checkpointer.restore())
     return OnlineRun(
@@ -124,9 +136,30 @@ def build_run(cfg: SacBootsConfig) -> OnlineRun:
     )
 
 
+class ResumableTensorboardLogger(TensorboardLogger):
+    """TorchRL's ``TensorboardLogger`` whose writer purges steps ``>= purge_step``.
+
+    A resumed run restarts from its checkpoint's step; what the previous process logged
+    after that step (an evaluation after the last checkpoint) is hidden, as TensorBoard's
+    ``SummaryWriter(purge_step=...)`` does, so no step appears twice.
+    """
+
+    def __init__(self, exp_name: str, log_dir: str, purge_step: int | None = None) -> None:
+        self.purge_step = purge_step
+        super().__init__(exp_name=exp_name, log_dir=log_dir)
+
+    def _create_experiment(self):
+        from torch.utils.tensorboard import SummaryWriter
+
+        return SummaryWriter(
+            log_dir=str(Path(self.log_dir) / self.exp_name), purge_step=self.purge_step
+        )
+
+
 def make_logger(run: OnlineRun, recipe: str) -> TensorboardLogger:
     """``<run_dir>/tb``: one TensorBoard run; a fresh run logs its config as hparams + text."""
-    logger = TensorboardLogger(exp_name=TB_DIR, log_dir=str(run.cfg.run_dir))
+    purge = run.state["frames"] + 1 if run.resumed else None
+    logger = ResumableTensorboardLogger(TB_DIR, str(run.cfg.run_dir), purge_step=purge)
     if not run.resumed:
         log_config(logger, run.cfg, recipe, FINAL_METRICS)
     return logger
@@ -153,6 +186,7 @@ class OnlineTrainer:
         self.start_frames = run.state["frames"]
         self.history: list[dict] = []
         self.losses: dict[str, list[float]] = {name: [] for name in LOSS_NAMES}
+        self.interrupted: str | None = None  # the signal that stopped the run early
         self.oracle = None
         if self.cfg.eval.oracle:
             from boots_trl.envs import OracleDynamics
@@ -167,8 +201,15 @@ class OnlineTrainer:
         start = time.perf_counter()
         remaining = cfg.total_frames - self.start_frames
         if remaining > 0:
-            self._loop(remaining)
-        run.checkpointer.save(run.state["frames"], force=True)
+            with StopOnSignal() as run.stop:
+                self._loop(remaining)
+                run.checkpointer.save(run.state["frames"], force=True)
+            run.stop = None
+        if self.interrupted:
+            tqdm.write(
+                f"[{self.interrupted}] stopped at {run.state['frames']} env steps; checkpoint "
+                f"written: continue with resume=true run_dir={cfg.run_dir}"
+            )
         self.logger.experiment.flush()
         return self.summary(time.perf_counter() - start)
 
@@ -217,7 +258,7 @@ class OnlineTrainer:
             self._log_losses(self.update(run, data), frames)
         self.logger.log_scalar("train/updates", state["updates"], frames)
         self.logger.log_scalar("train/replay_size", len(run.buffer), frames)
-        if frames // cfg.eval.interval > state["evals"]:
+        if frames // cfg.eval.interval > state["evals"] and not run.stopping:
             state["evals"] = frames // cfg.eval.interval
             self.history.append(run_evaluation(run, self.oracle, self.logger, frames))
         run.checkpointer.save(frames)
@@ -256,4 +297,5 @@ class OnlineTrainer:
             "resumed": self.run.resumed,
             "replay_size": len(self.run.buffer),
             "run_dir": str(self.cfg.run_dir),
+            "interrupted": self.interrupted,
         }

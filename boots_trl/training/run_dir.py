@@ -12,7 +12,7 @@ import json
 import os
 from pathlib import Path
 
-from boots_trl.config import config_from_dict, config_to_dict
+from boots_trl.config import ConfigError, config_from_dict, config_to_dict
 
 CONFIG_FILE = "config.json"
 # keys older runs stored that the config no longer has (dropped on load, nothing else changes)
@@ -55,14 +55,159 @@ def load_run(run_dir: str | Path, device: str | None = None):
     :class:`~boots_trl.training.online.OnlineRun` with ``run.recipe`` set.
     """
     from boots_trl.training.algorithms import algorithm
+    from boots_trl.training.checkpoints import newest_intact_checkpoint
     from boots_trl.training.online import build_run
 
     recipe, cfg = read_config(run_dir)
     cfg = dataclasses.replace(cfg, run_dir=str(run_dir), resume=True)
     if device is not None:
         cfg = dataclasses.replace(cfg, device=device)
-    run = build_run(algorithm(recipe).validate(cfg))
-    if not run.resumed:
-        raise FileNotFoundError(f"no checkpoint under {Path(run_dir) / 'checkpoints'}")
+    checkpoint = newest_intact_checkpoint(Path(run_dir) / "checkpoints")
+    if checkpoint is None:
+        raise FileNotFoundError(f"no intact checkpoint under {Path(run_dir) / 'checkpoints'}")
+    run = build_run(algorithm(recipe).validate(cfg), checkpoint)
     run.recipe = recipe
     return run
+
+
+# ---------------------------------------------------------------- one run per directory
+# settings that change what a checkpoint means: a resume with other values is refused
+FIXED_KEYS = (
+    "env",
+    "seed",
+    "buffer_size",
+    "position_blind_agent",
+    "sac.actor_cells",
+    "sac.qvalue_cells",
+    "sac.fixed_alpha",
+    "model.kind",
+    "model.cells",
+    "model.fixup_units",
+    "model.fixup_blocks",
+    "model.normalize_action",
+)
+LOCK_FILE = ".lock"
+RUN_MARKERS = (CONFIG_FILE, "checkpoints", "tb")
+
+
+class RunDirError(ConfigError):
+    """A run directory that cannot be used as asked (printed as one line by the CLI)."""
+
+
+def holds_a_run(run_dir: Path) -> bool:
+    """Whether ``run_dir`` already holds (part of) a training run."""
+    return any((run_dir / marker).exists() for marker in RUN_MARKERS)
+
+
+def next_free_run_dir(run_dir: Path) -> Path:
+    """``<run_dir>_1``, ``<run_dir>_2``, ...: the first that holds no run."""
+    index = 1
+    while holds_a_run(run_dir.with_name(f"{run_dir.name}_{index}")):
+        index += 1
+    return run_dir.with_name(f"{run_dir.name}_{index}")
+
+
+def _value(config: dict, dotted: str) -> object:
+    node: object = config
+    for part in dotted.split("."):
+        node = node.get(part) if isinstance(node, dict) else None
+    return list(node) if isinstance(node, (list, tuple)) else node
+
+
+def check_resume_compatible(cfg: object, recipe: str, run_dir: Path) -> None:
+    """Refuse a resume whose settings change what the stored run means, naming each key."""
+    path = run_dir / CONFIG_FILE
+    if not path.is_file():
+        raise RunDirError(f"resume=true but {path} is missing: {run_dir} holds no run to resume")
+    stored = json.loads(path.read_text())
+    if stored.get("recipe") != recipe:
+        raise RunDirError(
+            f"resume=true: {run_dir} holds a {stored.get('recipe')!r} run, not {recipe!r}"
+        )
+    new = config_to_dict(cfg)
+    changed = [
+        f"{key}: {_value(stored['config'], key)!r} -> {_value(new, key)!r}"
+        for key in FIXED_KEYS
+        if _value(stored["config"], key) != _value(new, key)
+    ]
+    if changed:
+        raise RunDirError(
+            f"resume=true with settings that change what the run in {run_dir} means ("
+            + "; ".join(changed)
+            + "): resume with the settings it was started with (its config.json), or start a "
+            "new run_dir"
+        )
+
+
+class RunLock:
+    """An exclusive ``flock`` on ``<run_dir>/.lock``, held while the run lives.
+
+    The OS drops the lock when the process dies, so a crashed run never blocks the next one;
+    the file records who holds it, for the message a second process gets.
+    """
+
+    def __init__(self, run_dir: Path) -> None:
+        import fcntl
+        import socket
+        import time
+
+        run_dir.mkdir(parents=True, exist_ok=True)
+        self.path = run_dir / LOCK_FILE
+        self._handle = self.path.open("a+")
+        try:
+            fcntl.flock(self._handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._handle.seek(0)
+            holder = self._handle.read().strip() or "another process"
+            self._handle.close()
+            raise RunDirError(
+                f"run_dir {run_dir} is in use by {holder}; one process per run directory"
+            ) from None
+        self._handle.seek(0)
+        self._handle.truncate()
+        stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+        self._handle.write(f"pid {os.getpid()} on {socket.gethostname()} since {stamp}")
+        self._handle.flush()
+
+    def release(self) -> None:
+        """Drop the lock (also dropped by the OS when the process ends)."""
+        if not self._handle.closed:
+            self._handle.close()
+
+
+def prepare_run_dir(cfg: object, recipe: str, report=print) -> tuple[object, RunLock, Path | None]:
+    """Claim ``cfg.run_dir`` for one run before anything is built or written.
+
+    A fresh run refuses a directory that holds a run (or, with
+    ``if_run_dir_exists=new``, moves to the next free ``<run_dir>_<n>``); a resume checks the
+    stored config, removes stale staging folders of a killed save and picks the newest
+    checkpoint whose checksums match. Returns ``(cfg, lock, checkpoint to resume or None)``.
+    """
+    from boots_trl.training.checkpoints import newest_intact_checkpoint, remove_stale_staging
+
+    run_dir = Path(cfg.run_dir)
+    if not cfg.resume and holds_a_run(run_dir):
+        if cfg.if_run_dir_exists != "new":
+            raise RunDirError(
+                f"run_dir {run_dir} already holds a run: continue it with resume=true, pick "
+                "another run_dir, or pass if_run_dir_exists=new for a numbered new directory"
+            )
+        run_dir = next_free_run_dir(run_dir)
+        report(f"run_dir holds a run: this run goes to {run_dir}")
+        cfg = dataclasses.replace(cfg, run_dir=str(run_dir))
+    lock = RunLock(run_dir)
+    try:
+        checkpoints = run_dir / "checkpoints"
+        removed = remove_stale_staging(checkpoints)
+        if removed:
+            report(f"removed {len(removed)} stale staging folder(s) of a killed save: {removed}")
+        if not cfg.resume:
+            return cfg, lock, None
+        check_resume_compatible(cfg, recipe, run_dir)
+        resume_from = newest_intact_checkpoint(checkpoints, report)
+        if resume_from is None:
+            raise RunDirError(f"resume=true but {checkpoints} holds no intact checkpoint")
+        return cfg, lock, resume_from
+    except BaseException:
+        lock.release()
+        raise
