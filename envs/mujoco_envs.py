@@ -25,6 +25,7 @@ import math
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import Any
 
 import gymnasium as gym
 import mujoco
@@ -32,10 +33,10 @@ import mujoco.rollout
 import numpy as np
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import DoubleToFloat, GymWrapper, RewardSum, StepCounter, TransformedEnv
 
 from boots_trl.keys import ACTION, NEXT, OBSERVATION, SIM_STATE
+from boots_trl.models.base import WorldModel
 
 __all__ = [
     "position_indices",
@@ -333,7 +334,7 @@ def _check_obs(obs: torch.Tensor, layout: MujocoLayout, arg: str) -> None:
 
 
 # ----------------------------------------------------------------------------- oracle
-class OracleDynamics(TensorDictModuleBase):
+class OracleDynamics(WorldModel):
     """True dynamics ``(s, a) -> s'`` of ``{name}-v5``: set the simulator state, step it.
 
     Batched over any leading shape. HalfCheetah, Hopper and Walker2d step in one batched
@@ -346,10 +347,16 @@ class OracleDynamics(TensorDictModuleBase):
 
     The state comes from ``sim_state`` when given (exact for all envs) or else from the
     observation's qpos/qvel (exact except Hopper/Walker2d states with |qvel| > 10, which the
-    observation clips, and Humanoid without its warm start).
+    observation clips, and Humanoid without its warm start). Non-finite states or actions raise
+    ``ValueError`` (MuJoCo would silently reset such a state and return a finite, wrong one).
 
-    Call as ``oracle(observation, action, sim_state=None) -> (next_obs, next_sim_state)`` or on a
-    tensordict (``in_keys`` observation, action[, sim_state]; ``out_keys`` ("next", ...)).
+    A :class:`~boots_trl.models.base.WorldModel`, with one difference kept from before: the
+    tensor call ``oracle(observation, action, sim_state=None)`` returns the pair
+    ``(next_obs, next_sim_state)``; :meth:`next_observation` returns ``next_obs`` alone, the
+    ``(obs, action) -> next_obs`` form every world model shares. On a tensordict it reads
+    ``in_keys`` (observation, action[, sim_state]) and writes ``out_keys`` (``("next", ...)``);
+    with ``sim_state_key=None`` those are exactly ``["observation", "action"]`` and
+    ``[("next", "observation")]``.
     """
 
     def __init__(
@@ -375,32 +382,76 @@ class OracleDynamics(TensorDictModuleBase):
         self.num_threads = num_threads
         self._datas = [mujoco.MjData(self.model) for _ in range(num_threads)]
         self._pool = ThreadPoolExecutor(num_threads) if self.layout.full_obs_from_data else None
-        self.observation_key, self.action_key, self.sim_state_key = (
-            observation_key,
-            action_key,
-            sim_state_key,
-        )
-        self.in_keys = [observation_key, action_key] + ([sim_state_key] if sim_state_key else [])
-        self.out_keys = [(NEXT, observation_key)] + (
-            [(NEXT, sim_state_key)] if sim_state_key else []
-        )
+        self.set_keys(observation=observation_key, action=action_key)
+        self.sim_state_key = sim_state_key
 
-    def forward(self, *args, **kwargs):
+    def set_keys(
+        self,
+        *,
+        observation: Any = None,
+        action: Any = None,
+        next_observation: Any = None,
+    ) -> OracleDynamics:
+        """Rename the keys (``next_observation`` is always ``("next", observation)``)."""
+        if next_observation is not None:
+            raise ValueError(
+                "OracleDynamics writes ('next', observation_key); pass observation= instead of "
+                f"next_observation={next_observation!r}"
+            )
+        super().set_keys(observation=observation, action=action)
+        self.next_observation_key = (NEXT, self.observation_key)
+        self._update_keys()
+        return self
+
+    @property
+    def sim_state_key(self) -> str | None:
+        """The optional ``"sim_state"`` key read and written next to the observation."""
+        return self._sim_state_key
+
+    @sim_state_key.setter
+    def sim_state_key(self, value: str | None) -> None:
+        self._sim_state_key = value
+        self._update_keys()
+
+    def _update_keys(self) -> None:
+        sim = getattr(self, "_sim_state_key", None)
+        self.in_keys = [self.observation_key, self.action_key] + ([sim] if sim else [])
+        self.out_keys = [self.next_observation_key] + ([(NEXT, sim)] if sim else [])
+
+    def forward(
+        self,
+        observation: TensorDictBase | torch.Tensor,
+        action: torch.Tensor | None = None,
+        sim_state: torch.Tensor | None = None,
+    ) -> TensorDictBase | tuple[torch.Tensor, torch.Tensor]:
         """``forward(td) -> td`` (writes the ``("next", ...)`` keys) or ``forward(obs, action,
         sim_state=None) -> (next_obs, next_sim_state)``, see :meth:`step`."""
-        if args and isinstance(args[0], TensorDictBase):
-            td = args[0]
-            for key in self.in_keys[:2]:
-                if key not in td.keys(include_nested=True):
-                    raise KeyError(f"OracleDynamics needs {key!r}; present: {list(td.keys())}")
-            sim = td.get(self.sim_state_key, None) if self.sim_state_key else None
-            obs, action = td.get(self.observation_key), td.get(self.action_key)
-            next_obs, next_sim = self.step(obs, action, sim)
-            td.set((NEXT, self.observation_key), next_obs)
-            if self.sim_state_key:
-                td.set((NEXT, self.sim_state_key), next_sim)
-            return td
-        return self.step(*args, **kwargs)
+        if isinstance(observation, TensorDictBase):
+            if action is not None or sim_state is not None:
+                raise TypeError("OracleDynamics called with a tensordict takes no other arguments")
+            return self._forward_tensordict(observation)
+        if action is None:
+            raise TypeError("OracleDynamics takes a tensordict or (observation, action) tensors")
+        return self.step(observation, action, sim_state)
+
+    def next_observation(
+        self,
+        observation: torch.Tensor,
+        action: torch.Tensor,
+        sim_state: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """The next observation alone (the shared ``(obs, action) -> next_obs`` form)."""
+        return self.step(observation, action, sim_state)[0]
+
+    def _forward_tensordict(self, tensordict: TensorDictBase) -> TensorDictBase:
+        obs = self._read(tensordict, self.observation_key)
+        action = self._read(tensordict, self.action_key)
+        sim = tensordict.get(self.sim_state_key, None) if self.sim_state_key else None
+        next_obs, next_sim = self.step(obs, action, sim)
+        tensordict.set(self.next_observation_key, next_obs)
+        if self.sim_state_key:
+            tensordict.set((NEXT, self.sim_state_key), next_sim)
+        return tensordict
 
     @torch.no_grad()
     def step(
@@ -425,10 +476,19 @@ class OracleDynamics(TensorDictModuleBase):
                     f"{tuple(sim_state.shape)}"
                 )
             sim = sim_state.reshape(n, -1).cpu().double().numpy()
+            source = "sim_state"
         else:
             flat = observation.reshape(n, -1).cpu().double().numpy()
             sim = np.concatenate([flat[:, L.slices["qpos"]], flat[:, L.slices["qvel"]]], axis=1)
+            source = "observation"
         ctrl = np.ascontiguousarray(action.reshape(n, L.nu).cpu().double().numpy())
+        for arg, values in ((source, sim), ("action", ctrl)):
+            if not np.isfinite(values).all():  # one vectorised check; MuJoCo would reset them
+                bad = int((~np.isfinite(values)).any(axis=1).sum())
+                raise ValueError(
+                    f"OracleDynamics: {arg} holds NaN/inf in {bad} of {n} states; MuJoCo would "
+                    "reset such a state and return a finite, wrong one"
+                )
         if L.full_obs_from_data:
             next_obs, next_sim = self._step_in_loop(sim, ctrl)
         else:

@@ -145,6 +145,52 @@ def test_unknown_name_and_bad_arguments():
         oracle(TensorDict({OBSERVATION: torch.zeros(3, 12)}, [3]))
 
 
+def test_oracle_world_model_interface_and_call_styles():
+    """The oracle as a WorldModel: the tensordict call, the tuple call and next_observation."""
+    env = make_mujoco_env("HalfCheetah")
+    env.set_seed(3)
+    td = env.rollout(20, break_when_any_done=False)
+    obs, action = td[OBSERVATION], td["action"]
+    oracle = OracleDynamics("HalfCheetah", sim_state_key=None, num_threads=1)
+    assert oracle.in_keys == [OBSERVATION, "action"]
+    assert oracle.out_keys == [("next", OBSERVATION)]
+    from_tuple = oracle(obs, action)[0]
+    from_method = oracle.next_observation(obs, action)
+    data = TensorDict({OBSERVATION: obs, "action": action}, [20])
+    out = oracle(data)
+    assert out is data
+    torch.testing.assert_close(out["next", OBSERVATION], from_tuple, atol=0, rtol=0)
+    torch.testing.assert_close(from_method, from_tuple, atol=0, rtol=0)
+    with_sim = OracleDynamics("HalfCheetah", num_threads=1)
+    assert with_sim.in_keys == [OBSERVATION, "action", SIM_STATE]
+    assert with_sim.out_keys == [("next", OBSERVATION), ("next", SIM_STATE)]
+    exact = with_sim.next_observation(obs, action, td[SIM_STATE])
+    torch.testing.assert_close(exact, with_sim(obs, action, td[SIM_STATE])[0], atol=0, rtol=0)
+
+
+def test_oracle_rejects_nonfinite_states_and_actions():
+    """MuJoCo resets a NaN state and returns finite, wrong states; the oracle raises instead."""
+    oracle = OracleDynamics("Hopper", num_threads=1)
+    env = make_mujoco_env("Hopper")
+    env.set_seed(0)
+    td = env.rollout(4, break_when_any_done=False)
+    obs, action, sim = td[OBSERVATION], td["action"], td[SIM_STATE]
+    nan_obs, nan_action, nan_sim = obs.clone(), action.clone(), sim.clone()
+    nan_obs[1, 3] = float("nan")
+    nan_action[2, 0] = float("inf")
+    nan_sim[0, 0] = float("nan")
+    with pytest.raises(ValueError, match="observation holds NaN/inf in 1 of 4"):
+        oracle(nan_obs, action)
+    with pytest.raises(ValueError, match="action holds NaN/inf in 1 of 4"):
+        oracle.next_observation(obs, nan_action)
+    with pytest.raises(ValueError, match="sim_state holds NaN/inf in 1 of 4"):
+        oracle(TensorDict({OBSERVATION: obs, "action": action, SIM_STATE: nan_sim}, [4]))
+    oracle(nan_obs, action, sim)  # the state comes from sim_state: the observation is unused
+    ant = OracleDynamics("Ant", num_threads=1)  # the per-state loop path checks too
+    with pytest.raises(ValueError, match="observation holds NaN/inf"):
+        ant(torch.full((2, 108), float("nan")), torch.zeros(2, 8))
+
+
 def test_hopper_termination_misses_only_unobservable_velocity():
     """v5 Hopper is unhealthy at |qvel| >= 100, which the clipped observation cannot show."""
     env = make_planning_gym_env("Hopper")

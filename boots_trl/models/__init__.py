@@ -1,12 +1,11 @@
-"""Learned dynamics models."""
+"""Dynamics models sharing one interface (:class:`~boots_trl.models.base.WorldModel`)."""
 
 from __future__ import annotations
 
+from boots_trl.models.base import NormalizedDeltaDynamics, RunningNormalizer, WorldModel
 from boots_trl.models.dynamics import (
     DeltaMLPDynamics,
     DynamicsConfig,
-    NormalizedDeltaDynamics,
-    RunningNormalizer,
     fit_dynamics_model,
     fit_with_config,
     make_dynamics_model,
@@ -25,6 +24,7 @@ __all__ = [
     "NormalizedDeltaDynamics",
     "RunningNormalizer",
     "ToyDynamicsModel",
+    "WorldModel",
     "fit_dynamics",
     "fit_dynamics_model",
     "fit_with_config",

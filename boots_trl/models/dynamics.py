@@ -3,10 +3,11 @@
 ``s' = s + mean_d + std_d * f([norm(s), norm(a)])``: the network predicts the normalised state
 delta; running mean/std normalisers (buffers, so they are saved with ``state_dict``) for the
 state, the action and the delta are updated from the replay data, as in the authors' model.
-Two networks share that wrapper: :class:`DeltaMLPDynamics` (a plain ReLU MLP, BOOTS-SAC's
-default) and :class:`~boots_trl.models.fixup.FixupDynamics` (the authors' MBSAC model). Losses:
-``"mse"`` (squared, ours for BOOTS-SAC) or ``"rms"`` (the authors' per-sample root mean square
-of the normalised delta error, not squared).
+Two networks share that wrapper (:class:`~boots_trl.models.base.NormalizedDeltaDynamics`, a
+:class:`~boots_trl.models.base.WorldModel`): :class:`DeltaMLPDynamics` (a plain ReLU MLP,
+BOOTS-SAC's default) and :class:`~boots_trl.models.fixup.FixupDynamics` (the authors' MBSAC
+model). Losses: ``"mse"`` (squared, ours for BOOTS-SAC) or ``"rms"`` (the authors' per-sample
+root mean square of the normalised delta error, not squared).
 """
 
 from __future__ import annotations
@@ -19,54 +20,21 @@ from torchrl.data import ReplayBuffer
 from torchrl.modules import MLP
 
 from boots_trl import keys
+from boots_trl.models.base import NormalizedDeltaDynamics, RunningNormalizer
+from boots_trl.models.fixup import FixupDynamics
 
-
-class RunningNormalizer(torch.nn.Module):
-    """Running mean / population std of ``[*B, d]`` data (Chan et al.'s batched Welford)."""
-
-    def __init__(self, dim: int, eps: float = 1e-6) -> None:
-        super().__init__()
-        if dim < 1:
-            raise ValueError(f"dim must be >= 1, got {dim}")
-        self.eps = eps
-        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
-        self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
-        self.register_buffer("m2", torch.zeros(dim, dtype=torch.float64))
-
-    @torch.no_grad()
-    def update(self, data: torch.Tensor) -> None:
-        """Fold ``data [*B, d]`` into the statistics (float64 accumulators)."""
-        if data.shape[-1] != self.mean.shape[-1]:
-            raise ValueError(
-                f"data has last dim {data.shape[-1]}, normaliser expects {self.mean.shape[-1]}"
-            )
-        data = data.reshape(-1, data.shape[-1]).to(torch.float64)
-        if data.shape[0] == 0:
-            return
-        n = float(data.shape[0])
-        batch_mean = data.mean(0)
-        batch_m2 = ((data - batch_mean) ** 2).sum(0)
-        total = self.count + n
-        delta = batch_mean - self.mean
-        self.mean += delta * (n / total)
-        self.m2 += batch_m2 + delta**2 * (self.count * n / total)
-        self.count.fill_(total)
-
-    @property
-    def std(self) -> torch.Tensor:
-        """Population std (1 before any data), floored at ``eps``."""
-        if self.count == 0:
-            return torch.ones_like(self.mean)
-        return (self.m2 / self.count).sqrt().clamp_min(self.eps)
-
-    def normalize(self, x: torch.Tensor) -> torch.Tensor:
-        """``(x - mean) / std`` in ``x``'s dtype."""
-        return (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
-
-    def denormalize(self, z: torch.Tensor) -> torch.Tensor:
-        """``mean + std * z`` in ``z``'s dtype."""
-        return self.mean.to(z.dtype) + self.std.to(z.dtype) * z
-
+__all__ = [  # the model classes stay importable from here, where they used to live
+    "DeltaMLPDynamics",
+    "DynamicsConfig",
+    "FixupDynamics",
+    "NormalizedDeltaDynamics",
+    "RunningNormalizer",
+    "fit_dynamics_model",
+    "fit_with_config",
+    "make_dynamics_model",
+    "normalized_delta_loss",
+    "open_loop_errors",
+]
 
 MODEL_KINDS = ("mlp", "fixup")
 LOSSES = ("mse", "rms")
@@ -115,44 +83,6 @@ class DynamicsConfig:
             )
 
 
-class NormalizedDeltaDynamics(torch.nn.Module):
-    """``(obs [*B, d], action [*B, m]) -> next_obs [*B, d]`` via ``net``'s normalised delta."""
-
-    def __init__(
-        self, obs_dim: int, action_dim: int, net: torch.nn.Module, normalize_action: bool = True
-    ) -> None:
-        super().__init__()
-        self.obs_dim, self.action_dim = obs_dim, action_dim
-        self.net = net
-        self.normalize_action = normalize_action
-        self.obs_norm = RunningNormalizer(obs_dim)
-        self.action_norm = RunningNormalizer(action_dim)
-        self.delta_norm = RunningNormalizer(obs_dim)
-        self.register_buffer("num_seen", torch.zeros((), dtype=torch.int64))
-
-    def update_normalizers(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor):
-        """Fold a batch of transitions into the three normalisers."""
-        self.obs_norm.update(obs)
-        self.action_norm.update(action)
-        self.delta_norm.update(next_obs - obs)
-
-    def predict_normalized_delta(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """The network output: the normalised delta ``(s' - s - mean_d) / std_d``."""
-        action_in = (
-            self.action_norm.normalize(action) if self.normalize_action else action.clamp(-1, 1)
-        )
-        return self.net(torch.cat([self.obs_norm.normalize(obs), action_in], -1))
-
-    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Predicted next observation."""
-        if obs.shape[-1] != self.obs_dim or action.shape[-1] != self.action_dim:
-            raise ValueError(
-                f"expected obs [..., {self.obs_dim}] and action [..., {self.action_dim}], got "
-                f"{tuple(obs.shape)} and {tuple(action.shape)}"
-            )
-        return obs + self.delta_norm.denormalize(self.predict_normalized_delta(obs, action))
-
-
 class DeltaMLPDynamics(NormalizedDeltaDynamics):
     """The delta model with a plain ReLU MLP (``cells`` hidden layers)."""
 
@@ -178,8 +108,6 @@ def make_dynamics_model(
     """The model ``cfg.kind`` names."""
     cfg.validate()
     if cfg.kind == "fixup":
-        from boots_trl.models.fixup import FixupDynamics
-
         return FixupDynamics(
             obs_dim, action_dim, cfg.fixup_units, cfg.fixup_blocks, cfg.normalize_action
         )

@@ -8,16 +8,18 @@ from torchrl.data import ReplayBuffer
 from torchrl.modules import MLP
 
 from boots_trl import keys
+from boots_trl.models.base import WorldModel
 
 
-class ToyDynamicsModel(torch.nn.Module):
+class ToyDynamicsModel(WorldModel):
     """``f_hat(s, a)``: ``[s, one_hot(a)] -> s'`` with one hidden ReLU layer of 32 units.
 
-    ``forward(observation [*B, 1], action [*B] int) -> next observation [*B, 1]``: the
-    ``(obs, action) -> next_obs`` callable that :class:`~boots_trl.planners.BootsPlanner` takes.
-    With ``clamp=True`` (the default) outputs are clipped into the state space ``[0, 1)``, so
-    planning never queries ``Q`` outside the states it was trained on; training uses the raw
-    output (``clamp=False``) so the MSE gradient is never cut.
+    A :class:`~boots_trl.models.base.WorldModel`: ``model(observation [*B, d], action [*B] int)
+    -> next state [*B, state_dim]`` (the first ``state_dim`` entries of the observation are the
+    state; a time feature is not predicted), or ``model(td)`` writing ``("next",
+    "observation")``. With ``clamp=True`` (the default) outputs are clipped into the state
+    space ``[0, 1)``, so planning never queries ``Q`` outside the states it was trained on;
+    training uses the raw output (``clamp=False``) so the MSE gradient is never cut.
     """
 
     def __init__(self, num_actions: int, hidden: int = 32, state_dim: int = 1) -> None:
@@ -33,9 +35,10 @@ class ToyDynamicsModel(torch.nn.Module):
             activation_class=torch.nn.ReLU,
         )
 
-    def forward(
+    def next_observation(
         self, observation: torch.Tensor, action: torch.Tensor, clamp: bool = True
     ) -> torch.Tensor:
+        """Predicted next state ``[*B, state_dim]`` (clipped into ``[0, 1)`` if ``clamp``)."""
         state = observation[..., : self.state_dim]
         one_hot = torch.nn.functional.one_hot(action.long(), self.num_actions).to(state.dtype)
         weight = self.net[0].weight
