@@ -7,55 +7,57 @@ input checking and the warm-start state of CEM; the maths lives in `functional`.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import fields
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import NestedKey, TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Bounded, Categorical, OneHot, TensorSpec
+from torchrl.envs import EnvBase
+from torchrl.envs.model_based import ModelBasedEnvBase
 
 from boots_trl import keys
-from boots_trl.planners import functional as F
+from boots_trl.models.base import WorldModel
+from boots_trl.planners.config import (
+    CONTINUOUS_METHODS,
+    DISCRETE_METHODS,
+    EXECUTE,
+    IS_INIT,
+    METHODS,
+    NONFINITE,
+    PLANNER,
+    TERMINAL_ACTIONS,
+    CEMConfig,
+    PlannerSettings,
+)
+from boots_trl.planners.functional import (
+    beam_search,
+    cem_update,
+    exhaustive_bytes,
+    exhaustive_search,
+    objective_weights,
+    reduce_ensemble,
+    shift_warm_start,
+    shooting_returns,
+)
+from boots_trl.planners.transition import ModelEnvTransition
 
-DISCRETE_METHODS = ("exhaustive", "beam")
-CONTINUOUS_METHODS = ("cem_noise", "cem_action", "random_shooting")
-METHODS = ("auto", *DISCRETE_METHODS, *CONTINUOUS_METHODS)
-TERMINAL_ACTIONS = ("optimise", "policy_mode", "previous")
-NONFINITE = ("raise", "mask")
-EXECUTE = ("best", "mean")
-IS_INIT = "is_init"
-PLANNER = "boots"
-
-
-@dataclass
-class CEMConfig:
-    """Continuous optimiser settings; defaults are the authors' (500 / 5 / 50 / 0.5)."""
-
-    num_candidates: int = 500
-    num_iterations: int = 5
-    num_elites: int = 50
-    smoothing: float = 0.5
-    init_std: float = 1.0
-    warm_start: bool = True
-    execute: str = "best"  # "best": step-0 action of the best last candidate; "mean": of mu
-
-    def validate(self) -> None:
-        """Raise ValueError on impossible settings."""
-        if self.num_candidates < 1 or self.num_iterations < 1:
-            raise ValueError(
-                "num_candidates and num_iterations must be >= 1, got "
-                f"{self.num_candidates} and {self.num_iterations}"
-            )
-        if not 1 <= self.num_elites <= self.num_candidates:
-            raise ValueError(
-                f"num_elites must be in [1, num_candidates={self.num_candidates}], "
-                f"got {self.num_elites}"
-            )
-        if not 0.0 <= self.smoothing < 1.0:
-            raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing}")
-        if self.execute not in EXECUTE:
-            raise ValueError(f"execute must be one of {EXECUTE}, got {self.execute!r}")
+__all__ = [  # the option names stay importable from here, where they used to live
+    "CONTINUOUS_METHODS",
+    "DISCRETE_METHODS",
+    "EXECUTE",
+    "IS_INIT",
+    "METHODS",
+    "NONFINITE",
+    "PLANNER",
+    "TERMINAL_ACTIONS",
+    "BootsPlanner",
+    "CEMConfig",
+    "PlannerSettings",
+    "reparametrise",
+]
 
 
 def _has_out_key(module: object, key: object) -> bool | None:
@@ -102,10 +104,30 @@ class BootsPlanner(TensorDictModuleBase):
     (done-masked; ``objective="authors"`` gives the authors' coded variant). ``horizon=0``
     is the greedy policy of ``Q``.
 
+    Three ways to build one: ``BootsPlanner(dynamics, reward, qvalue, action_spec=...)``;
+    :meth:`from_env` (the action spec of a real env); :meth:`from_model_env` (plan through any
+    TorchRL ``ModelBasedEnvBase``, whose world model gives next state, reward and done, as
+    TorchRL's ``CEMPlanner(env)`` does).
+
+    Episodes and the CEM warm start: continuous planners keep the shifted CEM distribution
+    of each batch element between calls (`TD-MPC2`'s warm start) and reset it, per element,
+    where the input marks an episode start: ``is_init`` True (TorchRL's ``InitTracker``), or
+    else ``step_count == 0`` (``StepCounter``; both MuJoCo makers and the toy env have it). When
+    every element starts an episode (the first step of ``env.rollout``), a seeded planner also
+    re-seeds its generator, so an episode's actions depend only on its start state and
+    ``seed``, not on the episodes planned before. So ``env.rollout(n, planner)`` and
+    collectors need no manual :meth:`reset`. An input with neither key hides episode starts:
+    the warm start then carries over between calls (warned once); add ``InitTracker()`` to the
+    env or call :meth:`reset` between episodes. The state is kept in the planner rather than
+    in the tensordict (TorchRL's ``TensorDictPrimer`` route) so that no env transform or spec
+    is needed and the planner works on any env that counts steps.
+
     Args:
-        dynamics: ``(obs, action) -> next_obs`` batched callable, or a TensorDict module
-            reading ``observation_key``/``action_key`` and writing ``next_observation_key``.
-        reward: ``(obs, action, next_obs) -> [..., 1]``.
+        dynamics: ``(obs, action) -> next_obs`` batched callable, a
+            :class:`~boots_trl.models.WorldModel` (called through ``next_observation``), or a
+            TensorDict module reading ``observation_key``/``action_key`` and writing
+            ``next_observation_key``. ``None`` with ``transition``.
+        reward: ``(obs, action, next_obs) -> [..., 1]``; ``None`` with ``transition``.
         qvalue: a Q module or a list/tuple of them (ensemble, reduced by
             ``ensemble_reduction``). Discrete actions: a TensorDict module writing
             ``"action_value"`` (e.g. `QValueActor`) or ``obs -> [..., A]``. Continuous: a
@@ -136,13 +158,20 @@ class BootsPlanner(TensorDictModuleBase):
             (candidates with non-finite returns never win; all-bad roots raise).
         max_episode_steps: if set, imagined steps at time ``>= max_episode_steps`` count
             nothing (time-limit masking; reads ``step_count``).
+        transition: ``(obs, action) -> (next_obs, reward [..., 1], done [..., 1])`` in one
+            call (e.g. a :class:`~boots_trl.planners.ModelEnvTransition`), replacing
+            ``dynamics``, ``reward`` and ``done`` (pass ``None`` for them).
         seed: seed of the planner's own generator (see `set_seed`).
+
+    The validated settings are in ``planner.settings`` (a frozen
+    :class:`~boots_trl.planners.PlannerSettings`); the planner's attributes of the same
+    names (``horizon``, ``method``, ...) start as copies of them.
     """
 
     def __init__(
         self,
-        dynamics: Callable,
-        reward: Callable,
+        dynamics: Callable | None,
+        reward: Callable | None,
         qvalue: Callable | Sequence[Callable],
         *,
         action_spec: TensorSpec,
@@ -166,62 +195,84 @@ class BootsPlanner(TensorDictModuleBase):
         step_count_key: str = keys.STEP_COUNT,
         is_init_key: str = IS_INIT,
         planner_key: str = PLANNER,
+        transition: Callable | None = None,
         seed: int | None = None,
     ) -> None:
         super().__init__()
-        if not isinstance(horizon, int) or horizon < 0:
-            raise ValueError(f"horizon k must be an int >= 0, got {horizon!r}")
-        if not 0.0 <= gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {gamma}")
-        for name, value, allowed in (
-            ("method", method, METHODS),
-            ("objective", objective, F.OBJECTIVES),
-            ("ensemble_reduction", ensemble_reduction, F.REDUCTIONS),
-            ("nonfinite", nonfinite, NONFINITE),
-        ):
-            if value not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
         if not isinstance(action_spec, TensorSpec):
             raise TypeError(f"action_spec must be a TensorSpec, got {type(action_spec).__name__}")
-        self.discrete = isinstance(action_spec, (Categorical, OneHot))
-        if method == "auto":
-            if self.discrete:
-                method = "beam" if beam_width is not None else "exhaustive"
-            else:
-                method = "cem_noise" if policy is not None else "cem_action"
-        allowed = DISCRETE_METHODS if self.discrete else CONTINUOUS_METHODS
-        if method not in allowed:
-            kind = "discrete" if self.discrete else "continuous"
+        settings = PlannerSettings.resolve(
+            discrete=isinstance(action_spec, (Categorical, OneHot)),
+            has_policy=policy is not None,
+            horizon=horizon,
+            gamma=gamma,
+            method=method,
+            objective=objective,
+            terminal_action=terminal_action,
+            cem=cem,
+            beam_width=beam_width,
+            q_heuristic=q_heuristic,
+            max_memory_bytes=max_memory_bytes,
+            ensemble_reduction=ensemble_reduction,
+            nonfinite=nonfinite,
+            max_episode_steps=max_episode_steps,
+        )
+        self._apply_settings(settings)
+        self._set_action_spec(action_spec)
+        self._set_models(dynamics, reward, done, transition, qvalue, policy)
+        self.observation_key, self.action_key = observation_key, action_key
+        self.next_observation_key, self.step_count_key = next_observation_key, step_count_key
+        self.is_init_key, self.planner_key = is_init_key, planner_key
+        self.in_keys = [observation_key]
+        self.out_keys = [action_key, (planner_key, "value")]
+        self._seed = seed
+        self._generators: dict[torch.device, torch.Generator] = {}
+        self._mean: torch.Tensor | None = None
+        self._std: torch.Tensor | None = None
+        self._warned_no_episode_keys = False
+        self._root_steps: torch.Tensor | None = None  # [M, 1, 1] during a call
+        self._finite: list = []  # (name, finite flag) pairs during a call
+
+    # ---------------------------------------------------------------- construction helpers
+    def _apply_settings(self, settings: PlannerSettings) -> None:
+        """Keep the validated settings and copy them to attributes (read while planning)."""
+        self.settings = settings
+        for f in fields(settings):
+            if f.name != "has_policy":
+                setattr(self, f.name, getattr(settings, f.name))
+        self.reward_weights, self.terminal_weight = settings.objective_weights
+
+    def _set_action_spec(self, action_spec: TensorSpec) -> None:
+        self.action_spec = action_spec
+        if self.discrete:
+            self.num_actions = int(action_spec.space.n)
+        elif action_spec.ndim != 1:
             raise ValueError(
-                f"method {method!r} does not fit a {kind} action spec "
-                f"({type(action_spec).__name__}); valid: {allowed}"
+                f"continuous action_spec must be 1-D [d] (no batch dims), got shape "
+                f"{tuple(action_spec.shape)}; see BootsPlanner.from_env"
             )
-        if method == "beam" and (beam_width is None or beam_width < 1):
-            raise ValueError(f"method='beam' needs beam_width >= 1, got {beam_width}")
-        if method == "cem_noise" and policy is None:
-            raise ValueError("method='cem_noise' needs a policy (a ProbabilisticActor)")
+        else:
+            self.action_dim = int(action_spec.shape[-1])
+
+    def _set_models(self, dynamics, reward, done, transition, qvalue, policy) -> None:
+        if isinstance(dynamics, EnvBase):
+            raise TypeError(
+                f"dynamics is a TorchRL env ({type(dynamics).__name__}); to plan through a "
+                "model env use BootsPlanner.from_model_env(model_env, qvalue, ...)"
+            )
+        if transition is None and (dynamics is None or reward is None):
+            raise TypeError(
+                "BootsPlanner needs dynamics and reward callables, or transition=..., got "
+                f"dynamics={type(dynamics).__name__}, reward={type(reward).__name__}"
+            )
+        if transition is not None and not (dynamics is None and reward is None and done is None):
+            raise TypeError("transition replaces dynamics, reward and done: pass None for them")
         if policy is not None and not hasattr(policy, "get_dist"):
             raise TypeError(
                 f"policy must be a ProbabilisticActor (with get_dist), got {type(policy).__name__}"
             )
-        if terminal_action is None:
-            terminal_action = (
-                "previous" if objective == "authors" else ("max" if self.discrete else "optimise")
-            )
-        valid_terminal = ("max", "previous") if self.discrete else TERMINAL_ACTIONS
-        if terminal_action not in valid_terminal:
-            raise ValueError(
-                f"terminal_action must be one of {valid_terminal}, got {terminal_action!r}"
-            )
-        if terminal_action == "policy_mode" and policy is None:
-            raise ValueError("terminal_action='policy_mode' needs a policy")
-        if terminal_action == "previous" and horizon < 1:
-            raise ValueError("terminal_action='previous' (Q(s_k, a_{k-1})) needs horizon >= 1")
-        self.reward_weights, self.terminal_weight = F.objective_weights(horizon, gamma, objective)
-        self.cem = cem if cem is not None else CEMConfig()
-        self.cem.validate()
-
         self.dynamics, self.reward_fn, self.done_fn, self.policy = dynamics, reward, done, policy
+        self.transition = transition
         members = list(qvalue) if isinstance(qvalue, (list, tuple)) else [qvalue]
         if not members:
             raise ValueError("qvalue must be a Q module or a non-empty list of them")
@@ -233,43 +284,63 @@ class BootsPlanner(TensorDictModuleBase):
                     f"{self.q_key!r} for {'discrete' if self.discrete else 'continuous'} actions"
                 )
         self.qvalue = members
-        self.action_spec = action_spec
-        self.horizon, self.gamma, self.method, self.objective = horizon, gamma, method, objective
-        self.terminal_action, self.beam_width, self.q_heuristic = (
-            terminal_action,
-            beam_width,
-            q_heuristic,
-        )
-        self.max_memory_bytes, self.ensemble_reduction = max_memory_bytes, ensemble_reduction
-        self.nonfinite, self.max_episode_steps = nonfinite, max_episode_steps
-        self.observation_key, self.action_key = observation_key, action_key
-        self.next_observation_key, self.step_count_key = next_observation_key, step_count_key
-        self.is_init_key, self.planner_key = is_init_key, planner_key
-        self.in_keys = [observation_key]
-        self.out_keys = [action_key, (planner_key, "value")]
-        if self.discrete:
-            self.num_actions = int(action_spec.space.n)
-        else:
-            if action_spec.ndim != 1:
-                raise ValueError(
-                    f"continuous action_spec must be 1-D [d] (no batch dims), got shape "
-                    f"{tuple(action_spec.shape)}; see BootsPlanner.from_env"
-                )
-            self.action_dim = int(action_spec.shape[-1])
-        self._seed = seed
-        self._generators: dict[torch.device, torch.Generator] = {}
-        self._mean: torch.Tensor | None = None
-        self._std: torch.Tensor | None = None
-        self._root_steps: torch.Tensor | None = None  # [M, 1, 1] during a call
-        self._finite: list = []  # (name, finite flag) pairs during a call
 
     @classmethod
     def from_env(cls, env, dynamics: Callable, reward: Callable, qvalue, **kwargs) -> BootsPlanner:
-        """Build with the env's action spec stripped of its batch dims."""
-        spec = env.full_action_spec[kwargs.get("action_key", keys.ACTION)]
-        for _ in env.batch_size:
-            spec = spec[0]
+        """Build with the env's action spec without batch dims (``full_action_spec_unbatched``)."""
+        spec = env.full_action_spec_unbatched[kwargs.get("action_key", keys.ACTION)]
         return cls(dynamics, reward, qvalue, action_spec=spec, **kwargs)
+
+    @classmethod
+    def from_model_env(
+        cls,
+        model_env: ModelBasedEnvBase,
+        qvalue: Callable | Sequence[Callable],
+        policy: TensorDictModuleBase | None = None,
+        *,
+        reward_key: NestedKey | None = None,
+        done_key: NestedKey | None = None,
+        **planner_kwargs,
+    ) -> BootsPlanner:
+        """Plan through a TorchRL model env: its world model gives next obs, reward and done.
+
+        One imagined step is one ``model_env._step`` on a ``[M, N]`` tensordict (see
+        :class:`~boots_trl.planners.ModelEnvTransition` for the keys read); the action spec is
+        ``model_env.full_action_spec_unbatched``. ``planner_kwargs`` are the constructor's
+        (``horizon``, ``gamma``, ``method``, ``cem``, ``seed``, ...). The planner is a policy
+        for the real env: ``real_env.rollout(n, planner)``.
+        """
+        if not isinstance(model_env, ModelBasedEnvBase):
+            raise TypeError(
+                f"model_env must be a torchrl.envs.ModelBasedEnvBase (e.g. "
+                f"boots_trl.envs.LearnedModelEnv), got {type(model_env).__name__}; for a real "
+                "env with a separate model use BootsPlanner.from_env(env, dynamics, reward, ...)"
+            )
+        owned = {"dynamics", "reward", "done", "transition", "action_spec"}
+        taken = sorted(owned & set(planner_kwargs))
+        if taken:
+            raise TypeError(
+                f"from_model_env takes dynamics, reward, done and the action spec from the "
+                f"model env; do not pass {taken}"
+            )
+        action_key = planner_kwargs.get("action_key", keys.ACTION)
+        transition = ModelEnvTransition(
+            model_env,
+            observation_key=planner_kwargs.get("observation_key", keys.OBSERVATION),
+            action_key=action_key,
+            reward_key=reward_key,
+            done_key=done_key,
+        )
+        spec = model_env.full_action_spec_unbatched[action_key]
+        return cls(
+            None,
+            None,
+            qvalue,
+            action_spec=spec,
+            policy=policy,
+            transition=transition,
+            **planner_kwargs,
+        )
 
     # ---------------------------------------------------------------- state and seeding
     def set_seed(self, seed: int) -> int:
@@ -279,7 +350,7 @@ class BootsPlanner(TensorDictModuleBase):
         return self._seed
 
     def reset(self) -> None:
-        """Forget the CEM warm start of every batch element."""
+        """Forget the CEM warm start of every batch element (automatic at episode starts)."""
         self._mean = self._std = None
 
     def _generator(self, device: torch.device) -> torch.Generator:
@@ -303,6 +374,8 @@ class BootsPlanner(TensorDictModuleBase):
         return action.unsqueeze(-1) if self.action_spec.ndim == 1 else action
 
     def _call_model(self, module: Callable, inputs: dict, out_key: object, who: str):
+        if isinstance(module, WorldModel):  # the tensor form: no tensordict to build
+            return module.next_observation(*inputs.values())
         if isinstance(module, TensorDictModuleBase):
             batch = next(iter(inputs.values())).shape[:-1]
             td = TensorDict(inputs, batch_size=batch)
@@ -323,24 +396,35 @@ class BootsPlanner(TensorDictModuleBase):
     def _step(self, obs: torch.Tensor, action: torch.Tensor, depth: int):
         """One imagined transition for ``obs [M, F, D]``; see `functional` (step_fn)."""
         act = self._format_action(action)
-        inputs = {self.observation_key: obs, self.action_key: act}
-        next_obs = self._call_model(self.dynamics, inputs, self.next_observation_key, "dynamics")
-        if next_obs.shape != obs.shape:
-            raise ValueError(
-                f"dynamics returned shape {tuple(next_obs.shape)} for observations of shape "
-                f"{tuple(obs.shape)}; they must match"
+        if self.transition is not None:
+            next_obs, reward, done = self.transition(obs, act)
+            self._check_next_obs(next_obs, obs)
+        else:
+            inputs = {self.observation_key: obs, self.action_key: act}
+            next_obs = self._call_model(
+                self.dynamics, inputs, self.next_observation_key, "dynamics"
             )
-        reward = self._as_column(self.reward_fn(obs, act, next_obs), obs.shape[:-1], "reward")
-        if self.done_fn is None:
+            self._check_next_obs(next_obs, obs)
+            reward = self.reward_fn(obs, act, next_obs)
+            done = None if self.done_fn is None else self.done_fn(obs, act, next_obs)
+        reward = self._as_column(reward, obs.shape[:-1], "reward")
+        if done is None:
             done = torch.zeros_like(reward, dtype=torch.bool)
         else:
-            done = self._as_column(self.done_fn(obs, act, next_obs), obs.shape[:-1], "done")
-            done = done.bool()
+            done = self._as_column(done, obs.shape[:-1], "done").bool()
         if self.max_episode_steps is not None:
             done = done | (self._root_steps + depth + 1 >= self.max_episode_steps)
         self._check("dynamics", next_obs)
         self._check("reward", reward)
         return next_obs, reward.to(obs.dtype), done
+
+    @staticmethod
+    def _check_next_obs(next_obs: torch.Tensor, obs: torch.Tensor) -> None:
+        if next_obs.shape != obs.shape:
+            raise ValueError(
+                f"dynamics returned shape {tuple(next_obs.shape)} for observations of shape "
+                f"{tuple(obs.shape)}; they must match"
+            )
 
     def _q(self, obs: torch.Tensor, action: torch.Tensor | None, depth: int) -> torch.Tensor:
         """Ensemble-reduced Q: ``[M, F, A]`` (discrete) or ``[M, F, 1]`` (continuous)."""
@@ -357,11 +441,11 @@ class BootsPlanner(TensorDictModuleBase):
             else:
                 value = member(*inputs.values())
             if value.ndim == obs.ndim + 1:  # leading ensemble dim
-                value = F.reduce_ensemble(value, 0, self.ensemble_reduction)
+                value = reduce_ensemble(value, 0, self.ensemble_reduction)
             values.append(value)
         value = values[0]
         if len(values) > 1:
-            value = F.reduce_ensemble(torch.stack(values), 0, self.ensemble_reduction)
+            value = reduce_ensemble(torch.stack(values), 0, self.ensemble_reduction)
         width = self.num_actions if self.discrete else 1
         if not self.discrete and value.shape == obs.shape[:-1]:
             value = value.unsqueeze(-1)
@@ -397,6 +481,17 @@ class BootsPlanner(TensorDictModuleBase):
         return action
 
     # ---------------------------------------------------------------- planning
+    def _episode_starts(self, td: TensorDictBase, num_roots: int) -> torch.Tensor | None:
+        """Bool ``[M]``: roots that begin an episode (``is_init``, else ``step_count == 0``).
+
+        ``None`` when the input has neither key (episode starts are then invisible).
+        """
+        if self.is_init_key in td.keys():
+            return td.get(self.is_init_key).reshape(num_roots).bool()
+        if self.step_count_key in td.keys():
+            return td.get(self.step_count_key).reshape(num_roots) == 0
+        return None
+
     def _warm_start(self, td: TensorDictBase, num_roots: int, width: int, like: torch.Tensor):
         """CEM ``(mean, std) [M, K, d]``: the shifted warm start, reset where episodes begin."""
         shape = (num_roots, width, self.action_dim)
@@ -405,16 +500,23 @@ class BootsPlanner(TensorDictModuleBase):
         fresh = fresh or not self.cem.warm_start or self.method == "random_shooting"
         if fresh:
             return init_mean.expand(shape).clone(), init_std.expand(shape).clone()
-        reset = None
-        if self.is_init_key in td.keys():
-            reset = td.get(self.is_init_key).reshape(num_roots)
-        elif self.step_count_key in td.keys():
-            reset = td.get(self.step_count_key).reshape(num_roots) == 0
+        reset = self._episode_starts(td, num_roots)
         mean, std = self._mean.to(like.dtype), self._std.to(like.dtype)
-        if reset is not None:
-            reset = reset[:, None, None]
-            mean = torch.where(reset, init_mean.expand(shape), mean)
-            std = torch.where(reset, init_std.expand(shape), std)
+        if reset is None:
+            if not self._warned_no_episode_keys:
+                self._warned_no_episode_keys = True
+                warnings.warn(
+                    f"BootsPlanner: the input has neither {self.is_init_key!r} nor "
+                    f"{self.step_count_key!r}, so episode starts are invisible and the CEM warm "
+                    "start carries over from the previous call; add torchrl.envs.InitTracker() "
+                    "(or StepCounter()) to the env, or call planner.reset() between episodes",
+                    UserWarning,
+                    stacklevel=4,
+                )
+            return mean, std
+        reset = reset[:, None, None]
+        mean = torch.where(reset, init_mean.expand(shape), mean)
+        std = torch.where(reset, init_std.expand(shape), std)
         return mean, std
 
     def _init_distribution(self, like: torch.Tensor):
@@ -450,10 +552,10 @@ class BootsPlanner(TensorDictModuleBase):
             # most remaining steps: same values, A^(k - k') times less work (one host sync).
             remaining = self.max_episode_steps - int(self._root_steps.min())
             k = max(0, min(k, remaining))
-            weights = F.objective_weights(k, self.gamma, self.objective)
+            weights = objective_weights(k, self.gamma, self.objective)
         args = (self._step, lambda s, h: self._q(s, None, h), self.num_actions, k)
         if self.method == "exhaustive":
-            need = F.exhaustive_bytes(num_roots, self.num_actions, k, obs_dim, obs.element_size())
+            need = exhaustive_bytes(num_roots, self.num_actions, k, obs_dim, obs.element_size())
             if need > self.max_memory_bytes:
                 raise ValueError(
                     f"exhaustive search over {self.num_actions}^{k} = "
@@ -462,9 +564,9 @@ class BootsPlanner(TensorDictModuleBase):
                     "method='beam' with a beam_width, a smaller horizon, fewer states per "
                     "call, or raise max_memory_bytes"
                 )
-            values = F.exhaustive_search(obs, *args, *weights, self.terminal_action)
+            values = exhaustive_search(obs, *args, *weights, self.terminal_action)
         else:
-            values = F.beam_search(
+            values = beam_search(
                 obs, *args, *weights, self.beam_width, self.terminal_action, self.q_heuristic
             )
         values = self._mask(values)
@@ -487,7 +589,7 @@ class BootsPlanner(TensorDictModuleBase):
         roots = obs.unsqueeze(1).expand(num_roots, cem.num_candidates, obs.shape[-1])
         for _ in range(iterations):
             samples = self._sample(mean, std, cem.num_candidates)
-            returns, first = F.shooting_returns(
+            returns, first = shooting_returns(
                 roots,
                 samples,
                 act_fn,
@@ -500,13 +602,13 @@ class BootsPlanner(TensorDictModuleBase):
             )
             scores = self._mask(returns.squeeze(-1))
             if self.method != "random_shooting":
-                mean, std = F.cem_update(mean, std, samples, scores, cem.num_elites, cem.smoothing)
+                mean, std = cem_update(mean, std, samples, scores, cem.num_elites, cem.smoothing)
         value, best = scores.max(-1)
         action = first[torch.arange(num_roots, device=obs.device), best]
         if cem.execute == "mean":
             action = act_fn(obs, mean[:, 0], 0)
         if cem.warm_start and self.method != "random_shooting":
-            self._mean, self._std = F.shift_warm_start(mean, std, *self._init_distribution(obs))
+            self._mean, self._std = shift_warm_start(mean, std, *self._init_distribution(obs))
         return action, value
 
     def _mask(self, values: torch.Tensor) -> torch.Tensor:
@@ -553,6 +655,10 @@ class BootsPlanner(TensorDictModuleBase):
             index, value = self._plan_discrete(obs)
             action = self._format_action(index.reshape(batch))
         else:
+            if self._seed is not None:
+                starts = self._episode_starts(tensordict, num_roots)
+                if starts is not None and bool(starts.all()):
+                    self._generators.clear()  # a new episode everywhere: re-seed (see class doc)
             action, value = self._plan_continuous(tensordict, obs)
             action = action.reshape(*batch, self.action_dim).to(self.action_spec.dtype)
         self._raise_nonfinite(value)

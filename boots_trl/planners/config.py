@@ -1,0 +1,158 @@
+"""Settings of the BOOTS planner (`alg:boots`): the option names, CEM and the planner's own.
+
+Both dataclasses are frozen and validated when built, so a planner never meets a setting it
+has not checked. This module imports no planner code, so `boots.py` and the package
+``__init__`` both import from it without a cycle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from boots_trl.planners.functional import OBJECTIVES, REDUCTIONS, objective_weights
+
+DISCRETE_METHODS = ("exhaustive", "beam")
+CONTINUOUS_METHODS = ("cem_noise", "cem_action", "random_shooting")
+METHODS = ("auto", *DISCRETE_METHODS, *CONTINUOUS_METHODS)
+TERMINAL_ACTIONS = ("optimise", "policy_mode", "previous")
+DISCRETE_TERMINAL_ACTIONS = ("max", "previous")
+NONFINITE = ("raise", "mask")
+EXECUTE = ("best", "mean")
+IS_INIT = "is_init"
+PLANNER = "boots"
+
+
+@dataclass
+class CEMConfig:
+    """Continuous optimiser settings; defaults are the authors' (500 / 5 / 50 / 0.5)."""
+
+    num_candidates: int = 500
+    num_iterations: int = 5
+    num_elites: int = 50
+    smoothing: float = 0.5
+    init_std: float = 1.0
+    warm_start: bool = True
+    execute: str = "best"  # "best": step-0 action of the best last candidate; "mean": of mu
+
+    def validate(self) -> None:
+        """Raise ValueError on impossible settings."""
+        if self.num_candidates < 1 or self.num_iterations < 1:
+            raise ValueError(
+                "num_candidates and num_iterations must be >= 1, got "
+                f"{self.num_candidates} and {self.num_iterations}"
+            )
+        if not 1 <= self.num_elites <= self.num_candidates:
+            raise ValueError(
+                f"num_elites must be in [1, num_candidates={self.num_candidates}], "
+                f"got {self.num_elites}"
+            )
+        if not 0.0 <= self.smoothing < 1.0:
+            raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing}")
+        if self.execute not in EXECUTE:
+            raise ValueError(f"execute must be one of {EXECUTE}, got {self.execute!r}")
+
+
+def _check_choice(name: str, value: object, allowed: tuple) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """What a :class:`~boots_trl.planners.BootsPlanner` plans with, checked once when built.
+
+    Build it with :meth:`resolve`, which fills ``method="auto"`` and ``terminal_action=None``
+    from the action space and the objective; see `BootsPlanner` for each field's meaning.
+    ``discrete`` and ``has_policy`` describe the action spec and the policy prior.
+    """
+
+    discrete: bool
+    has_policy: bool
+    horizon: int
+    gamma: float
+    method: str
+    objective: str
+    terminal_action: str
+    beam_width: int | None = None
+    q_heuristic: bool = True
+    max_memory_bytes: int = 2 * 1024**3
+    ensemble_reduction: str = "min"
+    nonfinite: str = "raise"
+    max_episode_steps: int | None = None
+    cem: CEMConfig = field(default_factory=CEMConfig)
+
+    @classmethod
+    def resolve(
+        cls,
+        *,
+        discrete: bool,
+        has_policy: bool,
+        horizon: int,
+        gamma: float,
+        method: str = "auto",
+        objective: str = "paper",
+        terminal_action: str | None = None,
+        cem: CEMConfig | None = None,
+        **rest: object,
+    ) -> PlannerSettings:
+        """Settings with ``"auto"`` / ``None`` choices made (``rest``: the other fields)."""
+        _check_choice("method", method, METHODS)
+        if method == "auto":
+            if discrete:
+                method = "beam" if rest.get("beam_width") is not None else "exhaustive"
+            else:
+                method = "cem_noise" if has_policy else "cem_action"
+        if terminal_action is None:
+            default = "max" if discrete else "optimise"
+            terminal_action = "previous" if objective == "authors" else default
+        return cls(
+            discrete=discrete,
+            has_policy=has_policy,
+            horizon=horizon,
+            gamma=gamma,
+            method=method,
+            objective=objective,
+            terminal_action=terminal_action,
+            cem=cem if cem is not None else CEMConfig(),
+            **rest,
+        )
+
+    def __post_init__(self) -> None:
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 0:
+            raise ValueError(f"horizon k must be an int >= 0, got {self.horizon!r}")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
+        _check_choice("method", self.method, METHODS)
+        _check_choice("objective", self.objective, OBJECTIVES)
+        _check_choice("ensemble_reduction", self.ensemble_reduction, REDUCTIONS)
+        _check_choice("nonfinite", self.nonfinite, NONFINITE)
+        kind = "discrete" if self.discrete else "continuous"
+        allowed = DISCRETE_METHODS if self.discrete else CONTINUOUS_METHODS
+        if self.method not in allowed:
+            raise ValueError(
+                f"method {self.method!r} does not fit a {kind} action spec; valid: {allowed}"
+            )
+        if self.method == "beam" and (self.beam_width is None or self.beam_width < 1):
+            raise ValueError(f"method='beam' needs beam_width >= 1, got {self.beam_width}")
+        if self.method == "cem_noise" and not self.has_policy:
+            raise ValueError("method='cem_noise' needs a policy (a ProbabilisticActor)")
+        valid_terminal = DISCRETE_TERMINAL_ACTIONS if self.discrete else TERMINAL_ACTIONS
+        if self.terminal_action not in valid_terminal:
+            raise ValueError(
+                f"terminal_action must be one of {valid_terminal}, got {self.terminal_action!r}"
+            )
+        if self.terminal_action == "policy_mode" and not self.has_policy:
+            raise ValueError("terminal_action='policy_mode' needs a policy")
+        if self.terminal_action == "previous" and self.horizon < 1:
+            raise ValueError("terminal_action='previous' (Q(s_k, a_{k-1})) needs horizon >= 1")
+        if self.max_episode_steps is not None and self.max_episode_steps < 1:
+            raise ValueError(
+                f"max_episode_steps must be >= 1 or None, got {self.max_episode_steps}"
+            )
+        objective_weights(self.horizon, self.gamma, self.objective)  # raises on a bad pair
+        self.cem.validate()
+
+    @property
+    def objective_weights(self) -> tuple[list[float], float]:
+        """``(reward_weights, terminal_weight)`` of `equ:boots-q` for these settings."""
+        return objective_weights(self.horizon, self.gamma, self.objective)
