@@ -251,6 +251,12 @@ class PiecewiseLinearMDPEnv(EnvBase):
                 f"{observation.dtype} {tuple(observation.shape)}"
             )
         state = observation[..., :1].to(device=self._tensor_device(), dtype=self.state_dtype)
+        if not torch.isfinite(state).all():
+            bad = int((~torch.isfinite(state)).sum())
+            raise ValueError(
+                f"reset(set_state=True): states must be finite and lie in [0, 1), got {bad} "
+                f"NaN/inf of {state.numel()}"
+            )
         if state.numel() and (state.min() < 0 or state.max() >= 1):
             raise ValueError(
                 f"reset(set_state=True): states must lie in [0, 1), got values in "

@@ -147,6 +147,13 @@ class PiecewiseLinearMDP:
                     f"one-hot action must have shape {(*batch_shape, self.num_actions)}, "
                     f"got {tuple(action.shape)}"
                 )
+            if action.is_floating_point() and not (
+                ((action == 0) | (action == 1)).all() and (action.sum(-1) == 1).all()
+            ):  # NaN fails both comparisons, so this also rejects NaN entries
+                raise ValueError(
+                    "one-hot action must hold exactly one 1 and zeros elsewhere per element, "
+                    f"got values in [{float(action.min())}, {float(action.max())}]"
+                )
             return action.to(torch.long).argmax(-1)
         if action.is_floating_point():
             raise TypeError(
@@ -169,6 +176,12 @@ class PiecewiseLinearMDP:
         if not obs.is_floating_point():
             raise TypeError(f"observation must be floating point, got {obs.dtype}")
         state = obs[..., :1]
+        if not torch.isfinite(state).all():  # NaN/inf would index past the pieces
+            bad = int((~torch.isfinite(state)).sum())
+            raise ValueError(
+                f"observation states must be finite, got {bad} NaN/inf of {state.numel()} "
+                f"(observation shape {tuple(obs.shape)})"
+            )
         index = self._action_index(state, action)
         if index.numel() and (index.min() < 0 or index.max() >= self.num_actions):
             raise ValueError(

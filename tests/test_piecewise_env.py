@@ -341,7 +341,16 @@ def test_bad_state_and_step_raise(mdp):
         env.reset(TensorDict({OBSERVATION: torch.zeros(2, 0)}, [2]), set_state=True)
     with pytest.raises(KeyError, match="'observation'"):
         env.reset(TensorDict({}, [2]), set_state=True)
+    with pytest.raises(ValueError, match=r"states must lie in \[0, 1\)"):
+        env.reset(TensorDict({OBSERVATION: torch.tensor([[-0.1], [0.5]])}, [2]), set_state=True)
+    for bad in (float("nan"), float("inf")):  # NaN passed the range check before (NaN < 0 False)
+        states = torch.tensor([[0.5], [bad]])
+        with pytest.raises(ValueError, match="must be finite.*1 NaN/inf of 2"):
+            env.reset(TensorDict({OBSERVATION: states}, [2]), set_state=True)
     td = env.reset()
+    with pytest.raises(ValueError, match="observation states must be finite"):
+        nan_obs = td.clone().set(OBSERVATION, torch.full((2, 1), float("nan")))
+        env.step(nan_obs.set(ACTION, torch.zeros(2, dtype=torch.int64)))
     td[STEP_COUNT] = torch.full((2, 1), mdp.horizon)
     with pytest.raises(ValueError, match="reset the env"):
         env.step(td.set(ACTION, torch.zeros(2, dtype=torch.int64)))

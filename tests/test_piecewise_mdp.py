@@ -191,3 +191,20 @@ def test_bad_actions_raise_named_errors():
         mdp.reward(obs, torch.full((4,), 2))
     with pytest.raises(TypeError, match="integer indices"):
         mdp.dynamics(obs, torch.zeros(4, 3))
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_nonfinite_states_and_one_hot_actions_raise(bad):
+    """NaN/inf states used to index past the pieces (IndexError); now a ValueError names them."""
+    mdp = paper_semi_rand_mdp()
+    obs = torch.tensor([[0.2], [bad], [0.7]], dtype=torch.float64)
+    action = torch.tensor([0, 1, 1])
+    for fn in (mdp.dynamics, mdp.reward):
+        with pytest.raises(ValueError, match="states must be finite, got 1 NaN/inf of 3"):
+            fn(obs, action)
+    good = torch.tensor([[0.2], [0.5], [0.7]], dtype=torch.float64)
+    one_hot = torch.nn.functional.one_hot(action, 2).double()
+    torch.testing.assert_close(mdp.dynamics(good, one_hot), mdp.dynamics(good, action))
+    for broken in (one_hot * bad, one_hot * 0.5, one_hot + 1.0):
+        with pytest.raises(ValueError, match="exactly one 1"):
+            mdp.dynamics(good, broken)
