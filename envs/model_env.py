@@ -4,7 +4,8 @@
 batch of observations through ``model(obs, action) -> next_obs`` and scores them with the known
 ``reward_fn(obs, action, next_obs)`` and ``termination_fn(next_obs)`` of the MuJoCo envs. It
 has no start-state distribution of its own: ``reset`` takes the start observations (e.g.
-states sampled from the replay buffer) in its input tensordict.
+states sampled from the replay buffer) in its input tensordict, and an auto-reset inside
+``rollout`` or a collector lets a finished imagined episode go on from where it ended.
 """
 
 from __future__ import annotations
@@ -51,6 +52,10 @@ class LearnedModelEnv(ModelBasedEnvBase):
             MBSAC: virtual transitions never terminate).
         action_spec: the real env's action spec without batch dims.
         obs_dim: observation size.
+
+    ``reset(td)`` starts from ``td["observation"]``. Auto-resets (``rollout(...,
+    break_when_any_done=False)``, collectors) cannot draw start states, so they clear the done
+    flags of the finished elements and keep their last observation (see :meth:`maybe_reset`).
     """
 
     def __init__(
@@ -94,3 +99,18 @@ class LearnedModelEnv(ModelBasedEnvBase):
         out.set(keys.DONE, torch.zeros((*out.batch_size, 1), dtype=torch.bool, device=out.device))
         out.set(keys.TERMINATED, out.get(keys.DONE).clone())
         return out
+
+    def maybe_reset(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Auto-reset: finished elements go on from their last observation, done flags cleared.
+
+        TorchRL's auto-reset passes ``_reset`` only (no observation) and there is no start
+        distribution to draw from, so the imagined episode restarts where it ended. The steps
+        recorded before (with their ``("next", "done")``) are untouched, so a caller that drops
+        post-termination steps (:func:`~boots_trl.agents.imagine`) sees the same data as a loop
+        that kept stepping.
+        """
+        if not self.any_done(tensordict):
+            return tensordict
+        for key in self.done_keys:
+            tensordict.set(key, torch.zeros_like(tensordict.get(key)))
+        return tensordict

@@ -9,8 +9,11 @@ import torch
 from tensordict import TensorDict
 from test_dynamics_model import _linear_buffer
 from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.envs import ExplorationType, set_exploration_type
+from torchrl.envs.utils import step_mdp
 
 from boots_trl.agents import MBSACConfig, SACConfig, imagine, make_sac, mbsac_batch, mbsac_update
+from boots_trl.agents.mbsac import SAC_KEYS
 from boots_trl.envs import LearnedModelEnv, make_mujoco_env, reward_fn, termination_fn
 from boots_trl.models import (
     DynamicsConfig,
@@ -121,6 +124,54 @@ def test_imagine_drops_transitions_after_a_termination():
     _, falling_env, _, _ = _hopper_model_env(fall=True)
     rolled = imagine(falling_env, agent.actor, starts, 3)
     assert rolled.batch_size == (5,) and rolled["next", "terminated"].all()  # step 1 only
+
+
+@torch.no_grad()
+def _imagine_by_hand(model_env, policy, starts, length):
+    """The reference: a plain step loop that keeps stepping after a termination, then drops."""
+    td = model_env.reset(TensorDict({"observation": starts}, [starts.shape[0]]))
+    steps = []
+    with set_exploration_type(ExplorationType.RANDOM):
+        for _ in range(length):
+            td = model_env.step(policy(td))
+            steps.append(td.select(*SAC_KEYS))
+            td = step_mdp(td, exclude_action=True)
+    rows = []
+    for i in range(starts.shape[0]):  # per start state: keep steps up to the first done
+        for t in range(length):
+            rows.append(steps[t][i])
+            if steps[t][i]["next", "done"].item():
+                break
+    return torch.stack(rows)
+
+
+def test_imagine_by_rollout_equals_a_plain_loop_with_mixed_terminations():
+    env = make_mujoco_env("Hopper", sim_state=False)
+    agent = make_sac(env, SACConfig(actor_cells=(8,), qvalue_cells=(8,)))
+
+    def model(obs, action):  # start states 0-2 fall at step 1, states 3-4 at step 2, 5-7 never
+        nxt = obs.clone()
+        nxt[..., 0] += 0.01 * action.sum(-1)
+        clock = nxt[..., 11] + 1.0  # the last entry counts the steps taken
+        nxt[..., 11] = clock
+        falls = clock >= nxt[..., 10]  # entry 10 holds the step at which to fall
+        nxt[..., 1] = torch.where(falls, torch.full_like(clock, 0.1), torch.full_like(clock, 1.25))
+        return nxt
+
+    model_env = LearnedModelEnv(
+        model, reward_fn("Hopper"), termination_fn("Hopper"), env.full_action_spec["action"], 12
+    )
+    starts = torch.zeros(8, 12)
+    starts[:, 1] = 1.25
+    starts[:, 10] = torch.tensor([1.0, 1, 1, 2, 2, 99, 99, 99])
+    torch.manual_seed(3)
+    got = imagine(model_env, agent.actor, starts, 3)
+    torch.manual_seed(3)
+    expected = _imagine_by_hand(model_env, agent.actor, starts, 3)
+    assert got.batch_size == (3 * 1 + 2 * 2 + 3 * 3,)
+    for key in SAC_KEYS:
+        torch.testing.assert_close(got.get(key), expected.get(key), rtol=0, atol=0)
+    assert int(got["next", "terminated"].sum()) == 5
 
 
 def test_mbsac_batch_and_update():

@@ -17,7 +17,6 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import ReplayBuffer
 from torchrl.envs import ExplorationType, set_exploration_type
-from torchrl.envs.utils import step_mdp
 
 from boots_trl import keys
 from boots_trl.agents.sac import SACAgent
@@ -71,18 +70,26 @@ def imagine(
 ) -> TensorDictBase:
     """``[N * length]`` imagined transitions from ``start_observation [N, d]`` (`alg:mbsac`).
 
-    Actions are sampled from the stochastic ``policy`` at each imagined state. Transitions after
-    an imagined termination (when the env reports them) are dropped.
+    Actions are sampled from the stochastic ``policy`` at each imagined state, by TorchRL's
+    ``model_env.rollout`` from the given start states (no initial reset, no early stop; a
+    finished element goes on from its last state, see ``LearnedModelEnv.maybe_reset``).
+    Transitions after an imagined termination (when the env reports them) are dropped.
+
+    The rollout replaced a hand-written step loop with the same output: at MBSAC's default
+    shapes (64 starts x 3 steps, Fixup 200 x 2, HalfCheetah obs 18 / act 6, SAC actor
+    256 x 256, one thread, 2-core Xeon) it takes 4.05-5.82 ms vs the loop's 3.90-5.60 ms
+    (+4%, medians of 100 interleaved calls, ``bench/imagination.py``).
     """
     start = TensorDict({keys.OBSERVATION: start_observation}, [start_observation.shape[0]])
-    td = model_env.reset(start)
-    steps = []
     with set_exploration_type(ExplorationType.RANDOM):
-        for _ in range(length):
-            td = model_env.step(policy(td))
-            steps.append(td.select(*SAC_KEYS))
-            td = step_mdp(td, exclude_action=True)
-    rollout = torch.stack(steps, dim=1)  # [N, length]
+        rollout = model_env.rollout(
+            length,
+            policy,
+            auto_reset=False,
+            tensordict=model_env.reset(start),
+            break_when_any_done=False,
+        )  # [N, length]
+    rollout = rollout.select(*SAC_KEYS)
     done = rollout.get((keys.NEXT, keys.DONE)).squeeze(-1)
     alive = torch.ones_like(done)
     alive[:, 1:] = ~done[:, :-1].cumsum(1).bool()
