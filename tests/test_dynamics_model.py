@@ -70,7 +70,7 @@ def test_delta_model_learns_a_linear_system():
     before = fit_dynamics_model(model, buffer, 0, optimizer=optimizer)
     stats = fit_dynamics_model(model, buffer, 1500, 128, optimizer=optimizer)
     assert stats["val_mse"] < 0.02 * before["val_mse"] and stats["val_mse"] < 0.01
-    assert int(model.num_seen) == 2000  # normalisers absorbed each transition once
+    assert int(model.num_seen) == 2000  # normalizers absorbed each transition once
     obs = torch.randn(7, 4) * 3 + 5
     action = torch.rand(7, 2) * 2 - 1
     with torch.no_grad():

@@ -39,7 +39,7 @@ def test_fixup_starts_as_identity_blocks_and_mean_delta():
     torch.testing.assert_close(predicted, obs + mean_delta, atol=1e-3, rtol=0)
 
 
-def test_fixup_uses_clipped_unnormalised_actions_when_asked():
+def test_fixup_uses_clipped_unnormalized_actions_when_asked():
     model = FixupDynamics(2, 1, units=8, num_blocks=1, normalize_action=False)
     torch.nn.init.normal_(model.net.output.weight)  # make the output depend on the input
     obs = torch.zeros(2, 2)
@@ -53,7 +53,7 @@ def test_rms_loss_is_the_mean_of_per_sample_root_mean_squares():
     model = FixupDynamics(2, 1, units=4, num_blocks=1)
     obs, action = torch.zeros(3, 2), torch.zeros(3, 1)
     with torch.no_grad():
-        base = model(obs, action)  # ~ zero delta (unfit normalisers: mean 0, std 1)
+        base = model(obs, action)  # ~ zero delta (unfit normalizers: mean 0, std 1)
     errors = torch.tensor([[3.0, 4.0], [0.0, 0.0], [1.0, 1.0]])
     next_obs = base + errors
     with torch.no_grad():

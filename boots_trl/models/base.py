@@ -1,4 +1,4 @@
-"""The world-model interface of boots_trl and the normalised-delta model (`alg:boots` step 3).
+"""The world-model interface of boots_trl and the normalized-delta model (`alg:boots` step 3).
 
 :class:`WorldModel` is the one interface of every dynamics model ``f(s, a) -> s'`` in the
 library: the learned models (:class:`NormalizedDeltaDynamics` and its subclasses), the toy
@@ -123,7 +123,7 @@ class RunningNormalizer(torch.nn.Module):
         """Fold ``data [*B, d]`` into the statistics (float64 accumulators)."""
         if data.shape[-1] != self.mean.shape[-1]:
             raise ValueError(
-                f"data has last dim {data.shape[-1]}, normaliser expects {self.mean.shape[-1]}"
+                f"data has last dim {data.shape[-1]}, normalizer expects {self.mean.shape[-1]}"
             )
         data = data.reshape(-1, data.shape[-1]).to(torch.float64)
         if data.shape[0] == 0:
@@ -154,7 +154,7 @@ class RunningNormalizer(torch.nn.Module):
 
 
 class NormalizedDeltaDynamics(WorldModel):
-    """``(obs [*B, d], action [*B, m]) -> next_obs [*B, d]`` via ``net``'s normalised delta.
+    """``(obs [*B, d], action [*B, m]) -> next_obs [*B, d]`` via ``net``'s normalized delta.
 
     ``s' = s + mean_d + std_d * net([norm(s), norm(a)])`` (``clip(a, -1, 1)`` instead of
     ``norm(a)`` when ``normalize_action=False``, as the authors' MBSAC model).
@@ -175,13 +175,13 @@ class NormalizedDeltaDynamics(WorldModel):
     def update_normalizers(
         self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor
     ) -> None:
-        """Fold a batch of transitions into the three normalisers."""
+        """Fold a batch of transitions into the three normalizers."""
         self.obs_norm.update(obs)
         self.action_norm.update(action)
         self.delta_norm.update(next_obs - obs)
 
     def predict_normalized_delta(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """The network output: the normalised delta ``(s' - s - mean_d) / std_d``."""
+        """The network output: the normalized delta ``(s' - s - mean_d) / std_d``."""
         action_in = (
             self.action_norm.normalize(action) if self.normalize_action else action.clamp(-1, 1)
         )

@@ -1,13 +1,13 @@
-"""Learned MuJoCo dynamics for BOOTS (`alg:boots`, step 3): an MLP on the normalised delta.
+"""Learned MuJoCo dynamics for BOOTS (`alg:boots`, step 3): an MLP on the normalized delta.
 
-``s' = s + mean_d + std_d * f([norm(s), norm(a)])``: the network predicts the normalised state
-delta; running mean/std normalisers (buffers, so they are saved with ``state_dict``) for the
+``s' = s + mean_d + std_d * f([norm(s), norm(a)])``: the network predicts the normalized state
+delta; running mean/std normalizers (buffers, so they are saved with ``state_dict``) for the
 state, the action and the delta are updated from the replay data, as in the authors' model.
 Two networks share that wrapper (:class:`~boots_trl.models.base.NormalizedDeltaDynamics`, a
 :class:`~boots_trl.models.base.WorldModel`): :class:`DeltaMLPDynamics` (a plain ReLU MLP,
 BOOTS-SAC's default) and :class:`~boots_trl.models.fixup.FixupDynamics` (the authors' MBSAC
 model). Losses: ``"mse"`` (squared, ours for BOOTS-SAC) or ``"rms"`` (the authors' per-sample
-root mean square of the normalised delta error, not squared).
+root mean square of the normalized delta error, not squared).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ class DynamicsConfig:
     cells: tuple[int, ...] = (200, 200, 200, 200)  # mlp hidden layers
     fixup_units: int = 200  # fixup width (authors: 200 HalfCheetah/Walker2d, 500 Ant/Humanoid)
     fixup_blocks: int = 2  # fixup residual blocks (authors: 2 / 1)
-    normalize_action: bool = True  # the authors feed clip(a, -1, 1) unnormalised (fixup preset)
+    normalize_action: bool = True  # the authors feed clip(a, -1, 1) unnormalized (fixup preset)
     loss: str = "mse"  # "mse" or "rms" (authors)
     lr: float = 1e-3
     weight_decay: float = 1e-5
@@ -123,7 +123,7 @@ def normalized_delta_loss(
     next_obs: torch.Tensor,
     kind: str = "mse",
 ) -> torch.Tensor:
-    """Batch mean of the normalised-delta error: squared (``"mse"``) or per-sample RMS (authors)."""
+    """Batch mean of the normalized-delta error: squared (``"mse"``) or per-sample RMS (authors)."""
     target = model.delta_norm.normalize(next_obs - obs)
     error = (model.predict_normalized_delta(obs, action) - target).pow(2).mean(-1)
     if kind == "rms":
@@ -158,10 +158,10 @@ def fit_dynamics_model(
 ) -> dict[str, float]:
     """``steps`` Adam steps on the buffer's transitions (`alg:boots` step 3, `alg:mbsac`).
 
-    The normalisers first absorb the transitions added since the last call (all of them when
+    The normalizers first absorb the transitions added since the last call (all of them when
     the buffer has not wrapped). A fixed ``validation_fraction`` of storage slots (a hash of
     the index) is held out. Trains on ``loss`` (``"mse"`` or the authors' ``"rms"``); returns
-    the last batch's ``train_loss`` and, if ``validate``, the validation MSE of the normalised
+    the last batch's ``train_loss`` and, if ``validate``, the validation MSE of the normalized
     delta (``val_mse``, NaN otherwise) and its RMS (``val_rms``).
     """
     if loss not in LOSSES:

@@ -1,7 +1,7 @@
 """The authors' MBSAC dynamics network: Fixup residual blocks (`alg:mbsac`; Zhang et al. 2019).
 
 ``[norm(s), clip(a, -1, 1)] -> Linear -> ReLU -> n x FixupBlock -> Linear`` predicting the
-normalised state delta (wrapped by :class:`~boots_trl.models.base.NormalizedDeltaDynamics`).
+normalized state delta (wrapped by :class:`~boots_trl.models.base.NormalizedDeltaDynamics`).
 A Fixup block is ``relu(x + scale * W2(relu(W1(x + b1a) + b1b) + b2a) + b2b)`` with scalar
 biases and multiplier, bias-free ``W1`` (He init scaled by ``n^(-1/2)``, Fixup's rule for two
 layers per branch) and zero-initialised ``W2``, so every block starts as the identity. The
