@@ -33,13 +33,14 @@ from torchrl.record.loggers import TensorboardLogger
 from boots_trl import keys
 from boots_trl.config import ConfigError, config_to_dict, log_config
 from boots_trl.models import fit_with_config, open_loop_errors
+from boots_trl.training.algorithms import load_run
 from boots_trl.training.boots_eval import (
     evaluate_episodes,
     make_boots_planner,
     oracle_next_observation,
     relative_gain,
 )
-from boots_trl.training.run_dir import load_run, write_atomic
+from boots_trl.training.run_dir import write_atomic
 
 DYNAMICS = ("model", "oracle")
 

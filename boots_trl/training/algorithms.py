@@ -7,14 +7,18 @@ and the once-only ``before_updates`` hook; :data:`ALGORITHMS` is the registry ``
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 from tensordict import TensorDictBase
 from tqdm import tqdm
 
 from boots_trl import keys
 from boots_trl.agents.mbsac import mbsac_update
+from boots_trl.config import config_from_dict
 from boots_trl.models import fit_with_config
 from boots_trl.training.config import (
     MbsacBootsConfig,
@@ -22,7 +26,14 @@ from boots_trl.training.config import (
     validate_mbsac_boots,
     validate_sac_boots,
 )
-from boots_trl.training.online import Hook, OnlineRun, OnlineTrainer, Update, build_run
+from boots_trl.training.online import Hook, OnlineTrainer, Update, build_run
+from boots_trl.training.run import OnlineRun
+from boots_trl.training.run_dir import (
+    CONFIG_FILE,
+    RETIRED_KEYS,
+    prepare_run_dir,
+    save_config,
+)
 
 
 def sac_update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
@@ -119,8 +130,6 @@ def train(cfg: SacBootsConfig, recipe: str) -> dict:
     """Validate, build (or resume) the run of ``recipe`` and train it; the summary dict."""
     import torch
 
-    from boots_trl.training.run_dir import prepare_run_dir, save_config
-
     algo = algorithm(recipe)
     cfg = algo.validate(cfg)
     cfg, lock, resume_from = prepare_run_dir(cfg, recipe, report=tqdm.write)
@@ -135,3 +144,36 @@ def train(cfg: SacBootsConfig, recipe: str) -> dict:
         return trainer.train()
     finally:
         lock.release()
+
+
+def read_config(run_dir: str | Path) -> tuple[str, object]:
+    """``(recipe, config)`` stored in ``run_dir``."""
+
+    path = Path(run_dir) / CONFIG_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found: is {run_dir} a sac_boots / mbsac_boots run?")
+    payload = json.loads(path.read_text())
+    recipe = payload.get("recipe")
+    config_class = algorithm(recipe).config_class
+    data = {k: v for k, v in payload["config"].items() if k not in RETIRED_KEYS}
+    return recipe, config_from_dict(config_class, data)
+
+
+def load_run(run_dir: str | Path, device: str | None = None):
+    """Rebuild a finished or interrupted run from ``run_dir`` (config.json + newest checkpoint).
+
+    ``device`` (optional) loads it onto another device than it was trained on. Returns the
+    :class:`~boots_trl.training.online.OnlineRun` with ``run.recipe`` set.
+    """
+    from boots_trl.training.checkpoints import newest_intact_checkpoint
+
+    recipe, cfg = read_config(run_dir)
+    cfg = dataclasses.replace(cfg, run_dir=str(run_dir), resume=True)
+    if device is not None:
+        cfg = dataclasses.replace(cfg, device=device)
+    checkpoint = newest_intact_checkpoint(Path(run_dir) / "checkpoints")
+    if checkpoint is None:
+        raise FileNotFoundError(f"no intact checkpoint under {Path(run_dir) / 'checkpoints'}")
+    run = build_run(algorithm(recipe).validate(cfg), checkpoint)
+    run.recipe = recipe
+    return run

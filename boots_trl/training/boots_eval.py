@@ -22,7 +22,7 @@ from boots_trl.planners import BootsPlanner
 if TYPE_CHECKING:
     from boots_trl.agents.sac import SACAgent
     from boots_trl.training.config import EvalConfig
-    from boots_trl.training.online import OnlineRun
+    from boots_trl.training.run import OnlineRun
 
 # scalar tags the hparams dashboard relates the config to (the latest evaluation's values)
 FINAL_METRICS = (

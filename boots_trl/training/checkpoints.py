@@ -27,6 +27,7 @@ from torchrl.checkpoint import RunCheckpointer
 from torchrl.data import ReplayBuffer
 
 CHECKSUMS = "checksums.json"
+DAMAGED = ".damaged"  # suffix of a quarantined checkpoint folder
 PREFIX = "checkpoint-"
 # what torchrl.checkpoint stages next to a checkpoint while writing or replacing it
 STALE_PATTERNS = (".checkpoint-*.stage-*", ".checkpoint-*.backup-*", ".checkpoint-*.archive-*")
@@ -113,11 +114,15 @@ def written_before_checksums(checkpoint: Path) -> bool:
     return "replay_buffer" in components and not (checkpoint / CHECKSUMS).exists()
 
 
-def newest_intact_checkpoint(directory: Path, report=print) -> Path | None:
+def newest_intact_checkpoint(
+    directory: Path, report=print, quarantine: bool = False
+) -> Path | None:
     """The newest checkpoint whose checksums match; ``report`` names each damaged one.
 
-    Checkpoints written before checksums existed (runs of earlier versions) are loaded with
-    a note, since nothing can verify them.
+    ``quarantine`` (the run's writer only) renames a damaged checkpoint to
+    ``<name>.damaged``: kept for inspection, never loaded, never overwritten or pruned by the
+    rotation. Checkpoints written before checksums existed (runs of earlier versions) are
+    loaded with a note, since nothing can verify them.
     """
     for checkpoint in list_checkpoints(directory):
         if written_before_checksums(checkpoint):
@@ -126,7 +131,11 @@ def newest_intact_checkpoint(directory: Path, report=print) -> Path | None:
         try:
             verify_checksums(checkpoint)
         except CheckpointDamaged as error:
-            report(f"checkpoint damaged, not loaded: {error}")
+            note = ""
+            if quarantine:
+                checkpoint.rename(checkpoint.with_name(f"{checkpoint.name}{DAMAGED}"))
+                note = f" (kept as {checkpoint.name}{DAMAGED})"
+            report(f"checkpoint damaged, not loaded: {error}{note}")
             continue
         return checkpoint
     return None

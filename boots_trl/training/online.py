@@ -15,66 +15,30 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.checkpoint import Checkpoint, GlobalRNGState, RunCheckpointer, StopOnSignal
+from torchrl.checkpoint import Checkpoint, GlobalRNGState, StopOnSignal
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer
-from torchrl.envs import EnvBase, ExplorationType
+from torchrl.envs import ExplorationType
 from torchrl.record.loggers import TensorboardLogger
 from tqdm import tqdm
 
 from boots_trl import keys
-from boots_trl.agents.sac import SACAgent, make_sac
+from boots_trl.agents.sac import make_sac
 from boots_trl.config import config_to_dict, log_config
 from boots_trl.models import make_dynamics_model
 from boots_trl.training.boots_eval import FINAL_METRICS, run_evaluation
 from boots_trl.training.checkpoints import FilledReplayBuffer, VerifiedRunCheckpointer
 from boots_trl.training.config import SacBootsConfig
+from boots_trl.training.run import OnlineRun
 
 Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
 Hook = Callable[["OnlineRun", TensorboardLogger], None]
 LOSS_NAMES = ("qvalue", "actor", "alpha")
 TB_DIR = "tb"  # the run's one TensorBoard run: <run_dir>/tb
-
-
-@dataclass
-class OnlineRun:
-    """Everything a training run holds (and its checkpoint saves)."""
-
-    cfg: SacBootsConfig
-    env: EnvBase
-    eval_env: EnvBase
-    agent: SACAgent
-    model: torch.nn.Module
-    model_optimizer: torch.optim.Optimizer
-    buffer: ReplayBuffer
-    state: dict
-    checkpointer: RunCheckpointer
-    resumed: bool
-    # fractional update counts carried between collected batches, per schedule
-    credit: dict[str, float] = field(default_factory=dict)
-    recipe: str = ""  # set by load_run: the algorithm that trained it
-    stop: StopOnSignal | None = None  # set while training: SIGINT / SIGTERM received
-
-    @property
-    def stopping(self) -> bool:
-        """Whether a stop was requested (update loops end early, the trainer checkpoints)."""
-        return self.stop is not None and self.stop.requested
-
-    @property
-    def env_name(self) -> str:
-        """The MuJoCo task without its version suffix."""
-        return self.cfg.env.removesuffix("-v5")
-
-    def due(self, schedule: str, frames: int, per_frame: float) -> int:
-        """Whole updates ``schedule`` owes for ``frames`` new frames at ``per_frame``."""
-        owed = self.credit.get(schedule, 0.0) + frames * per_frame
-        self.credit[schedule] = owed - int(owed)
-        return int(owed)
 
 
 def quiet_torchrl() -> None:
@@ -239,6 +203,9 @@ class OnlineTrainer:
                 self.logger.log_scalar(
                     "train/env_steps_per_second", (frames - self.start_frames) / seconds, frames
                 )
+                if run.stopping:  # SIGINT / SIGTERM: this batch is stored, checkpoint and stop
+                    self.interrupted = run.stop.signal_name
+                    break
         finally:
             collector.shutdown()
             bar.close()

@@ -12,7 +12,7 @@ import json
 import os
 from pathlib import Path
 
-from boots_trl.config import ConfigError, config_from_dict, config_to_dict
+from boots_trl.config import ConfigError, config_to_dict
 
 CONFIG_FILE = "config.json"
 # keys older runs stored that the config no longer has (dropped on load, nothing else changes)
@@ -32,42 +32,6 @@ def save_config(cfg: object, recipe: str) -> None:
     """Write ``run_dir/config.json`` (read back by :func:`load_run`)."""
     payload = {"recipe": recipe, "config": config_to_dict(cfg)}
     write_atomic(Path(cfg.run_dir) / CONFIG_FILE, json.dumps(payload, indent=1))
-
-
-def read_config(run_dir: str | Path) -> tuple[str, object]:
-    """``(recipe, config)`` stored in ``run_dir``."""
-    from boots_trl.training.algorithms import algorithm
-
-    path = Path(run_dir) / CONFIG_FILE
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} not found: is {run_dir} a sac_boots / mbsac_boots run?")
-    payload = json.loads(path.read_text())
-    recipe = payload.get("recipe")
-    config_class = algorithm(recipe).config_class
-    data = {k: v for k, v in payload["config"].items() if k not in RETIRED_KEYS}
-    return recipe, config_from_dict(config_class, data)
-
-
-def load_run(run_dir: str | Path, device: str | None = None):
-    """Rebuild a finished or interrupted run from ``run_dir`` (config.json + newest checkpoint).
-
-    ``device`` (optional) loads it onto another device than it was trained on. Returns the
-    :class:`~boots_trl.training.online.OnlineRun` with ``run.recipe`` set.
-    """
-    from boots_trl.training.algorithms import algorithm
-    from boots_trl.training.checkpoints import newest_intact_checkpoint
-    from boots_trl.training.online import build_run
-
-    recipe, cfg = read_config(run_dir)
-    cfg = dataclasses.replace(cfg, run_dir=str(run_dir), resume=True)
-    if device is not None:
-        cfg = dataclasses.replace(cfg, device=device)
-    checkpoint = newest_intact_checkpoint(Path(run_dir) / "checkpoints")
-    if checkpoint is None:
-        raise FileNotFoundError(f"no intact checkpoint under {Path(run_dir) / 'checkpoints'}")
-    run = build_run(algorithm(recipe).validate(cfg), checkpoint)
-    run.recipe = recipe
-    return run
 
 
 # ---------------------------------------------------------------- one run per directory
@@ -204,7 +168,7 @@ def prepare_run_dir(cfg: object, recipe: str, report=print) -> tuple[object, Run
         if not cfg.resume:
             return cfg, lock, None
         check_resume_compatible(cfg, recipe, run_dir)
-        resume_from = newest_intact_checkpoint(checkpoints, report)
+        resume_from = newest_intact_checkpoint(checkpoints, report, quarantine=True)
         if resume_from is None:
             raise RunDirError(f"resume=true but {checkpoints} holds no intact checkpoint")
         return cfg, lock, resume_from

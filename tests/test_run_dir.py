@@ -1,0 +1,249 @@
+"""Run directories never lose or mix data: one run per directory, verified checkpoints,
+resume checks, one writer, interrupts, data-sized checkpoints, no duplicate TensorBoard steps."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import load_recipe
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from boots_trl.config import ConfigError
+from boots_trl.training.checkpoints import CHECKSUMS, list_checkpoints
+from boots_trl.training.run_dir import RunLock
+
+REPO = Path(__file__).resolve().parents[1]
+SMOKE = ["preset=smoke", "eval.boots=false"]
+
+
+def _train(run_dir: Path, *overrides: str) -> dict:
+    recipe = load_recipe("sac_boots")
+    return recipe.main(recipe.resolve_config([*SMOKE, f"run_dir={run_dir}", *overrides]))
+
+
+def _snapshot(root: Path) -> dict[str, str]:
+    """Every file under ``root`` (the lock file aside) with its SHA-256."""
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and p.name != ".lock"
+    }
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory) -> Path:
+    """A finished 200-step smoke run (checkpoints at 100 and 200), copied by each test."""
+    run_dir = tmp_path_factory.mktemp("base") / "run"
+    cwd = os.getcwd()
+    os.chdir(run_dir.parent)
+    try:
+        _train(run_dir)
+    finally:
+        os.chdir(cwd)
+    return run_dir
+
+
+def _copy(run: Path, tmp_path: Path) -> Path:
+    target = tmp_path / "run"
+    shutil.copytree(run, target)
+    return target
+
+
+def test_a_fresh_run_refuses_a_used_directory_and_changes_nothing(finished_run, tmp_path):
+    run_dir = _copy(finished_run, tmp_path)
+    before = _snapshot(run_dir)
+    with pytest.raises(ConfigError, match="already holds a run: continue it with resume=true"):
+        _train(run_dir)
+    assert _snapshot(run_dir) == before
+    summary = _train(run_dir, "if_run_dir_exists=new")
+    assert summary["run_dir"] == str(tmp_path / "run_1") and not summary["resumed"]
+    assert json.loads((tmp_path / "run_1" / "config.json").read_text())["config"]["run_dir"] == (
+        str(tmp_path / "run_1")
+    )
+    assert _snapshot(run_dir) == before
+
+
+def _damage_truncate(checkpoint: Path) -> None:
+    tensor = max((checkpoint / "components").rglob("*.memmap"), key=lambda p: p.stat().st_size)
+    tensor.write_bytes(tensor.read_bytes()[: tensor.stat().st_size // 8])
+
+
+def _damage_remove(checkpoint: Path) -> None:
+    next((checkpoint / "components").rglob("*.memmap")).unlink()
+
+
+def _damage_run_state(checkpoint: Path) -> None:
+    state = next(p for p in (checkpoint / "components").iterdir() if "run_state" in p.name)
+    next(p for p in state.rglob("*") if p.is_file()).write_text("{not json")
+
+
+@pytest.mark.parametrize("damage", [_damage_truncate, _damage_remove, _damage_run_state])
+def test_resume_skips_a_damaged_checkpoint_for_the_newest_intact_one(
+    finished_run, tmp_path, capsys, damage
+):
+    run_dir = _copy(finished_run, tmp_path)
+    newest, older = list_checkpoints(run_dir / "checkpoints")
+    damage(newest)
+    damaged = _snapshot(newest)
+    summary = _train(run_dir, "resume=true", "total_frames=300")
+    assert summary["resumed"] and summary["start_frames"] == 100 and summary["frames"] == 300
+    assert summary["replay_size"] == 300  # 100 restored from the intact checkpoint + 200 new
+    out = capsys.readouterr()
+    assert f"checkpoint damaged, not loaded: {newest.name}" in out.out + out.err
+    assert older.name == "checkpoint-000000000100"
+    # the damaged checkpoint is kept aside, untouched: nothing loaded from or written into it
+    kept = newest.with_name(f"{newest.name}.damaged")
+    assert _snapshot(kept) == damaged and f"kept as {kept.name}" in out.out
+    assert [p.name for p in list_checkpoints(run_dir / "checkpoints")] == [
+        "checkpoint-000000000300",
+        "checkpoint-000000000200",
+    ]
+
+
+def test_resume_refuses_when_no_checkpoint_is_intact(finished_run, tmp_path):
+    run_dir = _copy(finished_run, tmp_path)
+    for checkpoint in list_checkpoints(run_dir / "checkpoints"):
+        _damage_truncate(checkpoint)
+    with pytest.raises(ConfigError, match="holds no intact checkpoint"):
+        _train(run_dir, "resume=true", "total_frames=300")
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["env=walker2d"], r"env: 'HalfCheetah' -> 'Walker2d'"),  # same shapes as HalfCheetah
+        (["env=ant"], r"env: 'HalfCheetah' -> 'Ant'"),  # other shapes
+        (["sac.actor_cells=[64,64]"], r"sac.actor_cells: \[32, 32\] -> \[64, 64\]"),
+        (["buffer_size=500"], r"buffer_size: 10000 -> 500"),
+    ],
+)
+def test_resume_refuses_settings_that_change_what_the_run_means(
+    finished_run, tmp_path, overrides, message
+):
+    run_dir = _copy(finished_run, tmp_path)
+    before = _snapshot(run_dir)
+    with pytest.raises(ConfigError, match=message):
+        _train(run_dir, "resume=true", "total_frames=300", *overrides)
+    assert _snapshot(run_dir) == before
+    # safe settings may change
+    summary = _train(run_dir, "resume=true", "total_frames=300", "eval.interval=1000", "threads=2")
+    assert summary["start_frames"] == 200 and summary["frames"] == 300
+
+
+def test_a_second_writer_is_refused_while_the_lock_is_held(finished_run, tmp_path):
+    run_dir = _copy(finished_run, tmp_path)
+    lock = RunLock(run_dir)
+    try:
+        with pytest.raises(ConfigError, match=f"in use by pid {os.getpid()} on"):
+            _train(run_dir, "resume=true", "total_frames=300")
+    finally:
+        lock.release()
+    assert _train(run_dir, "resume=true", "total_frames=300")["frames"] == 300
+
+
+def test_stale_staging_folders_of_a_killed_save_are_removed(finished_run, tmp_path, capsys):
+    run_dir = _copy(finished_run, tmp_path)
+    checkpoints = run_dir / "checkpoints"
+    for name in (".checkpoint-000000000300.stage-0123abcd", ".delete-4567"):
+        (checkpoints / name).mkdir()
+        (checkpoints / name / "tensor.memmap").write_bytes(b"\0" * 1000)
+    _train(run_dir, "resume=true", "total_frames=300")
+    assert not list(checkpoints.glob(".checkpoint-*")) and not list(checkpoints.glob(".delete-*"))
+    assert "removed 2 stale staging folder(s)" in capsys.readouterr().out
+
+
+def test_checkpoints_scale_with_the_data_not_the_buffer_capacity(tmp_path):
+    summary = _train(tmp_path / "run", "buffer_size=1000000")
+    assert summary["replay_size"] == 200
+    newest = list_checkpoints(tmp_path / "run" / "checkpoints")[0]
+    size = sum(p.stat().st_size for p in newest.rglob("*") if p.is_file())
+    assert size < 5 * 2**20, size  # was 201 MB: the buffer's full capacity
+    assert (newest / CHECKSUMS).is_file()
+    from boots_trl.training import load_run
+
+    run = load_run(tmp_path / "run")  # the filled replay comes back, same storage order
+    assert len(run.buffer) == 200 and run.buffer._writer._cursor == 200
+
+
+def _scalar_steps(run_dir: Path) -> dict[str, list[int]]:
+    events = EventAccumulator(str(run_dir / "tb"))
+    events.Reload()
+    return {tag: [e.step for e in events.Scalars(tag)] for tag in events.Tags()["scalars"]}
+
+
+def test_a_resumed_run_logs_no_step_twice(tmp_path):
+    run_dir = tmp_path / "run"
+    _train(run_dir, "total_frames=300", "eval.interval=250")  # eval at 250, checkpoints 200, 300
+    shutil.rmtree(list_checkpoints(run_dir / "checkpoints")[0])  # as if killed before 300's save
+    summary = _train(run_dir, "resume=true", "total_frames=300", "eval.interval=250")
+    assert summary["start_frames"] == 200
+    steps = _scalar_steps(run_dir)
+    assert steps["eval/policy_return"] == [250]
+    for tag, values in steps.items():
+        assert len(values) == len(set(values)), tag
+
+
+def _start(run_dir: Path, *overrides: str) -> subprocess.Popen:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
+    command = [sys.executable, str(REPO / "recipes" / "sac_boots.py"), *SMOKE]
+    command += [f"run_dir={run_dir}", "total_frames=100000", "checkpoint_interval=100000"]
+    return subprocess.Popen(
+        [*command, *overrides],
+        cwd=run_dir.parent,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+def _wait_for_updates(run_dir: Path, process: subprocess.Popen, timeout: float = 120) -> None:
+    """Until the run has written its config and trained a little (past the random warm-up)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise AssertionError(f"training exited early:\n{process.stdout.read()}")
+        if (run_dir / "config.json").is_file() and list((run_dir / "tb").glob("events*")):
+            time.sleep(3.0)  # a few batches of updates
+            return
+        time.sleep(0.2)
+    raise AssertionError("training did not start in time")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_an_interrupt_checkpoints_and_resume_continues_from_there(tmp_path, signum):
+    run_dir = tmp_path / "run"
+    first = _start(run_dir)
+    try:
+        _wait_for_updates(run_dir, first)
+        second = subprocess.run(
+            [sys.executable, str(REPO / "recipes" / "sac_boots.py"), *SMOKE, f"run_dir={run_dir}"]
+            + ["resume=true", "total_frames=100000"],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert second.returncode == 2 and "Traceback" not in second.stderr
+        assert f"is in use by pid {first.pid}" in second.stderr
+        first.send_signal(signum)
+        output, _ = first.communicate(timeout=120)
+    finally:
+        first.kill()
+    assert first.returncode == 0, output
+    assert f"[{signal.Signals(signum).name}] stopped at" in output and "Traceback" not in output
+    (checkpoint,) = list_checkpoints(run_dir / "checkpoints")  # none was due before the signal
+    stopped_at = int(checkpoint.name.split("-")[1])
+    assert 100 < stopped_at < 100000 and (checkpoint / CHECKSUMS).is_file()
+    summary = _train(run_dir, "resume=true", f"total_frames={stopped_at + 50}")
+    assert summary["start_frames"] == stopped_at and summary["frames"] == stopped_at + 50
+    assert summary["replay_size"] == stopped_at + 50
