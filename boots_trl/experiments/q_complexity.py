@@ -33,6 +33,7 @@ from boots_trl.config import ConfigError, config_to_dict, log_config  # noqa: E4
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.piecewise import PiecewiseLinear, solve  # noqa: E402
 from boots_trl.piecewise.batch import make_generated_mdp, solve_many  # noqa: E402
+from boots_trl.training.run_dir import write_atomic  # noqa: E402
 
 PAPER = {
     "rand_fraction_above_100": 0.086,
@@ -232,9 +233,7 @@ def run(cfg: QComplexityConfig) -> dict:
         logger.experiment.add_figure(f"figures/{tag}", figure, global_step=0)
         plt.close(figure)
     logger.experiment.flush()
-    with open(output_dir / "summary.json", "w") as handle:
-        json.dump(summary, handle, indent=2)
-    with open(output_dir / "per_mdp.json", "w") as handle:
-        json.dump(per_mdp, handle)
+    write_atomic(output_dir / "summary.json", json.dumps(summary, indent=2))
+    write_atomic(output_dir / "per_mdp.json", json.dumps(per_mdp))
     print(json.dumps(summary["horizons"], indent=2))
     return summary

@@ -64,6 +64,7 @@ from boots_trl.training import (  # noqa: E402
     gradient_step,
     make_replay_buffer,
 )
+from boots_trl.training.run_dir import write_atomic  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -546,9 +547,8 @@ def run(cfg: ToyBootsConfig) -> dict:
         },
         "seconds": time.perf_counter() - start,
     }
-    with open(output_dir / "summary.json", "w") as handle:
-        json.dump(summary, handle, indent=1, default=str)
-    (output_dir / "table.md").write_text(table_markdown(rows))
+    write_atomic(output_dir / "summary.json", json.dumps(summary, indent=1, default=str))
+    write_atomic(output_dir / "table.md", table_markdown(rows))
     print(table_markdown(rows))
     print(f"total {summary['seconds']:.0f} s")
     return summary
