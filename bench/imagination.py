@@ -12,10 +12,8 @@ Usage: ``python bench/imagination.py [--threads 1] [--calls 50]``
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -25,7 +23,7 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.envs.utils import step_mdp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import describe_machine  # noqa: E402
+from machine import describe_machine, run_in_temp_dir  # noqa: E402
 
 from boots_trl import keys  # noqa: E402
 from boots_trl.agents import SACConfig, imagine, make_sac  # noqa: E402
@@ -89,6 +87,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    with tempfile.TemporaryDirectory() as tmp:  # MuJoCo writes MUJOCO_LOG.TXT into the cwd
-        os.chdir(tmp)
-        main()
+    run_in_temp_dir(main)

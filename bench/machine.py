@@ -33,3 +33,12 @@ def describe_machine() -> str:
     except ImportError:
         pass
     return "machine: " + ", ".join(parts)
+
+
+def run_in_temp_dir(main) -> None:
+    """Run ``main()`` in a temporary working directory (MuJoCo writes MUJOCO_LOG.TXT there)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        os.chdir(tmp)
+        main()

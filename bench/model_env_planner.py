@@ -13,10 +13,8 @@ Usage: ``python bench/model_env_planner.py [--threads 1] [--calls 20]``
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -24,7 +22,7 @@ import torch
 from tensordict import TensorDict
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import describe_machine  # noqa: E402
+from machine import describe_machine, run_in_temp_dir  # noqa: E402
 
 from boots_trl.agents import SACConfig, make_sac  # noqa: E402
 from boots_trl.envs import LearnedModelEnv, make_mujoco_env, reward_fn  # noqa: E402
@@ -75,6 +73,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    with tempfile.TemporaryDirectory() as tmp:  # MuJoCo writes MUJOCO_LOG.TXT into the cwd
-        os.chdir(tmp)
-        main()
+    run_in_temp_dir(main)

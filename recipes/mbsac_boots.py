@@ -20,7 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from boots_trl.config import compose_config, run_cli
-from boots_trl.training.algorithms import train
+from boots_trl.training.algorithms import summary_line, train
 from boots_trl.training.config import MbsacBootsConfig, validate_mbsac_boots
 
 NAME = "mbsac_boots"
@@ -35,13 +35,7 @@ def resolve_config(overrides: list[str]) -> MbsacBootsConfig:
 def main(cfg: MbsacBootsConfig) -> dict:
     """Train MBSAC, evaluate MBSAC and BOOTS-MBSAC periodically; print and return the summary."""
     summary = train(cfg, NAME)
-    last = summary["history"][-1] if summary["history"] else {}
-    print(
-        f"{NAME}: {summary['frames']} frames, {summary['updates']} updates, "
-        f"{summary['steps_per_second']:.1f} steps/s; last eval: "
-        + ", ".join(f"{k}={v:.4g}" for k, v in last.items())
-        + f"; run dir {summary['run_dir']}"
-    )
+    print(summary_line(NAME, summary))
     return summary
 
 

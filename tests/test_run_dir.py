@@ -168,6 +168,9 @@ def test_checkpoints_scale_with_the_data_not_the_buffer_capacity(tmp_path):
     size = sum(p.stat().st_size for p in newest.rglob("*") if p.is_file())
     assert size < 5 * 2**20, size  # was 201 MB: the buffer's full capacity
     assert (newest / CHECKSUMS).is_file()
+    stored = json.loads((tmp_path / "run" / "config.json").read_text())["config"]
+    config_file = next((newest / "components").glob("*-config/*.json"))
+    assert json.loads(config_file.read_text()) == stored  # the config travels with each checkpoint
     from boots_trl.training import load_run
 
     run = load_run(tmp_path / "run")  # the filled replay comes back, same storage order

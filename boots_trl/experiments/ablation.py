@@ -40,6 +40,7 @@ from boots_trl.training.boots_eval import (
     oracle_next_observation,
     relative_gain,
 )
+from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run_dir import write_atomic
 
 DYNAMICS = ("model", "oracle")
@@ -334,6 +335,7 @@ def run(cfg: AblationConfig) -> dict:
     """Evaluate every run (or merge earlier results), summarise, write the outputs."""
     cfg = validate(cfg)
     torch.set_num_threads(cfg.threads)
+    quiet_torchrl()
     out_dir = Path(cfg.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []

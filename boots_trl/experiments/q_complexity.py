@@ -33,6 +33,7 @@ from boots_trl.config import ConfigError, config_to_dict, log_config  # noqa: E4
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.piecewise import PiecewiseLinear, solve  # noqa: E402
 from boots_trl.piecewise.batch import make_generated_mdp, solve_many  # noqa: E402
+from boots_trl.training.loop import quiet_torchrl  # noqa: E402
 from boots_trl.training.run_dir import write_atomic  # noqa: E402
 
 PAPER = {
@@ -184,6 +185,7 @@ def summarise(rows: list[dict], kind: str) -> dict:
 def run(cfg: QComplexityConfig) -> dict:
     """Run the experiment; returns (and writes) the JSON summary."""
     cfg = validate(cfg)
+    quiet_torchrl()
     output_dir = Path(cfg.output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     logger = TensorboardLogger(exp_name="tb", log_dir=cfg.log_dir or str(output_dir))

@@ -63,6 +63,7 @@ from boots_trl.training import (  # noqa: E402
     evaluate_return,
     gradient_step,
     make_replay_buffer,
+    quiet_torchrl,
 )
 from boots_trl.training.run_dir import write_atomic  # noqa: E402
 
@@ -496,6 +497,7 @@ def run(cfg: ToyBootsConfig) -> dict:
     """Run every agent for every seed; write PNG, JSON and markdown; return the summary."""
     cfg = validate(cfg)
     torch.set_num_threads(cfg.threads)
+    quiet_torchrl()
     start = time.perf_counter()
     output_dir = Path(cfg.output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)

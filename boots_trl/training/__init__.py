@@ -19,6 +19,7 @@ from boots_trl.training.loop import (
     gradient_step,
     horizon_as_terminal,
     make_replay_buffer,
+    quiet_torchrl,
 )
 
 _LAZY = {
@@ -59,4 +60,5 @@ __all__ = [
     "horizon_as_terminal",
     "imagine_rollouts",
     "make_replay_buffer",
+    "quiet_torchrl",
 ]

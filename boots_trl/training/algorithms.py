@@ -177,3 +177,15 @@ def load_run(run_dir: str | Path, device: str | None = None):
     run = build_run(algorithm(recipe).validate(cfg), checkpoint)
     run.recipe = recipe
     return run
+
+
+def summary_line(recipe: str, summary: dict) -> str:
+    """One line a recipe prints at the end: frames, updates, speed, the last evaluation."""
+    last = summary["history"][-1] if summary["history"] else {}
+    evaluation = ", ".join(f"{k}={v:.4g}" for k, v in last.items())
+    stopped = f" (stopped by {summary['interrupted']})" if summary.get("interrupted") else ""
+    return (
+        f"{recipe}: {summary['frames']} frames{stopped}, {summary['updates']} updates, "
+        f"{summary['steps_per_second']:.1f} steps/s; last eval: {evaluation or '-'}; run dir "
+        f"{summary['run_dir']}"
+    )

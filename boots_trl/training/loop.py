@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -12,6 +13,11 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.envs import EnvBase
 
 from boots_trl import keys
+
+
+def quiet_torchrl() -> None:
+    """TorchRL's INFO lines ("Initialized LazyTensorStorage ...") would break progress bars."""
+    logging.getLogger("torchrl").setLevel(logging.WARNING)
 
 
 def make_replay_buffer(capacity: int = 10_000, batch_size: int = 128) -> ReplayBuffer:

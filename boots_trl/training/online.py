@@ -11,7 +11,6 @@ holds (envs, agent, model, replay, checkpointer) and restores the newest checkpo
 from __future__ import annotations
 
 import dataclasses
-import logging
 import math
 import time
 from collections.abc import Callable
@@ -33,17 +32,13 @@ from boots_trl.models import make_dynamics_model
 from boots_trl.training.boots_eval import FINAL_METRICS, run_evaluation
 from boots_trl.training.checkpoints import FilledReplayBuffer, VerifiedRunCheckpointer
 from boots_trl.training.config import SacBootsConfig
+from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run import OnlineRun
 
 Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
 Hook = Callable[["OnlineRun", TensorboardLogger], None]
 LOSS_NAMES = ("qvalue", "actor", "alpha")
 TB_DIR = "tb"  # the run's one TensorBoard run: <run_dir>/tb
-
-
-def quiet_torchrl() -> None:
-    """TorchRL's INFO lines ("Initialized LazyTensorStorage ...") would break progress bars."""
-    logging.getLogger("torchrl").setLevel(logging.WARNING)
 
 
 def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun:
@@ -84,6 +79,7 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
         replay_buffer=buffer,  # TorchRL's full-capacity dump: read from older runs, never saved
         rng=GlobalRNGState(),
         run_state=state,
+        config=config_to_dict(cfg),  # the resolved config, with every checkpoint (not restored)
         **{f"optimizer_{k}": opt for k, opt in agent.optimizers.items()},
     )
     checkpointer = VerifiedRunCheckpointer(
