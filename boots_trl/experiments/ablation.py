@@ -61,6 +61,7 @@ class AblationConfig:
     num_iterations: int = 0
     num_elites: int = 0
     objective: str = ""  # "" = the run's eval.objective
+    warm_start_std: str = ""  # "" = the run's eval.warm_start_std ("reset" or "carry")
     out_dir: str = "outputs/boots_ablation"
     threads: int = 1
     device: str = ""  # "" = the device each run was trained on
@@ -158,6 +159,7 @@ def evaluate_run(
         num_iterations=cfg.num_iterations or run.cfg.eval.num_iterations,
         num_elites=cfg.num_elites or run.cfg.eval.num_elites,
         objective=cfg.objective or run.cfg.eval.objective,
+        warm_start_std=cfg.warm_start_std or run.cfg.eval.warm_start_std,
     )
     env = make_mujoco_env(
         name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device

@@ -608,7 +608,9 @@ class BootsPlanner(TensorDictModuleBase):
         if cem.execute == "mean":
             action = act_fn(obs, mean[:, 0], 0)
         if cem.warm_start and self.method != "random_shooting":
-            self._mean, self._std = shift_warm_start(mean, std, *self._init_distribution(obs))
+            self._mean, self._std = shift_warm_start(
+                mean, std, *self._init_distribution(obs), reset_std=cem.warm_start_std == "reset"
+            )
         return action, value
 
     def _mask(self, values: torch.Tensor) -> torch.Tensor:

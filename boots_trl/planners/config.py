@@ -17,6 +17,7 @@ METHODS = ("auto", *DISCRETE_METHODS, *CONTINUOUS_METHODS)
 TERMINAL_ACTIONS = ("optimise", "policy_mode", "previous")
 DISCRETE_TERMINAL_ACTIONS = ("max", "previous")
 NONFINITE = ("raise", "mask")
+WARM_START_STD = ("reset", "carry")
 EXECUTE = ("best", "mean")
 IS_INIT = "is_init"
 PLANNER = "boots"
@@ -24,7 +25,8 @@ PLANNER = "boots"
 
 @dataclass
 class CEMConfig:
-    """Continuous optimiser settings; defaults are the authors' (500 / 5 / 50 / 0.5)."""
+    """Continuous optimiser settings: the authors' 500 / 5 / 50 / 0.5, and a warm start that
+    shifts the mean but restarts the std (``warm_start_std="carry"``: the authors')."""
 
     num_candidates: int = 500
     num_iterations: int = 5
@@ -32,6 +34,10 @@ class CEMConfig:
     smoothing: float = 0.5
     init_std: float = 1.0
     warm_start: bool = True
+    # across real steps: "reset" restarts the std at init_std (the shifted mean is kept);
+    # "carry" keeps the collapsed std of the last call, as the authors' planner does, which
+    # stalls a pendulum swing-up (docs/planner.md)
+    warm_start_std: str = "reset"
     execute: str = "best"  # "best": step-0 action of the best last candidate; "mean": of mu
 
     def validate(self) -> None:
@@ -50,6 +56,12 @@ class CEMConfig:
             raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing}")
         if self.execute not in EXECUTE:
             raise ValueError(f"execute must be one of {EXECUTE}, got {self.execute!r}")
+        if self.warm_start_std not in WARM_START_STD:
+            raise ValueError(
+                f"warm_start_std must be one of {WARM_START_STD}, got {self.warm_start_std!r}"
+            )
+        if self.init_std <= 0:
+            raise ValueError(f"init_std must be > 0, got {self.init_std}")
 
 
 def _check_choice(name: str, value: object, allowed: tuple) -> None:

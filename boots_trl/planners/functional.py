@@ -275,15 +275,22 @@ def cem_update(
 
 
 def shift_warm_start(
-    mean: torch.Tensor, std: torch.Tensor, init_mean: torch.Tensor, init_std: torch.Tensor
+    mean: torch.Tensor,
+    std: torch.Tensor,
+    init_mean: torch.Tensor,
+    init_std: torch.Tensor,
+    reset_std: bool = False,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Warm start across real steps: drop step 0, append ``init`` as step ``K-1``.
 
+    ``reset_std`` restarts every step's std at ``init_std`` (the shifted mean is kept), as a
+    textbook MPC-CEM does; without it the std CEM shrank to carries over (the authors'),
+    which can leave too little spread to leave a local optimum (docs/planner.md).
     Args: ``mean, std: [M, K, d]``; ``init_mean, init_std: [d]``. Returns the same shapes.
     """
     tail_mean = init_mean.expand_as(mean[:, :1])
+    shifted_mean = torch.cat([mean[:, 1:], tail_mean], dim=1)
+    if reset_std:
+        return shifted_mean, init_std.expand_as(std).clone()
     tail_std = init_std.expand_as(std[:, :1])
-    return (
-        torch.cat([mean[:, 1:], tail_mean], dim=1),
-        torch.cat([std[:, 1:], tail_std], dim=1),
-    )
+    return shifted_mean, torch.cat([std[:, 1:], tail_std], dim=1)

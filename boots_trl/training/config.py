@@ -37,6 +37,9 @@ class EvalConfig:
     num_iterations: int = 5
     num_elites: int = 50
     objective: str = "paper"  # or "authors" (their coded off-by-one variant, docs/planner.md)
+    # CEM's std across real steps: "reset" (default) or "carry" (the authors', which results
+    # in docs/results.md before issue 15 were measured with)
+    warm_start_std: str = "reset"
 
     def cem(self) -> CEMConfig:
         """The planner's optimiser settings."""
@@ -44,6 +47,7 @@ class EvalConfig:
             num_candidates=self.num_candidates,
             num_iterations=self.num_iterations,
             num_elites=self.num_elites,
+            warm_start_std=self.warm_start_std,
         )
 
 

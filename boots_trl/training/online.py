@@ -135,13 +135,8 @@ class OnlineTrainer:
     def __init__(
         self, run: OnlineRun, update: Update, *, recipe: str, before_updates: Hook | None = None
     ) -> None:
-        self.run, self.update, self.recipe, self.before_updates = (
-            run,
-            update,
-            recipe,
-            before_updates,
-        )
-        self.cfg = run.cfg
+        self.run, self.cfg, self.update = run, run.cfg, update
+        self.recipe, self.before_updates = recipe, before_updates
         self.logger = make_logger(run, recipe)
         self.start_frames = run.state["frames"]
         self.history: list[dict] = []

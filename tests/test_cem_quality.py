@@ -1,0 +1,96 @@
+"""Continuous CEM that does not stall: a pendulum swing-up with the true dynamics.
+
+The pendulum of gymnasium's ``Pendulum-v1`` written as batched torch functions (checked
+against the simulator), planned with ``method="cem_action"`` at k = 25, 500 x 10, Q = 0: the
+default warm start (shifted mean, std restarted each real step) swings the pendulum up from
+hanging at rest; the authors' warm start (``warm_start_std="carry"``: the collapsed std goes
+on) never does.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded
+
+from boots_trl.planners import BootsPlanner, CEMConfig
+
+MAX_SPEED, MAX_TORQUE, DT, G = 8.0, 2.0, 0.05, 10.0
+
+
+def pendulum_dynamics(obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """``Pendulum-v1``'s step on ``[cos th, sin th, thdot]`` (m = l = 1, g = 10)."""
+    th = torch.atan2(obs[..., 1], obs[..., 0])
+    u = action[..., 0].clamp(-MAX_TORQUE, MAX_TORQUE)
+    thdot = (obs[..., 2] + (3 * G / 2 * torch.sin(th) + 3.0 * u) * DT).clamp(-MAX_SPEED, MAX_SPEED)
+    th = th + thdot * DT
+    return torch.stack([torch.cos(th), torch.sin(th), thdot], -1)
+
+
+def pendulum_reward(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor):
+    """``-(th^2 + 0.1 thdot^2 + 0.001 u^2)`` of the state the action is taken in."""
+    th = torch.atan2(obs[..., 1], obs[..., 0])
+    u = action[..., 0].clamp(-MAX_TORQUE, MAX_TORQUE)
+    return -(th**2 + 0.1 * obs[..., 2] ** 2 + 0.001 * u**2).unsqueeze(-1)
+
+
+def _gym_at(th: float, thdot: float):
+    env = gym.make("Pendulum-v1")
+    env.reset(seed=0)
+    env.unwrapped.state = np.array([th, thdot])
+    return env, np.array([math.cos(th), math.sin(th), thdot], dtype=np.float32)
+
+
+def test_the_torch_pendulum_is_the_simulator():
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        th, thdot, u = rng.uniform(-math.pi, math.pi), rng.uniform(-8, 8), rng.uniform(-3, 3)
+        env, obs = _gym_at(th, thdot)
+        next_obs, reward, *_ = env.step(np.array([u], dtype=np.float32))
+        obs_t, action = (
+            torch.tensor(obs, dtype=torch.float64),
+            torch.tensor([u], dtype=torch.float64),
+        )
+        torch.testing.assert_close(
+            pendulum_dynamics(obs_t, action), torch.tensor(next_obs, dtype=torch.float64),
+            atol=1e-5, rtol=0,
+        )  # fmt: skip
+        assert float(pendulum_reward(obs_t, action, None)) == pytest.approx(reward, abs=1e-5)
+
+
+def _swing_up_return(cem: CEMConfig, steps: int = 200) -> float:
+    env, obs = _gym_at(math.pi, 0.0)  # hanging down at rest: needs a swing-up
+    planner = BootsPlanner(
+        pendulum_dynamics,
+        pendulum_reward,
+        lambda obs, action: torch.zeros(*obs.shape[:-1], 1),
+        action_spec=Bounded(-MAX_TORQUE, MAX_TORQUE, (1,)),
+        horizon=25,
+        gamma=1.0,
+        method="cem_action",
+        cem=cem,
+        seed=0,
+    )
+    total = 0.0
+    for t in range(steps):
+        td = TensorDict(
+            {"observation": torch.tensor(obs)[None], "step_count": torch.tensor([[t]])}, [1]
+        )
+        obs, reward, *_ = env.step(planner(td)["action"][0].numpy())
+        total += float(reward)
+    return total
+
+
+def test_default_cem_swings_the_pendulum_up_where_the_carried_std_stalls():
+    default = _swing_up_return(CEMConfig(num_candidates=500, num_iterations=10, num_elites=50))
+    carried = _swing_up_return(
+        CEMConfig(num_candidates=500, num_iterations=10, num_elites=50, warm_start_std="carry")
+    )
+    # upright after the swing-up costs ~0 per step; hanging down costs ~-pi^2 = -9.9 per step
+    assert default > -500, default
+    assert carried < -1000, carried
