@@ -32,7 +32,13 @@ from torchrl.record.loggers import TensorboardLogger
 
 from boots_trl import keys
 from boots_trl.config import ConfigError, config_to_dict, log_config
-from boots_trl.models import fit_with_config, open_loop_errors
+from boots_trl.models import (
+    fit_with_config,
+    make_dynamics_model,
+    make_model_optimizer,
+    open_loop_errors,
+)
+from boots_trl.models.dynamics import MODEL_KINDS
 from boots_trl.training.algorithms import load_run
 from boots_trl.training.boots_eval import (
     evaluate_episodes,
@@ -57,6 +63,9 @@ class AblationConfig:
     max_steps: int = 1000  # episode cap
     seed: int = 0  # eval env and planner seed
     refit_steps: int = 0  # extra model fitting on the run's buffer first (0: the saved model)
+    # "" = plan with the run's own model; "mlp" / "fixup" / "ensemble" = a fresh model of that
+    # kind (the run's other model settings), fit refit_steps steps on the run's replay buffer
+    model_kind: str = ""
     num_candidates: int = 0  # 0 = the run's eval.num_candidates
     num_iterations: int = 0
     num_elites: int = 0
@@ -90,6 +99,10 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     for key in ("episodes", "max_steps", "threads"):
         if getattr(cfg, key) < 1:
             raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
+    if cfg.model_kind and cfg.model_kind not in MODEL_KINDS:
+        raise ConfigError(f"model_kind must be '' or one of {MODEL_KINDS}, got {cfg.model_kind!r}")
+    if cfg.model_kind and cfg.refit_steps < 1:
+        raise ConfigError("model_kind= fits a fresh model: give refit_steps >= 1")
     for key in ("refit_steps", "num_candidates", "num_iterations", "num_elites", "seed"):
         if getattr(cfg, key) < 0:
             raise ConfigError(f"{key} must be >= 0, got {getattr(cfg, key)}")
@@ -131,6 +144,20 @@ def trajectory_errors(cfg: AblationConfig, env, actor, models: dict, name: str) 
     return errors
 
 
+def planning_model(cfg: AblationConfig, run) -> tuple[torch.nn.Module, dict]:
+    """The learned model BOOTS plans with: the run's (refit ``refit_steps`` steps), or a
+    fresh ``model_kind`` model fit on the run's replay buffer; and its fit statistics."""
+    model, optimizer, model_cfg = run.model, run.model_optimizer, run.cfg.model
+    if cfg.model_kind:
+        model_cfg = dataclasses.replace(model_cfg, kind=cfg.model_kind)
+        obs_dim = int(run.env.observation_spec[keys.OBSERVATION].shape[-1])
+        act_dim = int(run.env.full_action_spec_unbatched[keys.ACTION].shape[-1])
+        model = make_dynamics_model(model_cfg, obs_dim, act_dim).to(run.env.device)
+        optimizer = make_model_optimizer(model, model_cfg)
+    fit = fit_with_config(model, run.buffer, cfg.refit_steps, model_cfg, optimizer)
+    return model.eval(), fit  # 0 refit steps: only the held-out error of the saved model
+
+
 def run_identity(run) -> str:
     """``<env>-<recipe>-seed<seed>``: a run's TensorBoard name (runs of different envs never
     share tags, whatever their folders are called)."""
@@ -166,12 +193,13 @@ def evaluate_run(
     )
     base = {"run": label, "identity": run_identity(run), "recipe": run.recipe}
     base["frames"] = int(run.state["frames"])
-    fit = fit_with_config(
-        run.model, run.buffer, cfg.refit_steps, run.cfg.model, run.model_optimizer
-    )  # 0 steps: only the held-out error of the saved model
+    model, fit = planning_model(cfg, run)
+    base["model_kind"] = cfg.model_kind or run.cfg.model.kind
     fits.append({**base, "refit_steps": cfg.refit_steps, **fit})
-    print(f"[{label}] model after {cfg.refit_steps} refit steps: val MSE {fit['val_mse']:.4g}")
-    run.model.eval()
+    print(
+        f"[{label}] {base['model_kind']} model after {cfg.refit_steps} refit steps: val MSE "
+        f"{fit['val_mse']:.4g}"
+    )
     env.set_seed(cfg.seed)
     policy = evaluate_episodes(
         env, run.agent.actor, cfg.episodes, cfg.max_steps, ExplorationType.DETERMINISTIC
@@ -181,9 +209,7 @@ def evaluate_run(
     logger.log_scalar("ablation/policy_return", policy_return, 0)
     print(f"[{label}] policy {policy_return:.1f}", flush=True)
     oracle = OracleDynamics(name, sim_state_key=None, num_threads=1)
-    models = {
-        d: run.model if d == "model" else oracle_next_observation(oracle) for d in cfg.dynamics
-    }
+    models = {d: model if d == "model" else oracle_next_observation(oracle) for d in cfg.dynamics}
     errors.extend({**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, name))
     for dynamics_name, dynamics in models.items():
         variant = {**base, "variant": dynamics_name, "policy_return": policy_return}

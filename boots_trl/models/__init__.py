@@ -9,8 +9,14 @@ from boots_trl.models.dynamics import (
     fit_dynamics_model,
     fit_with_config,
     make_dynamics_model,
+    make_model_optimizer,
     normalized_delta_loss,
     open_loop_errors,
+)
+from boots_trl.models.ensemble import (
+    EnsembleLinear,
+    GaussianEnsembleDynamics,
+    fit_gaussian_ensemble,
 )
 from boots_trl.models.fixup import FixupBlock, FixupDynamics, FixupNet
 from boots_trl.models.toy import ToyDynamicsModel, fit_dynamics
@@ -18,7 +24,10 @@ from boots_trl.models.toy import ToyDynamicsModel, fit_dynamics
 __all__ = [
     "DeltaMLPDynamics",
     "DynamicsConfig",
+    "EnsembleLinear",
     "FixupBlock",
+    "GaussianEnsembleDynamics",
+    "fit_gaussian_ensemble",
     "FixupDynamics",
     "FixupNet",
     "NormalizedDeltaDynamics",
@@ -29,6 +38,7 @@ __all__ = [
     "fit_dynamics_model",
     "fit_with_config",
     "make_dynamics_model",
+    "make_model_optimizer",
     "normalized_delta_loss",
     "open_loop_errors",
 ]

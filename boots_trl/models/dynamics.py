@@ -21,6 +21,12 @@ from torchrl.modules import MLP
 
 from boots_trl import keys
 from boots_trl.models.base import NormalizedDeltaDynamics, RunningNormalizer
+from boots_trl.models.data import holdout_split, replay_transitions
+from boots_trl.models.ensemble import (
+    PREDICTIONS,
+    GaussianEnsembleDynamics,
+    fit_gaussian_ensemble,
+)
 from boots_trl.models.fixup import FixupDynamics
 
 __all__ = [  # the model classes stay importable from here, where they used to live
@@ -36,7 +42,7 @@ __all__ = [  # the model classes stay importable from here, where they used to l
     "open_loop_errors",
 ]
 
-MODEL_KINDS = ("mlp", "fixup")
+MODEL_KINDS = ("mlp", "fixup", "ensemble")
 LOSSES = ("mse", "rms")
 
 
@@ -44,10 +50,18 @@ LOSSES = ("mse", "rms")
 class DynamicsConfig:
     """Model and fitting settings (the authors: lr 1e-3, batch 64, weight decay 1e-5)."""
 
-    kind: str = "mlp"  # "mlp" (cells) or "fixup" (the authors' residual model)
+    # "mlp" (cells), "fixup" (the authors' residual model) or "ensemble" (MBPO's probabilistic
+    # ensemble, GaussianEnsembleDynamics: trained on its NLL with early stopping, `loss` unused)
+    kind: str = "mlp"
     cells: tuple[int, ...] = (200, 200, 200, 200)  # mlp hidden layers
     fixup_units: int = 200  # fixup width (authors: 200 HalfCheetah/Walker2d, 500 Ant/Humanoid)
     fixup_blocks: int = 2  # fixup residual blocks (authors: 2 / 1)
+    ensemble_members: int = 7  # MBPO: 7 members, 5 elites, 4 x 200 swish
+    ensemble_elites: int = 5
+    ensemble_hidden: int = 200
+    ensemble_layers: int = 4
+    ensemble_prediction: str = "mean"  # "mean" of the elites, or "sample" (MBPO's rollouts)
+    ensemble_patience: int = 5  # epochs without a 1% held-out improvement before stopping
     normalize_action: bool = True  # the authors feed clip(a, -1, 1) unnormalized (fixup preset)
     loss: str = "mse"  # "mse" or "rms" (authors)
     lr: float = 1e-3
@@ -73,6 +87,20 @@ class DynamicsConfig:
                 f"model.fixup_units must be >= 1 and fixup_blocks >= 0, got "
                 f"{self.fixup_units}, {self.fixup_blocks}"
             )
+        if self.kind == "ensemble":
+            if not 1 <= self.ensemble_elites <= self.ensemble_members:
+                raise ValueError(
+                    f"model.ensemble_elites must be in [1, ensemble_members="
+                    f"{self.ensemble_members}], got {self.ensemble_elites}"
+                )
+            for name in ("ensemble_hidden", "ensemble_layers", "ensemble_patience"):
+                if getattr(self, name) < 1:
+                    raise ValueError(f"model.{name} must be >= 1, got {getattr(self, name)}")
+            if self.ensemble_prediction not in PREDICTIONS:
+                raise ValueError(
+                    f"model.ensemble_prediction must be one of {PREDICTIONS}, got "
+                    f"{self.ensemble_prediction!r}"
+                )
         for name in ("lr", "batch_size"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"model.{name} must be > 0, got {getattr(self, name)}")
@@ -109,11 +137,29 @@ def make_dynamics_model(
 ) -> NormalizedDeltaDynamics:
     """The model ``cfg.kind`` names."""
     cfg.validate()
+    if cfg.kind == "ensemble":
+        return GaussianEnsembleDynamics(
+            obs_dim,
+            action_dim,
+            cfg.ensemble_members,
+            cfg.ensemble_elites,
+            cfg.ensemble_hidden,
+            cfg.ensemble_layers,
+            normalize_action=cfg.normalize_action,
+            prediction=cfg.ensemble_prediction,
+        )
     if cfg.kind == "fixup":
         return FixupDynamics(
             obs_dim, action_dim, cfg.fixup_units, cfg.fixup_blocks, cfg.normalize_action
         )
     return DeltaMLPDynamics(obs_dim, action_dim, cfg.cells, cfg.normalize_action)
+
+
+def make_model_optimizer(model: torch.nn.Module, cfg: DynamicsConfig) -> torch.optim.Adam:
+    """Adam at ``cfg.lr``; ``cfg.weight_decay`` except for an ensemble, whose per-layer decays
+    are part of its loss (MBPO)."""
+    decay = 0.0 if isinstance(model, GaussianEnsembleDynamics) else cfg.weight_decay
+    return torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=decay)
 
 
 def normalized_delta_loss(
@@ -131,13 +177,6 @@ def normalized_delta_loss(
     if kind == "mse":
         return error.mean()
     raise ValueError(f"loss must be one of {LOSSES}, got {kind!r}")
-
-
-def _is_validation(index: torch.Tensor, fraction: float) -> torch.Tensor:
-    """A fixed hash split of storage indices (stable as the buffer grows)."""
-    if fraction <= 0:
-        return torch.zeros_like(index, dtype=torch.bool)
-    return ((index * 2654435761) % 1000) < int(round(1000 * fraction))
 
 
 def fit_dynamics_model(
@@ -168,25 +207,10 @@ def fit_dynamics_model(
         raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
     if steps < 0 or batch_size < 1:
         raise ValueError(f"steps must be >= 0 and batch_size >= 1, got {steps}, {batch_size}")
-    size = len(replay_buffer)
-    if size < 2:
-        raise ValueError(f"the replay buffer holds {size} transitions; need at least 2")
-    data = replay_buffer.storage[:size]
-    for key in (observation_key, action_key, next_observation_key):
-        if key not in data.keys(True, True):
-            raise KeyError(f"replay data lacks {key!r}; keys: {list(data.keys(True, True))}")
-    obs = data.get(observation_key)
-    action = data.get(action_key)
-    next_obs = data.get(next_observation_key)
-    seen = int(model.num_seen)
-    if seen < size:
-        model.update_normalizers(obs[seen:], action[seen:], next_obs[seen:])
-        model.num_seen.fill_(size)
-    index = torch.arange(size)
-    val_mask = _is_validation(index, validation_fraction)
-    if val_mask.all() or not val_mask.any():
-        val_mask = index == 0 if validation_fraction > 0 else val_mask
-    train_index, val_index = index[~val_mask], index[val_mask]
+    obs, action, next_obs = replay_transitions(
+        model, replay_buffer, observation_key, action_key, next_observation_key
+    )
+    train_index, val_index = holdout_split(obs.shape[0], validation_fraction)
     if optimizer is None:
         optimizer = torch.optim.Adam(model.parameters(), lr=1e-3, weight_decay=1e-5)
 
@@ -277,7 +301,20 @@ def fit_with_config(
     *,
     validate: bool = True,
 ) -> dict[str, float]:
-    """:func:`fit_dynamics_model` with ``cfg``'s batch size, split, clip and loss."""
+    """:func:`fit_dynamics_model` with ``cfg``'s batch size, split, clip and loss (for an
+    ensemble :func:`~boots_trl.models.ensemble.fit_gaussian_ensemble`, at most ``steps``)."""
+    if isinstance(model, GaussianEnsembleDynamics):
+        fit = fit_gaussian_ensemble(
+            model,
+            replay_buffer,
+            steps,
+            cfg.batch_size,
+            optimizer=optimizer,
+            validation_fraction=cfg.validation_fraction,
+            patience=cfg.ensemble_patience,
+            grad_clip=cfg.grad_clip,
+        )
+        return {**fit, "val_rms": float("nan")}
     return fit_dynamics_model(
         model,
         replay_buffer,

@@ -28,7 +28,7 @@ from tqdm import tqdm
 from boots_trl import keys
 from boots_trl.agents.sac import make_sac
 from boots_trl.config import config_to_dict, log_config
-from boots_trl.models import make_dynamics_model
+from boots_trl.models import make_dynamics_model, make_model_optimizer
 from boots_trl.training.boots_eval import FINAL_METRICS, run_evaluation
 from boots_trl.training.checkpoints import FilledReplayBuffer, VerifiedRunCheckpointer
 from boots_trl.training.config import SacBootsConfig
@@ -66,9 +66,7 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
     obs_dim = int(env.observation_spec[keys.OBSERVATION].shape[-1])
     act_dim = int(env.full_action_spec_unbatched[keys.ACTION].shape[-1])
     model = make_dynamics_model(cfg.model, obs_dim, act_dim).to(device)
-    model_optimizer = torch.optim.Adam(
-        model.parameters(), lr=cfg.model.lr, weight_decay=cfg.model.weight_decay
-    )
+    model_optimizer = make_model_optimizer(model, cfg.model)
     buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size, device=device))
     state = {"frames": 0, "updates": 0, "evals": 0, "episodes": 0}
     checkpoint = Checkpoint(

@@ -49,6 +49,9 @@ FIXED_KEYS = (
     "model.fixup_units",
     "model.fixup_blocks",
     "model.normalize_action",
+    "model.ensemble_members",
+    "model.ensemble_hidden",
+    "model.ensemble_layers",
 )
 LOCK_FILE = ".lock"
 RUN_MARKERS = (CONFIG_FILE, "checkpoints", "tb")

@@ -1,0 +1,169 @@
+"""MBPO's probabilistic ensemble (`GaussianEnsembleDynamics`): batched members, its loss,
+learned heteroscedastic noise, elites, and the shared world-model interface."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded, LazyTensorStorage, ReplayBuffer
+
+from boots_trl.models import DynamicsConfig, GaussianEnsembleDynamics, make_dynamics_model
+from boots_trl.models.ensemble import fit_gaussian_ensemble, soft_bound_logvar
+
+
+def _model(**kwargs) -> GaussianEnsembleDynamics:
+    torch.manual_seed(0)
+    defaults = {"num_members": 4, "num_elites": 2, "hidden": 16, "layers": 2}
+    defaults["weight_decays"] = (1e-4, 2e-4, 3e-4)
+    return GaussianEnsembleDynamics(3, 2, **{**defaults, **kwargs})
+
+
+def test_batched_members_equal_a_loop_over_members():
+    model = _model()
+    x = torch.randn(model.num_members, 5, 5)
+    mean, logvar = model.member_distributions(x)
+    for member in range(model.num_members):
+        h = x[member]
+        for layer in model.net[:-1]:
+            h = torch.nn.functional.silu(h @ layer.weight[member] + layer.bias[member])
+        out = h @ model.net[-1].weight[member] + model.net[-1].bias[member]
+        mu, raw = out[:, :3], out[:, 3:]
+        torch.testing.assert_close(mean[member], mu)
+        max_lv, min_lv = model.max_logvar, model.min_logvar
+        bounded = max_lv - torch.log1p(torch.exp(max_lv - raw))
+        bounded = min_lv + torch.log1p(torch.exp(bounded - min_lv))
+        torch.testing.assert_close(logvar[member], bounded)
+    assert logvar.max() < 0.5 + 3e-5 and logvar.min() > -10  # inside the learned bounds
+
+
+def test_loss_matches_a_hand_computation():
+    model = _model()
+    obs, action, next_obs = torch.randn(4, 6, 3), torch.randn(4, 6, 2), torch.randn(4, 6, 3)
+    total, nll = model.training_loss(obs, action, next_obs)
+    with torch.no_grad():
+        mean, logvar = model.member_distributions(model.network_input(obs, action))
+    target = model.delta_norm.normalize(next_obs - obs)
+    mean, logvar, target = mean.tolist(), logvar.tolist(), target.tolist()
+    expected_nll = torch.tensor(
+        [
+            sum(
+                (mean[e][n][i] - target[e][n][i]) ** 2 * math.exp(-logvar[e][n][i])
+                + logvar[e][n][i]
+                for n in range(6)
+                for i in range(3)
+            )
+            / 18
+            for e in range(4)
+        ]
+    )
+    torch.testing.assert_close(nll, expected_nll, rtol=1e-5, atol=1e-6)
+    decay = sum(
+        wd * float((layer.weight.detach() ** 2).sum()) / 2
+        for wd, layer in zip((1e-4, 2e-4, 3e-4), model.net, strict=True)
+    )
+    bound = 0.01 * (3 * 0.5 - 3 * -10.0)
+    assert float(total) == pytest.approx(float(expected_nll.sum()) + decay + bound, rel=1e-5)
+
+
+def test_soft_bounds_keep_the_log_variance_inside():
+    raw = torch.linspace(-50, 50, 101)
+    bounded = soft_bound_logvar(raw, torch.tensor(0.5), torch.tensor(-10.0))
+    # within the bounds up to softplus(-10.5) = 2.8e-5 (the min bound applies after the max)
+    assert bounded.max() <= 0.5 + 3e-5 and bounded.min() >= -10
+    assert torch.all(bounded[1:] >= bounded[:-1])  # monotone
+
+
+def _heteroscedastic_buffer(size: int = 4000) -> ReplayBuffer:
+    """``s' = s + 0.5 a + noise``, noise std ``0.02 + 0.3 * |s_0|`` (known per state)."""
+    generator = torch.Generator().manual_seed(1)
+    obs = torch.rand(size, 3, generator=generator) * 2 - 1
+    action = torch.rand(size, 2, generator=generator) * 2 - 1
+    std = 0.02 + 0.3 * obs[:, :1].abs()
+    noise = torch.randn(size, 3, generator=generator) * std
+    delta = 0.5 * torch.cat([action, action[:, :1]], -1) + noise
+    buffer = ReplayBuffer(storage=LazyTensorStorage(size))
+    data = TensorDict({"observation": obs, "action": action}, [size])
+    data["next", "observation"] = obs + delta
+    buffer.extend(data)
+    return buffer
+
+
+def test_the_variance_head_learns_a_known_heteroscedastic_noise():
+    model = _model(hidden=64, layers=3, weight_decays=(2.5e-5, 5e-5, 7.5e-5, 1e-4))
+    fit = fit_gaussian_ensemble(
+        model, _heteroscedastic_buffer(), max_steps=3000, batch_size=128, patience=20
+    )
+    assert fit["steps"] > 0 and len(fit["elites"]) == 2
+    learned = []
+    for s0 in (0.0, 0.5, 0.9):
+        obs = torch.tensor([[s0, 0.1, -0.2]])
+        _, logvar = model.predict_members(obs, torch.zeros(1, 2))
+        # predicted std in real units (the delta is normalized per dimension), every dimension
+        std = torch.exp(0.5 * logvar[model.elites]).mean(0)[0] * model.delta_norm.std.float()
+        learned.append(std)
+        if s0 > 0:
+            torch.testing.assert_close(std, torch.full((3,), 0.02 + 0.3 * s0), rtol=0.2, atol=0)
+    # the noise grows with |s_0|; at s_0 = 0 (true 0.02) the learned std stays small
+    assert torch.all(learned[0] < learned[1]) and torch.all(learned[1] < learned[2])
+    assert float(learned[0].max()) < 0.08
+
+
+def test_elites_are_the_members_with_the_lowest_held_out_error():
+    model = _model()
+    buffer = _heteroscedastic_buffer(1000)
+    fit_gaussian_ensemble(model, buffer, max_steps=200, batch_size=64)
+    with torch.no_grad():  # ruin member 1: it must not be an elite after a refit
+        for layer in model.net:
+            layer.weight[1].normal_(0, 5.0)
+    fit = fit_gaussian_ensemble(model, buffer, max_steps=1, batch_size=64)
+    errors = torch.tensor(fit["member_val_mse"])
+    assert fit["elites"] == sorted(errors.argsort()[:2].tolist())
+    assert 1 not in fit["elites"]
+
+
+def test_ensemble_is_a_world_model_and_plans_through_boots():
+    from boots_trl.planners import BootsPlanner
+
+    model = make_dynamics_model(
+        DynamicsConfig(kind="ensemble", ensemble_members=3, ensemble_elites=2, ensemble_hidden=8),
+        3,
+        2,
+    )
+    obs, action = torch.randn(5, 3), torch.rand(5, 2) * 2 - 1
+    td = model(TensorDict({"observation": obs, "action": action}, [5]))
+    torch.testing.assert_close(td["next", "observation"], model(obs, action))
+    model.set_prediction("sample")
+    assert not torch.equal(model(obs, action), model(obs, action))  # a draw per call
+    model.set_prediction("mean")
+    planner = BootsPlanner(
+        model,
+        lambda s, a, s2: -s2.pow(2).sum(-1, keepdim=True),
+        lambda s, a: torch.zeros(*s.shape[:-1], 1),
+        action_spec=Bounded(-1.0, 1.0, (2,)),
+        horizon=2,
+        method="cem_action",
+        seed=0,
+    )
+    out = planner(TensorDict({"observation": obs}, [5]))
+    assert out["action"].shape == (5, 2) and out["action"].abs().max() <= 1
+    with pytest.raises(ValueError, match="ensemble_elites must be in"):
+        DynamicsConfig(kind="ensemble", ensemble_members=3, ensemble_elites=4).validate()
+
+
+def test_the_ablation_plans_with_a_fresh_ensemble_fit_on_a_run(tmp_path):
+    from conftest import load_recipe
+
+    sac = load_recipe("sac_boots")
+    run = tmp_path / "sac"
+    sac.main(sac.resolve_config(["preset=smoke", f"run_dir={run}", "eval.boots=false"]))
+    ablation = load_recipe("boots_ablation")
+    args = [f"runs=[{run}]", "horizons=[1]", "dynamics=[model]", "max_steps=5"]
+    args += ["num_candidates=8", "num_elites=2", "model_kind=ensemble", "refit_steps=5"]
+    result = ablation.main(ablation.resolve_config([*args, f"out_dir={tmp_path / 'abl'}"]))
+    policy, boots = result["rows"]
+    assert boots["model_kind"] == "ensemble" and math.isfinite(boots["return"])
+    with pytest.raises(ValueError, match="refit_steps >= 1"):
+        ablation.resolve_config([f"runs=[{run}]", "model_kind=ensemble"])
