@@ -5,12 +5,14 @@
 
 Same run, alternating rounds. Rows: plain-PyTorch SAC update on a fixed batch; ours on the same
 fixed batch (``SACAgent.update``, i.e. the loss-module cost); ours with ``buffer.sample()``
-(the recipe's inner loop). Issue target: ours >= 0.8x plain.
+(the recipe's inner loop); ours with ``sac.deactivate_vmap=true sac.fused_adam=true``.
+Issue target: ours >= 1.0x plain (not met: 0.87-0.90x with both options, docs/sac.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -107,7 +109,9 @@ def main() -> None:
     print(describe_machine())
     env = make_mujoco_env(args.env, sim_state=False)
     cells = (args.hidden, args.hidden)
-    agent = make_sac(env, SACConfig(actor_cells=cells, qvalue_cells=cells, batch_size=args.batch))
+    sac_cfg = SACConfig(actor_cells=cells, qvalue_cells=cells, batch_size=args.batch)
+    agent = make_sac(env, sac_cfg)
+    fast = make_sac(env, dataclasses.replace(sac_cfg, deactivate_vmap=True, fused_adam=True))
     with torch.no_grad():
         data = env.rollout(2000, agent.actor, break_when_any_done=False).exclude("loc", "scale")
     buffer = ReplayBuffer(storage=LazyTensorStorage(10_000), batch_size=args.batch)
@@ -125,6 +129,7 @@ def main() -> None:
     cases = {
         "plain PyTorch (fixed batch)": lambda: plain.update(*tensors),
         "ours: SACAgent.update (fixed batch)": lambda: agent.update(batch),
+        "ours: deactivate_vmap + fused_adam (fixed batch)": lambda: fast.update(batch),
         "ours: buffer.sample + update (recipe loop)": lambda: agent.update(buffer.sample()),
         "ours: buffer.sample only": lambda: buffer.sample(),
     }
@@ -142,7 +147,7 @@ def main() -> None:
     for name, values in results.items():
         median = statistics.median(values)
         unit = "samples/s" if "only" in name else "updates/s"
-        print(f"  {name:45s} {median:9.1f} {unit}   {median / plain_rate:5.2f}x plain")
+        print(f"  {name:50s} {median:9.1f} {unit}   {median / plain_rate:5.2f}x plain")
     # where the time goes in ours: loss forward vs backward + optimiser steps
     losses = None
     tic = time.perf_counter()

@@ -159,3 +159,24 @@ def test_sac_boots_trains_the_model_alongside_sac(tmp_path):
     assert not runs["0"].model_optimizer.state_dict()["state"]
     with pytest.raises(ValueError, match="updates_per_frame must be >= 0"):
         recipe.resolve_config(["model.updates_per_frame=-1"])
+
+
+def test_sac_speed_options_give_the_same_kind_of_update():
+    """``deactivate_vmap`` + ``fused_adam`` (bench/sac_throughput.py): finite losses, the
+    fused kernels in use, and the same losses as the default on the first update."""
+    env = make_mujoco_env("HalfCheetah", sim_state=False)
+    small = {"actor_cells": (16,), "qvalue_cells": (16,), "batch_size": 8}
+    torch.manual_seed(0)
+    default = make_sac(env, SACConfig(**small))
+    torch.manual_seed(0)
+    fast = make_sac(env, SACConfig(**small, deactivate_vmap=True, fused_adam=True))
+    assert all(o.param_groups[0]["fused"] for o in fast.optimizers.values())
+    with torch.no_grad():
+        data = env.rollout(16, default.actor)
+    torch.manual_seed(1)
+    first = default.update(data.clone())
+    torch.manual_seed(1)
+    second = fast.update(data.clone())
+    for key in ("loss_qvalue", "loss_actor"):
+        assert math.isfinite(float(second[key]))
+        torch.testing.assert_close(first[key], second[key], rtol=1e-4, atol=1e-5)

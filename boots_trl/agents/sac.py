@@ -37,6 +37,9 @@ class SACConfig:
     target_entropy: str = "auto"  # "auto" = -dim(A), or a number as text
     loss_function: str = "l2"  # 0.5 * MSE on both critics, as the authors
     deactivate_vmap: bool = False  # set true if vmap breaks a stochastic module (pytorch/rl)
+    # torch's fused Adam kernels (CPU and CUDA); with deactivate_vmap=true about 10% faster
+    # updates on this CPU (bench/sac_throughput.py), off by default so runs stay as measured
+    fused_adam: bool = False
     # observation entries the actor and critics do not see (e.g. absolute x: see
     # `boots_trl.envs.position_indices`); the planner still passes full observations
     ignored_observation_indices: tuple[int, ...] = ()
@@ -234,12 +237,15 @@ def make_sac_loss(
 
 def make_sac_optimizers(cfg: SACConfig, loss: SACLoss) -> dict[str, torch.optim.Optimizer]:
     """Adam for the actor, the critics and (unless fixed) the temperature."""
+    fused = {"fused": True} if cfg.fused_adam else {}
     optimizers = {
-        "actor": torch.optim.Adam(loss.actor_network_params.values(True, True), lr=cfg.lr),
-        "qvalue": torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=cfg.lr),
+        "actor": torch.optim.Adam(loss.actor_network_params.values(True, True), lr=cfg.lr, **fused),
+        "qvalue": torch.optim.Adam(
+            loss.qvalue_network_params.values(True, True), lr=cfg.lr, **fused
+        ),
     }
     if not cfg.fixed_alpha:
-        optimizers["alpha"] = torch.optim.Adam([loss.log_alpha], lr=cfg.lr)
+        optimizers["alpha"] = torch.optim.Adam([loss.log_alpha], lr=cfg.lr, **fused)
     return optimizers
 
 
