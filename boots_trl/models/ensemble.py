@@ -39,6 +39,14 @@ PREDICTIONS = ("mean", "sample")
 MBPO_WEIGHT_DECAYS = (2.5e-5, 5e-5, 7.5e-5, 7.5e-5, 1e-4)
 
 
+def mbpo_weight_decays(layers: int) -> tuple[float, ...]:
+    """MBPO's per-layer decays for ``layers`` hidden layers (+ the output layer): its four
+    hidden values, the last repeated for deeper nets, then 1e-4."""
+    hidden = list(MBPO_WEIGHT_DECAYS[:-1][:layers])
+    hidden += [MBPO_WEIGHT_DECAYS[-2]] * (layers - len(hidden))
+    return (*hidden, MBPO_WEIGHT_DECAYS[-1])
+
+
 class EnsembleLinear(torch.nn.Module):
     """``E`` independent linear layers applied in one batched matmul: ``[E, *B, in] -> out``."""
 
@@ -78,7 +86,8 @@ class GaussianEnsembleDynamics(NormalizedDeltaDynamics):
         num_members: ensemble size ``E`` (MBPO: 7).
         num_elites: members used for predictions (MBPO: 5).
         hidden, layers: width and number of swish hidden layers (MBPO: 200, 4).
-        weight_decays: per linear layer (``layers + 1`` values; MBPO's by default).
+        weight_decays: per linear layer (``layers + 1`` values; default
+            :func:`mbpo_weight_decays`, MBPO's values for 4 layers).
         normalize_action: normalize the action input (else ``clip(a, -1, 1)``).
         prediction: ``"mean"`` or ``"sample"``.
     """
@@ -91,7 +100,7 @@ class GaussianEnsembleDynamics(NormalizedDeltaDynamics):
         num_elites: int = 5,
         hidden: int = 200,
         layers: int = 4,
-        weight_decays: tuple[float, ...] = MBPO_WEIGHT_DECAYS,
+        weight_decays: tuple[float, ...] | None = None,
         normalize_action: bool = True,
         prediction: str = "mean",
     ) -> None:
@@ -101,6 +110,7 @@ class GaussianEnsembleDynamics(NormalizedDeltaDynamics):
             )
         if hidden < 1 or layers < 1:
             raise ValueError(f"hidden and layers must be >= 1, got {hidden}, {layers}")
+        weight_decays = mbpo_weight_decays(layers) if weight_decays is None else weight_decays
         if len(weight_decays) != layers + 1:
             raise ValueError(
                 f"weight_decays needs one value per linear layer ({layers + 1}), got "

@@ -34,6 +34,8 @@ _LAZY = {
     "EvalConfig": "config",
     "SacBootsConfig": "config",
     "MbsacBootsConfig": "config",
+    "MbpoBootsConfig": "config",
+    "validate_mbpo_boots": "config",
     "validate_sac_boots": "config",
     "validate_mbsac_boots": "config",
     "load_run": "algorithms",

@@ -14,15 +14,24 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tensordict import TensorDictBase
+from torchrl.data import ReplayBuffer
 from tqdm import tqdm
 
 from boots_trl import keys
-from boots_trl.agents.mbsac import mbsac_update
+from boots_trl.agents.branched import (
+    mixed_batch,
+    model_buffer_capacity,
+    resize_model_buffer,
+    rollout_length,
+)
+from boots_trl.agents.mbsac import imagine, mbsac_update
 from boots_trl.config import config_from_dict
 from boots_trl.models import fit_with_config
 from boots_trl.training.config import (
+    MbpoBootsConfig,
     MbsacBootsConfig,
     SacBootsConfig,
+    validate_mbpo_boots,
     validate_mbsac_boots,
     validate_sac_boots,
 )
@@ -54,13 +63,13 @@ def sac_update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
     return losses
 
 
-def make_model_env(run: OnlineRun):
-    """The imagination env over the run's model, with the env's reward / termination."""
+def make_model_env(run: OnlineRun, terminations: bool = True):
+    """The imagination env over the run's model, with the env's reward (and termination)."""
     from boots_trl.envs import LearnedModelEnv, reward_fn, termination_fn
 
     name = run.env_name
     obs_dim = int(run.env.observation_spec[keys.OBSERVATION].shape[-1])
-    done = termination_fn(name) if run.cfg.mbsac.virtual_terminations else None
+    done = termination_fn(name) if terminations else None
     action_spec = run.env.full_action_spec_unbatched[keys.ACTION]
     return LearnedModelEnv(
         run.model, reward_fn(name), done, action_spec, obs_dim, device=run.env.device
@@ -83,7 +92,7 @@ def pretrain_model(run: OnlineRun, logger) -> None:
 
 def make_mbsac_update(run: OnlineRun) -> Update:
     """``update(run, batch)``: MBSAC's updates for the collected frames (`alg:mbsac`)."""
-    model_env = make_model_env(run)
+    model_env = make_model_env(run, run.cfg.mbsac.virtual_terminations)
 
     def update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
         cfg = run.cfg
@@ -95,6 +104,60 @@ def make_mbsac_update(run: OnlineRun) -> Update:
                 run.agent, run.model, run.model_optimizer, model_env, run.buffer, cfg.mbsac,
                 cfg.model,
             )  # fmt: skip
+            run.state["updates"] += 1
+        return losses
+
+    return update
+
+
+def model_rollout_round(run: OnlineRun, model_env, model_buffer) -> ReplayBuffer:
+    """MBPO's round: train the ensemble on the real data, then roll ``rollout_batch_size``
+    real states ``k`` steps through it (a random elite and a draw per sample and step) with
+    the current policy into the model buffer (resized to the schedule's length)."""
+    cfg, state = run.cfg, run.state
+    fit = fit_with_config(
+        run.model, run.buffer, cfg.mbpo.model_train_steps, cfg.model, run.model_optimizer
+    )
+    length = rollout_length(cfg.mbpo.rollout_schedule, state["frames"] / cfg.mbpo.epoch_length)
+    model_buffer = resize_model_buffer(model_buffer, model_buffer_capacity(cfg.mbpo, length))
+    starts = run.buffer.sample(cfg.mbpo.rollout_batch_size).get(keys.OBSERVATION)
+    run.model.set_prediction("sample")
+    try:
+        model_buffer.extend(imagine(model_env, run.agent.actor, starts, length))
+    finally:
+        run.model.set_prediction(cfg.model.ensemble_prediction)
+    state["model_rounds"] = state["frames"] // cfg.mbpo.model_train_interval
+    if run.logger is not None:
+        frames = state["frames"]
+        run.logger.log_scalar("model/val_mse", fit["val_mse"], frames)
+        run.logger.log_scalar("model/train_loss", fit["train_loss"], frames)
+        run.logger.log_scalar("mbpo/rollout_length", length, frames)
+        run.logger.log_scalar("mbpo/model_buffer_size", len(model_buffer), frames)
+    return model_buffer
+
+
+def make_mbpo_update(run: OnlineRun) -> Update:
+    """``update(run, batch)``: MBPO's model rounds and its ``G`` SAC updates per env step on
+    mixed real / model batches (Janner et al. 2019, Alg. 2). The model buffer is not saved
+    with checkpoints: after a resume the first update starts a new round."""
+    model_env = make_model_env(run)
+    holder: dict[str, ReplayBuffer | None] = {"buffer": None}
+
+    def update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
+        cfg = run.cfg
+        due = run.state["frames"] // cfg.mbpo.model_train_interval > run.state.get(
+            "model_rounds", -1
+        )
+        if due or holder["buffer"] is None:
+            holder["buffer"] = model_rollout_round(run, model_env, holder["buffer"])
+        losses = None
+        for _ in range(run.due("mbpo", data.numel(), cfg.mbpo.updates_per_step)):
+            if run.stopping:
+                break
+            batch = mixed_batch(
+                run.buffer, holder["buffer"], cfg.sac.batch_size, cfg.mbpo.real_ratio
+            )
+            losses = run.agent.update(batch)
             run.state["updates"] += 1
         return losses
 
@@ -116,6 +179,7 @@ ALGORITHMS: dict[str, Algorithm] = {
     "mbsac_boots": Algorithm(
         MbsacBootsConfig, validate_mbsac_boots, make_mbsac_update, pretrain_model
     ),
+    "mbpo_boots": Algorithm(MbpoBootsConfig, validate_mbpo_boots, make_mbpo_update),
 }
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import torch
 
+from boots_trl.agents.branched import BranchedRolloutConfig
 from boots_trl.agents.mbsac import MBSACConfig
 from boots_trl.agents.sac import SACConfig
 from boots_trl.config import ConfigError
@@ -100,6 +101,22 @@ class MbsacBootsConfig(SacBootsConfig):
     run_dir: str = "outputs/mbsac_boots"
 
 
+@dataclass(frozen=True)
+class MbpoBootsConfig(SacBootsConfig):
+    """``recipes/mbpo_boots.py``: MBPO (SAC on branched rollouts of an ensemble) + BOOTS-MBPO."""
+
+    model: DynamicsConfig = field(
+        default_factory=lambda: DynamicsConfig(
+            kind="ensemble",
+            validation_fraction=0.2,  # MBPO's holdout ratio
+            steps_per_fit=0,  # BOOTS plans with the model the loop trained
+            updates_per_frame=0.0,  # MBPO trains its model every mbpo.model_train_interval
+        )
+    )
+    mbpo: BranchedRolloutConfig = field(default_factory=BranchedRolloutConfig)
+    run_dir: str = "outputs/mbpo_boots"
+
+
 def _at_least(cfg: object, minimum: int, *names: str, prefix: str = "") -> None:
     for name in names:
         value = getattr(cfg, name)
@@ -149,6 +166,25 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
             raise ConfigError(
                 text if text.startswith(f"{section}.") else f"{section}.{text}"
             ) from None
+    return cfg
+
+
+def validate_mbpo_boots(cfg: MbpoBootsConfig) -> MbpoBootsConfig:
+    """sac_boots' checks plus MBPO's (its model is the ensemble, trained by the loop)."""
+    validate_sac_boots(cfg)
+    try:
+        cfg.mbpo.validate()
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    if cfg.model.kind != "ensemble":
+        raise ConfigError(
+            f"MBPO's model is the ensemble: model.kind must be 'ensemble', got {cfg.model.kind!r}"
+        )
+    if cfg.model.updates_per_frame:
+        raise ConfigError(
+            "model.updates_per_frame is sac_boots' schedule; MBPO trains its model every "
+            "mbpo.model_train_interval env steps (set model.updates_per_frame=0)"
+        )
     return cfg
 
 

@@ -136,6 +136,7 @@ class OnlineTrainer:
         self.run, self.cfg, self.update = run, run.cfg, update
         self.recipe, self.before_updates = recipe, before_updates
         self.logger = make_logger(run, recipe)
+        run.logger = self.logger
         self.start_frames = run.state["frames"]
         self.history: list[dict] = []
         self.losses: dict[str, list[float]] = {name: [] for name in LOSS_NAMES}

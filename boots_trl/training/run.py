@@ -4,6 +4,7 @@ checkpoint, passed to the algorithm's update and to the evaluation)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import torch
 from torchrl.checkpoint import RunCheckpointer, StopOnSignal
@@ -32,6 +33,7 @@ class OnlineRun:
     credit: dict[str, float] = field(default_factory=dict)
     recipe: str = ""  # set by load_run: the algorithm that trained it
     stop: StopOnSignal | None = None  # set while training: SIGINT / SIGTERM received
+    logger: Any = None  # the trainer's TensorboardLogger, for what an update logs itself
 
     @property
     def stopping(self) -> bool:
