@@ -303,26 +303,16 @@ def fit_with_config(
 ) -> dict[str, float]:
     """:func:`fit_dynamics_model` with ``cfg``'s batch size, split, clip and loss (for an
     ensemble :func:`~boots_trl.models.ensemble.fit_gaussian_ensemble`, at most ``steps``)."""
+    shared = {
+        "optimizer": optimizer,
+        "validation_fraction": cfg.validation_fraction,
+        "grad_clip": cfg.grad_clip,
+    }
     if isinstance(model, GaussianEnsembleDynamics):
         fit = fit_gaussian_ensemble(
-            model,
-            replay_buffer,
-            steps,
-            cfg.batch_size,
-            optimizer=optimizer,
-            validation_fraction=cfg.validation_fraction,
-            patience=cfg.ensemble_patience,
-            grad_clip=cfg.grad_clip,
+            model, replay_buffer, steps, cfg.batch_size, patience=cfg.ensemble_patience, **shared
         )
         return {**fit, "val_rms": float("nan")}
     return fit_dynamics_model(
-        model,
-        replay_buffer,
-        steps,
-        cfg.batch_size,
-        optimizer=optimizer,
-        validation_fraction=cfg.validation_fraction,
-        grad_clip=cfg.grad_clip,
-        loss=cfg.loss,
-        validate=validate,
+        model, replay_buffer, steps, cfg.batch_size, loss=cfg.loss, validate=validate, **shared
     )
