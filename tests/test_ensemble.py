@@ -167,3 +167,22 @@ def test_the_ablation_plans_with_a_fresh_ensemble_fit_on_a_run(tmp_path):
     assert boots["model_kind"] == "ensemble" and math.isfinite(boots["return"])
     with pytest.raises(ValueError, match="refit_steps >= 1"):
         ablation.resolve_config([f"runs=[{run}]", "model_kind=ensemble"])
+
+
+def test_picked_members_equal_computing_every_member_and_gathering():
+    """``"sample"`` runs each row through its own elite only; the same as every member on
+    every row, then the pick (and the ``"mean"`` prediction is the elites' mean)."""
+    model = _model(num_members=5, num_elites=3)
+    model.elites.copy_(torch.tensor([0, 2, 4]))
+    obs, action = torch.randn(4, 7, 3), torch.randn(4, 7, 2)
+    pick = torch.randint(3, (4, 7), generator=torch.Generator().manual_seed(0))
+    mu, logvar = model.predict_picked(obs, action, pick)
+    every_mu, every_logvar = model.predict_members(obs, action)
+    chosen = model.elites[pick]  # [4, 7]
+    for i in range(4):
+        for j in range(7):
+            torch.testing.assert_close(mu[i, j], every_mu[chosen[i, j], i, j])
+            torch.testing.assert_close(logvar[i, j], every_logvar[chosen[i, j], i, j])
+    torch.testing.assert_close(
+        model.predict_normalized_delta(obs, action), every_mu[model.elites].mean(0)
+    )

@@ -57,9 +57,11 @@ class EnsembleLinear(torch.nn.Module):
         # MBPO: truncated normal, std 1 / (2 sqrt(in))
         torch.nn.init.trunc_normal_(self.weight, std=1.0 / (2.0 * math.sqrt(in_features)))
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``x [E, N, in]`` (members first, rows flattened) -> ``[E, N, out]``."""
-        return torch.baddbmm(self.bias, x, self.weight)
+    def forward(self, x: torch.Tensor, members: torch.Tensor | None = None) -> torch.Tensor:
+        """``x [E', N, in]`` -> ``[E', N, out]``: all members, or the ``members [E']`` listed."""
+        if members is None:
+            return torch.baddbmm(self.bias, x, self.weight)
+        return torch.baddbmm(self.bias[members], x, self.weight[members])
 
 
 def soft_bound_logvar(
@@ -143,11 +145,14 @@ class GaussianEnsembleDynamics(NormalizedDeltaDynamics):
         )
         return torch.cat([self.obs_norm.normalize(obs), action_in], -1)
 
-    def member_distributions(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``x [E, N, in]`` (one input row set per member) -> ``(mu, logvar)`` ``[E, N, d]``."""
+    def member_distributions(
+        self, x: torch.Tensor, members: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``x [E', N, in]`` (a row set per member: all ``E``, or the ``members`` listed) ->
+        ``(mu, logvar)`` ``[E', N, d]``."""
         for layer in self.net[:-1]:
-            x = F.silu(layer(x))
-        mean, raw = self.net[-1](x).chunk(2, dim=-1)
+            x = F.silu(layer(x, members))
+        mean, raw = self.net[-1](x, members).chunk(2, dim=-1)
         return mean, soft_bound_logvar(raw, self.max_logvar, self.min_logvar)
 
     def predict_members(
@@ -164,14 +169,36 @@ class GaussianEnsembleDynamics(NormalizedDeltaDynamics):
 
     def predict_normalized_delta(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """The elites' mean ``mu`` (``"mean"``) or a random elite's Gaussian draw (``"sample"``)."""
-        mean, logvar = self.predict_members(obs, action)
-        mean, logvar = mean[self.elites], logvar[self.elites]
         if self.prediction == "mean":
-            return mean.mean(0)
+            x = self.network_input(obs, action)
+            rows = x.reshape(1, -1, x.shape[-1]).expand(self.num_elites, -1, -1)
+            mean, _ = self.member_distributions(rows, self.elites)
+            return mean.mean(0).reshape(*obs.shape[:-1], -1)
         pick = torch.randint(self.num_elites, obs.shape[:-1], device=obs.device)
-        index = pick.unsqueeze(0).unsqueeze(-1).expand(1, *obs.shape[:-1], mean.shape[-1])
-        mu, lv = mean.gather(0, index)[0], logvar.gather(0, index)[0]
-        return mu + torch.exp(0.5 * lv) * torch.randn_like(mu)
+        mu, logvar = self.predict_picked(obs, action, pick)
+        return mu + torch.exp(0.5 * logvar) * torch.randn_like(mu)
+
+    def predict_picked(
+        self, obs: torch.Tensor, action: torch.Tensor, pick: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(mu, logvar) [*B, d]`` of elite ``elites[pick]`` for each row, each row computed by
+        its own member only: rows grouped by member, padded to the largest group, one batched
+        call (no Python loop over members, ~1/E of computing every member on every row)."""
+        x = self.network_input(obs, action).reshape(-1, self.obs_dim + self.action_dim)
+        pick = pick.reshape(-1)
+        counts = torch.bincount(pick, minlength=self.num_elites)
+        order = torch.argsort(pick, stable=True)
+        group = pick[order]
+        position = torch.arange(len(pick), device=pick.device) - (counts.cumsum(0) - counts)[group]
+        padded = x.new_zeros(self.num_elites, int(counts.max()), x.shape[-1])
+        padded[group, position] = x[order]
+        mean, logvar = self.member_distributions(padded, self.elites)
+        mu, lv = (
+            mean.new_empty(len(pick), mean.shape[-1]),
+            mean.new_empty(len(pick), mean.shape[-1]),
+        )
+        mu[order], lv[order] = mean[group, position], logvar[group, position]
+        return mu.reshape(*obs.shape[:-1], -1), lv.reshape(*obs.shape[:-1], -1)
 
     def training_loss(
         self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor
