@@ -65,7 +65,9 @@ def test_loss_matches_a_hand_computation():
         for wd, layer in zip((1e-4, 2e-4, 3e-4), model.net, strict=True)
     )
     bound = 0.01 * (3 * 0.5 - 3 * -10.0)
-    assert float(total) == pytest.approx(float(expected_nll.sum()) + decay + bound, rel=1e-5)
+    assert float(total.detach()) == pytest.approx(
+        float(expected_nll.sum()) + decay + bound, rel=1e-5
+    )
 
 
 def test_soft_bounds_keep_the_log_variance_inside():
