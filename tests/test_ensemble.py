@@ -102,7 +102,8 @@ def test_the_variance_head_learns_a_known_heteroscedastic_noise():
     learned = []
     for s0 in (0.0, 0.5, 0.9):
         obs = torch.tensor([[s0, 0.1, -0.2]])
-        _, logvar = model.predict_members(obs, torch.zeros(1, 2))
+        with torch.no_grad():
+            _, logvar = model.predict_members(obs, torch.zeros(1, 2))
         # predicted std in real units (the delta is normalized per dimension), every dimension
         std = torch.exp(0.5 * logvar[model.elites]).mean(0)[0] * model.delta_norm.std.float()
         learned.append(std)
