@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import sys
+import types
 import typing
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -79,8 +80,8 @@ def config_from_dict(cls: type[ConfigT], data: dict) -> ConfigT:
 def _sequence_type(kind: Any) -> type | None:
     """``tuple`` / ``list`` for a (possibly Optional) sequence annotation, else None."""
     options = [a for a in typing.get_args(kind) if a is not type(None)]
-    if typing.get_origin(kind) in (typing.Union, getattr(__import__("types"), "UnionType", None)):
-        kind = options[0] if len(options) == 1 else kind
+    if typing.get_origin(kind) in (typing.Union, types.UnionType) and len(options) == 1:
+        kind = options[0]
     origin = typing.get_origin(kind)
     return origin if origin in (tuple, list) else None
 
