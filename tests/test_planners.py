@@ -24,7 +24,7 @@ from boots_trl.envs import (
     paper_semi_rand_mdp,
 )
 from boots_trl.models import DeltaMLPDynamics
-from boots_trl.piecewise import solve
+from boots_trl.piecewise import optimal_q_module, solve
 from boots_trl.planners import (
     BootsPlanner,
     CEMConfig,
@@ -53,27 +53,9 @@ def rollout_returns(mdp, planner, states: torch.Tensor, steps: int, gamma: float
     return total.squeeze(-1)
 
 
-class TimeIndexedQ(nn.Module):
-    """Exact finite-horizon Q*: ``Q*_c(s, .)`` for an imagined state at step count ``c``."""
-
-    def __init__(self, mdp) -> None:
-        super().__init__()
-        self.solution, self.horizon = solve(mdp), mdp.horizon
-
-    def forward(self, obs: torch.Tensor, step_count: torch.Tensor) -> torch.Tensor:
-        values = obs.new_zeros(*obs.shape[:-1], 2)
-        state, count = obs[..., 0], step_count[..., 0]
-        for c in range(self.horizon):  # the test's plain loop over stages
-            stage = self.solution.stage(c)
-            q = torch.stack([stage.q[a](state) for a in range(2)], dim=-1)
-            values = torch.where((count == c).unsqueeze(-1), q, values)
-        return values
-
-
 def time_indexed_q(mdp) -> TensorDictModule:
-    return TensorDictModule(
-        TimeIndexedQ(mdp), in_keys=[keys.OBSERVATION, keys.STEP_COUNT], out_keys=[keys.ACTION_VALUE]
-    )
+    """Exact finite-horizon Q*: ``Q*_c(s, .)`` for an imagined state at step count ``c``."""
+    return optimal_q_module(solve(mdp))
 
 
 def bit(state: torch.Tensor, h: int) -> torch.Tensor:

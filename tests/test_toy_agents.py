@@ -111,3 +111,19 @@ def test_fit_dynamics_and_evaluate_errors():
         fit_dynamics(model, optimizer, make_replay_buffer(10, 2), 1)
     with pytest.raises(ValueError, match="optimal_return"):
         evaluate_return(paper_semi_rand_mdp(), lambda obs: obs[..., 0] > 0.5, 0.0)
+
+
+def test_toy_model_with_horizon_advances_the_time_feature():
+    model = ToyDynamicsModel(2, horizon=10)
+    obs = torch.tensor([[0.2, 0.3], [0.7, 0.0]])
+    action = torch.tensor([0, 1])
+    next_obs = model(obs, action)
+    assert next_obs.shape == (2, 2)
+    torch.testing.assert_close(next_obs[:, 1], torch.tensor([0.4, 0.1]))
+    torch.testing.assert_close(next_obs[:, :1], model.next_state(obs, action))
+    assert model(obs[:, :1], action).shape == (2, 1)  # no time feature: the state only
+    assert ToyDynamicsModel(2)(obs, action).shape == (2, 1)  # no horizon: the state only
+    with pytest.raises(ValueError, match="at most one time feature"):
+        model(torch.rand(2, 3), action)
+    with pytest.raises(ValueError, match="horizon must be >= 1"):
+        ToyDynamicsModel(2, horizon=0)

@@ -53,10 +53,20 @@ from boots_trl.agents import (  # noqa: E402
     slbo_iteration,
     toy_epsilon,
 )
-from boots_trl.config import ConfigError, config_to_dict, log_config  # noqa: E402
+from boots_trl.config import (  # noqa: E402
+    ConfigError,
+    config_from_dict,
+    config_to_dict,
+    log_config,
+)
 from boots_trl.envs import PiecewiseLinearMDPEnv, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.models import ToyDynamicsModel, fit_dynamics  # noqa: E402
-from boots_trl.piecewise import from_relu_mlp, greedy_policy_pieces, solve  # noqa: E402
+from boots_trl.piecewise import (  # noqa: E402
+    from_relu_mlp,
+    greedy_policy_pieces,
+    optimal_q_module,
+    solve,
+)
 from boots_trl.planners import BootsPlanner  # noqa: E402
 from boots_trl.training import (  # noqa: E402
     collect_and_train,
@@ -84,7 +94,9 @@ class ToyBootsConfig:
     eval_states: int = 10_000  # U(0, 1) start states per evaluation
     planning_chunk: int = 2000  # start states per exhaustive-planning call (memory)
     planning_curve_states: int = 2000  # model-based planning along training (final: eval_states)
-    model_steps_per_eval: int = 1000  # Adam steps on the DQN's replay before each BOOTS eval
+    model_steps_per_eval: int = 4000  # Adam steps (warm-started) on boots_model_data per eval
+    boots_model_data: str = "all"  # "all": every sample of the DQN run (alg:boots); "replay"
+    diagnose: bool = True  # final eval: BOOTS with the true model / with Q* (docs/toy.md)
     mb_trajectories: int = 1000  # model-based planning's own budget
     mb_model_steps_per_batch: int = 300  # the model needs ~5e3 Adam steps to reach MSE 1e-5
     baselines: tuple[str, ...] = ("mbpo", "slbo")  # model-based policy optimisation (left panel)
@@ -100,6 +112,7 @@ class ToyBootsConfig:
 
 
 BASELINES = ("mbpo", "slbo")
+MODEL_DATA = ("all", "replay")
 
 
 def validate(cfg: ToyBootsConfig) -> ToyBootsConfig:
@@ -112,6 +125,10 @@ def validate(cfg: ToyBootsConfig) -> ToyBootsConfig:
         raise ConfigError(f"boots_width {cfg.boots_width} must be one of widths {cfg.widths}")
     if not cfg.boots_k or min(cfg.boots_k) < 1:
         raise ConfigError(f"boots_k must list horizons >= 1, got {cfg.boots_k}")
+    if cfg.boots_model_data not in MODEL_DATA:
+        raise ConfigError(
+            f"boots_model_data must be one of {MODEL_DATA}, got {cfg.boots_model_data!r}"
+        )
     unknown = [b for b in cfg.baselines if b not in BASELINES]
     if unknown or len(set(cfg.baselines)) != len(cfg.baselines):
         raise ConfigError(
@@ -142,6 +159,26 @@ def known_reward(mdp):
     return lambda obs, action, next_obs: mdp.reward(obs[..., :1], action)
 
 
+def true_dynamics(mdp, time_feature: bool):
+    """The MDP's exact ``f(s, a)`` as a planner model (advancing ``t / H`` with a time feature)."""
+    if not time_feature:
+        return mdp.dynamics
+    step = 1.0 / mdp.horizon
+    return lambda obs, action: torch.cat((mdp.dynamics(obs, action), obs[..., 1:] + step), -1)
+
+
+@torch.no_grad()
+def model_error(model, mdp, num_states: int = 4000) -> list[float]:
+    """Mean ``|f_hat(s, a) - f(s, a)|`` per action on a uniform grid of ``[0, 1)``."""
+    states = (torch.arange(num_states, dtype=torch.float32) + 0.5).unsqueeze(-1) / num_states
+    errors = []
+    for action in range(mdp.num_actions):
+        actions = torch.full((num_states,), action)
+        error = model.next_state(states, actions) - mdp.dynamics(states, actions)
+        errors.append(float(error.abs().mean()))
+    return errors
+
+
 def eval_points(num_batches: int, num_evals: int) -> set[int]:
     """Batch indices (1-based) after which to evaluate; always includes the last."""
     return {int(round(x)) for x in np.linspace(0, num_batches, num_evals + 1)[1:]}
@@ -160,8 +197,9 @@ def evaluate(cfg, mdp, policy, optimum, seed, chunk: int | None = None) -> float
     ).normalized
 
 
-def run_dqn(cfg, mdp, optimum, width, seed, logger, bar) -> dict:
-    """DQN (and, at ``boots_width``, BOOTS-DQN with a model fit on its replay data)."""
+def run_dqn(cfg, mdp, solution, width, seed, logger, bar) -> dict:
+    """DQN (and, at ``boots_width``, BOOTS-DQN with a model fit on the run's samples)."""
+    optimum = solution.optimal_return
     torch.manual_seed(seed)
     env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
     agent = make_dqn(
@@ -171,8 +209,14 @@ def run_dqn(cfg, mdp, optimum, width, seed, logger, bar) -> dict:
     )
     buffer = make_replay_buffer(10_000, 128)
     with_boots = width == cfg.boots_width
-    model = ToyDynamicsModel(mdp.num_actions)
+    # alg:boots: "store all the samples in the set R ... learn f_hat from the data in R"
+    all_samples = cfg.boots_model_data == "all" and with_boots
+    model_buffer = (
+        make_replay_buffer(cfg.num_trajectories * mdp.horizon, 128) if all_samples else buffer
+    )
+    model = ToyDynamicsModel(mdp.num_actions, horizon=mdp.horizon)
     model_optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    qstar = optimal_q_module(solution)
     points = eval_points(cfg.num_trajectories // cfg.num_envs, cfg.num_evals)
     name = f"dqn{width}"
     history: list[dict] = []
@@ -181,8 +225,26 @@ def run_dqn(cfg, mdp, optimum, width, seed, logger, bar) -> dict:
     def before_batch(stats):
         agent.exploration.eps.fill_(toy_epsilon(stats.trajectories))
 
+    def boots_returns(dynamics, qvalue) -> dict[int, float]:
+        """Normalized return of BOOTS-k for every k in ``boots_k`` (`alg:boots`)."""
+        returns = {}
+        for k in cfg.boots_k:
+            planner = BootsPlanner.from_env(
+                env,
+                dynamics,
+                known_reward(mdp),
+                qvalue,
+                horizon=k,
+                gamma=cfg.gamma,
+                max_episode_steps=mdp.horizon,
+            )
+            returns[k] = evaluate(cfg, mdp, planner, optimum, seed, cfg.planning_chunk)
+        return returns
+
     def on_batch(data, stats):
         buffer.extend(data.reshape(-1))
+        if all_samples:
+            model_buffer.extend(data.reshape(-1))
         for _ in range(cfg.updates_per_batch):
             loss = gradient_step(agent.loss, agent.optimizer, buffer.sample())["loss"]
             agent.target_updater.step()
@@ -192,27 +254,29 @@ def run_dqn(cfg, mdp, optimum, width, seed, logger, bar) -> dict:
         logger.log_scalar(f"train/return/{name}/seed{seed}", stats.train_return, step)
         if stats.batches not in points:
             return
-        row = {"trajectories": step, "loss": losses[-1]}
-        row["dqn"] = evaluate(cfg, mdp, agent.actor, optimum, seed)
-        logger.log_scalar(f"eval/policy_return/{name}/seed{seed}", row["dqn"], step)
-        if with_boots:
-            row["model_loss"] = fit_dynamics(
-                model, model_optimizer, buffer, cfg.model_steps_per_eval
-            )
-            logger.log_scalar(f"loss/model/{name}/seed{seed}", row["model_loss"], step)
-            row["boots"] = {}
-            for k in cfg.boots_k:
-                planner = BootsPlanner.from_env(
-                    env,
-                    model,
-                    known_reward(mdp),
-                    agent.actor,
-                    horizon=k,
-                    gamma=cfg.gamma,
-                    max_episode_steps=mdp.horizon,
+        # evaluation (and BOOTS's model fitting) draws on its own RNG stream, so the DQN's
+        # training is the same whether or not BOOTS is evaluated on it (tested)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(20_000 + seed + step)
+            row = {"trajectories": step, "loss": losses[-1]}
+            row["dqn"] = evaluate(cfg, mdp, agent.actor, optimum, seed)
+            logger.log_scalar(f"eval/policy_return/{name}/seed{seed}", row["dqn"], step)
+            if with_boots:
+                row["model_loss"] = fit_dynamics(
+                    model, model_optimizer, model_buffer, cfg.model_steps_per_eval
                 )
-                row["boots"][k] = evaluate(cfg, mdp, planner, optimum, seed, cfg.planning_chunk)
-                logger.log_scalar(f"eval/boots_return/k{k}/seed{seed}", row["boots"][k], step)
+                logger.log_scalar(f"loss/model/{name}/seed{seed}", row["model_loss"], step)
+                row["model_samples"] = len(model_buffer)
+                row["boots"] = boots_returns(model, agent.actor)
+                for k, value in row["boots"].items():
+                    logger.log_scalar(f"eval/boots_return/k{k}/seed{seed}", value, step)
+                if cfg.diagnose and stats.batches == max(points):
+                    # which part limits BOOTS: swap in the true model, then the exact Q*
+                    row["model_error"] = model_error(model, mdp)
+                    row["boots_true_model"] = boots_returns(
+                        true_dynamics(mdp, cfg.time_feature), agent.actor
+                    )
+                    row["boots_optimal_q"] = boots_returns(model, qstar)
         history.append(row)
 
     collect_and_train(
@@ -237,7 +301,7 @@ def run_model_based_planning(cfg, mdp, optimum, seed, logger, bar) -> dict:
     """Model-based planning (`app:implement_toy`): learn f_hat, plan exhaustively to the end."""
     torch.manual_seed(seed)
     env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
-    model = ToyDynamicsModel(mdp.num_actions)
+    model = ToyDynamicsModel(mdp.num_actions, horizon=mdp.horizon)
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
     model.eval()
 
@@ -403,9 +467,43 @@ def plot_panels(results: dict, cfg: ToyBootsConfig, path: Path) -> plt.Figure:
     right.set_title(f"BOOTS-DQN (DQN-{cfg.boots_width}, learned model)")
     for axis in (left, right):
         axis.legend(fontsize=7)
+    figure.suptitle(budget_line(cfg), fontsize=9)
     figure.tight_layout()
     figure.savefig(path)
     return figure
+
+
+def budget_line(cfg: ToyBootsConfig) -> str:
+    """The budget a figure or table shows, in one line."""
+    return (
+        f"budget={cfg.budget}: {cfg.num_trajectories} trajectories per DQN, "
+        f"{cfg.updates_per_batch} updates per {cfg.num_envs} episodes, "
+        f"{len(cfg.seeds)} seed(s) (mean +- std)"
+    )
+
+
+def replot(summary_path: str | Path, figure_path: str | Path | None = None) -> Path:
+    """Redraw ``random_mdp.png`` from a run's ``summary.json`` (no retraining)."""
+    summary_path = Path(summary_path)
+    summary = json.loads(summary_path.read_text())
+    cfg = config_from_dict(ToyBootsConfig, summary["config"])
+
+    def int_keys(runs: list[dict]) -> list[dict]:
+        for run in runs:
+            for row in run["history"]:
+                for key in ("boots", "boots_true_model", "boots_optimal_q"):
+                    if key in row:
+                        row[key] = {int(k): v for k, v in row[key].items()}
+        return runs
+
+    results = {
+        "dqn": {int(w): int_keys(runs) for w, runs in summary["runs"]["dqn"].items()},
+        "planning": summary["runs"]["planning"],
+    }
+    results.update({method: summary["runs"][method] for method in cfg.baselines})
+    figure_path = Path(figure_path or summary_path.with_name("random_mdp.png"))
+    plt.close(plot_panels(results, cfg, figure_path))
+    return figure_path
 
 
 def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
@@ -443,6 +541,16 @@ def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
                 [r["history"][-1]["boots"][k] for r in runs],
             )
         )
+    if cfg.diagnose:
+        final = [r["history"][-1] for r in results["dqn"][cfg.boots_width]]
+        for key, method in (
+            ("boots_true_model", "BOOTS-DQN, true model (diagnosis)"),
+            ("boots_optimal_q", "BOOTS, learned model + exact Q* (diagnosis)"),
+        ):
+            for k in cfg.boots_k:
+                rows.append(
+                    row(method, f"width {cfg.boots_width}, k = {k}", [f[key][k] for f in final])
+                )
     settings = {
         "mbpo": "SAC, policy/Q 512, M = k = G = 5",
         "slbo": "PPO, policy/V 512, 5 PPO iterations",
@@ -519,7 +627,7 @@ def run(cfg: ToyBootsConfig) -> dict:
         for seed in cfg.seeds:
             for width in cfg.widths:
                 bar.set_postfix_str(f"seed {seed} DQN-{width}")
-                results["dqn"][width].append(run_dqn(cfg, mdp, optimum, width, seed, logger, bar))
+                results["dqn"][width].append(run_dqn(cfg, mdp, solution, width, seed, logger, bar))
             bar.set_postfix_str(f"seed {seed} planning")
             results["planning"].append(
                 run_model_based_planning(cfg, mdp, optimum, seed, logger, bar)
@@ -550,7 +658,8 @@ def run(cfg: ToyBootsConfig) -> dict:
         "seconds": time.perf_counter() - start,
     }
     write_atomic(output_dir / "summary.json", json.dumps(summary, indent=1, default=str))
-    write_atomic(output_dir / "table.md", table_markdown(rows))
-    print(table_markdown(rows))
+    table = f"{budget_line(cfg)}\n\n{table_markdown(rows)}"
+    write_atomic(output_dir / "table.md", table)
+    print(table)
     print(f"total {summary['seconds']:.0f} s")
     return summary

@@ -10,6 +10,7 @@ from boots_trl.piecewise.functions import (
     select_by_policy,
 )
 from boots_trl.piecewise.monte_carlo import MonteCarloEstimate, monte_carlo_return
+from boots_trl.piecewise.optimal_q import OptimalQValue, optimal_q_module
 from boots_trl.piecewise.relu import from_relu_mlp, greedy_policy_pieces
 from boots_trl.piecewise.solver import (
     ExactSolution,
@@ -23,6 +24,7 @@ from boots_trl.piecewise.solver import (
 __all__ = [
     "ExactSolution",
     "MonteCarloEstimate",
+    "OptimalQValue",
     "PiecewiseConstant",
     "PiecewiseLinear",
     "StageSolution",
@@ -32,6 +34,7 @@ __all__ = [
     "from_relu_mlp",
     "greedy_policy_pieces",
     "monte_carlo_return",
+    "optimal_q_module",
     "pointwise_max",
     "policy_value",
     "select_by_policy",

@@ -69,7 +69,8 @@ def imagine_rollouts(
             )
             td = policy(td)
             action = td.get(keys.ACTION)
-            next_state = model(td.get(keys.OBSERVATION), action).to(state.dtype)
+            next_state = model(td.get(keys.OBSERVATION), action)[..., : state.shape[-1]]
+            next_state = next_state.to(state.dtype)
             next_step = step + 1
             next_obs = _observation(next_state, next_step, horizon, time_feature)
             end = next_step >= horizon

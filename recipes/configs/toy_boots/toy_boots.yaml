@@ -1,5 +1,5 @@
 # recipes/toy_boots.py. Schema and defaults (= the default budget):
-# boots_trl.experiments.toy.ToyBootsConfig. Group: budget (default, tiny, paper).
+# boots_trl.experiments.toy.ToyBootsConfig. Group: budget (default, long, tiny, paper).
 defaults:
   - toy_boots_schema
   - budget: default
