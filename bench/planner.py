@@ -7,7 +7,9 @@
 Achieved FLOP rates (matmul FLOPs counted analytically, 2 * in * out per linear per sample)
 are printed next to the machine's measured dense-matmul rate.
 
-Usage: ``python bench/planner.py [--quick] [--threads N] [--device cpu|cuda]``
+Usage: ``python bench/planner.py [--quick] [--threads N] [--device cpu|cuda]
+[--autocast bfloat16] [--skip-exhaustive]`` (``--autocast``: both planners' matmuls in bf16,
+side by side; on CPUs with AMX, e.g. Sapphire Rapids, a bf16 matmul is ~8x a float32 one).
 """
 
 from __future__ import annotations
@@ -215,8 +217,24 @@ def make_continuous(name: str, device):
     return dynamics, policy, twin_q, flops, obs_dim, act_dim
 
 
-def bench_continuous(name: str, device, repeats: dict, peak: float) -> list[str]:
-    """``repeats``: states -> timed repeats (only the first size is warmed up: same code)."""
+def autocast(fn: Callable[[], object], device: torch.device, dtype: torch.dtype | None):
+    """``fn`` run under ``torch.autocast(dtype)`` (matmuls in ``dtype``), or as is."""
+    if dtype is None:
+        return fn
+
+    def call():
+        with torch.autocast(device.type, dtype=dtype):
+            return fn()
+
+    return call
+
+
+def bench_continuous(
+    name: str, device, repeats: dict, peak: float, dtype: torch.dtype | None = None
+) -> list[str]:
+    """``repeats``: states -> timed repeats (only the first size is warmed up: same code).
+
+    ``dtype``: both planners under ``torch.autocast`` (same precision side by side)."""
     dynamics, policy, twin_q, flops, obs_dim, act_dim = make_continuous(name, device)
     boots = BootsPlanner(
         dynamics,
@@ -250,8 +268,8 @@ def bench_continuous(name: str, device, repeats: dict, peak: float) -> list[str]
         td = TensorDict({keys.OBSERVATION: obs}, [states], device=device)
         with torch.no_grad():
             t_boots, t_cem = timed_pair(
-                lambda td=td: boots(td.clone()),
-                lambda td=td: cem(td.clone()),
+                autocast(lambda td=td: boots(td.clone()), device, dtype),
+                autocast(lambda td=td: cem(td.clone()), device, dtype),
                 count,
                 device,
                 warmup=i == 0,
@@ -282,23 +300,32 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    parser.add_argument(
+        "--autocast",
+        choices=["bfloat16", "float16"],
+        default=None,
+        help="run both CEM planners under torch.autocast (matmuls in this dtype)",
+    )
+    parser.add_argument("--skip-exhaustive", action="store_true")
     args = parser.parse_args()
+    dtype = getattr(torch, args.autocast) if args.autocast else None
     if args.threads:
         torch.set_num_threads(args.threads)
     device = torch.device(args.device)
-    print(machine(), f"| device: {device}")
+    print(machine(), f"| device: {device} | autocast: {args.autocast or 'off'}")
     peak = matmul_rate(device)
     print(f"measured dense float32 matmul (2048^3): {peak / 1e9:.1f} GFLOP/s")
     repeats = 2 if args.quick else 5
-    for row in bench_exhaustive(device, repeats, args.quick):
-        print(row, flush=True)
+    if not args.skip_exhaustive:
+        for row in bench_exhaustive(device, repeats, args.quick):
+            print(row, flush=True)
     # The 64-state Humanoid call is ~1.5 TFLOP: one timed repeat keeps the run near 5 minutes.
     plan = {
         "HalfCheetah": {1: 2, 16: 1} if args.quick else {1: 5, 64: 2},
         "Humanoid": {1: 1, 16: 1} if args.quick else {1: 3, 64: 1},
     }
     for name in SIZES:
-        for row in bench_continuous(name, device, plan[name], peak):
+        for row in bench_continuous(name, device, plan[name], peak, dtype):
             print(row, flush=True)
     print(
         f"dense float32 matmul re-measured at the end: {matmul_rate(device) / 1e9:.1f} GFLOP/s "

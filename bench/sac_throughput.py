@@ -2,11 +2,15 @@
 
     python bench/sac_throughput.py                  # 256x256 nets, batch 256, HalfCheetah sizes
     python bench/sac_throughput.py --updates 100 --threads 1
+    python bench/sac_throughput.py --compile        # + torch.compile rows (plain and ours)
+    python bench/sac_throughput.py --device cuda --compile   # + CUDA graphs (reduce-overhead)
 
 Same run, alternating rounds. Rows: plain-PyTorch SAC update on a fixed batch; ours on the same
 fixed batch (``SACAgent.update``, i.e. the loss-module cost); ours with ``buffer.sample()``
-(the recipe's inner loop); ours with ``sac.deactivate_vmap=true sac.fused_adam=true``.
-Issue target: ours >= 1.0x plain (not met: 0.87-0.90x with both options, docs/sac.md).
+(the recipe's inner loop); ours with ``sac.deactivate_vmap=true sac.fused_adam=true``. With
+``--compile``: both updates under ``torch.compile`` (ours: ``sac.compile=true``), and on CUDA
+also with ``mode="reduce-overhead"`` (CUDA graphs). Issue target: ours >= 1.0x plain eager
+(docs/sac.md has what was measured).
 """
 
 from __future__ import annotations
@@ -40,12 +44,12 @@ def mlp(inp: int, out: int, hidden: int) -> nn.Sequential:
 class PlainSAC:
     """CleanRL-style SAC update (twin Q, auto alpha, tanh-Gaussian actor, soft targets)."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: int, lr: float = 3e-4):
-        self.actor = mlp(obs_dim, 2 * act_dim, hidden)
-        self.q = nn.ModuleList([mlp(obs_dim + act_dim, 1, hidden) for _ in range(2)])
+    def __init__(self, obs_dim: int, act_dim: int, hidden: int, lr: float = 3e-4, device="cpu"):
+        self.actor = mlp(obs_dim, 2 * act_dim, hidden).to(device)
+        self.q = nn.ModuleList([mlp(obs_dim + act_dim, 1, hidden) for _ in range(2)]).to(device)
         self.q_target = nn.ModuleList([mlp(obs_dim + act_dim, 1, hidden) for _ in range(2)])
-        self.q_target.load_state_dict(self.q.state_dict())
-        self.log_alpha = torch.zeros((), requires_grad=True)
+        self.q_target.to(device).load_state_dict(self.q.state_dict())
+        self.log_alpha = torch.zeros((), requires_grad=True, device=device)
         self.target_entropy = -float(act_dim)
         self.opt_q = torch.optim.Adam(self.q.parameters(), lr=lr)
         self.opt_actor = torch.optim.Adam(self.actor.parameters(), lr=lr)
@@ -87,11 +91,16 @@ class PlainSAC:
                 tp.lerp_(p, tau)
 
 
-def rate(fn, updates: int) -> float:
-    """Updates per second of ``fn`` called ``updates`` times."""
+def rate(fn, updates: int, device: torch.device | None = None) -> float:
+    """Updates per second of ``fn`` called ``updates`` times (synchronised on CUDA)."""
+    cuda = device is not None and device.type == "cuda"
+    if cuda:
+        torch.cuda.synchronize()
     tic = time.perf_counter()
     for _ in range(updates):
         fn()
+    if cuda:
+        torch.cuda.synchronize()
     return updates / (time.perf_counter() - tic)
 
 
@@ -103,22 +112,25 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=200, help="per round")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--compile", action="store_true", help="add the torch.compile rows")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
+    device = torch.device(args.device)
     print(describe_machine())
-    env = make_mujoco_env(args.env, sim_state=False)
+    env = make_mujoco_env(args.env, sim_state=False, device=device)
     cells = (args.hidden, args.hidden)
     sac_cfg = SACConfig(actor_cells=cells, qvalue_cells=cells, batch_size=args.batch)
     agent = make_sac(env, sac_cfg)
     fast = make_sac(env, dataclasses.replace(sac_cfg, deactivate_vmap=True, fused_adam=True))
     with torch.no_grad():
         data = env.rollout(2000, agent.actor, break_when_any_done=False).exclude("loc", "scale")
-    buffer = ReplayBuffer(storage=LazyTensorStorage(10_000), batch_size=args.batch)
+    buffer = ReplayBuffer(storage=LazyTensorStorage(10_000, device=device), batch_size=args.batch)
     buffer.extend(data)
     batch = buffer.sample()
     obs_dim, act_dim = batch["observation"].shape[-1], batch["action"].shape[-1]
-    plain = PlainSAC(obs_dim, act_dim, args.hidden)
+    plain = PlainSAC(obs_dim, act_dim, args.hidden, device=device)
     tensors = (
         batch["observation"],
         batch["action"],
@@ -133,21 +145,35 @@ def main() -> None:
         "ours: buffer.sample + update (recipe loop)": lambda: agent.update(buffer.sample()),
         "ours: buffer.sample only": lambda: buffer.sample(),
     }
-    for fn in cases.values():  # warm up
-        rate(fn, 5)
+    if args.compile:
+        compiled = make_sac(env, dataclasses.replace(sac_cfg, compile=True))
+        plain_compiled = torch.compile(plain.update)
+        cases["plain PyTorch, torch.compile (fixed batch)"] = lambda: plain_compiled(*tensors)
+        cases["ours: sac.compile=true (fixed batch)"] = lambda: compiled.update(batch)
+        if device.type == "cuda":  # CUDA graphs through inductor
+            plain_graphs = torch.compile(plain.update, mode="reduce-overhead")
+            ours_graphs = torch.compile(compiled.eager_update, mode="reduce-overhead")
+            cases["plain PyTorch, reduce-overhead (fixed batch)"] = lambda: plain_graphs(*tensors)
+            cases["ours: compile reduce-overhead (fixed batch)"] = lambda: ours_graphs(batch)
+    for name, fn in cases.items():  # warm up (and compile)
+        tic = time.perf_counter()
+        rate(fn, 5, device)
+        if "compile" in name or "reduce" in name:
+            print(f"  warm-up incl. compilation, {name}: {time.perf_counter() - tic:.1f} s")
     results: dict[str, list[float]] = {name: [] for name in cases}
     for _ in range(args.rounds):
         for name, fn in cases.items():
-            results[name].append(rate(fn, args.updates))
+            results[name].append(rate(fn, args.updates, device))
     plain_rate = statistics.median(results["plain PyTorch (fixed batch)"])
     print(
-        f"SAC update, {args.env} obs {obs_dim} act {act_dim}, {args.hidden}x{args.hidden}, "
-        f"batch {args.batch}, {args.rounds} rounds x {args.updates} updates (median):"
+        f"SAC update on {device}, {args.env} obs {obs_dim} act {act_dim}, "
+        f"{args.hidden}x{args.hidden}, batch {args.batch}, {args.rounds} rounds x {args.updates} "
+        "updates (median):"
     )
     for name, values in results.items():
         median = statistics.median(values)
         unit = "samples/s" if "only" in name else "updates/s"
-        print(f"  {name:50s} {median:9.1f} {unit}   {median / plain_rate:5.2f}x plain")
+        print(f"  {name:50s} {median:9.1f} {unit}   {median / plain_rate:5.2f}x plain eager")
     # where the time goes in ours: loss forward vs backward + optimiser steps
     losses = None
     tic = time.perf_counter()

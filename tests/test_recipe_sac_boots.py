@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -180,3 +181,53 @@ def test_sac_speed_options_give_the_same_kind_of_update():
     for key in ("loss_qvalue", "loss_actor"):
         assert math.isfinite(float(second[key]))
         torch.testing.assert_close(first[key], second[key], rtol=1e-4, atol=1e-5)
+
+
+def _three_updates(agent, data) -> list[dict[str, float]]:
+    torch.manual_seed(1)
+    rows = []
+    for _ in range(3):
+        losses = agent.update(data.clone())
+        rows.append({k: float(losses[k]) for k in ("loss_qvalue", "loss_actor", "loss_alpha")})
+    return rows
+
+
+def test_looped_critics_loss_equals_torchrl_pseudo_vmap():
+    """``LoopedCriticsSACLoss`` (the critics loop ``sac.compile`` traces) gives the values of
+    TorchRL's ``SACLoss(deactivate_vmap=True)`` over several updates, parameters included."""
+    from boots_trl.agents.sac import LoopedCriticsSACLoss
+
+    env = make_mujoco_env("HalfCheetah", sim_state=False)
+    small = {"actor_cells": (16,), "qvalue_cells": (16,), "batch_size": 8}
+    torch.manual_seed(0)
+    reference = make_sac(env, SACConfig(**small, deactivate_vmap=True))
+    torch.manual_seed(0)
+    looped = make_sac(env, SACConfig(**small, compile=True))
+    assert isinstance(looped.loss, LoopedCriticsSACLoss) and looped.compiled_update is not None
+    with torch.no_grad():
+        data = env.rollout(16, reference.actor)
+    assert _three_updates(reference, data) == _three_updates(
+        dataclasses.replace(looped, compiled_update=None), data
+    )
+    for a, b in zip(reference.loss.parameters(), looped.loss.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+@pytest.mark.slow
+def test_compiled_update_matches_eager(monkeypatch):
+    """``sac.compile=true``: the compiled update follows the eager one (float reordering only;
+    inductor draws its own random numbers unless ``fallback_random``)."""
+    import torch._inductor.config
+
+    monkeypatch.setattr(torch._inductor.config, "fallback_random", True)
+    env = make_mujoco_env("HalfCheetah", sim_state=False)
+    small = {"actor_cells": (16,), "qvalue_cells": (16,), "batch_size": 8}
+    torch.manual_seed(0)
+    eager = make_sac(env, SACConfig(**small, deactivate_vmap=True))
+    torch.manual_seed(0)
+    compiled = make_sac(env, SACConfig(**small, compile=True))
+    with torch.no_grad():
+        data = env.rollout(16, eager.actor)
+    for a, b in zip(_three_updates(eager, data), _three_updates(compiled, data), strict=True):
+        for key in a:
+            assert a[key] == pytest.approx(b[key], rel=1e-4, abs=1e-5)

@@ -7,6 +7,7 @@ the target critics and Adam optimisers for actor, critics and temperature.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -40,6 +41,11 @@ class SACConfig:
     # torch's fused Adam kernels (CPU and CUDA); with deactivate_vmap=true about 10% faster
     # updates on this CPU (bench/sac_throughput.py), off by default so runs stay as measured
     fused_adam: bool = False
+    # torch.compile the whole update (loss, backward, Adam, target update) as LeanRL does; the
+    # twin critics then run in a plain loop that dynamo traces without recompiling (TorchRL's
+    # pseudo-vmap edits the pytree registry on every call). Off: on this CPU it measured no
+    # faster than eager (docs/sac.md); meant for CUDA
+    compile: bool = False
     # observation entries the actor and critics do not see (e.g. absolute x: see
     # `boots_trl.envs.position_indices`); the planner still passes full observations
     ignored_observation_indices: tuple[int, ...] = ()
@@ -77,6 +83,34 @@ class SACConfig:
                 ) from None
 
 
+class LoopedCriticsSACLoss(SACLoss):
+    """TorchRL's ``SACLoss`` with the critics evaluated in a plain loop over their parameters.
+
+    Same values as ``SACLoss(deactivate_vmap=True)`` (tested); unlike TorchRL's pseudo-vmap it
+    does not pop and restore TensorDict's pytree nodes on every call, which makes
+    ``torch.compile`` recompile each update.
+    """
+
+    def _make_vmap(self) -> None:
+        self._vmap_qnetworkN0 = _critic_loop(self.qvalue_network, split_input=False)
+        if self._version == 1:
+            self._vmap_qnetwork00 = _critic_loop(self.qvalue_network, split_input=True)
+
+
+def _critic_loop(module: torch.nn.Module, split_input: bool):
+    """``(td, params [N]) -> [N, *td]``: ``module`` run once per parameter set, stacked."""
+
+    def call(tensordict: TensorDictBase, params: TensorDictBase) -> TensorDictBase:
+        outputs = []
+        for index in range(params.batch_size[0]):
+            inputs = tensordict[index] if split_input else tensordict
+            with params[index].to_module(module, preserve_module_state=False):
+                outputs.append(module(inputs.copy()))
+        return torch.stack(outputs)
+
+    return call
+
+
 @dataclass
 class SACAgent:
     """What :func:`make_sac` returns."""
@@ -86,9 +120,16 @@ class SACAgent:
     loss: SACLoss
     target_updater: SoftUpdate
     optimizers: dict[str, torch.optim.Optimizer]  # "actor", "qvalue", "alpha" (absent if fixed)
+    compiled_update: Callable | None = None  # torch.compile(eager_update) with sac.compile
 
     def update(self, batch: TensorDictBase) -> TensorDictBase:
         """One SAC update (critics, actor, alpha, then the soft target update)."""
+        if self.compiled_update is not None:
+            return self.compiled_update(batch)
+        return self.eager_update(batch)
+
+    def eager_update(self, batch: TensorDictBase) -> TensorDictBase:
+        """:meth:`update` without ``torch.compile``."""
         losses = self.loss(batch)
         total = losses["loss_qvalue"] + losses["loss_actor"]
         if "alpha" in self.optimizers:
@@ -132,13 +173,16 @@ def make_sac(
     actor.to(device)
     qvalue.to(device)
     loss = make_sac_loss(cfg, actor, qvalue, action_spec)
-    return SACAgent(
+    agent = SACAgent(
         actor,
         twin_critics(loss, qvalue),
         loss,
         SoftUpdate(loss, tau=cfg.tau),
         make_sac_optimizers(cfg, loss),
     )
+    if cfg.compile:
+        agent.compiled_update = torch.compile(agent.eager_update)
+    return agent
 
 
 def kept_features(obs_dim: int, ignored_indices: tuple[int, ...]) -> list[int]:
@@ -219,7 +263,8 @@ def make_sac_loss(
     target_entropy = (
         cfg.target_entropy if cfg.target_entropy == "auto" else float(cfg.target_entropy)
     )
-    loss = SACLoss(
+    loss_class = LoopedCriticsSACLoss if cfg.compile else SACLoss
+    loss = loss_class(
         actor,
         qvalue,
         num_qvalue_nets=2,
@@ -229,7 +274,7 @@ def make_sac_loss(
         target_entropy=target_entropy,
         action_spec=action_spec,
         delay_qvalue=True,
-        deactivate_vmap=cfg.deactivate_vmap,
+        deactivate_vmap=cfg.deactivate_vmap or cfg.compile,
     )
     loss.make_value_estimator(gamma=cfg.gamma)
     return loss
