@@ -189,3 +189,52 @@ def test_picked_members_equal_computing_every_member_and_gathering():
     torch.testing.assert_close(
         model.predict_normalized_delta(obs, action), every_mu[model.elites].mean(0)
     )
+
+
+def test_trajectory_prediction_takes_row_r_through_elite_r_mod_e():
+    model = _model(num_members=5, num_elites=3)
+    model.elites.copy_(torch.tensor([4, 0, 2]))
+    obs, action = torch.randn(2, 6, 3), torch.randn(2, 6, 2)
+    every_mu, _ = model.predict_members(obs, action)
+    model.set_prediction("trajectory")
+    got = model.predict_normalized_delta(obs, action)
+    for flat in range(12):
+        i, j = divmod(flat, 6)
+        torch.testing.assert_close(got[i, j], every_mu[model.elites[flat % 3], i, j])
+    # the view plans with "trajectory" and leaves the model's own setting alone
+    from boots_trl.models import EnsemblePredictionView
+
+    model.set_prediction("mean")
+    view = EnsemblePredictionView(model, "trajectory")
+    planned = view(obs, action)
+    assert model.prediction == "mean"  # restored after the call
+    assert not torch.allclose(planned, model(obs, action))  # the elites' mean differs
+    model.set_prediction("trajectory")
+    torch.testing.assert_close(view(obs, action), model(obs, action))
+    with pytest.raises(ValueError, match="prediction must be one of"):
+        EnsemblePredictionView(model, "median")
+
+
+def test_ensemble_planning_modes_build_the_planner_they_name():
+    from boots_trl.training.boots_eval import ensemble_planning
+
+    model = _model(num_members=5, num_elites=3)
+    assert ensemble_planning(model, "mean") == (model, {})
+    view, kwargs = ensemble_planning(model, "trajectory")
+    assert view.prediction == "trajectory" and kwargs == {}
+    view, kwargs = ensemble_planning(model, "lcb")
+    assert kwargs == {"model_members": 3, "member_reduction": "lcb"}
+    single = lambda obs, action: obs  # noqa: E731  (the oracle, a single model)
+    assert ensemble_planning(single, "min") == (single, {})
+
+
+def test_ensemble_planning_config_is_checked():
+    from conftest import load_recipe
+
+    sac = load_recipe("sac_boots")
+    with pytest.raises(ValueError, match="needs an ensemble model"):
+        sac.resolve_config(["eval.ensemble_planning=min"])
+    with pytest.raises(ValueError, match="eval.ensemble_planning must be one of"):
+        sac.resolve_config(["eval.ensemble_planning=median", "model.kind=ensemble"])
+    cfg = sac.resolve_config(["eval.ensemble_planning=lcb", "model.kind=ensemble"])
+    assert cfg.eval.ensemble_planning == "lcb"

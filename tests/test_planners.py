@@ -811,3 +811,81 @@ def test_planner_settings_are_frozen_and_validated():
         PlannerSettings.resolve(
             discrete=True, has_policy=False, horizon=1, gamma=0.9, max_episode_steps=0
         )
+
+
+# ------------------------------------------------------------- model members (ensembles)
+
+
+def test_reduce_member_returns_exact():
+    returns = torch.tensor([[[1.0], [3.0], [-2.0], [4.0]]])  # candidates (1, 3) and (-2, 4)
+    mean = functional.reduce_member_returns(returns, 2, "mean")
+    worst = functional.reduce_member_returns(returns, 2, "min")
+    lcb = functional.reduce_member_returns(returns, 2, "lcb", lcb_coef=0.5)
+    torch.testing.assert_close(mean, torch.tensor([[[2.0], [1.0]]]))
+    torch.testing.assert_close(worst, torch.tensor([[[1.0], [-2.0]]]))
+    torch.testing.assert_close(lcb, torch.tensor([[[1.5], [-0.5]]]))  # std 1 and 3
+    with pytest.raises(ValueError, match="member reduction"):
+        functional.reduce_member_returns(returns, 2, "max")
+
+
+class DisagreeingMembers:
+    """Two 'members' by row parity, as an ensemble with ``prediction="trajectory"`` and two
+    elites: even rows ``s' = s + a``, odd rows ``s' = s - a + 0.5`` (they disagree on a)."""
+
+    def __call__(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        rows = torch.arange(obs[..., 0].numel()).reshape(obs.shape[:-1]).unsqueeze(-1)
+        return torch.where(rows % 2 == 0, obs + action, obs - action + 0.5)
+
+
+@pytest.mark.parametrize("reduction", ["mean", "min", "lcb"])
+def test_member_reductions_pick_the_action_their_objective_prefers(reduction):
+    """Reward ``s'``, k = 1, Q = 0, a in [-1, 1]: the members' returns are ``s + a`` and
+    ``s - a + 0.5``. Their mean, ``s + 0.25``, does not depend on ``a``; their min and
+    their ``lcb`` (c = 1: ``s + 0.25 - |a - 0.25|``) are both largest at ``a = 0.25``, where
+    the members agree, with value ``s + 0.25``. CEM (2000 x 8) must land there."""
+    planner = BootsPlanner(
+        DisagreeingMembers(),
+        lambda s, a, s2: s2,
+        lambda s, a: torch.zeros(*s.shape[:-1], 1),
+        action_spec=Bounded(-1.0, 1.0, (1,)),
+        horizon=1,
+        gamma=1.0,
+        method="cem_action",
+        terminal_action="previous",
+        cem=CEMConfig(num_candidates=2000, num_iterations=8, num_elites=100),
+        model_members=2,
+        member_reduction=reduction,
+        seed=0,
+    )
+    out = planner(TensorDict({keys.OBSERVATION: torch.zeros(3, 1)}, [3]))
+    value = out[planner.planner_key, "value"]
+    if reduction == "mean":  # every action scores exactly s + 0.25
+        torch.testing.assert_close(value, torch.full((3, 1), 0.25))
+        return
+    torch.testing.assert_close(out[keys.ACTION], torch.full((3, 1), 0.25), atol=0.02, rtol=0)
+    torch.testing.assert_close(value, torch.full((3, 1), 0.25), atol=0.02, rtol=0)
+
+
+def test_one_member_equals_the_plain_planner():
+    """``model_members=E`` with identical members gives the plain planner's plan exactly."""
+    common = dict(
+        action_spec=Bounded(-1.0, 1.0, (1,)),
+        horizon=2,
+        method="cem_action",
+        cem=CEMConfig(num_candidates=64, num_iterations=3, num_elites=8),
+        seed=0,
+    )
+    dynamics = lambda s, a: 0.9 * s + a  # noqa: E731
+    reward = lambda s, a, s2: -s2.pow(2)  # noqa: E731
+    q = lambda s, a: -s.pow(2)  # noqa: E731
+    plain = BootsPlanner(dynamics, reward, q, **common)
+    members = BootsPlanner(dynamics, reward, q, model_members=3, member_reduction="min", **common)
+    obs = torch.randn(4, 1, generator=torch.Generator().manual_seed(1))
+    a = plain(TensorDict({keys.OBSERVATION: obs}, [4]))
+    b = members(TensorDict({keys.OBSERVATION: obs}, [4]))
+    torch.testing.assert_close(a[keys.ACTION], b[keys.ACTION])
+    torch.testing.assert_close(a[plain.planner_key, "value"], b[plain.planner_key, "value"])
+    with pytest.raises(ValueError, match="needs a continuous planner"):
+        BootsPlanner(dynamics, reward, q, action_spec=Categorical(2), model_members=2)
+    with pytest.raises(ValueError, match="member_reduction must be one of"):
+        BootsPlanner(dynamics, reward, q, member_reduction="max", **common)

@@ -46,6 +46,7 @@ from boots_trl.training.boots_eval import (
     oracle_next_observation,
     relative_gain,
 )
+from boots_trl.training.config import ENSEMBLE_PLANNING
 from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run_dir import write_atomic
 
@@ -71,6 +72,9 @@ class AblationConfig:
     num_elites: int = 0
     objective: str = ""  # "" = the run's eval.objective
     warm_start_std: str = ""  # "" = the run's eval.warm_start_std ("reset" or "carry")
+    # "" = the run's eval.ensemble_planning; with an ensemble model: "mean", "trajectory",
+    # "min" or "lcb" (how BOOTS uses its members, docs/planner.md)
+    ensemble_planning: str = ""
     out_dir: str = "outputs/boots_ablation"
     threads: int = 1
     device: str = ""  # "" = the device each run was trained on
@@ -99,6 +103,11 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     for key in ("episodes", "max_steps", "threads"):
         if getattr(cfg, key) < 1:
             raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
+    if cfg.ensemble_planning and cfg.ensemble_planning not in ENSEMBLE_PLANNING:
+        raise ConfigError(
+            f"ensemble_planning must be '' or one of {ENSEMBLE_PLANNING}, got "
+            f"{cfg.ensemble_planning!r}"
+        )
     if cfg.model_kind and cfg.model_kind not in MODEL_KINDS:
         raise ConfigError(f"model_kind must be '' or one of {MODEL_KINDS}, got {cfg.model_kind!r}")
     if cfg.model_kind and cfg.refit_steps < 1:
@@ -187,6 +196,7 @@ def evaluate_run(
         num_elites=cfg.num_elites or run.cfg.eval.num_elites,
         objective=cfg.objective or run.cfg.eval.objective,
         warm_start_std=cfg.warm_start_std or run.cfg.eval.warm_start_std,
+        ensemble_planning=cfg.ensemble_planning or run.cfg.eval.ensemble_planning,
     )
     env = make_mujoco_env(
         name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
@@ -195,6 +205,12 @@ def evaluate_run(
     base["frames"] = int(run.state["frames"])
     model, fit = planning_model(cfg, run)
     base["model_kind"] = cfg.model_kind or run.cfg.model.kind
+    base["ensemble_planning"] = eval_cfg.ensemble_planning
+    if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
+        raise ConfigError(
+            f"ensemble_planning={eval_cfg.ensemble_planning!r} needs an ensemble: the run's "
+            f"model is {base['model_kind']!r} (model_kind=ensemble fits one, with refit_steps)"
+        )
     fits.append({**base, "refit_steps": cfg.refit_steps, **fit})
     print(
         f"[{label}] {base['model_kind']} model after {cfg.refit_steps} refit steps: val MSE "

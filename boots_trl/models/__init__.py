@@ -15,6 +15,7 @@ from boots_trl.models.dynamics import (
 )
 from boots_trl.models.ensemble import (
     EnsembleLinear,
+    EnsemblePredictionView,
     GaussianEnsembleDynamics,
     fit_gaussian_ensemble,
 )
@@ -25,6 +26,7 @@ __all__ = [
     "DeltaMLPDynamics",
     "DynamicsConfig",
     "EnsembleLinear",
+    "EnsemblePredictionView",
     "FixupBlock",
     "GaussianEnsembleDynamics",
     "fit_gaussian_ensemble",

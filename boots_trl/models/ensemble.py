@@ -35,7 +35,7 @@ from torchrl.data import ReplayBuffer
 from boots_trl.models.base import NormalizedDeltaDynamics
 from boots_trl.models.data import holdout_split, replay_transitions
 
-PREDICTIONS = ("mean", "sample")
+PREDICTIONS = ("mean", "sample", "trajectory")
 MBPO_WEIGHT_DECAYS = (2.5e-5, 5e-5, 7.5e-5, 7.5e-5, 1e-4)
 
 
@@ -168,7 +168,14 @@ class GaussianEnsembleDynamics(NormalizedDeltaDynamics):
         )
 
     def predict_normalized_delta(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """The elites' mean ``mu`` (``"mean"``) or a random elite's Gaussian draw (``"sample"``)."""
+        """The elites' mean ``mu`` (``"mean"``), a random elite's Gaussian draw (``"sample"``),
+        or (``"trajectory"``) row ``r`` of the call's flattened batch by elite ``r mod E``'s
+        ``mu``: a planner whose candidate layout is the same at every depth keeps each
+        candidate with one member (PETS's trajectory sampling, TS-inf, without the noise)."""
+        if self.prediction == "trajectory":
+            rows = torch.arange(obs[..., 0].numel(), device=obs.device)
+            pick = (rows % self.num_elites).reshape(obs.shape[:-1])
+            return self.predict_picked(obs, action, pick)[0]
         if self.prediction == "mean":
             x = self.network_input(obs, action)
             rows = x.reshape(1, -1, x.shape[-1]).expand(self.num_elites, -1, -1)
@@ -302,3 +309,22 @@ def fit_gaussian_ensemble(
         "steps": steps,
         "epochs": epochs,
     }
+
+
+class EnsemblePredictionView(torch.nn.Module):
+    """``(obs, action) -> next obs`` of ``model`` predicting with ``prediction``, whatever the
+    model's own setting (which training and imagination use) is; for planners."""
+
+    def __init__(self, model: GaussianEnsembleDynamics, prediction: str) -> None:
+        super().__init__()
+        if prediction not in PREDICTIONS:
+            raise ValueError(f"prediction must be one of {PREDICTIONS}, got {prediction!r}")
+        self.model, self.prediction = model, prediction
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        saved = self.model.prediction
+        self.model.prediction = self.prediction
+        try:
+            return self.model.next_observation(obs, action)
+        finally:
+            self.model.prediction = saved

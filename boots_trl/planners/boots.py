@@ -39,6 +39,7 @@ from boots_trl.planners.functional import (
     exhaustive_search,
     objective_weights,
     reduce_ensemble,
+    reduce_member_returns,
     shift_warm_start,
     shooting_returns,
 )
@@ -158,6 +159,14 @@ class BootsPlanner(TensorDictModuleBase):
             (candidates with non-finite returns never win; all-bad roots raise).
         max_episode_steps: if set, imagined steps at time ``>= max_episode_steps`` count
             nothing (time-limit masking; reads ``step_count``).
+        model_members: continuous planners only: roll every candidate out ``E`` times, the
+            copies of candidate ``n`` at rows ``n E .. n E + E - 1`` of each model call, and
+            reduce its ``E`` returns by ``member_reduction``. Meant for an ensemble that
+            predicts row ``r`` with member ``r mod E`` (``GaussianEnsembleDynamics`` with
+            ``prediction="trajectory"`` and ``E`` elites): member-wise returns per candidate.
+        member_reduction: ``"mean"`` (expected return over members), ``"min"`` (worst
+            member) or ``"lcb"`` (``mean - member_lcb_coef * std``), see
+            :func:`~boots_trl.planners.functional.reduce_member_returns`.
         transition: ``(obs, action) -> (next_obs, reward [..., 1], done [..., 1])`` in one
             call (e.g. a :class:`~boots_trl.planners.ModelEnvTransition`), replacing
             ``dynamics``, ``reward`` and ``done`` (pass ``None`` for them).
@@ -189,6 +198,9 @@ class BootsPlanner(TensorDictModuleBase):
         ensemble_reduction: str = "min",
         nonfinite: str = "raise",
         max_episode_steps: int | None = None,
+        model_members: int = 1,
+        member_reduction: str = "mean",
+        member_lcb_coef: float = 1.0,
         observation_key: str = keys.OBSERVATION,
         action_key: str = keys.ACTION,
         next_observation_key: object = (keys.NEXT, keys.OBSERVATION),
@@ -216,6 +228,9 @@ class BootsPlanner(TensorDictModuleBase):
             ensemble_reduction=ensemble_reduction,
             nonfinite=nonfinite,
             max_episode_steps=max_episode_steps,
+            model_members=model_members,
+            member_reduction=member_reduction,
+            member_lcb_coef=member_lcb_coef,
         )
         self._apply_settings(settings)
         self._set_action_spec(action_spec)
@@ -586,12 +601,13 @@ class BootsPlanner(TensorDictModuleBase):
         width = self.horizon + (1 if self.terminal_action == "optimise" else 0)
         mean, std = self._warm_start(td, num_roots, width, obs)
         iterations = 1 if self.method == "random_shooting" else cem.num_iterations
-        roots = obs.unsqueeze(1).expand(num_roots, cem.num_candidates, obs.shape[-1])
+        members = self.model_members
+        roots = obs.unsqueeze(1).expand(num_roots, cem.num_candidates * members, obs.shape[-1])
         for _ in range(iterations):
             samples = self._sample(mean, std, cem.num_candidates)
             returns, first = shooting_returns(
                 roots,
-                samples,
+                samples.repeat_interleave(members, 1) if members > 1 else samples,
                 act_fn,
                 self._step,
                 self._q,
@@ -600,6 +616,11 @@ class BootsPlanner(TensorDictModuleBase):
                 self.terminal_weight,
                 self.terminal_action,
             )
+            if members > 1:  # candidate n's member rollouts are rows n E .. n E + E - 1
+                returns = reduce_member_returns(
+                    returns, members, self.member_reduction, self.member_lcb_coef
+                )
+                first = first[:, ::members]
             scores = self._mask(returns.squeeze(-1))
             if self.method != "random_shooting":
                 mean, std = cem_update(mean, std, samples, scores, cem.num_elites, cem.smoothing)

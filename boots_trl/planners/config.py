@@ -19,6 +19,7 @@ DISCRETE_TERMINAL_ACTIONS = ("max", "previous")
 NONFINITE = ("raise", "mask")
 WARM_START_STD = ("reset", "carry")
 EXECUTE = ("best", "mean")
+MEMBER_REDUCTIONS = ("mean", "min", "lcb")
 IS_INIT = "is_init"
 PLANNER = "boots"
 
@@ -92,6 +93,9 @@ class PlannerSettings:
     nonfinite: str = "raise"
     max_episode_steps: int | None = None
     cem: CEMConfig = field(default_factory=CEMConfig)
+    model_members: int = 1  # > 1: every candidate through this many model members (CEM)
+    member_reduction: str = "mean"  # over members: "mean", "min", "lcb" (mean - c * std)
+    member_lcb_coef: float = 1.0  # c of "lcb"
 
     @classmethod
     def resolve(
@@ -161,6 +165,13 @@ class PlannerSettings:
             raise ValueError(
                 f"max_episode_steps must be >= 1 or None, got {self.max_episode_steps}"
             )
+        _check_choice("member_reduction", self.member_reduction, MEMBER_REDUCTIONS)
+        if self.model_members < 1:
+            raise ValueError(f"model_members must be >= 1, got {self.model_members}")
+        if self.model_members > 1 and self.discrete:
+            raise ValueError("model_members > 1 (member-wise returns) needs a continuous planner")
+        if self.member_lcb_coef < 0:
+            raise ValueError(f"member_lcb_coef must be >= 0, got {self.member_lcb_coef}")
         objective_weights(self.horizon, self.gamma, self.objective)  # raises on a bad pair
         self.cem.validate()
 

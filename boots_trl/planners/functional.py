@@ -84,6 +84,27 @@ def reduce_ensemble(values: torch.Tensor, dim: int = 0, reduction: str = "min") 
     raise ValueError(f"ensemble reduction must be one of {REDUCTIONS}, got {reduction!r}")
 
 
+def reduce_member_returns(
+    returns: torch.Tensor, num_members: int, reduction: str = "mean", lcb_coef: float = 1.0
+) -> torch.Tensor:
+    """Candidate returns over model members (PETS-style uncertainty; not in the paper).
+
+    ``returns: [M, N * E, 1]`` with candidate ``n``'s ``E`` member rollouts at rows
+    ``n E .. n E + E - 1``. ``"mean"``: the expected return over members; ``"min"``: the
+    worst member; ``"lcb"``: ``mean - c * std`` (population std). Returns ``[M, N, 1]``.
+    """
+    per_member = returns.reshape(returns.shape[0], -1, num_members)  # [M, N, E]
+    if reduction == "mean":
+        value = per_member.mean(-1)
+    elif reduction == "min":
+        value = per_member.amin(-1)
+    elif reduction == "lcb":
+        value = per_member.mean(-1) - lcb_coef * per_member.std(-1, correction=0)
+    else:
+        raise ValueError(f"member reduction must be 'mean', 'min' or 'lcb', got {reduction!r}")
+    return value.unsqueeze(-1)
+
+
 def action_sequences(num_actions: int, k: int, device: torch.device | None = None) -> torch.Tensor:
     """All ``A^k`` discrete action sequences, ``a_0`` most significant: ``[A^k, k]`` int64."""
     if k == 0:

@@ -64,10 +64,14 @@ def make_boots_planner(
     gamma: float,
     seed: int,
 ) -> BootsPlanner:
-    """BOOTS over a SAC agent: CEM over the policy's noise, ``min(Q1, Q2)`` (`equ:boots-q`)."""
+    """BOOTS over a SAC agent: CEM over the policy's noise, ``min(Q1, Q2)`` (`equ:boots-q`).
+
+    With an ensemble model, ``eval_cfg.ensemble_planning`` picks how its members enter
+    (:func:`ensemble_planning`)."""
     from boots_trl.envs import reward_fn, termination_fn
 
     done = termination_fn(env_name)
+    dynamics, members = ensemble_planning(dynamics, eval_cfg.ensemble_planning)
     return BootsPlanner.from_env(
         env,
         dynamics,
@@ -81,7 +85,27 @@ def make_boots_planner(
         objective=eval_cfg.objective,
         cem=eval_cfg.cem(),
         seed=seed,
+        **members,
     )
+
+
+def ensemble_planning(dynamics: Callable, mode: str) -> tuple[Callable, dict]:
+    """``(planner dynamics, planner member kwargs)`` for ``eval.ensemble_planning``.
+
+    ``"mean"``: the model as it predicts (an ensemble: its elites' mean); ``"trajectory"``:
+    each candidate through one elite (row-wise elites, PETS's TS-inf); ``"min"`` / ``"lcb"``:
+    each candidate through every elite, scored by the worst / ``mean - std`` return. Other
+    dynamics (a single model, the oracle) have one member and are planned with as they are
+    (the config check refuses a non-"mean" mode without ``model.kind=ensemble``).
+    """
+    from boots_trl.models import EnsemblePredictionView, GaussianEnsembleDynamics
+
+    if mode == "mean" or not isinstance(dynamics, GaussianEnsembleDynamics):
+        return dynamics, {}
+    view = EnsemblePredictionView(dynamics, "trajectory")
+    if mode == "trajectory":
+        return view, {}
+    return view, {"model_members": dynamics.num_elites, "member_reduction": mode}
 
 
 def oracle_next_observation(oracle: Callable) -> Callable:

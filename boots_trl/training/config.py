@@ -41,6 +41,10 @@ class EvalConfig:
     # CEM's std across real steps: "reset" (default) or "carry" (the authors', which results
     # in docs/results.md before issue 15 were measured with)
     warm_start_std: str = "reset"
+    # with an ensemble model (model.kind=ensemble): how BOOTS uses its members: "mean" of the
+    # elites' predictions; "trajectory": each candidate through one elite (PETS's TS-inf);
+    # "min" / "lcb": each candidate through every elite, the worst / mean - std return
+    ensemble_planning: str = "mean"
 
     def cem(self) -> CEMConfig:
         """The planner's optimiser settings."""
@@ -117,6 +121,9 @@ class MbpoBootsConfig(SacBootsConfig):
     run_dir: str = "outputs/mbpo_boots"
 
 
+ENSEMBLE_PLANNING = ("mean", "trajectory", "min", "lcb")
+
+
 def _at_least(cfg: object, minimum: int, *names: str, prefix: str = "") -> None:
     for name in names:
         value = getattr(cfg, name)
@@ -130,6 +137,11 @@ def validate_eval(cfg: EvalConfig) -> None:
     _at_least(cfg, 0, "episodes", "boots_episodes", "horizon", prefix="eval.")
     if cfg.objective not in OBJECTIVES:
         raise ConfigError(f"eval.objective must be one of {OBJECTIVES}, got {cfg.objective!r}")
+    if cfg.ensemble_planning not in ENSEMBLE_PLANNING:
+        raise ConfigError(
+            f"eval.ensemble_planning must be one of {ENSEMBLE_PLANNING}, got "
+            f"{cfg.ensemble_planning!r}"
+        )
     try:
         cfg.cem().validate()
     except ValueError as error:
@@ -158,6 +170,11 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError(f"device={cfg.device!r} but torch.cuda.is_available() is False")
     validate_eval(cfg.eval)
+    if cfg.eval.ensemble_planning != "mean" and cfg.model.kind != "ensemble":
+        raise ConfigError(
+            f"eval.ensemble_planning={cfg.eval.ensemble_planning!r} needs an ensemble model "
+            f"(model.kind=ensemble), got model.kind={cfg.model.kind!r}"
+        )
     for section, check in (("sac", cfg.sac.validate), ("model", cfg.model.validate)):
         try:
             check()
