@@ -1,12 +1,13 @@
 """Reproduce `fig:random-MDP`: DQN, model-based planning and BOOTS-DQN on the listed MDP.
 
 DQN of several widths (TorchRL ``DQNLoss`` + ``QValueActor``), BOOTS-DQN (the width-64 DQN
-acting with ``BootsPlanner``: k-step exhaustive lookahead through a model learned from its
-replay data, Q at the leaves), model-based planning over the whole horizon, and the MBPO /
+acting with ``BootsPlanner``: k-step exhaustive lookahead through a model learned from every
+sample of its run, Q at the leaves), model-based planning over the whole horizon, and the MBPO /
 SLBO baselines, all against the exact optimum of ``solve``. The experiment lives in
 ``boots_trl.experiments.toy``; budgets are ``recipes/configs/toy_boots/budget/*.yaml``.
 
     python recipes/toy_boots.py                        # default budget, 3 seeds (~10 min)
+    python recipes/toy_boots.py budget=long            # one update per env step, 5 seeds (~30 min)
     python recipes/toy_boots.py budget=paper           # the paper's scale (days on a CPU)
     python recipes/toy_boots.py budget=tiny seeds=[0] output_dir=/tmp/toy
 """

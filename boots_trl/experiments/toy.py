@@ -6,7 +6,8 @@ Agents (`app:implement_toy`), all on ``paper_semi_rand_mdp()`` (H = 10, r = s):
   target every 50 updates, batch 128, eps = 0.01 + 0.89 exp(-t / 200) per episode);
 - BOOTS-DQN (`alg:boots`): the width-``boots_width`` DQN, acting at test time with
   ``BootsPlanner`` (k-step exhaustive lookahead through a dynamics model learned from the
-  DQN's replay data, known reward r(s, a) = s, Q bootstrap at the leaves);
+  DQN run's samples (all of them, `alg:boots`), known reward r(s, a) = s, Q bootstrap at
+  the leaves; ``diagnose`` also plans with the true dynamics and with the exact Q*_t);
 - model-based planning: its own data, the same model class, exhaustive planning over the
   whole remaining horizon with Q = 0 (the paper's exponential-time planner).
 
