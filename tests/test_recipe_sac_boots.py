@@ -183,6 +183,19 @@ def test_sac_speed_options_give_the_same_kind_of_update():
         torch.testing.assert_close(first[key], second[key], rtol=1e-4, atol=1e-5)
 
 
+def _twin_agents(**second):
+    """Two small SAC agents from the same seed: ``deactivate_vmap=True`` and ``second``; data."""
+    env = make_mujoco_env("HalfCheetah", sim_state=False)
+    small = {"actor_cells": (16,), "qvalue_cells": (16,), "batch_size": 8}
+    torch.manual_seed(0)
+    first = make_sac(env, SACConfig(**small, deactivate_vmap=True))
+    torch.manual_seed(0)
+    other = make_sac(env, SACConfig(**small, **second))
+    with torch.no_grad():
+        data = env.rollout(16, first.actor)
+    return first, other, data
+
+
 def _three_updates(agent, data) -> list[dict[str, float]]:
     torch.manual_seed(1)
     rows = []
@@ -197,15 +210,8 @@ def test_looped_critics_loss_equals_torchrl_pseudo_vmap():
     TorchRL's ``SACLoss(deactivate_vmap=True)`` over several updates, parameters included."""
     from boots_trl.agents.sac import LoopedCriticsSACLoss
 
-    env = make_mujoco_env("HalfCheetah", sim_state=False)
-    small = {"actor_cells": (16,), "qvalue_cells": (16,), "batch_size": 8}
-    torch.manual_seed(0)
-    reference = make_sac(env, SACConfig(**small, deactivate_vmap=True))
-    torch.manual_seed(0)
-    looped = make_sac(env, SACConfig(**small, compile=True))
+    reference, looped, data = _twin_agents(compile=True)
     assert isinstance(looped.loss, LoopedCriticsSACLoss) and looped.compiled_update is not None
-    with torch.no_grad():
-        data = env.rollout(16, reference.actor)
     assert _three_updates(reference, data) == _three_updates(
         dataclasses.replace(looped, compiled_update=None), data
     )
@@ -220,14 +226,7 @@ def test_compiled_update_matches_eager(monkeypatch):
     import torch._inductor.config
 
     monkeypatch.setattr(torch._inductor.config, "fallback_random", True)
-    env = make_mujoco_env("HalfCheetah", sim_state=False)
-    small = {"actor_cells": (16,), "qvalue_cells": (16,), "batch_size": 8}
-    torch.manual_seed(0)
-    eager = make_sac(env, SACConfig(**small, deactivate_vmap=True))
-    torch.manual_seed(0)
-    compiled = make_sac(env, SACConfig(**small, compile=True))
-    with torch.no_grad():
-        data = env.rollout(16, eager.actor)
+    eager, compiled, data = _twin_agents(compile=True)
     for a, b in zip(_three_updates(eager, data), _three_updates(compiled, data), strict=True):
         for key in a:
             assert a[key] == pytest.approx(b[key], rel=1e-4, abs=1e-5)

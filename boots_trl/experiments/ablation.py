@@ -310,15 +310,18 @@ def summarise(rows: list[dict]) -> list[dict]:
     return out
 
 
-def markdown_table(summary: list[dict]) -> str:
-    """The summary as a markdown table."""
+def markdown_table(summary: list[dict], group_columns: tuple[str, ...] = ()) -> str:
+    """The summary as a markdown table (``group_columns`` first, e.g. the sweep's ``env``)."""
+    head = "".join(f"| {c} " for c in group_columns)
     lines = [
-        "| variant | k | runs | return (mean +- std) | relative gain over policy (mean +- std) |",
-        "| --- | --- | --- | --- | --- |",
+        f"{head}| variant | k | runs | return (mean +- std) | relative gain over policy "
+        "(mean +- std) |",
+        "| --- " * (len(group_columns) + 5) + "|",
     ]
     for s in summary:
+        groups = "".join(f"| {s[c]} " for c in group_columns)
         lines.append(
-            f"| {s['variant']} | {s['k']} | {s['runs']} | {s['return_mean']:.0f} +- "
+            f"{groups}| {s['variant']} | {s['k']} | {s['runs']} | {s['return_mean']:.0f} +- "
             f"{s['return_std']:.0f} | {s['gain_mean']:+.3f} +- {s['gain_std']:.3f} |"
         )
     return "\n".join(lines) + "\n"

@@ -228,18 +228,10 @@ def merge_ablations(cfg: SweepConfig, ablation_specs: list[dict]) -> list[dict]:
 
 
 def markdown_table(table: list[dict]) -> str:
-    """env x (policy, BOOTS model / oracle per k): return and relative gain, mean +- std."""
-    lines = [
-        "| env | variant | k | runs | return (mean +- std) | relative gain (mean +- std) |",
-        "|---|---|---|---|---|---|",
-    ]
-    for r in table:
-        lines.append(
-            f"| {r['env']} | {r['variant']} | {r['k']} | {r['runs']} | "
-            f"{r['return_mean']:.1f} +- {r['return_std']:.1f} | "
-            f"{100 * r['gain_mean']:+.1f}% +- {100 * r['gain_std']:.1f}% |"
-        )
-    return "\n".join(lines) + "\n"
+    """env x (policy, BOOTS model / oracle per k): the ablation's table with an env column."""
+    from boots_trl.experiments.ablation import markdown_table as ablation_table
+
+    return ablation_table(table, group_columns=("env",))
 
 
 def plot(table: list[dict], path: Path):

@@ -217,7 +217,7 @@ def run_dqn(cfg, mdp, solution, width, seed, logger, bar) -> dict:
     )
     model = ToyDynamicsModel(mdp.num_actions, horizon=mdp.horizon)
     model_optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
-    qstar = optimal_q_module(solution)
+    qstar = optimal_q_module(solution) if with_boots and cfg.diagnose else None
     points = eval_points(cfg.num_trajectories // cfg.num_envs, cfg.num_evals)
     name = f"dqn{width}"
     history: list[dict] = []
