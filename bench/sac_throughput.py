@@ -152,9 +152,11 @@ def main() -> None:
         cases["ours: sac.compile=true (fixed batch)"] = lambda: compiled.update(batch)
         if device.type == "cuda":  # CUDA graphs through inductor
             plain_graphs = torch.compile(plain.update, mode="reduce-overhead")
-            ours_graphs = torch.compile(compiled.eager_update, mode="reduce-overhead")
+            ours_graphs = make_sac(
+                env, dataclasses.replace(sac_cfg, compile=True, compile_mode="reduce-overhead")
+            ).update
             cases["plain PyTorch, reduce-overhead (fixed batch)"] = lambda: plain_graphs(*tensors)
-            cases["ours: compile reduce-overhead (fixed batch)"] = lambda: ours_graphs(batch)
+            cases["ours: sac.compile_mode=reduce-overhead"] = lambda: ours_graphs(batch)
     for name, fn in cases.items():  # warm up (and compile)
         tic = time.perf_counter()
         rate(fn, 5, device)

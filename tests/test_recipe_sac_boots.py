@@ -211,9 +211,9 @@ def test_looped_critics_loss_equals_torchrl_pseudo_vmap():
     from boots_trl.agents.sac import LoopedCriticsSACLoss
 
     reference, looped, data = _twin_agents(compile=True)
-    assert isinstance(looped.loss, LoopedCriticsSACLoss) and looped.compiled_update is not None
+    assert isinstance(looped.loss, LoopedCriticsSACLoss) and looped.compiled_loss is not None
     assert _three_updates(reference, data) == _three_updates(
-        dataclasses.replace(looped, compiled_update=None), data
+        dataclasses.replace(looped, compiled_loss=None), data
     )
     for a, b in zip(reference.loss.parameters(), looped.loss.parameters(), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
@@ -230,3 +230,9 @@ def test_compiled_update_matches_eager(monkeypatch):
     for a, b in zip(_three_updates(eager, data), _three_updates(compiled, data), strict=True):
         for key in a:
             assert a[key] == pytest.approx(b[key], rel=1e-4, abs=1e-5)
+
+
+def test_compile_mode_is_checked():
+    """A misspelt ``sac.compile_mode`` is refused by name before anything compiles."""
+    with pytest.raises(ValueError, match="compile_mode"):
+        SACConfig(compile=True, compile_mode="fast").validate()

@@ -21,6 +21,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 from boots_trl import keys
 
 LOSS_FUNCTIONS = ("l2", "smooth_l1", "l1")
+COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
 
 
 @dataclass(frozen=True)
@@ -41,11 +42,13 @@ class SACConfig:
     # torch's fused Adam kernels (CPU and CUDA); with deactivate_vmap=true about 10% faster
     # updates on this CPU (bench/sac_throughput.py), off by default so runs stay as measured
     fused_adam: bool = False
-    # torch.compile the whole update (loss, backward, Adam, target update) as LeanRL does; the
-    # twin critics then run in a plain loop that dynamo traces without recompiling (TorchRL's
-    # pseudo-vmap edits the pytree registry on every call). Off: on this CPU it measured no
-    # faster than eager (docs/sac.md); meant for CUDA
+    # torch.compile the SAC loss (forward and, through AOTAutograd, its backward) as one graph
+    # (fullgraph=True); Adam and the target update stay eager (fused). The twin critics then run
+    # in a plain loop that dynamo traces without recompiling (TorchRL's pseudo-vmap edits the
+    # pytree registry on every call). Off: on this CPU it measured no faster than eager
+    # (docs/sac.md); meant for CUDA
     compile: bool = False
+    compile_mode: str = "default"  # torch.compile mode: "reduce-overhead" = CUDA graphs
     # observation entries the actor and critics do not see (e.g. absolute x: see
     # `boots_trl.envs.position_indices`); the planner still passes full observations
     ignored_observation_indices: tuple[int, ...] = ()
@@ -55,6 +58,10 @@ class SACConfig:
         if self.loss_function not in LOSS_FUNCTIONS:
             raise ValueError(
                 f"loss_function must be one of {LOSS_FUNCTIONS}, got {self.loss_function!r}"
+            )
+        if self.compile_mode not in COMPILE_MODES:
+            raise ValueError(
+                f"compile_mode must be one of {COMPILE_MODES}, got {self.compile_mode!r}"
             )
         for name in ("lr", "batch_size", "alpha_init"):
             if getattr(self, name) <= 0:
@@ -120,17 +127,12 @@ class SACAgent:
     loss: SACLoss
     target_updater: SoftUpdate
     optimizers: dict[str, torch.optim.Optimizer]  # "actor", "qvalue", "alpha" (absent if fixed)
-    compiled_update: Callable | None = None  # torch.compile(eager_update) with sac.compile
+    compiled_loss: Callable | None = None  # torch.compile(loss, fullgraph=True): sac.compile
 
     def update(self, batch: TensorDictBase) -> TensorDictBase:
         """One SAC update (critics, actor, alpha, then the soft target update)."""
-        if self.compiled_update is not None:
-            return self.compiled_update(batch)
-        return self.eager_update(batch)
-
-    def eager_update(self, batch: TensorDictBase) -> TensorDictBase:
-        """:meth:`update` without ``torch.compile``."""
-        losses = self.loss(batch)
+        loss = self.loss if self.compiled_loss is None else self.compiled_loss
+        losses = loss(batch)
         total = losses["loss_qvalue"] + losses["loss_actor"]
         if "alpha" in self.optimizers:
             total = total + losses["loss_alpha"]
@@ -181,7 +183,7 @@ def make_sac(
         make_sac_optimizers(cfg, loss),
     )
     if cfg.compile:
-        agent.compiled_update = torch.compile(agent.eager_update)
+        agent.compiled_loss = torch.compile(loss, fullgraph=True, mode=cfg.compile_mode)
     return agent
 
 
