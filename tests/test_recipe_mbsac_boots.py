@@ -93,6 +93,13 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     assert policy["runs"] == 1  # the same run evaluated twice counts once
     with pytest.raises(ValueError, match="config.json"):
         run_ablation([f"runs={tmp_path}"])
+    # BOOTS along training: the checkpoint written at 100 env steps, not the newest (200)
+    early_args = [f"runs=[{run}]", "horizons=[1]", "dynamics=[model]", "max_steps=10"]
+    early = run_ablation([*early_args, f"out_dir={out}4", "checkpoint_frames=100"])
+    assert {(r["run"], r["frames"]) for r in early["rows"]} == {("sac@100", 100)}
+    assert rows[0]["frames"] == 200
+    with pytest.raises(ValueError, match=r"checkpoint_frames=150: .* \[100, 200\]"):
+        run_ablation([*args, "checkpoint_frames=150"])
 
 
 def test_paper_scale_script_commands_resolve():

@@ -63,6 +63,9 @@ class AblationConfig:
     episodes: int = 1  # per variant, from the same start states
     max_steps: int = 1000  # episode cap
     seed: int = 0  # eval env and planner seed
+    # 0 = each run's newest intact checkpoint; N = its checkpoint at N env steps (BOOTS along
+    # training: one ablation per checkpoint, rows labelled <run>@<N>)
+    checkpoint_frames: int = 0
     refit_steps: int = 0  # extra model fitting on the run's buffer first (0: the saved model)
     # "" = plan with the run's own model; "mlp" / "fixup" / "ensemble" = a fresh model of that
     # kind (the run's other model settings), fit refit_steps steps on the run's replay buffer
@@ -95,6 +98,16 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     missing = [r for r in cfg.runs if not (Path(r) / "config.json").is_file()]
     if missing:
         raise ConfigError(f"runs without config.json (not a training run dir?): {missing}")
+    if cfg.checkpoint_frames > 0:
+        from boots_trl.training.checkpoints import checkpoint_step, list_checkpoints
+
+        for run in cfg.runs:
+            steps = [checkpoint_step(p) for p in list_checkpoints(Path(run) / "checkpoints")]
+            if cfg.checkpoint_frames not in steps:
+                raise ConfigError(
+                    f"checkpoint_frames={cfg.checkpoint_frames}: {run} has checkpoints at "
+                    f"{sorted(steps) or 'none'}"
+                )
     if not cfg.horizons or min(cfg.horizons) < 1:
         raise ConfigError(f"horizons must be >= 1, got {cfg.horizons}")
     bad = [d for d in cfg.dynamics if d not in DYNAMICS]
@@ -112,7 +125,8 @@ def validate(cfg: AblationConfig) -> AblationConfig:
         raise ConfigError(f"model_kind must be '' or one of {MODEL_KINDS}, got {cfg.model_kind!r}")
     if cfg.model_kind and cfg.refit_steps < 1:
         raise ConfigError("model_kind= fits a fresh model: give refit_steps >= 1")
-    for key in ("refit_steps", "num_candidates", "num_iterations", "num_elites", "seed"):
+    keys = ("refit_steps", "num_candidates", "num_iterations", "num_elites", "seed")
+    for key in (*keys, "checkpoint_frames"):
         if getattr(cfg, key) < 0:
             raise ConfigError(f"{key} must be >= 0, got {getattr(cfg, key)}")
     return cfg
@@ -184,8 +198,10 @@ def evaluate_run(
     """Policy, model errors, then BOOTS for every (dynamics, k) of one run (appends rows)."""
     from boots_trl.envs import OracleDynamics, make_mujoco_env
 
-    run = load_run(run_dir, cfg.device or None)
+    run = load_run(run_dir, cfg.device or None, cfg.checkpoint_frames or None)
     label = Path(run_dir).name
+    if cfg.checkpoint_frames:
+        label = f"{label}@{cfg.checkpoint_frames}"
     name = run.env_name
     logger = TensorboardLogger(exp_name=run_identity(run), log_dir=str(Path(cfg.out_dir) / "tb"))
     eval_cfg = dataclasses.replace(

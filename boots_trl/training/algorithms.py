@@ -223,19 +223,23 @@ def read_config(run_dir: str | Path) -> tuple[str, object]:
     return recipe, config_from_dict(config_class, data)
 
 
-def load_run(run_dir: str | Path, device: str | None = None):
+def load_run(run_dir: str | Path, device: str | None = None, frames: int | None = None):
     """Rebuild a finished or interrupted run from ``run_dir`` (config.json + newest checkpoint).
 
-    ``device`` (optional) loads it onto another device than it was trained on. Returns the
-    :class:`~boots_trl.training.online.OnlineRun` with ``run.recipe`` set.
+    ``device`` (optional) loads it onto another device than it was trained on; ``frames``
+    (optional) loads the checkpoint written at that env-step count instead of the newest.
+    Returns the :class:`~boots_trl.training.online.OnlineRun` with ``run.recipe`` set.
     """
-    from boots_trl.training.checkpoints import newest_intact_checkpoint
+    from boots_trl.training.checkpoints import checkpoint_at, newest_intact_checkpoint
 
     recipe, cfg = read_config(run_dir)
     cfg = dataclasses.replace(cfg, run_dir=str(run_dir), resume=True)
     if device is not None:
         cfg = dataclasses.replace(cfg, device=device)
-    checkpoint = newest_intact_checkpoint(Path(run_dir) / "checkpoints")
+    if frames is not None:
+        checkpoint = checkpoint_at(Path(run_dir) / "checkpoints", frames)
+    else:
+        checkpoint = newest_intact_checkpoint(Path(run_dir) / "checkpoints")
     if checkpoint is None:
         raise FileNotFoundError(f"no intact checkpoint under {Path(run_dir) / 'checkpoints'}")
     run = build_run(algorithm(recipe).validate(cfg), checkpoint)

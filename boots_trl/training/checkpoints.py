@@ -141,6 +141,20 @@ def newest_intact_checkpoint(
     return None
 
 
+def checkpoint_at(directory: Path, frames: int) -> Path:
+    """The intact ``checkpoint-<frames>`` of ``directory``; errors name what exists instead."""
+    found = {checkpoint_step(p): p for p in list_checkpoints(directory)}
+    if frames not in found:
+        raise FileNotFoundError(
+            f"no checkpoint at {frames} env steps under {directory}; it holds "
+            f"{sorted(found) or 'none'}"
+        )
+    checkpoint = found[frames]
+    if not written_before_checksums(checkpoint):
+        verify_checksums(checkpoint)
+    return checkpoint
+
+
 def remove_stale_staging(directory: Path) -> list[str]:
     """Delete the staging / backup / delete folders a killed save left; their names."""
     if not directory.is_dir():
