@@ -32,6 +32,9 @@ def resolve_config(overrides: list[str]) -> SweepConfig:
 def main(cfg: SweepConfig, trainable=None) -> dict:
     """Run the sweep; print and return its summary (the merged table is printed too)."""
     result = run(cfg, CONFIGS_ROOT, trainable)
+    if cfg.dry_run:
+        print(f"{NAME}: dry run, {len(result['trial_configs'])} training trial config(s) check out")
+        return result
     print(
         f"{NAME}: {len(result['training'])} run(s), {len(result['skipped'])} skipped as "
         f"finished, {result['seconds']:.0f} s; outputs in {cfg.sweep_dir}"

@@ -38,10 +38,13 @@ TRIAL_RESULT = "sweep_trial.json"  # written last in a trial's directory: the tr
 class SweepConfig:
     """What to sweep and where it runs (``key=value`` overrides; recipes/configs/sweep)."""
 
+    preset: str = "none"  # a prepared sweep (recipes/configs/sweep/preset/), e.g. mbpo_paper
     recipe: str = "sac_boots"  # the training recipe of every run
     envs: tuple[str, ...] = ("halfcheetah",)  # the recipe's env group options
     seeds: tuple[int, ...] = (0, 1)
     train_overrides: tuple[str, ...] = ()  # for every run, e.g. [total_frames=100000]
+    # for one env's runs, after train_overrides: "<env>:<override>", e.g. hopper:total_frames=125000
+    env_overrides: tuple[str, ...] = ()
     ablation: bool = True  # then boots_ablation on every finished run
     ablation_overrides: tuple[str, ...] = ()  # e.g. [horizons=[1,2,4,8],max_steps=300]
     sweep_dir: str = "outputs/sweep"
@@ -50,6 +53,7 @@ class SweepConfig:
     cpus_per_trial: float = 1.0  # one trial per core by default
     gpus_per_trial: float = 0.0
     max_failures: int = 2  # retries of a trial whose worker died (each resumes)
+    dry_run: bool = False  # compose and check every trial's config, print them, start nothing
 
 
 def validate(cfg: SweepConfig) -> SweepConfig:
@@ -64,6 +68,15 @@ def validate(cfg: SweepConfig) -> SweepConfig:
     clash = [o for o in cfg.train_overrides if o.startswith(fixed)]
     if clash:
         raise ConfigError(f"train_overrides may not set env, seed, run_dir or resume: {clash}")
+    for item in cfg.env_overrides:
+        env, _, override = item.partition(":")
+        if env not in cfg.envs or "=" not in override:
+            raise ConfigError(
+                f"env_overrides items are '<env>:<key>=<value>' with <env> one of {cfg.envs}, "
+                f"got {item!r}"
+            )
+        if override.startswith(fixed):
+            raise ConfigError(f"env_overrides may not set env, seed, run_dir or resume: {item!r}")
     clash = [o for o in cfg.ablation_overrides if o.startswith(("runs=", "out_dir=", "merge="))]
     if clash:
         raise ConfigError(f"ablation_overrides may not set runs, out_dir or merge: {clash}")
@@ -89,11 +102,43 @@ def training_trials(cfg: SweepConfig, configs_root: Path) -> list[dict]:
             "recipe": cfg.recipe,
             "config_dir": str(configs_root / cfg.recipe),
             "dir": str(runs / trial_name(env, seed)),
-            "overrides": [f"env={env}", f"seed={seed}", *cfg.train_overrides],
+            "overrides": [f"env={env}", f"seed={seed}", *trial_overrides(cfg, env)],
         }
         for env in cfg.envs
         for seed in cfg.seeds
     ]
+
+
+def trial_overrides(cfg: SweepConfig, env: str) -> list[str]:
+    """``train_overrides``, with ``env``'s own ``env_overrides`` replacing the same keys."""
+    own = [o.partition(":")[2] for o in cfg.env_overrides if o.partition(":")[0] == env]
+    replaced = {o.split("=", 1)[0] for o in own}
+    return [o for o in cfg.train_overrides if o.split("=", 1)[0] not in replaced] + own
+
+
+def check_trial_configs(train_specs: list[dict], ablation_specs: list[dict]) -> list[object]:
+    """Compose (and validate) every training trial's config and the ablation's overrides
+    before Ray starts, so a typo fails in a second, naming the trial; the training configs."""
+    from boots_trl.config import compose_config
+    from boots_trl.experiments.ablation import AblationConfig
+    from boots_trl.training.algorithms import algorithm
+
+    configs = []
+    for spec in train_specs:
+        algo = algorithm(spec["recipe"])
+        overrides = [*spec["overrides"], f"run_dir={spec['dir']}"]
+        try:
+            cfg = compose_config(algo.config_class, spec["recipe"], spec["config_dir"], overrides)
+            configs.append(algo.validate(cfg))
+        except (ConfigError, ValueError) as error:
+            raise ConfigError(f"trial {spec['name']}: {error}") from None
+    for spec in ablation_specs[:1]:  # the same overrides for every run
+        overrides = [f"runs=[{spec['run']}]", f"out_dir={spec['dir']}", *spec["overrides"]]
+        try:
+            compose_config(AblationConfig, "boots_ablation", spec["config_dir"], overrides)
+        except ConfigError as error:
+            raise ConfigError(f"ablation_overrides: {error}") from None
+    return configs
 
 
 def ablation_trials(cfg: SweepConfig, configs_root: Path, train_specs: list[dict]) -> list[dict]:
@@ -286,17 +331,29 @@ def run(cfg: SweepConfig, configs_root: str | Path, trainable: Callable | None =
     ``trainable`` replaces the Ray Tune function (tests wrap it to kill a worker mid-trial).
     """
     cfg = validate(cfg)
+    start = time.perf_counter()
+    configs_root = Path(configs_root).resolve()
+    train_specs = training_trials(cfg, configs_root)
+    ablation_specs = ablation_trials(cfg, configs_root, train_specs) if cfg.ablation else []
+    train_configs = check_trial_configs(train_specs, ablation_specs)
+    if cfg.dry_run:
+        for spec in train_specs:
+            print(f"{spec['name']}: {spec['recipe']} {' '.join(spec['overrides'])}")
+        return {
+            "table": [],
+            "training": [],
+            "skipped": [],
+            "seconds": time.perf_counter() - start,
+            "config": dataclasses.asdict(cfg),
+            "trial_configs": train_configs,
+        }
     try:
         import ray
     except ImportError:
         raise ConfigError(
             'the sweep needs Ray: pip install -e ".[ray]" (an optional dependency)'
         ) from None
-    start = time.perf_counter()
-    configs_root = Path(configs_root).resolve()
     Path(cfg.sweep_dir).mkdir(parents=True, exist_ok=True)
-    train_specs = training_trials(cfg, configs_root)
-    ablation_specs = ablation_trials(cfg, configs_root, train_specs) if cfg.ablation else []
     skipped = [s["name"] for s in train_specs + ablation_specs if finished(s) is not None]
     if skipped:
         print(f"sweep: {len(skipped)} finished trial(s) skipped: {skipped}")
