@@ -889,3 +889,34 @@ def test_one_member_equals_the_plain_planner():
         BootsPlanner(dynamics, reward, q, action_spec=Categorical(2), model_members=2)
     with pytest.raises(ValueError, match="member_reduction must be one of"):
         BootsPlanner(dynamics, reward, q, member_reduction="max", **common)
+
+
+def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
+    """``autocast="bfloat16"``: the model's matmuls run in bf16 (seen inside the dynamics),
+    the value comes back float32, and CEM still finds the LQR optimum to bf16 precision."""
+    lqr = LQR()
+    seen = []
+
+    def dynamics(obs, action):
+        seen.append((torch.is_autocast_enabled("cpu"), (obs @ obs.new_ones(2, 2)).dtype))
+        return lqr.dynamics(obs, action)
+
+    spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float32)
+    states = LQR_STATES.float()
+    plans = {}
+    for autocast in (None, "bfloat16"):
+        seen.clear()
+        planner = BootsPlanner(
+            dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, gamma=lqr.gamma,
+            method="cem_action", cem=FAST_CEM, seed=0, autocast=autocast,
+        )  # fmt: skip
+        out = planner(TensorDict({keys.OBSERVATION: states}, [4]))
+        assert out["boots", "value"].dtype == torch.float32
+        plans[autocast] = out[keys.ACTION]
+        expected = (True, torch.bfloat16) if autocast else (False, torch.float32)
+        assert set(seen) == {expected}
+    optimum = lqr.optimal_action(states.double()).float()
+    torch.testing.assert_close(plans[None], optimum, atol=0.03, rtol=0)
+    torch.testing.assert_close(plans["bfloat16"], optimum, atol=0.06, rtol=0)
+    with pytest.raises(ValueError, match="autocast"):
+        BootsPlanner(dynamics, lqr.reward, lqr.q, action_spec=spec, autocast="int8")

@@ -78,6 +78,7 @@ class AblationConfig:
     # "" = the run's eval.ensemble_planning; with an ensemble model: "mean", "trajectory",
     # "min" or "lcb" (how BOOTS uses its members, docs/planner.md)
     ensemble_planning: str = ""
+    autocast: str = ""  # "" = the run's eval.autocast; "float32" or "bfloat16" (docs/planner.md)
     out_dir: str = "outputs/boots_ablation"
     threads: int = 1
     device: str = ""  # "" = the device each run was trained on
@@ -120,6 +121,10 @@ def validate(cfg: AblationConfig) -> AblationConfig:
         raise ConfigError(
             f"ensemble_planning must be '' or one of {ENSEMBLE_PLANNING}, got "
             f"{cfg.ensemble_planning!r}"
+        )
+    if cfg.autocast not in ("", "float32", "bfloat16", "float16"):
+        raise ConfigError(
+            f"autocast must be '', 'float32', 'bfloat16' or 'float16', got {cfg.autocast!r}"
         )
     if cfg.model_kind and cfg.model_kind not in MODEL_KINDS:
         raise ConfigError(f"model_kind must be '' or one of {MODEL_KINDS}, got {cfg.model_kind!r}")
@@ -213,6 +218,7 @@ def evaluate_run(
         objective=cfg.objective or run.cfg.eval.objective,
         warm_start_std=cfg.warm_start_std or run.cfg.eval.warm_start_std,
         ensemble_planning=cfg.ensemble_planning or run.cfg.eval.ensemble_planning,
+        autocast=run.cfg.eval.autocast if not cfg.autocast else cfg.autocast.replace("float32", ""),
     )
     env = make_mujoco_env(
         name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
@@ -222,6 +228,7 @@ def evaluate_run(
     model, fit = planning_model(cfg, run)
     base["model_kind"] = cfg.model_kind or run.cfg.model.kind
     base["ensemble_planning"] = eval_cfg.ensemble_planning
+    base["autocast"] = eval_cfg.autocast or "float32"
     if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
         raise ConfigError(
             f"ensemble_planning={eval_cfg.ensemble_planning!r} needs an ensemble: the run's "

@@ -201,6 +201,7 @@ class BootsPlanner(TensorDictModuleBase):
         model_members: int = 1,
         member_reduction: str = "mean",
         member_lcb_coef: float = 1.0,
+        autocast: str | None = None,
         observation_key: str = keys.OBSERVATION,
         action_key: str = keys.ACTION,
         next_observation_key: object = (keys.NEXT, keys.OBSERVATION),
@@ -231,6 +232,7 @@ class BootsPlanner(TensorDictModuleBase):
             model_members=model_members,
             member_reduction=member_reduction,
             member_lcb_coef=member_lcb_coef,
+            autocast=autocast,
         )
         self._apply_settings(settings)
         self._set_action_spec(action_spec)
@@ -674,16 +676,21 @@ class BootsPlanner(TensorDictModuleBase):
                 "StepCounter transform)"
             )
         self._finite = []
-        if self.discrete:
-            index, value = self._plan_discrete(obs)
-            action = self._format_action(index.reshape(batch))
-        else:
-            if self._seed is not None:
-                starts = self._episode_starts(tensordict, num_roots)
-                if starts is not None and bool(starts.all()):
-                    self._generators.clear()  # a new episode everywhere: re-seed (see class doc)
-            action, value = self._plan_continuous(tensordict, obs)
-            action = action.reshape(*batch, self.action_dim).to(self.action_spec.dtype)
+        autocast = self.settings.autocast
+        with torch.autocast(
+            obs.device.type, dtype=getattr(torch, autocast or "float32"), enabled=bool(autocast)
+        ):
+            if self.discrete:
+                index, value = self._plan_discrete(obs)
+                action = self._format_action(index.reshape(batch))
+            else:
+                if self._seed is not None:
+                    starts = self._episode_starts(tensordict, num_roots)
+                    if starts is not None and bool(starts.all()):
+                        self._generators.clear()  # a new episode everywhere: re-seed (class doc)
+                action, value = self._plan_continuous(tensordict, obs)
+                action = action.reshape(*batch, self.action_dim).to(self.action_spec.dtype)
+        value = value.float()
         self._raise_nonfinite(value)
         self._root_steps, self._finite = None, []
         tensordict.set(self.action_key, action)

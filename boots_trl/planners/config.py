@@ -20,6 +20,7 @@ NONFINITE = ("raise", "mask")
 WARM_START_STD = ("reset", "carry")
 EXECUTE = ("best", "mean")
 MEMBER_REDUCTIONS = ("mean", "min", "lcb")
+AUTOCAST = (None, "bfloat16", "float16")
 IS_INIT = "is_init"
 PLANNER = "boots"
 
@@ -96,6 +97,9 @@ class PlannerSettings:
     model_members: int = 1  # > 1: every candidate through this many model members (CEM)
     member_reduction: str = "mean"  # over members: "mean", "min", "lcb" (mean - c * std)
     member_lcb_coef: float = 1.0  # c of "lcb"
+    # plan under torch.autocast in this dtype (matmuls of model, policy and Q; sums stay
+    # float32): "bfloat16" runs on a CPU's AMX / a GPU's tensor cores; None = float32
+    autocast: str | None = None
 
     @classmethod
     def resolve(
@@ -166,6 +170,7 @@ class PlannerSettings:
                 f"max_episode_steps must be >= 1 or None, got {self.max_episode_steps}"
             )
         _check_choice("member_reduction", self.member_reduction, MEMBER_REDUCTIONS)
+        _check_choice("autocast", self.autocast, AUTOCAST)
         if self.model_members < 1:
             raise ValueError(f"model_members must be >= 1, got {self.model_members}")
         if self.model_members > 1 and self.discrete:

@@ -85,6 +85,7 @@ def make_boots_planner(
         objective=eval_cfg.objective,
         cem=eval_cfg.cem(),
         seed=seed,
+        autocast=eval_cfg.autocast or None,
         **members,
     )
 

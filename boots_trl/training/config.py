@@ -45,6 +45,9 @@ class EvalConfig:
     # elites' predictions; "trajectory": each candidate through one elite (PETS's TS-inf);
     # "min" / "lcb": each candidate through every elite, the worst / mean - std return
     ensemble_planning: str = "mean"
+    # "" = plan in float32; "bfloat16" = BOOTS's matmuls under torch.autocast (AMX / tensor
+    # cores; plan quality measured in docs/planner.md)
+    autocast: str = ""
 
     def cem(self) -> CEMConfig:
         """The planner's optimiser settings."""
@@ -141,6 +144,10 @@ def validate_eval(cfg: EvalConfig) -> None:
         raise ConfigError(
             f"eval.ensemble_planning must be one of {ENSEMBLE_PLANNING}, got "
             f"{cfg.ensemble_planning!r}"
+        )
+    if cfg.autocast not in ("", "bfloat16", "float16"):
+        raise ConfigError(
+            f"eval.autocast must be '', 'bfloat16' or 'float16', got {cfg.autocast!r}"
         )
     try:
         cfg.cem().validate()
