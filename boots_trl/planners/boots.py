@@ -690,7 +690,8 @@ class BootsPlanner(TensorDictModuleBase):
                         self._generators.clear()  # a new episode everywhere: re-seed (class doc)
                 action, value = self._plan_continuous(tensordict, obs)
                 action = action.reshape(*batch, self.action_dim).to(self.action_spec.dtype)
-        value = value.float()
+        if autocast:
+            value = value.to(obs.dtype)  # bf16 leaves back to the observation's precision
         self._raise_nonfinite(value)
         self._root_steps, self._finite = None, []
         tensordict.set(self.action_key, action)
