@@ -87,6 +87,7 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
     merged = run_ablation([f"merge=[{out}/results.json,{out}2/results.json]", f"out_dir={out}3"])
     assert len(merged["rows"]) == 2 * len(rows)
+    assert merged["title"].endswith("1 x 10-step episode(s)")  # the merged runs', not defaults
     model_k1 = next(s for s in merged["summary"] if (s["variant"], s["k"]) == ("model", 1))
     assert model_k1["runs"] == 2 and model_k1["return_std"] == 0.0
     policy = next(s for s in merged["summary"] if s["variant"] == "policy")

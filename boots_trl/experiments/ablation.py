@@ -229,6 +229,7 @@ def evaluate_run(
     base["model_kind"] = cfg.model_kind or run.cfg.model.kind
     base["ensemble_planning"] = eval_cfg.ensemble_planning
     base["autocast"] = eval_cfg.autocast or "float32"
+    base["episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps
     if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
         raise ConfigError(
             f"ensemble_planning={eval_cfg.ensemble_planning!r} needs an ensemble: the run's "
@@ -420,9 +421,17 @@ def run(cfg: AblationConfig) -> dict:
         write_atomic(out_dir / "table.md", markdown_table(summary) + "\n" + errors_table(errors))
 
     start = time.perf_counter()
+    episode_settings = {(cfg.episodes, cfg.max_steps)}
     if cfg.merge:
+        episode_settings = set()
         for path in cfg.merge:
             payload = json.loads(Path(path).read_text())
+            merged_cfg = payload.get("config", {})  # rows written before they carried these
+            default = (merged_cfg.get("episodes"), merged_cfg.get("max_steps"))
+            for row in payload["rows"]:
+                episode_settings.add(
+                    (row.get("episodes"), row.get("max_steps")) if "max_steps" in row else default
+                )
             rows.extend(payload["rows"])
             errors.extend(payload.get("model_errors", []))
             fits.extend(payload.get("model_fits", []))
@@ -431,15 +440,18 @@ def run(cfg: AblationConfig) -> dict:
             evaluate_run(cfg, run_dir, rows, errors, fits, save)
     save()
     summary = summarise(rows)
-    episodes = f"{cfg.episodes} x {cfg.max_steps}-step episode(s)"
-    num_runs = len({r["run"] for r in rows})
-    figure = plot(
-        summary, out_dir / "boots_ablation.png", f"BOOTS ablation: {num_runs} run(s), {episodes}"
-    )
+    episodes = " / ".join(f"{n} x {m}-step episode(s)" for n, m in sorted(episode_settings))
+    title = f"BOOTS ablation: {len({r['run'] for r in rows})} run(s), {episodes}"
+    figure = plot(summary, out_dir / "boots_ablation.png", title)
     log_summary(cfg, summary, errors, figure)
     print(markdown_table(summary))
     print(errors_table(errors))
-    return {"rows": rows, "summary": summary, "seconds": time.perf_counter() - start}
+    return {
+        "rows": rows,
+        "summary": summary,
+        "title": title,
+        "seconds": time.perf_counter() - start,
+    }
 
 
 def log_summary(cfg: AblationConfig, summary: list[dict], errors: list[dict], figure) -> None:
