@@ -325,6 +325,12 @@ def write_summary(cfg: SweepConfig, table: list[dict], train_results: list[dict]
     logger.experiment.flush()
 
 
+def sweep_result(cfg: SweepConfig, start: float, **parts: object) -> dict:
+    """What :func:`run` returns: table, training results, skipped trials, seconds, config."""
+    result = {"table": [], "training": [], "skipped": [], **parts}
+    return {**result, "seconds": time.perf_counter() - start, "config": dataclasses.asdict(cfg)}
+
+
 def run(cfg: SweepConfig, configs_root: str | Path, trainable: Callable | None = None) -> dict:
     """The whole sweep: train every (env, seed) on Ray, ablate each run, merge; the summary.
 
@@ -339,14 +345,7 @@ def run(cfg: SweepConfig, configs_root: str | Path, trainable: Callable | None =
     if cfg.dry_run:
         for spec in train_specs:
             print(f"{spec['name']}: {spec['recipe']} {' '.join(spec['overrides'])}")
-        return {
-            "table": [],
-            "training": [],
-            "skipped": [],
-            "seconds": time.perf_counter() - start,
-            "config": dataclasses.asdict(cfg),
-            "trial_configs": train_configs,
-        }
+        return sweep_result(cfg, start, trial_configs=train_configs)
     try:
         import ray
     except ImportError:
@@ -376,10 +375,4 @@ def run(cfg: SweepConfig, configs_root: str | Path, trainable: Callable | None =
     table = merge_ablations(cfg, ablation_specs) if cfg.ablation else []
     write_summary(cfg, table, train_results)
     print(markdown_table(table))
-    return {
-        "table": table,
-        "training": train_results,
-        "skipped": skipped,
-        "seconds": time.perf_counter() - start,
-        "config": dataclasses.asdict(cfg),
-    }
+    return sweep_result(cfg, start, table=table, training=train_results, skipped=skipped)
