@@ -106,6 +106,26 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     with pytest.raises(ValueError, match=r"checkpoint_frames=150: .* \[100, 200\]"):
         run_ablation([*args, "checkpoint_frames=150"])
 
+    # resume (the default): an ablation stopped or extended in the same out_dir keeps its
+    # finished cells and evaluates only the new ones (here k = 3)
+    extended = run_ablation([*args[:1], "horizons=[1,2,3]", *args[2:], f"out_dir={out}"])
+    assert [(r["variant"], r["k"]) for r in extended["rows"]] == [
+        *[(r["variant"], r["k"]) for r in rows],
+        ("model", 3),
+        ("oracle", 3),
+    ]
+    assert [r["return"] for r in extended["rows"][:5]] == [r["return"] for r in rows]
+    fresh = run_ablation([*args[:1], "horizons=[3]", *args[2:], f"out_dir={out}5"])
+    assert [r["return"] for r in extended["rows"][5:]] == [r["return"] for r in fresh["rows"][1:]]
+    unchanged = run_ablation([*args, f"out_dir={out}"])  # every cell done: nothing reruns
+    assert unchanged["rows"] == extended["rows"]
+    with pytest.raises(ValueError, match=r"other settings \(max_steps: 10 -> 11\)"):
+        run_ablation([*args[:2], "max_steps=11", *args[3:], f"out_dir={out}"])
+    restarted = run_ablation([*args, f"out_dir={out}", "resume=false"])
+    assert len(restarted["rows"]) == 5
+    kept = json.loads((out / "results.previous.json").read_text())["rows"]
+    assert kept == extended["rows"]  # the earlier results are kept aside, not lost
+
 
 def test_paper_scale_script_commands_resolve():
     """The GPU script's training commands name real presets and keys (checked by the recipe)."""

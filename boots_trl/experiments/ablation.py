@@ -85,6 +85,14 @@ class AblationConfig:
     # instead of evaluating: merge the rows of earlier results.json files (ablations of
     # different runs done in parallel) and summarise / plot them together
     merge: tuple[str, ...] = ()
+    # keep the finished cells of an earlier ablation in out_dir (same settings; new runs,
+    # horizons and dynamics may be added) and evaluate only the missing ones; false: start
+    # afresh, the earlier results.json kept as results.previous.json
+    resume: bool = True
+
+
+# settings a resumed ablation may change: which cells it asks for, not how each is evaluated
+RESUME_FREE_KEYS = frozenset({"runs", "horizons", "dynamics", "threads", "resume", "merge"})
 
 
 def validate(cfg: AblationConfig) -> AblationConfig:
@@ -137,10 +145,46 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     return cfg
 
 
+def earlier_results(cfg: AblationConfig) -> dict:
+    """The rows, model errors and fits of the ablation already in ``out_dir`` that ``cfg``
+    resumes (empty when there is none); ``ConfigError`` if it was run with other settings."""
+    path = Path(cfg.out_dir) / "results.json"
+    empty: dict = {"rows": [], "model_errors": [], "model_fits": []}
+    if cfg.merge or not path.is_file():
+        return empty
+    if not cfg.resume:
+        path.replace(path.with_name("results.previous.json"))
+        return empty
+    payload = json.loads(path.read_text())
+    before = payload.get("config", {})
+    now = json.loads(json.dumps(config_to_dict(cfg)))
+    changed = {k: (before.get(k), v) for k, v in now.items() if k not in RESUME_FREE_KEYS}
+    changed = {k: pair for k, pair in changed.items() if pair[0] != pair[1]}
+    if changed:
+        listed = ", ".join(f"{k}: {a!r} -> {b!r}" for k, (a, b) in sorted(changed.items()))
+        raise ConfigError(
+            f"out_dir={cfg.out_dir} holds an ablation with other settings ({listed}); resuming "
+            "would mix them: pick another out_dir, or resume=false to start afresh there"
+        )
+    return {key: payload.get(key, []) for key in empty}
+
+
+def cell_key(row: dict) -> tuple[str, str, int]:
+    """``(run label, variant, k)``: what one row of an ablation measured."""
+    return row["run"], row["variant"], int(row["k"])
+
+
 def mean_std(values: list[float]) -> tuple[float, float]:
     """Mean and population std (0 for one value)."""
     mean = sum(values) / len(values)
     return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / len(values))
+
+
+def state_scale(observations: torch.Tensor) -> torch.Tensor:
+    """Per-dim std of ``observations``, floored at 1% of its mean over dims (entries that are
+    constant along an episode, e.g. Ant's contact forces, would otherwise read as 1e5 units)."""
+    std = observations.std(0)
+    return std.clamp_min(max(1e-2 * float(std.mean()), 1e-6))
 
 
 def trajectory_errors(cfg: AblationConfig, env, actor, models: dict, name: str) -> list[dict]:
@@ -166,7 +210,7 @@ def trajectory_errors(cfg: AblationConfig, env, actor, models: dict, name: str) 
                 episode.get(keys.ACTION),
                 episode.get((keys.NEXT, keys.REWARD)),
                 horizons,
-                state_scale=observations.std(0).clamp_min(1e-6),
+                state_scale=state_scale(observations),
             )
         ]
     return errors
@@ -200,13 +244,22 @@ def evaluate_run(
     fits: list[dict],
     save,
 ) -> None:
-    """Policy, model errors, then BOOTS for every (dynamics, k) of one run (appends rows)."""
+    """Policy, model errors, then BOOTS for every (dynamics, k) of one run (appends the rows
+    of the cells ``rows`` does not hold yet: those of a resumed ablation are kept)."""
     from boots_trl.envs import OracleDynamics, make_mujoco_env
 
-    run = load_run(run_dir, cfg.device or None, cfg.checkpoint_frames or None)
     label = Path(run_dir).name
     if cfg.checkpoint_frames:
         label = f"{label}@{cfg.checkpoint_frames}"
+    done = {cell_key(row): row for row in rows if row["run"] == label}
+    wanted = [(label, "policy", 0)] + [(label, d, k) for d in cfg.dynamics for k in cfg.horizons]
+    missing = [cell for cell in wanted if cell not in done]
+    if not missing:
+        print(f"[{label}] all {len(wanted)} cells done earlier (resume): skipped", flush=True)
+        return
+    if done:
+        print(f"[{label}] resuming: {len(done)} cell(s) done earlier, {len(missing)} to go")
+    run = load_run(run_dir, cfg.device or None, cfg.checkpoint_frames or None)
     name = run.env_name
     logger = TensorboardLogger(exp_name=run_identity(run), log_dir=str(Path(cfg.out_dir) / "tb"))
     eval_cfg = dataclasses.replace(
@@ -225,6 +278,7 @@ def evaluate_run(
     )
     base = {"run": label, "identity": run_identity(run), "recipe": run.recipe}
     base["frames"] = int(run.state["frames"])
+    torch.manual_seed(cfg.seed)  # the refit, so a resumed ablation plans with the same model
     model, fit = planning_model(cfg, run)
     base["model_kind"] = cfg.model_kind or run.cfg.model.kind
     base["ensemble_planning"] = eval_cfg.ensemble_planning
@@ -235,25 +289,31 @@ def evaluate_run(
             f"ensemble_planning={eval_cfg.ensemble_planning!r} needs an ensemble: the run's "
             f"model is {base['model_kind']!r} (model_kind=ensemble fits one, with refit_steps)"
         )
+    errors[:] = [e for e in errors if e["run"] != label]  # recomputed below
+    fits[:] = [f for f in fits if f["run"] != label]
     fits.append({**base, "refit_steps": cfg.refit_steps, **fit})
     print(
         f"[{label}] {base['model_kind']} model after {cfg.refit_steps} refit steps: val MSE "
         f"{fit['val_mse']:.4g}"
     )
-    env.set_seed(cfg.seed)
-    policy = evaluate_episodes(
-        env, run.agent.actor, cfg.episodes, cfg.max_steps, ExplorationType.DETERMINISTIC
-    )
-    policy_return = policy["return"]
-    rows.append({**base, "variant": "policy", "k": 0, "return": policy_return})
-    logger.log_scalar("ablation/policy_return", policy_return, 0)
+    if (label, "policy", 0) in done:
+        policy_return = done[label, "policy", 0]["return"]
+    else:
+        env.set_seed(cfg.seed)
+        policy = evaluate_episodes(
+            env, run.agent.actor, cfg.episodes, cfg.max_steps, ExplorationType.DETERMINISTIC
+        )
+        policy_return = policy["return"]
+        rows.append({**base, "variant": "policy", "k": 0, "return": policy_return})
+        logger.log_scalar("ablation/policy_return", policy_return, 0)
     print(f"[{label}] policy {policy_return:.1f}", flush=True)
     oracle = OracleDynamics(name, sim_state_key=None, num_threads=1)
     models = {d: model if d == "model" else oracle_next_observation(oracle) for d in cfg.dynamics}
     errors.extend({**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, name))
     for dynamics_name, dynamics in models.items():
         variant = {**base, "variant": dynamics_name, "policy_return": policy_return}
-        sweep_horizons(cfg, run, env, eval_cfg, dynamics, variant, logger, rows, save)
+        horizons = [k for k in cfg.horizons if (label, dynamics_name, k) not in done]
+        sweep_horizons(cfg, run, env, eval_cfg, dynamics, variant, logger, rows, save, horizons)
     logger.experiment.flush()
 
 
@@ -267,11 +327,12 @@ def sweep_horizons(
     logger,
     rows: list[dict],
     save,
+    horizons: list[int],
 ) -> None:
-    """BOOTS through ``dynamics`` for every k of ``cfg.horizons`` from the seeded start states;
+    """BOOTS through ``dynamics`` for every k of ``horizons`` from the seeded start states;
     appends one row per k to ``rows`` (``variant``: the row's run and dynamics fields)."""
     dynamics_name, policy_return = variant["variant"], variant["policy_return"]
-    for k in cfg.horizons:
+    for k in horizons:
         planner = make_boots_planner(
             run.env_name, env, run.agent, dynamics, dataclasses.replace(eval_cfg, horizon=k),
             run.cfg.sac.gamma, cfg.seed,
@@ -409,9 +470,10 @@ def run(cfg: AblationConfig) -> dict:
     quiet_torchrl()
     out_dir = Path(cfg.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows: list[dict] = []
-    errors: list[dict] = []
-    fits: list[dict] = []
+    earlier = earlier_results(cfg)
+    rows: list[dict] = earlier["rows"]
+    errors: list[dict] = earlier["model_errors"]
+    fits: list[dict] = earlier["model_fits"]
 
     def save() -> None:
         summary = summarise(rows)
