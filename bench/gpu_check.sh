@@ -45,10 +45,10 @@ step mbsac_boots_smoke "$PY" recipes/mbsac_boots.py preset=smoke device="$DEVICE
 step mbpo_boots_smoke "$PY" recipes/mbpo_boots.py preset=smoke device="$DEVICE" \
   run_dir="$runs/mbpo"
 if [ -n "${QUICK:-}" ]; then
-  step planner "$PY" bench/planner.py --quick --device "$DEVICE"
+  step planner "$PY" bench/planner.py --quick --compile --device "$DEVICE"
   step sac_update "$PY" bench/sac_throughput.py --device "$DEVICE" --updates 10 --rounds 1
 else
-  step planner "$PY" bench/planner.py --device "$DEVICE"
+  step planner "$PY" bench/planner.py --compile --device "$DEVICE"
   step sac_update "$PY" bench/sac_throughput.py --device "$DEVICE" --compile --updates 200 \
     --rounds 3
 fi

@@ -8,8 +8,10 @@ Achieved FLOP rates (matmul FLOPs counted analytically, 2 * in * out per linear 
 are printed next to the machine's measured dense-matmul rate.
 
 Usage: ``python bench/planner.py [--quick] [--threads N] [--device cpu|cuda]
-[--autocast bfloat16] [--skip-exhaustive]`` (``--autocast``: both planners' matmuls in bf16,
-side by side; on CPUs with AMX, e.g. Sapphire Rapids, a bf16 matmul is ~8x a float32 one).
+[--autocast bfloat16] [--compile] [--skip-exhaustive]`` (``--compile``: BOOTS with
+``compile=True`` timed beside the eager one and ``CEMPlanner``; ``--autocast``: both
+planners' matmuls in bf16, side by side; on CPUs with AMX, e.g. Sapphire Rapids, a bf16
+matmul is ~8x a float32 one).
 """
 
 from __future__ import annotations
@@ -62,17 +64,18 @@ def timed(fn: Callable[[], object], repeats: int, device: torch.device) -> float
     return statistics.median(_once(fn, device) for _ in range(repeats))
 
 
-def timed_pair(
-    fn_a, fn_b, repeats: int, device: torch.device, warmup: bool = True
-) -> tuple[float, float]:
-    """Median seconds of ``fn_a`` and ``fn_b``, calls alternated so both see the same load."""
+def timed_alternating(
+    fns: list[Callable[[], object]], repeats: int, device: torch.device, warmup: bool = True
+) -> list[float]:
+    """Median seconds of each of ``fns``, calls alternated so all see the same load."""
     if warmup:
-        fn_a(), fn_b()
-    times_a, times_b = [], []
+        for fn in fns:
+            fn()
+    times: list[list[float]] = [[] for _ in fns]
     for _ in range(repeats):
-        times_a.append(_once(fn_a, device))
-        times_b.append(_once(fn_b, device))
-    return statistics.median(times_a), statistics.median(times_b)
+        for fn, bucket in zip(fns, times, strict=True):
+            bucket.append(_once(fn, device))
+    return [statistics.median(bucket) for bucket in times]
 
 
 def _once(fn, device: torch.device) -> float:
@@ -230,26 +233,40 @@ def autocast(fn: Callable[[], object], device: torch.device, dtype: torch.dtype 
 
 
 def bench_continuous(
-    name: str, device, repeats: dict, peak: float, dtype: torch.dtype | None = None
+    name: str,
+    device,
+    repeats: dict,
+    peak: float,
+    dtype: torch.dtype | None = None,
+    compile: bool = False,
 ) -> list[str]:
     """``repeats``: states -> timed repeats (only the first size is warmed up: same code).
 
-    ``dtype``: both planners under ``torch.autocast`` (same precision side by side)."""
+    ``dtype``: both planners under ``torch.autocast`` (same precision side by side);
+    ``compile``: also BOOTS with ``compile=True`` (every size warmed up: a new input shape
+    compiles anew, which the warm-up call absorbs)."""
     dynamics, policy, twin_q, flops, obs_dim, act_dim = make_continuous(name, device)
-    boots = BootsPlanner(
-        dynamics,
-        forward_reward,
-        twin_q,
-        action_spec=Bounded(-1.0, 1.0, (act_dim,)),
-        horizon=K,
-        gamma=0.99,
-        policy=policy,
-        method="cem_noise",
-        cem=CEM,
-        seed=0,
-    )
+
+    def boots_planner(compiled: bool) -> BootsPlanner:
+        return BootsPlanner(
+            dynamics,
+            forward_reward,
+            twin_q,
+            action_spec=Bounded(-1.0, 1.0, (act_dim,)),
+            horizon=K,
+            gamma=0.99,
+            policy=policy,
+            method="cem_noise",
+            cem=CEM,
+            seed=0,
+            compile=compiled,
+        )
+
+    planners = {"BOOTS cem_noise": boots_planner(False)}
+    if compile:
+        planners["BOOTS compiled"] = boots_planner(True)
     env = ModelEnv(dynamics, obs_dim, act_dim, device)
-    cem = CEMPlanner(
+    planners["TorchRL CEMPlanner"] = CEMPlanner(
         env,
         planning_horizon=K,
         optim_steps=CEM.num_iterations,
@@ -266,32 +283,33 @@ def bench_continuous(
     for i, (states, count) in enumerate(repeats.items()):
         obs = torch.randn(states, obs_dim, device=device)
         td = TensorDict({keys.OBSERVATION: obs}, [states], device=device)
+        calls = [
+            autocast(lambda td=td, p=planner: p(td.clone()), device, dtype)
+            for planner in planners.values()
+        ]
         with torch.no_grad():
-            t_boots, t_cem = timed_pair(
-                autocast(lambda td=td: boots(td.clone()), device, dtype),
-                autocast(lambda td=td: cem(td.clone()), device, dtype),
-                count,
-                device,
-                warmup=i == 0,
-            )
-        rate_boots = states * boots_flops / t_boots
-        rate_cem = states * cem_flops / t_cem
+            medians = timed_alternating(calls, count, device, warmup=i == 0 or compile)
+        seconds = dict(zip(planners, medians, strict=True))
         rows.append(f"    ({count} timed repeat(s), median)")
-        rows.append(
-            f"(b) BOOTS cem_noise {name:11s} states={states:3d}  {t_boots * 1e3:9.1f} ms/call  "
-            f"{states / t_boots:9.2f} actions/s  {rate_boots / 1e9:7.1f} GFLOP/s "
-            f"({100 * rate_boots / peak:5.1f}% of matmul)"
-        )
-        rows.append(
-            f"(c) TorchRL CEMPlanner {name:8s} states={states:3d}  {t_cem * 1e3:9.1f} ms/call  "
-            f"{states / t_cem:9.2f} actions/s  {rate_cem / 1e9:7.1f} GFLOP/s "
-            f"({100 * rate_cem / peak:5.1f}% of matmul)"
-        )
-        rows.append(
-            f"    speed ratio BOOTS/CEMPlanner (actions/s) = {t_cem / t_boots:5.2f}x  "
-            f"(BOOTS does {boots_flops / cem_flops:.2f}x the FLOPs: policy prior + twin Q; "
-            f"per FLOP {t_cem * boots_flops / (t_boots * cem_flops):.2f}x)"
-        )
+        for label, t in seconds.items():
+            work = cem_flops if label.startswith("TorchRL") else boots_flops
+            rate = states * work / t
+            rows.append(
+                f"({'c' if label.startswith('TorchRL') else 'b'}) {label:18s} {name:11s} "
+                f"states={states:3d}  {t * 1e3:9.1f} ms/call  {states / t:9.2f} actions/s  "
+                f"{rate / 1e9:7.1f} GFLOP/s ({100 * rate / peak:5.1f}% of matmul)"
+            )
+        t_cem = seconds["TorchRL CEMPlanner"]
+        for label, t in seconds.items():
+            if label.startswith("BOOTS"):
+                rows.append(
+                    f"    speed ratio {label}/CEMPlanner (actions/s) = {t_cem / t:5.2f}x  "
+                    f"(BOOTS does {boots_flops / cem_flops:.2f}x the FLOPs: policy prior + twin "
+                    f"Q; per FLOP {t_cem * boots_flops / (t * cem_flops):.2f}x)"
+                )
+        if compile:
+            ratio = seconds["BOOTS cem_noise"] / seconds["BOOTS compiled"]
+            rows.append(f"    BOOTS compiled / eager speed-up = {ratio:5.2f}x")
     return rows
 
 
@@ -307,6 +325,9 @@ def main() -> None:
         help="run both CEM planners under torch.autocast (matmuls in this dtype)",
     )
     parser.add_argument("--skip-exhaustive", action="store_true")
+    parser.add_argument(
+        "--compile", action="store_true", help="also time BOOTS with compile=True (torch.compile)"
+    )
     args = parser.parse_args()
     dtype = getattr(torch, args.autocast) if args.autocast else None
     if args.threads:
@@ -325,7 +346,7 @@ def main() -> None:
         "Humanoid": {1: 1, 16: 1} if args.quick else {1: 3, 64: 1},
     }
     for name in SIZES:
-        for row in bench_continuous(name, device, plan[name], peak, dtype):
+        for row in bench_continuous(name, device, plan[name], peak, dtype, args.compile):
             print(row, flush=True)
     print(
         f"dense float32 matmul re-measured at the end: {matmul_rate(device) / 1e9:.1f} GFLOP/s "

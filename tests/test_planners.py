@@ -920,3 +920,61 @@ def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
     torch.testing.assert_close(plans["bfloat16"], optimum, atol=0.06, rtol=0)
     with pytest.raises(ValueError, match="autocast"):
         BootsPlanner(dynamics, lqr.reward, lqr.q, action_spec=spec, autocast="int8")
+
+
+def test_compiled_rollouts_plan_as_eager_in_one_graph():
+    """``compile=True``: the same actions and values as eager planning over an episode (warm
+    start included), one compiled graph shared by every call and planner instance, and
+    non-finite model outputs still raise."""
+    from torch._dynamo.utils import counters
+
+    torch.manual_seed(0)
+    model = MLP(in_features=3, out_features=2, num_cells=[16], activation_class=nn.Tanh)
+
+    def dynamics(obs, action):
+        return obs + 0.1 * model(torch.cat([obs, action], -1))
+
+    class Critic(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.net = MLP(in_features=3, out_features=1, num_cells=[16])
+
+        def forward(self, obs, action):
+            return self.net(torch.cat([obs, action], -1))
+
+    critics = [ValueOperator(Critic(), in_keys=[keys.OBSERVATION, keys.ACTION]) for _ in range(2)]
+    spec = Bounded(low=-1.0, high=1.0, shape=(1,))
+    policy = tanh_actor(-1.0, 1.0).float()
+    cem = CEMConfig(num_candidates=64, num_iterations=3, num_elites=8)
+
+    def make(compile):
+        return BootsPlanner(
+            dynamics, lambda s, a, n: -n.pow(2).sum(-1, keepdim=True), critics,
+            action_spec=spec, horizon=3, policy=policy, cem=cem, seed=0, compile=compile,
+        )  # fmt: skip
+
+    states = LQR_STATES.float()
+    eager, compiled = make(False), make(True)
+    counters.clear()
+    for step in range(3):
+        td = TensorDict({keys.OBSERVATION: states, keys.STEP_COUNT: torch.full((4, 1), step)}, [4])
+        want, got = eager(td.clone()), compiled(td.clone())
+        torch.testing.assert_close(got[keys.ACTION], want[keys.ACTION], atol=1e-5, rtol=0)
+        value, expected = got["boots", "value"], want["boots", "value"]
+        torch.testing.assert_close(value, expected, atol=1e-4, rtol=1e-5)
+    make(True)(td.clone())  # a second planner reuses the graph
+    assert counters["stats"]["unique_graphs"] == 1
+    # a machine where compiling fails (no C++ compiler): one warning, then eager planning
+    from torch._dynamo.exc import BackendCompilerFailed
+
+    def broken(*args):
+        raise BackendCompilerFailed(broken, RuntimeError("no C++ compiler"), None)
+
+    fallback = make(True)
+    fallback._shooting_returns = broken
+    with pytest.warns(RuntimeWarning, match="no C.. compiler.*planning eagerly"):
+        planned = fallback(td.clone())
+    torch.testing.assert_close(planned[keys.ACTION], make(False)(td.clone())[keys.ACTION])
+    model[0].bias.data[0] = float("nan")
+    with pytest.raises(ValueError, match="dynamics produced non-finite"):
+        compiled(td.clone())

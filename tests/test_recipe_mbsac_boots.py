@@ -96,13 +96,15 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         run_ablation([f"runs={tmp_path}"])
     # BOOTS along training: the checkpoint written at 100 env steps, not the newest (200)
     early_args = [f"runs=[{run}]", "horizons=[1]", "dynamics=[model]", "max_steps=10"]
-    # (and BOOTS planning under bf16 autocast, recorded per row)
-    early_args += [f"out_dir={out}4", "checkpoint_frames=100", "autocast=bfloat16"]
+    # (and BOOTS planning compiled, under bf16 autocast, both recorded per row)
+    early_args += [f"out_dir={out}4", "checkpoint_frames=100", "autocast=bfloat16", "compile=true"]
     early = run_ablation(early_args)
-    assert {(r["run"], r["frames"], r["autocast"]) for r in early["rows"]} == {
-        ("sac@100", 100, "bfloat16")
+    assert {(r["run"], r["frames"], r["autocast"], r["compile"]) for r in early["rows"]} == {
+        ("sac@100", 100, "bfloat16", True)
     }
+    assert math.isfinite(early["rows"][-1]["return"])
     assert rows[0]["frames"] == 200 and rows[0]["autocast"] == "float32"
+    assert rows[0]["compile"] is False  # the smoke preset's eval.compile
     with pytest.raises(ValueError, match=r"checkpoint_frames=150: .* \[100, 200\]"):
         run_ablation([*args, "checkpoint_frames=150"])
 

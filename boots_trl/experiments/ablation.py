@@ -79,6 +79,7 @@ class AblationConfig:
     # "min" or "lcb" (how BOOTS uses its members, docs/planner.md)
     ensemble_planning: str = ""
     autocast: str = ""  # "" = the run's eval.autocast; "float32" or "bfloat16" (docs/planner.md)
+    compile: bool | None = None  # None = the run's eval.compile; true / false
     out_dir: str = "outputs/boots_ablation"
     threads: int = 1
     device: str = ""  # "" = the device each run was trained on
@@ -272,6 +273,7 @@ def evaluate_run(
         warm_start_std=cfg.warm_start_std or run.cfg.eval.warm_start_std,
         ensemble_planning=cfg.ensemble_planning or run.cfg.eval.ensemble_planning,
         autocast=run.cfg.eval.autocast if not cfg.autocast else cfg.autocast.replace("float32", ""),
+        compile=run.cfg.eval.compile if cfg.compile is None else cfg.compile,
     )
     env = make_mujoco_env(
         name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
@@ -283,6 +285,7 @@ def evaluate_run(
     base["model_kind"] = cfg.model_kind or run.cfg.model.kind
     base["ensemble_planning"] = eval_cfg.ensemble_planning
     base["autocast"] = eval_cfg.autocast or "float32"
+    base["compile"] = eval_cfg.compile
     base["episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps
     if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
         raise ConfigError(

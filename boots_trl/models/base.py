@@ -139,10 +139,10 @@ class RunningNormalizer(torch.nn.Module):
 
     @property
     def std(self) -> torch.Tensor:
-        """Population std (1 before any data), floored at ``eps``."""
-        if self.count == 0:
-            return torch.ones_like(self.mean)
-        return (self.m2 / self.count).sqrt().clamp_min(self.eps)
+        """Population std (1 before any data), floored at ``eps``; branch-free, so a compiled
+        planner traces through it in one graph."""
+        std = (self.m2 / self.count.clamp_min(1.0)).sqrt().clamp_min(self.eps)
+        return torch.where(self.count > 0, std, torch.ones_like(std))
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
         """``(x - mean) / std`` in ``x``'s dtype."""

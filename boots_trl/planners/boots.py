@@ -170,6 +170,11 @@ class BootsPlanner(TensorDictModuleBase):
         transition: ``(obs, action) -> (next_obs, reward [..., 1], done [..., 1])`` in one
             call (e.g. a :class:`~boots_trl.planners.ModelEnvTransition`), replacing
             ``dynamics``, ``reward`` and ``done`` (pass ``None`` for them).
+        autocast: plan under ``torch.autocast`` in this dtype (``"bfloat16"``: a CPU's AMX or a
+            GPU's tensor cores; the returned value is cast back to the observation's dtype).
+        compile: ``torch.compile`` the continuous rollouts (model, reward, policy and Q over
+            every candidate and step) into one graph; the first call per input shape compiles
+            (seconds). Callables that torch cannot trace (e.g. the MuJoCo oracle) run eagerly.
         seed: seed of the planner's own generator (see `set_seed`).
 
     The validated settings are in ``planner.settings`` (a frozen
@@ -202,6 +207,7 @@ class BootsPlanner(TensorDictModuleBase):
         member_reduction: str = "mean",
         member_lcb_coef: float = 1.0,
         autocast: str | None = None,
+        compile: bool = False,
         observation_key: str = keys.OBSERVATION,
         action_key: str = keys.ACTION,
         next_observation_key: object = (keys.NEXT, keys.OBSERVATION),
@@ -233,6 +239,7 @@ class BootsPlanner(TensorDictModuleBase):
             member_reduction=member_reduction,
             member_lcb_coef=member_lcb_coef,
             autocast=autocast,
+            compile=compile,
         )
         self._apply_settings(settings)
         self._set_action_spec(action_spec)
@@ -248,7 +255,9 @@ class BootsPlanner(TensorDictModuleBase):
         self._std: torch.Tensor | None = None
         self._warned_no_episode_keys = False
         self._root_steps: torch.Tensor | None = None  # [M, 1, 1] during a call
-        self._finite: list = []  # (name, finite flag) pairs during a call
+        # name -> "every output so far was finite" during a call: a dict of fixed keys, so a
+        # compiled rollout sees the same structure on every call (no recompiles)
+        self._finite: dict[str, torch.Tensor] = {}
 
     # ---------------------------------------------------------------- construction helpers
     def _apply_settings(self, settings: PlannerSettings) -> None:
@@ -258,6 +267,9 @@ class BootsPlanner(TensorDictModuleBase):
             if f.name != "has_policy":
                 setattr(self, f.name, getattr(settings, f.name))
         self.reward_weights, self.terminal_weight = settings.objective_weights
+        self._shooting_returns = shooting_returns
+        if settings.compile and not settings.discrete:
+            self._shooting_returns = torch.compile(shooting_returns, dynamic=False)
 
     def _set_action_spec(self, action_spec: TensorSpec) -> None:
         self.action_spec = action_spec
@@ -401,7 +413,8 @@ class BootsPlanner(TensorDictModuleBase):
 
     def _check(self, name: str, value: torch.Tensor) -> None:
         if self.nonfinite == "raise":
-            self._finite.append((name, torch.isfinite(value).all()))
+            flag = torch.isfinite(value).all()
+            self._finite[name] = flag if name not in self._finite else self._finite[name] & flag
 
     def _as_column(self, value: torch.Tensor, shape: torch.Size, name: str) -> torch.Tensor:
         if value.shape == shape:
@@ -607,7 +620,7 @@ class BootsPlanner(TensorDictModuleBase):
         roots = obs.unsqueeze(1).expand(num_roots, cem.num_candidates * members, obs.shape[-1])
         for _ in range(iterations):
             samples = self._sample(mean, std, cem.num_candidates)
-            returns, first = shooting_returns(
+            returns, first = self._rollouts(
                 roots,
                 samples.repeat_interleave(members, 1) if members > 1 else samples,
                 act_fn,
@@ -636,15 +649,37 @@ class BootsPlanner(TensorDictModuleBase):
             )
         return action, value
 
+    def _rollouts(self, *args: object) -> tuple[torch.Tensor, torch.Tensor]:
+        """`shooting_returns`, compiled when ``compile=True``; a machine where torch cannot
+        compile (no C++ compiler, no triton) warns once and plans eagerly instead."""
+        if self._shooting_returns is shooting_returns:
+            return shooting_returns(*args)
+        try:
+            return self._shooting_returns(*args)
+        except Exception as error:
+            from torch._dynamo.exc import BackendCompilerFailed  # InductorError is one too
+
+            if not isinstance(error, BackendCompilerFailed):
+                raise
+            warnings.warn(
+                f"BootsPlanner(compile=True): torch.compile failed on this machine "
+                f"({str(error)[:200]}); planning eagerly from now on (compile=False silences "
+                "this)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            self._shooting_returns = shooting_returns
+            return shooting_returns(*args)
+
     def _mask(self, values: torch.Tensor) -> torch.Tensor:
         """Non-finite candidate totals become ``-inf`` so they never win."""
         return torch.where(torch.isfinite(values), values, values.new_tensor(float("-inf")))
 
     def _raise_nonfinite(self, value: torch.Tensor) -> None:
         """The one host sync of a call: report non-finite outputs or all-masked roots."""
-        flags = [flag for _, flag in self._finite]
+        flags = [flag.to(value.device) for flag in self._finite.values()]
         checks = torch.stack([*flags, torch.isfinite(value).all()]).tolist()
-        for (name, _), ok in zip(self._finite, checks, strict=False):
+        for name, ok in zip(self._finite, checks, strict=False):
             if not ok:
                 raise ValueError(
                     f"{name} produced non-finite values while planning; fix the model or "
@@ -675,7 +710,10 @@ class BootsPlanner(TensorDictModuleBase):
                 f"max_episode_steps needs {self.step_count_key!r} in the input (add a "
                 "StepCounter transform)"
             )
-        self._finite = []
+        self._finite = {  # three tensors, not one aliased (a compiled rollout guards on it)
+            name: torch.ones((), dtype=torch.bool, device=obs.device)
+            for name in ("dynamics", "reward", "qvalue")
+        }
         autocast = self.settings.autocast
         with torch.autocast(
             obs.device.type, dtype=getattr(torch, autocast or "float32"), enabled=bool(autocast)
@@ -693,7 +731,7 @@ class BootsPlanner(TensorDictModuleBase):
         if autocast:
             value = value.to(obs.dtype)  # bf16 leaves back to the observation's precision
         self._raise_nonfinite(value)
-        self._root_steps, self._finite = None, []
+        self._root_steps, self._finite = None, {}
         tensordict.set(self.action_key, action)
         tensordict.set((self.planner_key, "value"), value.reshape(*batch, 1))
         return tensordict

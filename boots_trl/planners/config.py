@@ -100,6 +100,10 @@ class PlannerSettings:
     # plan under torch.autocast in this dtype (matmuls of model, policy and Q; sums stay
     # float32): "bfloat16" runs on a CPU's AMX / a GPU's tensor cores; None = float32
     autocast: str | None = None
+    # torch.compile the continuous rollouts (`functional.shooting_returns`: model, reward,
+    # policy and Q over every candidate and step) into one graph; compiled once per planner
+    # and input shape (seconds), then faster where the per-op overhead matters (docs/planner.md)
+    compile: bool = False
 
     @classmethod
     def resolve(
@@ -171,6 +175,8 @@ class PlannerSettings:
             )
         _check_choice("member_reduction", self.member_reduction, MEMBER_REDUCTIONS)
         _check_choice("autocast", self.autocast, AUTOCAST)
+        if not isinstance(self.compile, bool):
+            raise ValueError(f"compile must be a bool, got {self.compile!r}")
         if self.model_members < 1:
             raise ValueError(f"model_members must be >= 1, got {self.model_members}")
         if self.model_members > 1 and self.discrete:

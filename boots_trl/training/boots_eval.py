@@ -86,6 +86,8 @@ def make_boots_planner(
         cem=eval_cfg.cem(),
         seed=seed,
         autocast=eval_cfg.autocast or None,
+        # a torch model compiles; the MuJoCo oracle (numpy) would only graph-break
+        compile=eval_cfg.compile and isinstance(dynamics, torch.nn.Module),
         **members,
     )
 

@@ -48,6 +48,10 @@ class EvalConfig:
     # "" = plan in float32; "bfloat16" = BOOTS's matmuls under torch.autocast (AMX / tensor
     # cores; plan quality measured in docs/planner.md)
     autocast: str = ""
+    # torch.compile BOOTS's rollouts through the learned model (not the oracle): 1.33x per
+    # action at one state on CPU (docs/planner.md); the first planned action of a process
+    # compiles (~15 s), later evaluations reuse the graph
+    compile: bool = True
 
     def cem(self) -> CEMConfig:
         """The planner's optimiser settings."""

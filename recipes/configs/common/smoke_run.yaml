@@ -18,3 +18,4 @@ eval:
   num_candidates: 16
   num_iterations: 2
   num_elites: 4
+  compile: false  # seconds of compiling for a 50-step episode (tests/test_planners.py covers it)
