@@ -315,6 +315,7 @@ def evaluate_run(
     errors.extend({**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, name))
     for dynamics_name, dynamics in models.items():
         variant = {**base, "variant": dynamics_name, "policy_return": policy_return}
+        variant["compile"] = base["compile"] and dynamics_name == "model"  # the oracle: eager
         horizons = [k for k in cfg.horizons if (label, dynamics_name, k) not in done]
         sweep_horizons(cfg, run, env, eval_cfg, dynamics, variant, logger, rows, save, horizons)
     logger.experiment.flush()
