@@ -7,7 +7,8 @@
 
 Same run, alternating rounds. Rows: plain-PyTorch SAC update on a fixed batch; ours on the same
 fixed batch (``SACAgent.update``, i.e. the loss-module cost); ours with ``buffer.sample()``
-(the recipe's inner loop); ours with ``sac.deactivate_vmap=true sac.fused_adam=true``. With
+(the recipe's inner loop); ours with ``sac.deactivate_vmap=false sac.fused_adam=false`` (the
+defaults before issue 15: TorchRL's vmap over the critics, unfused Adam). With
 ``--compile``: both updates under ``torch.compile`` (ours: ``sac.compile=true``), and on CUDA
 also with ``mode="reduce-overhead"`` (CUDA graphs). Issue target: ours >= 1.0x plain eager
 (docs/sac.md has what was measured).
@@ -122,8 +123,8 @@ def main() -> None:
     env = make_mujoco_env(args.env, sim_state=False, device=device)
     cells = (args.hidden, args.hidden)
     sac_cfg = SACConfig(actor_cells=cells, qvalue_cells=cells, batch_size=args.batch)
-    agent = make_sac(env, sac_cfg)
-    fast = make_sac(env, dataclasses.replace(sac_cfg, deactivate_vmap=True, fused_adam=True))
+    agent = make_sac(env, sac_cfg)  # the defaults: deactivate_vmap + fused Adam (issue 15)
+    before = make_sac(env, dataclasses.replace(sac_cfg, deactivate_vmap=False, fused_adam=False))
     with torch.no_grad():
         data = env.rollout(2000, agent.actor, break_when_any_done=False).exclude("loc", "scale")
     buffer = ReplayBuffer(storage=LazyTensorStorage(10_000, device=device), batch_size=args.batch)
@@ -141,7 +142,7 @@ def main() -> None:
     cases = {
         "plain PyTorch (fixed batch)": lambda: plain.update(*tensors),
         "ours: SACAgent.update (fixed batch)": lambda: agent.update(batch),
-        "ours: deactivate_vmap + fused_adam (fixed batch)": lambda: fast.update(batch),
+        "ours: old default, vmap + unfused Adam": lambda: before.update(batch),
         "ours: buffer.sample + update (recipe loop)": lambda: agent.update(buffer.sample()),
         "ours: buffer.sample only": lambda: buffer.sample(),
     }

@@ -163,15 +163,17 @@ def test_sac_boots_trains_the_model_alongside_sac(tmp_path):
 
 
 def test_sac_speed_options_give_the_same_kind_of_update():
-    """``deactivate_vmap`` + ``fused_adam`` (bench/sac_throughput.py): finite losses, the
-    fused kernels in use, and the same losses as the default on the first update."""
+    """``deactivate_vmap`` + ``fused_adam`` (the defaults since issue 15): finite losses, the
+    fused kernels in use, and the same losses as vmap + unfused Adam on the first update."""
     env = make_mujoco_env("HalfCheetah", sim_state=False)
     small = {"actor_cells": (16,), "qvalue_cells": (16,), "batch_size": 8}
     torch.manual_seed(0)
-    default = make_sac(env, SACConfig(**small))
+    default = make_sac(env, SACConfig(**small, deactivate_vmap=False, fused_adam=False))
     torch.manual_seed(0)
-    fast = make_sac(env, SACConfig(**small, deactivate_vmap=True, fused_adam=True))
+    fast = make_sac(env, SACConfig(**small))
+    assert fast.loss.deactivate_vmap and not default.loss.deactivate_vmap
     assert all(o.param_groups[0]["fused"] for o in fast.optimizers.values())
+    assert not any(o.param_groups[0].get("fused") for o in default.optimizers.values())
     with torch.no_grad():
         data = env.rollout(16, default.actor)
     torch.manual_seed(1)

@@ -38,10 +38,12 @@ class SACConfig:
     fixed_alpha: bool = False
     target_entropy: str = "auto"  # "auto" = -dim(A), or a number as text
     loss_function: str = "l2"  # 0.5 * MSE on both critics, as the authors
-    deactivate_vmap: bool = False  # set true if vmap breaks a stochastic module (pytorch/rl)
-    # torch's fused Adam kernels (CPU and CUDA); with deactivate_vmap=true about 10% faster
-    # updates on this CPU (bench/sac_throughput.py), off by default so runs stay as measured
-    fused_adam: bool = False
+    # TorchRL's loop over the twin critics instead of vmap, and torch's fused Adam kernels
+    # (CPU and CUDA): together 0.89x instead of 0.77x a plain PyTorch update on this CPU
+    # (bench/sac_throughput.py, docs/sac.md), the same losses; on by default since issue 15
+    # (a run directory keeps the values it was trained with in its config.json)
+    deactivate_vmap: bool = True
+    fused_adam: bool = True
     # torch.compile the SAC loss (forward and, through AOTAutograd, its backward) as one graph
     # (fullgraph=True); Adam and the target update stay eager (fused). The twin critics then run
     # in a plain loop that dynamo traces without recompiling (TorchRL's pseudo-vmap edits the
