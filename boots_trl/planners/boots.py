@@ -98,6 +98,9 @@ def reparametrise(dist: torch.distributions.Distribution, noise: torch.Tensor) -
     return action
 
 
+CHECKED_OUTPUTS = ("dynamics", "reward", "qvalue")  # what nonfinite="raise" checks, by name
+
+
 class BootsPlanner(TensorDictModuleBase):
     """BOOTS (`alg:boots`): act by maximising `equ:boots-q` with a model and a Q function.
 
@@ -413,8 +416,7 @@ class BootsPlanner(TensorDictModuleBase):
 
     def _check(self, name: str, value: torch.Tensor) -> None:
         if self.nonfinite == "raise":
-            flag = torch.isfinite(value).all()
-            self._finite[name] = flag if name not in self._finite else self._finite[name] & flag
+            self._finite[name] = self._finite.get(name, True) & torch.isfinite(value).all()
 
     def _as_column(self, value: torch.Tensor, shape: torch.Size, name: str) -> torch.Tensor:
         if value.shape == shape:
@@ -652,8 +654,6 @@ class BootsPlanner(TensorDictModuleBase):
     def _rollouts(self, *args: object) -> tuple[torch.Tensor, torch.Tensor]:
         """`shooting_returns`, compiled when ``compile=True``; a machine where torch cannot
         compile (no C++ compiler, no triton) warns once and plans eagerly instead."""
-        if self._shooting_returns is shooting_returns:
-            return shooting_returns(*args)
         try:
             return self._shooting_returns(*args)
         except Exception as error:
@@ -710,9 +710,8 @@ class BootsPlanner(TensorDictModuleBase):
                 f"max_episode_steps needs {self.step_count_key!r} in the input (add a "
                 "StepCounter transform)"
             )
-        self._finite = {  # three tensors, not one aliased (a compiled rollout guards on it)
-            name: torch.ones((), dtype=torch.bool, device=obs.device)
-            for name in ("dynamics", "reward", "qvalue")
+        self._finite = {  # separate tensors, not one aliased (a compiled rollout guards on it)
+            name: torch.ones((), dtype=torch.bool, device=obs.device) for name in CHECKED_OUTPUTS
         }
         autocast = self.settings.autocast
         with torch.autocast(
