@@ -3,7 +3,10 @@
 (a) exhaustive search on the toy MDP (`app:implement_toy`), k = 4 and 8, 1 and 4096 states;
 (b) CEM in the policy's noise space with HalfCheetah- and Humanoid-sized networks (the
     authors' settings: 500 candidates, 5 iterations, 50 elites, k = 4), 1 and 64 states;
-(c) TorchRL's `CEMPlanner` on the same model and population, printed as a ratio.
+    BOOTS also with ``method="cem_action"`` (CEM over actions, CEMPlanner's search, plus the
+    Q leaf; ``action_init="policy"``: started at the policy's imagined plan);
+(c) TorchRL's `CEMPlanner` on the same model and population, printed as a ratio, and each
+    planner's matmul floor (its matmuls alone, bias-free, timed on this machine).
 Achieved FLOP rates (matmul FLOPs counted analytically, 2 * in * out per linear per sample)
 are printed next to the machine's measured dense-matmul rate.
 
@@ -17,6 +20,7 @@ matmul is ~8x a float32 one).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import statistics
@@ -94,6 +98,23 @@ def matmul_rate(device: torch.device, size: int = 2048) -> float:
     b = torch.randn(size, size, device=device)
     seconds = timed(lambda: a @ b, 5, device)
     return 2 * size**3 / seconds
+
+
+def matmul_chain_seconds(
+    sizes: list[int], rows: int, device: torch.device, repeats: int = 20
+) -> float:
+    """Median seconds of the bias-free matmuls of an MLP ``[in, h1, ..., out]`` on ``rows``
+    inputs: what its layers cost with no bias, activation, framework or Python around them."""
+    weights = [torch.randn(i, o, device=device) for i, o in zip(sizes[:-1], sizes[1:], strict=True)]
+    x = torch.randn(rows, sizes[0], device=device)
+
+    def chain():
+        y = x
+        for w in weights:
+            y = y @ w
+        return y
+
+    return timed(chain, repeats, device)
 
 
 def linear_flops(sizes: list[int]) -> int:
@@ -212,12 +233,14 @@ def make_continuous(name: str, device):
         )
         for _ in range(2)
     ]
-    flops = {
-        "model": linear_flops([obs_dim + act_dim, *size["model_cells"], obs_dim]),
-        "policy": linear_flops([obs_dim, *HIDDEN, 2 * act_dim]),
-        "q": 2 * linear_flops([obs_dim + act_dim, *HIDDEN, 1]),
+    layers = {
+        "model": [obs_dim + act_dim, *size["model_cells"], obs_dim],
+        "policy": [obs_dim, *HIDDEN, 2 * act_dim],
+        "q": [obs_dim + act_dim, *HIDDEN, 1],
     }
-    return dynamics, policy, twin_q, flops, obs_dim, act_dim
+    flops = {name: linear_flops(sizes) for name, sizes in layers.items()}
+    flops["q"] *= 2  # twin Q
+    return dynamics, policy, twin_q, flops, obs_dim, act_dim, layers
 
 
 def autocast(fn: Callable[[], object], device: torch.device, dtype: torch.dtype | None):
@@ -245,9 +268,12 @@ def bench_continuous(
     ``dtype``: both planners under ``torch.autocast`` (same precision side by side);
     ``compile``: also BOOTS with ``compile=True`` (every size warmed up: a new input shape
     compiles anew, which the warm-up call absorbs)."""
-    dynamics, policy, twin_q, flops, obs_dim, act_dim = make_continuous(name, device)
+    dynamics, policy, twin_q, flops, obs_dim, act_dim, layers = make_continuous(name, device)
 
-    def boots_planner(compiled: bool) -> BootsPlanner:
+    def boots_planner(method: str, compiled: bool) -> BootsPlanner:
+        # cem_action starts at the policy's imagined plan (action_init="policy"): the variant
+        # whose plan quality matched cem_noise's (docs/planner.md)
+        cem = CEM if method == "cem_noise" else dataclasses.replace(CEM, action_init="policy")
         return BootsPlanner(
             dynamics,
             forward_reward,
@@ -256,61 +282,90 @@ def bench_continuous(
             horizon=K,
             gamma=0.99,
             policy=policy,
-            method="cem_noise",
-            cem=CEM,
+            method=method,
+            cem=cem,
             seed=0,
             compile=compiled,
         )
 
-    planners = {"BOOTS cem_noise": boots_planner(False)}
+    population = CEM.num_candidates * CEM.num_iterations
+    # per candidate and iteration: k model steps, and the twin Q at the leaf; cem_noise also
+    # k policy calls at the imagined states s_1..s_k (a_k optimised; the root's policy call is
+    # shared by all candidates); cem_action searches actions as CEMPlanner does
+    cem_flops = population * K * flops["model"]
+    action_flops = cem_flops + population * flops["q"]
+    noise_flops = action_flops + population * K * flops["policy"]
+    # cem_action's policy plan: one row per call, k model steps, k + 1 points x 3 policy calls
+    action_flops += K * flops["model"] + (K + 1) * 3 * flops["policy"]
+    noise_flops += CEM.num_iterations * flops["policy"]  # the shared root call
+    planners = {"BOOTS cem_noise": (boots_planner("cem_noise", False), noise_flops)}
     if compile:
-        planners["BOOTS compiled"] = boots_planner(True)
+        planners["BOOTS cem_noise compiled"] = (boots_planner("cem_noise", True), noise_flops)
+    planners["BOOTS cem_action"] = (boots_planner("cem_action", False), action_flops)
+    if compile:
+        planners["BOOTS cem_action compiled"] = (boots_planner("cem_action", True), action_flops)
     env = ModelEnv(dynamics, obs_dim, act_dim, device)
-    planners["TorchRL CEMPlanner"] = CEMPlanner(
+    cem_planner = CEMPlanner(
         env,
         planning_horizon=K,
         optim_steps=CEM.num_iterations,
         num_candidates=CEM.num_candidates,
         top_k=CEM.num_elites,
     )
-    population = CEM.num_candidates * CEM.num_iterations
-    # per candidate and iteration: k model steps, k policy calls at imagined states s_1..s_k
-    # (a_k optimised; the root's policy call is shared by all candidates), twin Q
-    boots_flops = population * (K * flops["model"] + K * flops["policy"] + flops["q"])
-    boots_flops += CEM.num_iterations * flops["policy"]  # the shared root call
-    cem_flops = population * K * flops["model"]
+    planners["TorchRL CEMPlanner"] = (cem_planner, cem_flops)
     rows = []
     for i, (states, count) in enumerate(repeats.items()):
         obs = torch.randn(states, obs_dim, device=device)
         td = TensorDict({keys.OBSERVATION: obs}, [states], device=device)
         calls = [
             autocast(lambda td=td, p=planner: p(td.clone()), device, dtype)
-            for planner in planners.values()
+            for planner, _ in planners.values()
         ]
         with torch.no_grad():
             medians = timed_alternating(calls, count, device, warmup=i == 0 or compile)
         seconds = dict(zip(planners, medians, strict=True))
         rows.append(f"    ({count} timed repeat(s), median)")
         for label, t in seconds.items():
-            work = cem_flops if label.startswith("TorchRL") else boots_flops
-            rate = states * work / t
+            rate = states * planners[label][1] / t
             rows.append(
-                f"({'c' if label.startswith('TorchRL') else 'b'}) {label:18s} {name:11s} "
+                f"({'c' if label.startswith('TorchRL') else 'b'}) {label:26s} {name:11s} "
                 f"states={states:3d}  {t * 1e3:9.1f} ms/call  {states / t:9.2f} actions/s  "
                 f"{rate / 1e9:7.1f} GFLOP/s ({100 * rate / peak:5.1f}% of matmul)"
             )
         t_cem = seconds["TorchRL CEMPlanner"]
         for label, t in seconds.items():
             if label.startswith("BOOTS"):
+                work = planners[label][1] / cem_flops
                 rows.append(
                     f"    speed ratio {label}/CEMPlanner (actions/s) = {t_cem / t:5.2f}x  "
-                    f"(BOOTS does {boots_flops / cem_flops:.2f}x the FLOPs: policy prior + twin "
-                    f"Q; per FLOP {t_cem * boots_flops / (t * cem_flops):.2f}x)"
+                    f"(it does {work:.2f}x the FLOPs; per FLOP {t_cem * work / t:.2f}x)"
                 )
         if compile:
-            ratio = seconds["BOOTS cem_noise"] / seconds["BOOTS compiled"]
-            rows.append(f"    BOOTS compiled / eager speed-up = {ratio:5.2f}x")
+            for method in ("cem_noise", "cem_action"):
+                ratio = seconds[f"BOOTS {method}"] / seconds[f"BOOTS {method} compiled"]
+                rows.append(f"    BOOTS {method} compiled / eager speed-up = {ratio:5.2f}x")
+        if dtype is None:
+            rows.append(matmul_floor(layers, states, seconds, device))
     return rows
+
+
+def matmul_floor(layers: dict, states: int, seconds: dict, device: torch.device) -> str:
+    """The fastest each planner could be on this machine: its matmuls alone, bias-free, as
+    chains of the same shapes (``matmul_chain_seconds``), and the best BOOTS/CEMPlanner ratio
+    that floor allows against the CEMPlanner time just measured."""
+    rows = states * CEM.num_candidates
+    chain = {name: matmul_chain_seconds(sizes, rows, device) for name, sizes in layers.items()}
+    iterations = CEM.num_iterations
+    floor_cem = iterations * K * chain["model"]
+    floor_action = floor_cem + iterations * 2 * chain["q"]
+    floor_noise = floor_action + iterations * K * chain["policy"]
+    t_cem = seconds["TorchRL CEMPlanner"]
+    return (
+        f"    matmul floor (bias-free matmul chains of the same shapes, timed now): CEMPlanner "
+        f">= {floor_cem * 1e3:.1f} ms, BOOTS cem_action >= {floor_action * 1e3:.1f} ms, "
+        f"cem_noise >= {floor_noise * 1e3:.1f} ms: against the measured CEMPlanner at most "
+        f"{t_cem / floor_action:.2f}x / {t_cem / floor_noise:.2f}x"
+    )
 
 
 def main() -> None:

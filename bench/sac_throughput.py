@@ -9,8 +9,9 @@ Same run, alternating rounds. Rows: plain-PyTorch SAC update on a fixed batch; o
 fixed batch (``SACAgent.update``, i.e. the loss-module cost); ours with ``buffer.sample()``
 (the recipe's inner loop); ours with ``sac.deactivate_vmap=false sac.fused_adam=false`` (the
 defaults before issue 15: TorchRL's vmap over the critics, unfused Adam). With
-``--compile``: both updates under ``torch.compile`` (ours: ``sac.compile=true``), and on CUDA
-also with ``mode="reduce-overhead"`` (CUDA graphs). Issue target: ours >= 1.0x plain eager
+``--compile``: both updates under ``torch.compile`` (ours: ``sac.compile=true``; the plain one
+also with ``ReLUFromOutput``, the ReLU our compiled nets use), and on CUDA also with
+``mode="reduce-overhead"`` (CUDA graphs). Issue target: ours >= 1.0x plain eager
 (docs/sac.md has what was measured).
 """
 
@@ -30,14 +31,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe_machine  # noqa: E402
 from torchrl.data import LazyTensorStorage, ReplayBuffer  # noqa: E402
 
-from boots_trl.agents.sac import SACConfig, make_sac  # noqa: E402
+from boots_trl.agents.sac import ReLUFromOutput, SACConfig, make_sac  # noqa: E402
 from boots_trl.envs import make_mujoco_env  # noqa: E402
 
 
-def mlp(inp: int, out: int, hidden: int) -> nn.Sequential:
+def mlp(inp: int, out: int, hidden: int, relu: type[nn.Module] = nn.ReLU) -> nn.Sequential:
     """Two hidden ReLU layers."""
     return nn.Sequential(
-        nn.Linear(inp, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+        nn.Linear(inp, hidden), relu(), nn.Linear(hidden, hidden), relu(),
         nn.Linear(hidden, out),
     )  # fmt: skip
 
@@ -45,9 +46,13 @@ def mlp(inp: int, out: int, hidden: int) -> nn.Sequential:
 class PlainSAC:
     """CleanRL-style SAC update (twin Q, auto alpha, tanh-Gaussian actor, soft targets)."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: int, lr: float = 3e-4, device="cpu"):
-        self.actor = mlp(obs_dim, 2 * act_dim, hidden).to(device)
-        self.q = nn.ModuleList([mlp(obs_dim + act_dim, 1, hidden) for _ in range(2)]).to(device)
+    def __init__(
+        self, obs_dim: int, act_dim: int, hidden: int, lr: float = 3e-4, device="cpu",
+        relu: type[nn.Module] = nn.ReLU,
+    ):  # fmt: skip
+        self.actor = mlp(obs_dim, 2 * act_dim, hidden, relu).to(device)
+        self.q = nn.ModuleList([mlp(obs_dim + act_dim, 1, hidden, relu) for _ in range(2)])
+        self.q.to(device)
         self.q_target = nn.ModuleList([mlp(obs_dim + act_dim, 1, hidden) for _ in range(2)])
         self.q_target.to(device).load_state_dict(self.q.state_dict())
         self.log_alpha = torch.zeros((), requires_grad=True, device=device)
@@ -149,8 +154,13 @@ def main() -> None:
     if args.compile:
         compiled = make_sac(env, dataclasses.replace(sac_cfg, compile=True))
         plain_compiled = torch.compile(plain.update)
+        # the plain update with the ReLU our compiled nets use (no bool masks: docs/sac.md)
+        plain_relu = PlainSAC(obs_dim, act_dim, args.hidden, device=device, relu=ReLUFromOutput)
+        plain_relu_compiled = torch.compile(plain_relu.update)
         cases["plain PyTorch, torch.compile (fixed batch)"] = lambda: plain_compiled(*tensors)
+        cases["plain, torch.compile + ReLUFromOutput"] = lambda: plain_relu_compiled(*tensors)
         cases["ours: sac.compile=true (fixed batch)"] = lambda: compiled.update(batch)
+        cases["ours: sac.compile=true + buffer.sample"] = lambda: compiled.update(buffer.sample())
         if device.type == "cuda":  # CUDA graphs through inductor
             plain_graphs = torch.compile(plain.update, mode="reduce-overhead")
             ours_graphs = make_sac(

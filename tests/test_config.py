@@ -149,3 +149,20 @@ def test_sac_run_loads_back_from_its_directory(tmp_path):
     assert run.cfg == dataclasses.replace(cfg, resume=True) and run.recipe == "sac_boots"
     with pytest.raises(FileNotFoundError, match="config.json"):
         load_run(tmp_path)
+
+
+def test_eval_planner_method_and_action_init_are_checked():
+    """``eval.method`` / ``eval.action_init`` mistakes are refused by name before training,
+    and ``action_init`` reaches the planner's ``CEMConfig``."""
+    from boots_trl.config import ConfigError
+    from boots_trl.training.config import EvalConfig, validate_eval
+
+    with pytest.raises(ConfigError, match="eval.method must be one of"):
+        validate_eval(EvalConfig(method="cem"))
+    with pytest.raises(ConfigError, match="eval.action_init=policy needs eval.method=cem_action"):
+        validate_eval(EvalConfig(action_init="policy"))
+    with pytest.raises(ConfigError, match="eval.action_init must be one of"):
+        validate_eval(EvalConfig(method="cem_action", action_init="zero"))
+    cfg = EvalConfig(method="cem_action", action_init="policy")
+    validate_eval(cfg)
+    assert cfg.cem().action_init == "policy"

@@ -424,15 +424,18 @@ FAST_CEM = CEMConfig(num_candidates=300, num_iterations=12, num_elites=30)
         ("cem_action", 0, 0.02),
         ("cem_action", 2, 0.03),
         ("cem_noise", 2, 0.03),
+        ("cem_action_policy_init", 2, 0.03),
         ("random_shooting", 1, 0.15),
     ],
 )
 def test_cem_finds_lqr_optimum(method, k, tol):
     lqr = LQR()
     spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
-    policy = tanh_actor(-3.0, 3.0) if method == "cem_noise" else None
+    policy = tanh_actor(-3.0, 3.0) if method.startswith(("cem_noise", "cem_action_")) else None
     shooting = CEMConfig(num_candidates=2000, num_iterations=1)
     cem = shooting if method == "random_shooting" else FAST_CEM
+    if method == "cem_action_policy_init":  # action-space CEM started at the policy's plan
+        method, cem = "cem_action", dataclasses.replace(FAST_CEM, action_init="policy")
     planner = BootsPlanner(
         lqr.dynamics,
         lqr.reward,
@@ -447,6 +450,37 @@ def test_cem_finds_lqr_optimum(method, k, tol):
     )
     action = planner(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))[keys.ACTION]
     torch.testing.assert_close(action, lqr.optimal_action(LQR_STATES), atol=tol, rtol=0)
+
+
+def test_policy_initialised_action_cem_starts_at_the_policy_plan():
+    """``cem_action`` with ``action_init="policy"``: the initial mean is the policy's
+    noise-free actions along its own imagined rollout (checked step by step), so with a
+    vanishing std the planner executes the policy's deterministic action."""
+    lqr = LQR()
+    spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
+    policy = tanh_actor(-3.0, 3.0)
+    cem = CEMConfig(num_candidates=8, num_iterations=2, num_elites=2, init_std=1e-9)
+    planner = BootsPlanner(
+        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, policy=policy,
+        method="cem_action", cem=dataclasses.replace(cem, action_init="policy"),
+    )  # fmt: skip
+    plan, spread = planner._policy_plan(LQR_STATES, 3)
+    state = LQR_STATES
+    for depth in range(3):
+        td = policy(TensorDict({keys.OBSERVATION: state}, [4]))
+        want = torch.tanh(td["loc"]) * 3.0  # TanhNormal's noise-free action on [-3, 3]
+        torch.testing.assert_close(plan[:, depth], want, rtol=0, atol=1e-9)
+        # d/dxi 3 tanh(loc + scale xi) at xi = 0, times init_std
+        slope = 3.0 * td["scale"] * (1 - torch.tanh(td["loc"]) ** 2)
+        torch.testing.assert_close(spread[:, depth], 1e-9 * slope, rtol=1e-5, atol=0)
+        state = lqr.dynamics(state, want)
+    action = planner(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))[keys.ACTION]
+    torch.testing.assert_close(action, plan[:, 0], rtol=0, atol=1e-6)
+    with pytest.raises(ValueError, match="action_init='policy' needs method='cem_action'"):
+        BootsPlanner(
+            lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, policy=policy,
+            method="cem_noise", cem=dataclasses.replace(cem, action_init="policy"),
+        )  # fmt: skip
 
 
 def test_policy_prior_at_the_shared_root_equals_per_candidate_evaluation():
@@ -971,8 +1005,8 @@ def test_compiled_rollouts_plan_as_eager_in_one_graph():
         raise BackendCompilerFailed(broken, RuntimeError("no C++ compiler"), None)
 
     fallback = make(True)
-    fallback._shooting_returns = broken
-    with pytest.warns(RuntimeWarning, match="no C.. compiler.*planning eagerly"):
+    fallback._shooting_returns.compiled = broken
+    with pytest.warns(RuntimeWarning, match="no C.. compiler.*running eagerly"):
         planned = fallback(td.clone())
     torch.testing.assert_close(planned[keys.ACTION], make(False)(td.clone())[keys.ACTION])
     model[0].bias.data[0] = float("nan")

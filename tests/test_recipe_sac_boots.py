@@ -234,6 +234,47 @@ def test_compiled_update_matches_eager(monkeypatch):
             assert a[key] == pytest.approx(b[key], rel=1e-4, abs=1e-5)
 
 
+def test_relu_from_output_matches_relu_compiled_or_not():
+    """``ReLUFromOutput`` (the compiled SAC nets' ReLU): ``nn.ReLU``'s values and gradients,
+    exact zeros included, eager and through ``torch.compile`` of a forward + backward."""
+    from boots_trl.agents.sac import ReLUFromOutput
+
+    x = torch.tensor([[-2.0, -0.0, 0.0, 1e-30, 3.0], [0.5, -1e-30, 0.0, -4.0, 7.0]])
+    weights = torch.randn(2, 5)
+
+    def value_and_grad(activation, inputs):
+        inputs = inputs.clone().requires_grad_(True)
+        out = activation(inputs)
+        (out * weights).sum().backward()
+        return out.detach(), inputs.grad
+
+    want = value_and_grad(torch.nn.ReLU(), x)
+    compiled = torch.compile(ReLUFromOutput(), fullgraph=True)  # its backward through AOT
+    for got in (value_and_grad(ReLUFromOutput(), x), value_and_grad(compiled, x)):
+        torch.testing.assert_close(got, want, rtol=0, atol=0)
+    assert not want[1][0, :3].any() and want[1][0, 4] == weights[0, 4]
+
+
+def test_compiled_sac_falls_back_to_eager_where_compiling_fails():
+    """``sac.compile=true`` on a machine that cannot compile (no C++ compiler): one warning,
+    then the eager update, with the same losses as an eager agent."""
+    from torch._dynamo.exc import BackendCompilerFailed
+
+    def broken(*args):
+        raise BackendCompilerFailed(broken, RuntimeError("no C++ compiler"), None)
+
+    reference, fallback, data = _twin_agents(compile=True)
+    fallback.compiled_loss.compiled = broken
+    torch.manual_seed(1)
+    with pytest.warns(RuntimeWarning, match="(?s)sac.compile=true.*no C.. compiler.*eagerly"):
+        got = fallback.update(data.clone())
+    torch.manual_seed(1)
+    want = reference.update(data.clone())
+    for key in ("loss_qvalue", "loss_actor", "loss_alpha"):
+        assert float(got[key]) == float(want[key])
+    assert fallback.compiled_loss.compiled is None  # no second try
+
+
 def test_compile_mode_is_checked():
     """A misspelt ``sac.compile_mode`` is refused by name before anything compiles."""
     with pytest.raises(ValueError, match="compile_mode"):

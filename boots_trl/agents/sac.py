@@ -19,6 +19,7 @@ from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import SACLoss, SoftUpdate
 
 from boots_trl import keys
+from boots_trl.compile import CompiledOrEager
 
 LOSS_FUNCTIONS = ("l2", "smooth_l1", "l1")
 COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
@@ -47,8 +48,9 @@ class SACConfig:
     # torch.compile the SAC loss (forward and, through AOTAutograd, its backward) as one graph
     # (fullgraph=True); Adam and the target update stay eager (fused). The twin critics then run
     # in a plain loop that dynamo traces without recompiling (TorchRL's pseudo-vmap edits the
-    # pytree registry on every call). Off: on this CPU it measured no faster than eager
-    # (docs/sac.md); meant for CUDA
+    # pytree registry on every call) and the hidden ReLUs are `ReLUFromOutput`. 1.32x a plain
+    # eager PyTorch update on this CPU (docs/sac.md); off here as in TorchRL's sota SAC (the
+    # first update compiles for ~10 s), on in the recipes' configs
     compile: bool = False
     compile_mode: str = "default"  # torch.compile mode: "reduce-overhead" = CUDA graphs
     # observation entries the actor and critics do not see (e.g. absolute x: see
@@ -129,7 +131,7 @@ class SACAgent:
     loss: SACLoss
     target_updater: SoftUpdate
     optimizers: dict[str, torch.optim.Optimizer]  # "actor", "qvalue", "alpha" (absent if fixed)
-    compiled_loss: Callable | None = None  # torch.compile(loss, fullgraph=True): sac.compile
+    compiled_loss: Callable | None = None  # loss compiled with fullgraph=True: sac.compile
 
     def update(self, batch: TensorDictBase) -> TensorDictBase:
         """One SAC update (critics, actor, alpha, then the soft target update)."""
@@ -185,7 +187,9 @@ def make_sac(
         make_sac_optimizers(cfg, loss),
     )
     if cfg.compile:
-        agent.compiled_loss = torch.compile(loss, fullgraph=True, mode=cfg.compile_mode)
+        agent.compiled_loss = CompiledOrEager(
+            loss, "sac.compile=true", "sac.compile=false", fullgraph=True, mode=cfg.compile_mode
+        )
     return agent
 
 
@@ -216,7 +220,7 @@ def make_sac_actor(
             in_features=len(kept),
             out_features=2 * act_dim,
             num_cells=list(cfg.actor_cells),
-            activation_class=torch.nn.ReLU,
+            activation_class=sac_activation(cfg),
         ),
         NormalParamExtractor(),  # scale = biased softplus (TorchRL default; authors clip log-std)
     )
@@ -252,7 +256,7 @@ def make_sac_critic(
                 in_features=len(kept) + int(action_spec.shape[-1]),
                 out_features=1,
                 num_cells=list(cfg.qvalue_cells),
-                activation_class=torch.nn.ReLU,
+                activation_class=sac_activation(cfg),
             ),
         ),
         in_keys=[observation_key, action_key],
@@ -296,6 +300,39 @@ def make_sac_optimizers(cfg: SACConfig, loss: SACLoss) -> dict[str, torch.optim.
     if not cfg.fixed_alpha:
         optimizers["alpha"] = torch.optim.Adam([loss.log_alpha], lr=cfg.lr, **fused)
     return optimizers
+
+
+def sac_activation(cfg: SACConfig) -> type[torch.nn.Module]:
+    """The hidden layers' ReLU: :class:`ReLUFromOutput` when the loss is compiled."""
+    return ReLUFromOutput if cfg.compile else torch.nn.ReLU
+
+
+class _ReLUFromOutputFunction(torch.autograd.Function):
+    """``relu(x)`` whose backward is ``grad * sign(relu(x))``, from the saved output."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor) -> torch.Tensor:
+        out = x.clamp_min(0)
+        ctx.save_for_backward(out)
+        return out
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
+        (out,) = ctx.saved_tensors
+        return grad * torch.sign(out)
+
+
+class ReLUFromOutput(torch.nn.ReLU):
+    """``nn.ReLU`` (same values and gradients) that gives inductor no boolean mask to save.
+
+    Compiled, ``nn.ReLU``'s backward makes inductor store ``x <= 0`` as a bool tensor in the
+    forward and read it back; on CPU (torch 2.13) its generated bool stores run ~20x slower
+    than eager's (a 256x256 mask: 0.77 ms vs 0.04 ms), 3.6 of the compiled SAC update's
+    11.4 ms. Here the backward reads the float output, fused into one multiply.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return _ReLUFromOutputFunction.apply(x)
 
 
 class SelectFeatures(torch.nn.Module):

@@ -39,6 +39,7 @@ from boots_trl.models import (
     open_loop_errors,
 )
 from boots_trl.models.dynamics import MODEL_KINDS
+from boots_trl.planners.config import ACTION_INIT
 from boots_trl.training.algorithms import load_run
 from boots_trl.training.boots_eval import (
     evaluate_episodes,
@@ -46,7 +47,7 @@ from boots_trl.training.boots_eval import (
     oracle_next_observation,
     relative_gain,
 )
-from boots_trl.training.config import ENSEMBLE_PLANNING
+from boots_trl.training.config import CONTINUOUS_METHODS, ENSEMBLE_PLANNING
 from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run_dir import write_atomic
 
@@ -75,6 +76,8 @@ class AblationConfig:
     num_elites: int = 0
     objective: str = ""  # "" = the run's eval.objective
     warm_start_std: str = ""  # "" = the run's eval.warm_start_std ("reset" or "carry")
+    method: str = ""  # "" = the run's eval.method ("cem_noise" or "cem_action")
+    action_init: str = ""  # "" = the run's eval.action_init ("centre" or "policy")
     # "" = the run's eval.ensemble_planning; with an ensemble model: "mean", "trajectory",
     # "min" or "lcb" (how BOOTS uses its members, docs/planner.md)
     ensemble_planning: str = ""
@@ -126,6 +129,12 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     for key in ("episodes", "max_steps", "threads"):
         if getattr(cfg, key) < 1:
             raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
+    if cfg.method and cfg.method not in CONTINUOUS_METHODS:
+        raise ConfigError(f"method must be '' or one of {CONTINUOUS_METHODS}, got {cfg.method!r}")
+    if cfg.action_init and cfg.action_init not in ACTION_INIT:
+        raise ConfigError(
+            f"action_init must be '' or one of {ACTION_INIT}, got {cfg.action_init!r}"
+        )
     if cfg.ensemble_planning and cfg.ensemble_planning not in ENSEMBLE_PLANNING:
         raise ConfigError(
             f"ensemble_planning must be '' or one of {ENSEMBLE_PLANNING}, got "
@@ -271,6 +280,8 @@ def evaluate_run(
         num_elites=cfg.num_elites or run.cfg.eval.num_elites,
         objective=cfg.objective or run.cfg.eval.objective,
         warm_start_std=cfg.warm_start_std or run.cfg.eval.warm_start_std,
+        method=cfg.method or run.cfg.eval.method,
+        action_init=cfg.action_init or run.cfg.eval.action_init,
         ensemble_planning=cfg.ensemble_planning or run.cfg.eval.ensemble_planning,
         autocast=run.cfg.eval.autocast if not cfg.autocast else cfg.autocast.replace("float32", ""),
         compile=run.cfg.eval.compile if cfg.compile is None else cfg.compile,
@@ -284,6 +295,8 @@ def evaluate_run(
     model, fit = planning_model(cfg, run)
     base["model_kind"] = cfg.model_kind or run.cfg.model.kind
     base["ensemble_planning"] = eval_cfg.ensemble_planning
+    base["method"] = eval_cfg.method
+    base["action_init"] = eval_cfg.action_init
     base["autocast"] = eval_cfg.autocast or "float32"
     base["compile"] = eval_cfg.compile
     base["episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps

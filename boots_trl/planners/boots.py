@@ -19,6 +19,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.model_based import ModelBasedEnvBase
 
 from boots_trl import keys
+from boots_trl.compile import CompiledOrEager
 from boots_trl.models.base import WorldModel
 from boots_trl.planners.config import (
     CONTINUOUS_METHODS,
@@ -272,7 +273,9 @@ class BootsPlanner(TensorDictModuleBase):
         self.reward_weights, self.terminal_weight = settings.objective_weights
         self._shooting_returns = shooting_returns
         if settings.compile and not settings.discrete:
-            self._shooting_returns = torch.compile(shooting_returns, dynamic=False)
+            self._shooting_returns = CompiledOrEager(
+                shooting_returns, "BootsPlanner(compile=True)", "compile=False", dynamic=False
+            )
 
     def _set_action_spec(self, action_spec: TensorSpec) -> None:
         self.action_spec = action_spec
@@ -502,6 +505,24 @@ class BootsPlanner(TensorDictModuleBase):
             )
         return self._project(action)
 
+    def _policy_plan(self, obs: torch.Tensor, width: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(mean, std) [M, width, d]`` for ``cem_action`` with ``action_init="policy"``: the
+        policy's noise-free actions along its own imagined rollout from ``obs [M, D]``, and
+        ``init_std`` times the policy's action spread there (``|d a / d xi|`` of its
+        reparametrisation at ``xi = 0``): cem_noise's first search distribution, open loop."""
+        state = obs.unsqueeze(1)
+        zeros = obs.new_zeros(obs.shape[0], 1, self.action_dim)
+        eps = 1e-3
+        means, stds = [], []
+        for depth in range(width):
+            means.append(self._policy_action(state, zeros, depth))
+            plus = self._policy_action(state, zeros + eps, depth)
+            minus = self._policy_action(state, zeros - eps, depth)
+            stds.append(self.cem.init_std * (plus - minus).abs() / (2 * eps))
+            if depth < self.horizon:
+                state = self._step(state, means[-1], depth)[0]
+        return torch.cat(means, 1), torch.cat(stds, 1)
+
     def _project_sample(self, obs: torch.Tensor, sample: torch.Tensor, depth: int) -> torch.Tensor:
         return self._project(sample)
 
@@ -617,12 +638,14 @@ class BootsPlanner(TensorDictModuleBase):
             act_fn = self._project_sample
         width = self.horizon + (1 if self.terminal_action == "optimise" else 0)
         mean, std = self._warm_start(td, num_roots, width, obs)
+        if cem.action_init == "policy":
+            mean, std = self._policy_plan(obs, width)
         iterations = 1 if self.method == "random_shooting" else cem.num_iterations
         members = self.model_members
         roots = obs.unsqueeze(1).expand(num_roots, cem.num_candidates * members, obs.shape[-1])
         for _ in range(iterations):
             samples = self._sample(mean, std, cem.num_candidates)
-            returns, first = self._rollouts(
+            returns, first = self._shooting_returns(
                 roots,
                 samples.repeat_interleave(members, 1) if members > 1 else samples,
                 act_fn,
@@ -650,26 +673,6 @@ class BootsPlanner(TensorDictModuleBase):
                 mean, std, *self._init_distribution(obs), reset_std=cem.warm_start_std == "reset"
             )
         return action, value
-
-    def _rollouts(self, *args: object) -> tuple[torch.Tensor, torch.Tensor]:
-        """`shooting_returns`, compiled when ``compile=True``; a machine where torch cannot
-        compile (no C++ compiler, no triton) warns once and plans eagerly instead."""
-        try:
-            return self._shooting_returns(*args)
-        except Exception as error:
-            from torch._dynamo.exc import BackendCompilerFailed  # InductorError is one too
-
-            if not isinstance(error, BackendCompilerFailed):
-                raise
-            warnings.warn(
-                f"BootsPlanner(compile=True): torch.compile failed on this machine "
-                f"({str(error)[:200]}); planning eagerly from now on (compile=False silences "
-                "this)",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-            self._shooting_returns = shooting_returns
-            return shooting_returns(*args)
 
     def _mask(self, values: torch.Tensor) -> torch.Tensor:
         """Non-finite candidate totals become ``-inf`` so they never win."""

@@ -19,6 +19,7 @@ DISCRETE_TERMINAL_ACTIONS = ("max", "previous")
 NONFINITE = ("raise", "mask")
 WARM_START_STD = ("reset", "carry")
 EXECUTE = ("best", "mean")
+ACTION_INIT = ("centre", "policy")
 MEMBER_REDUCTIONS = ("mean", "min", "lcb")
 AUTOCAST = (None, "bfloat16", "float16")
 IS_INIT = "is_init"
@@ -41,6 +42,10 @@ class CEMConfig:
     # stalls a pendulum swing-up (docs/planner.md)
     warm_start_std: str = "reset"
     execute: str = "best"  # "best": step-0 action of the best last candidate; "mean": of mu
+    # method="cem_action"'s initial mean: "centre" of the action box (then the warm start), or
+    # "policy": every call, the policy's noise-free actions along its own imagined rollout,
+    # the std init_std times its action spread there (cem_noise's first distribution, open loop)
+    action_init: str = "centre"
 
     def validate(self) -> None:
         """Raise ValueError on impossible settings."""
@@ -58,6 +63,8 @@ class CEMConfig:
             raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing}")
         if self.execute not in EXECUTE:
             raise ValueError(f"execute must be one of {EXECUTE}, got {self.execute!r}")
+        if self.action_init not in ACTION_INIT:
+            raise ValueError(f"action_init must be one of {ACTION_INIT}, got {self.action_init!r}")
         if self.warm_start_std not in WARM_START_STD:
             raise ValueError(
                 f"warm_start_std must be one of {WARM_START_STD}, got {self.warm_start_std!r}"
@@ -160,6 +167,13 @@ class PlannerSettings:
             raise ValueError(f"method='beam' needs beam_width >= 1, got {self.beam_width}")
         if self.method == "cem_noise" and not self.has_policy:
             raise ValueError("method='cem_noise' needs a policy (a ProbabilisticActor)")
+        if self.cem.action_init == "policy" and not (
+            self.method == "cem_action" and self.has_policy
+        ):
+            raise ValueError(
+                "cem.action_init='policy' needs method='cem_action' and a policy, got "
+                f"method={self.method!r}{'' if self.has_policy else ' and no policy'}"
+            )
         valid_terminal = DISCRETE_TERMINAL_ACTIONS if self.discrete else TERMINAL_ACTIONS
         if self.terminal_action not in valid_terminal:
             raise ValueError(

@@ -64,7 +64,8 @@ def make_boots_planner(
     gamma: float,
     seed: int,
 ) -> BootsPlanner:
-    """BOOTS over a SAC agent: CEM over the policy's noise, ``min(Q1, Q2)`` (`equ:boots-q`).
+    """BOOTS over a SAC agent: CEM over the policy's noise (``eval_cfg.method``: or over
+    actions), ``min(Q1, Q2)`` at the leaves (`equ:boots-q`).
 
     With an ensemble model, ``eval_cfg.ensemble_planning`` picks how its members enter
     (:func:`ensemble_planning`)."""
@@ -81,7 +82,7 @@ def make_boots_planner(
         done=lambda obs, action, next_obs: done(next_obs),
         horizon=eval_cfg.horizon,
         gamma=gamma,
-        method="cem_noise",
+        method=eval_cfg.method,
         objective=eval_cfg.objective,
         cem=eval_cfg.cem(),
         seed=seed,

@@ -48,6 +48,11 @@ class EvalConfig:
     # "" = plan in float32; "bfloat16" = BOOTS's matmuls under torch.autocast (AMX / tensor
     # cores; plan quality measured in docs/planner.md)
     autocast: str = ""
+    # "cem_noise": CEM over the policy's noise (the authors'; the policy evaluated at every
+    # imagined state); "cem_action": CEM over actions (TorchRL CEMPlanner's search) with the
+    # same Q leaf, 1.05-1.09x CEMPlanner's speed at one state (docs/planner.md)
+    method: str = "cem_noise"
+    action_init: str = "centre"  # cem_action's initial mean: "centre" or "policy" (CEMConfig)
     # torch.compile BOOTS's rollouts through the learned model (not the oracle): 1.33x per
     # action at one state on CPU (docs/planner.md); the first planned action of a process
     # compiles (~15 s), later evaluations reuse the graph
@@ -60,6 +65,7 @@ class EvalConfig:
             num_iterations=self.num_iterations,
             num_elites=self.num_elites,
             warm_start_std=self.warm_start_std,
+            action_init=self.action_init,
         )
 
 
@@ -76,7 +82,10 @@ class SacBootsConfig:
     frames_per_batch: int = 50  # collector batch; UTD 1 = frames_per_batch updates per batch
     updates_per_frame: float = 1.0
     buffer_size: int = 1_000_000
-    sac: SACConfig = field(default_factory=SACConfig)
+    # the recipes compile the SAC loss (sac.compile; SACConfig leaves it off, as TorchRL's
+    # sota SAC does): 1.5x faster updates than eager on this CPU, ~10 s of compiling per
+    # process (docs/sac.md)
+    sac: SACConfig = field(default_factory=lambda: SACConfig(compile=True))
     model: DynamicsConfig = field(default_factory=DynamicsConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     checkpoint_interval: int = 10_000  # env steps between checkpoints (and one at the end)
@@ -97,7 +106,9 @@ class MbsacBootsConfig(SacBootsConfig):
     """``recipes/mbsac_boots.py``: sac_boots' config with MBSAC's defaults and section."""
 
     init_random_frames: int = 10_000
-    sac: SACConfig = field(default_factory=lambda: SACConfig(alpha_init=0.2, fixed_alpha=True))
+    sac: SACConfig = field(
+        default_factory=lambda: SACConfig(alpha_init=0.2, fixed_alpha=True, compile=True)
+    )
     model: DynamicsConfig = field(
         default_factory=lambda: DynamicsConfig(
             kind="fixup",
@@ -129,6 +140,7 @@ class MbpoBootsConfig(SacBootsConfig):
 
 
 ENSEMBLE_PLANNING = ("mean", "trajectory", "min", "lcb")
+CONTINUOUS_METHODS = ("cem_noise", "cem_action")
 
 
 def _at_least(cfg: object, minimum: int, *names: str, prefix: str = "") -> None:
@@ -144,6 +156,10 @@ def validate_eval(cfg: EvalConfig) -> None:
     _at_least(cfg, 0, "episodes", "boots_episodes", "horizon", prefix="eval.")
     if cfg.objective not in OBJECTIVES:
         raise ConfigError(f"eval.objective must be one of {OBJECTIVES}, got {cfg.objective!r}")
+    if cfg.method not in CONTINUOUS_METHODS:
+        raise ConfigError(f"eval.method must be one of {CONTINUOUS_METHODS}, got {cfg.method!r}")
+    if cfg.action_init == "policy" and cfg.method != "cem_action":
+        raise ConfigError("eval.action_init=policy needs eval.method=cem_action")
     if cfg.ensemble_planning not in ENSEMBLE_PLANNING:
         raise ConfigError(
             f"eval.ensemble_planning must be one of {ENSEMBLE_PLANNING}, got "

@@ -10,6 +10,7 @@ checkpoint_interval: 100
 sac:
   actor_cells: [32, 32]
   qvalue_cells: [32, 32]
+  compile: false  # ~10 s of compiling for 100 updates (tests/test_recipe_sac_boots.py covers it)
 eval:
   interval: 200
   episodes: 1
