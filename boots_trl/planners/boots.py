@@ -510,15 +510,17 @@ class BootsPlanner(TensorDictModuleBase):
         policy's noise-free actions along its own imagined rollout from ``obs [M, D]``, and
         ``init_std`` times the policy's action spread there (``|d a / d xi|`` of its
         reparametrisation at ``xi = 0``): cem_noise's first search distribution, open loop."""
-        state = obs.unsqueeze(1)
-        zeros = obs.new_zeros(obs.shape[0], 1, self.action_dim)
         eps = 1e-3
+        # xi = 0, +eps, -eps in one policy call per depth (loc/scale broadcast over the rows)
+        noise = (
+            obs.new_tensor([0.0, eps, -eps]).view(1, 3, 1).expand(obs.shape[0], 3, self.action_dim)
+        )
+        state = obs.unsqueeze(1)
         means, stds = [], []
         for depth in range(width):
-            means.append(self._policy_action(state, zeros, depth))
-            plus = self._policy_action(state, zeros + eps, depth)
-            minus = self._policy_action(state, zeros - eps, depth)
-            stds.append(self.cem.init_std * (plus - minus).abs() / (2 * eps))
+            action = self._policy_action(state.expand(-1, 3, -1), noise, depth)
+            means.append(action[:, :1])
+            stds.append(self.cem.init_std * (action[:, 1:2] - action[:, 2:]).abs() / (2 * eps))
             if depth < self.horizon:
                 state = self._step(state, means[-1], depth)[0]
         return torch.cat(means, 1), torch.cat(stds, 1)

@@ -50,7 +50,8 @@ class EvalConfig:
     autocast: str = ""
     # "cem_noise": CEM over the policy's noise (the authors'; the policy evaluated at every
     # imagined state); "cem_action": CEM over actions (TorchRL CEMPlanner's search) with the
-    # same Q leaf, 1.05-1.09x CEMPlanner's speed at one state (docs/planner.md)
+    # same Q leaf: ~1.0x CEMPlanner's speed at one state against 0.8-0.95x, but with
+    # action_init=policy it kept about half the oracle gain (docs/planner.md)
     method: str = "cem_noise"
     action_init: str = "centre"  # cem_action's initial mean: "centre" or "policy" (CEMConfig)
     # torch.compile BOOTS's rollouts through the learned model (not the oracle): 1.33x per
