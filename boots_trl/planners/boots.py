@@ -639,9 +639,10 @@ class BootsPlanner(TensorDictModuleBase):
         else:
             act_fn = self._project_sample
         width = self.horizon + (1 if self.terminal_action == "optimise" else 0)
-        mean, std = self._warm_start(td, num_roots, width, obs)
-        if cem.action_init == "policy":
+        if cem.action_init == "policy":  # a fresh start every call: no warm start to keep
             mean, std = self._policy_plan(obs, width)
+        else:
+            mean, std = self._warm_start(td, num_roots, width, obs)
         iterations = 1 if self.method == "random_shooting" else cem.num_iterations
         members = self.model_members
         roots = obs.unsqueeze(1).expand(num_roots, cem.num_candidates * members, obs.shape[-1])
@@ -670,7 +671,7 @@ class BootsPlanner(TensorDictModuleBase):
         action = first[torch.arange(num_roots, device=obs.device), best]
         if cem.execute == "mean":
             action = act_fn(obs, mean[:, 0], 0)
-        if cem.warm_start and self.method != "random_shooting":
+        if cem.warm_start and self.method != "random_shooting" and cem.action_init != "policy":
             self._mean, self._std = shift_warm_start(
                 mean, std, *self._init_distribution(obs), reset_std=cem.warm_start_std == "reset"
             )
