@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -37,3 +38,56 @@ class CompiledOrEager:
             )
             self.compiled = None
             return self.eager(*args, **kwargs)
+
+
+@functools.cache
+def unfuse_bias_into_pointwise() -> object:
+    """An inductor post-grad pass that moves a CPU ``addmm``'s bias add into the pointwise
+    kernel after it (the ReLU, tanh, ... that reads it), as inductor itself does on GPUs only.
+
+    On CPU ``aten.addmm`` first copies the bias into its output (``beta = 1``): ~25-30 us per
+    500 x 200 layer, a tenth of its GEMM; added inside the ReLU kernel that reads that output
+    anyway it costs almost nothing. Use as ``torch.compile(fn, options={
+    "post_grad_custom_post_pass": unfuse_bias_into_pointwise()})``; cached, so the pass (and
+    its ``uuid``, inductor's cache key) is the same object on every call."""
+    import torch
+    from torch._inductor.custom_graph_pass import CustomGraphPass
+    from torch._inductor.fx_passes.post_grad import is_pointwise_use
+
+    addmm = torch.ops.aten.addmm.default
+
+    class BiasIntoPointwise(CustomGraphPass):
+        def __call__(self, graph: torch.fx.Graph) -> None:
+            for node in list(graph.nodes):
+                if node.op != "call_function" or node.target is not addmm or node.kwargs:
+                    continue  # alpha / beta other than 1 stay fused
+                value = node.meta.get("val")
+                if value is None or value.device.type != "cpu":
+                    continue
+                if not node.users or not all(is_pointwise_use(use) for use in node.users):
+                    continue  # nothing pointwise to fuse the add into
+                bias, mat1, mat2 = node.args
+                with graph.inserting_before(node):
+                    product = graph.call_function(torch.ops.aten.mm.default, (mat1, mat2))
+                    total = graph.call_function(torch.ops.aten.add.Tensor, (product, bias))
+                product.meta, total.meta = dict(node.meta), dict(node.meta)
+                node.replace_all_uses_with(total)
+                graph.erase_node(node)
+
+        def uuid(self) -> str:
+            return "boots_trl.unfuse_bias_into_pointwise.v1"
+
+    return BiasIntoPointwise()
+
+
+def inference_options(device: object) -> dict:
+    """Inductor options for a no-grad graph on ``device`` (the planner's CEM iteration).
+
+    CPU: `unfuse_bias_into_pointwise` and ``cpp_wrapper`` (the graph's ~200 GEMM calls made
+    from generated C++, not Python); measured 1.10x and 1.05x on a HalfCheetah-sized plan
+    (docs/planner.md). Other devices: inductor's defaults."""
+    import torch
+
+    if torch.device(device).type != "cpu":
+        return {}
+    return {"post_grad_custom_post_pass": unfuse_bias_into_pointwise(), "cpp_wrapper": True}

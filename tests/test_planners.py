@@ -927,7 +927,8 @@ def test_one_member_equals_the_plain_planner():
 
 def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
     """``autocast="bfloat16"``: the model's matmuls run in bf16 (seen inside the dynamics),
-    the value comes back float32, and CEM still finds the LQR optimum to bf16 precision."""
+    the value comes back float32, and CEM still finds the LQR optimum to bf16 precision;
+    ``autocast=None`` keeps a caller's ``torch.autocast`` on (it used to switch it off)."""
     lqr = LQR()
     seen = []
 
@@ -949,6 +950,12 @@ def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
         plans[autocast] = out[keys.ACTION]
         expected = (True, torch.bfloat16) if autocast else (False, torch.float32)
         assert set(seen) == {expected}
+        if autocast is None:  # the caller's own autocast is kept, not switched off
+            seen.clear()
+            with torch.autocast("cpu", dtype=torch.bfloat16):
+                ambient = planner(TensorDict({keys.OBSERVATION: states}, [4]))
+            assert set(seen) == {(True, torch.bfloat16)}
+            assert ambient["boots", "value"].dtype == torch.float32
     optimum = lqr.optimal_action(states.double()).float()
     torch.testing.assert_close(plans[None], optimum, atol=0.03, rtol=0)
     torch.testing.assert_close(plans["bfloat16"], optimum, atol=0.06, rtol=0)
@@ -1005,7 +1012,7 @@ def test_compiled_rollouts_plan_as_eager_in_one_graph():
         raise BackendCompilerFailed(broken, RuntimeError("no C++ compiler"), None)
 
     fallback = make(True)
-    fallback._shooting_returns.compiled = broken
+    fallback._iteration_fn(states.device).compiled = broken
     with pytest.warns(RuntimeWarning, match="no C.. compiler.*running eagerly"):
         planned = fallback(td.clone())
     torch.testing.assert_close(planned[keys.ACTION], make(False)(td.clone())[keys.ACTION])

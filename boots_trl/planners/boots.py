@@ -7,9 +7,11 @@ input checking and the warm-start state of CEM; the maths lives in `functional`.
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import fields
+from functools import partial
 
 import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
@@ -19,7 +21,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.model_based import ModelBasedEnvBase
 
 from boots_trl import keys
-from boots_trl.compile import CompiledOrEager
+from boots_trl.compile import CompiledOrEager, inference_options
 from boots_trl.models.base import WorldModel
 from boots_trl.planners.config import (
     CONTINUOUS_METHODS,
@@ -35,7 +37,7 @@ from boots_trl.planners.config import (
 )
 from boots_trl.planners.functional import (
     beam_search,
-    cem_update,
+    cem_iteration,
     exhaustive_bytes,
     exhaustive_search,
     objective_weights,
@@ -271,11 +273,8 @@ class BootsPlanner(TensorDictModuleBase):
             if f.name != "has_policy":
                 setattr(self, f.name, getattr(settings, f.name))
         self.reward_weights, self.terminal_weight = settings.objective_weights
-        self._shooting_returns = shooting_returns
-        if settings.compile and not settings.discrete:
-            self._shooting_returns = CompiledOrEager(
-                shooting_returns, "BootsPlanner(compile=True)", "compile=False", dynamic=False
-            )
+        # device type -> the compiled `cem_iteration` (compile=True; built at first use)
+        self._compiled_iteration: dict[str, CompiledOrEager] = {}
 
     def _set_action_spec(self, action_spec: TensorSpec) -> None:
         self.action_spec = action_spec
@@ -583,20 +582,21 @@ class BootsPlanner(TensorDictModuleBase):
         high = self.action_spec.space.high.to(like)
         return (low + high) / 2, self.cem.init_std * (high - low) / 2
 
-    def _sample(self, mean: torch.Tensor, std: torch.Tensor, num: int) -> torch.Tensor:
-        shape = (mean.shape[0], num, *mean.shape[1:])
-        generator = self._generator(mean.device)
-        if (
+    def _uniform_shooting(self) -> bool:
+        """Random shooting without a policy in a bounded box: candidates uniform in the box."""
+        return (
             self.method == "random_shooting"
             and self.policy is None
             and isinstance(self.action_spec, Bounded)
-        ):
-            low = self.action_spec.space.low.to(mean)
-            high = self.action_spec.space.high.to(mean)
-            uniform = torch.rand(shape, generator=generator, device=mean.device, dtype=mean.dtype)
-            return low + (high - low) * uniform
-        noise = torch.randn(shape, generator=generator, device=mean.device, dtype=mean.dtype)
-        return mean.unsqueeze(1) + std.unsqueeze(1) * noise
+        )
+
+    def _noise(self, like: torch.Tensor, num: int) -> torch.Tensor:
+        """One CEM iteration's noise ``[M, num, K, d]`` for `functional.cem_iteration`:
+        standard normal, or uniform in ``[0, 1)`` for `_uniform_shooting`."""
+        shape = (like.shape[0], num, *like.shape[1:])
+        draw = torch.rand if self._uniform_shooting() else torch.randn
+        generator = self._generator(like.device)
+        return draw(shape, generator=generator, device=like.device, dtype=like.dtype)
 
     def _plan_discrete(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``obs [M, D]`` -> ``(action index [M], value [M])``."""
@@ -644,29 +644,20 @@ class BootsPlanner(TensorDictModuleBase):
         else:
             mean, std = self._warm_start(td, num_roots, width, obs)
         iterations = 1 if self.method == "random_shooting" else cem.num_iterations
-        members = self.model_members
-        roots = obs.unsqueeze(1).expand(num_roots, cem.num_candidates * members, obs.shape[-1])
+        roots = obs.unsqueeze(1).expand(
+            num_roots, cem.num_candidates * self.model_members, obs.shape[-1]
+        )
+        if self._uniform_shooting():  # samples low + (high - low) * U[0, 1)
+            low = self.action_spec.space.low.to(obs)
+            high = self.action_spec.space.high.to(obs)
+            mean, std = low.expand_as(mean), (high - low).expand_as(std)
+        score_fn = partial(self._score_candidates, act_fn)
+        refit = self.method != "random_shooting"
         for _ in range(iterations):
-            samples = self._sample(mean, std, cem.num_candidates)
-            returns, first = self._shooting_returns(
-                roots,
-                samples.repeat_interleave(members, 1) if members > 1 else samples,
-                act_fn,
-                self._step,
-                self._q,
-                self.horizon,
-                self.reward_weights,
-                self.terminal_weight,
-                self.terminal_action,
-            )
-            if members > 1:  # candidate n's member rollouts are rows n E .. n E + E - 1
-                returns = reduce_member_returns(
-                    returns, members, self.member_reduction, self.member_lcb_coef
-                )
-                first = first[:, ::members]
-            scores = self._mask(returns.squeeze(-1))
-            if self.method != "random_shooting":
-                mean, std = cem_update(mean, std, samples, scores, cem.num_elites, cem.smoothing)
+            scores, first, mean, std = self._iteration_fn(obs.device)(
+                roots, self._noise(mean, cem.num_candidates), mean, std, score_fn,
+                cem.num_elites, cem.smoothing, refit,
+            )  # fmt: skip
         value, best = scores.max(-1)
         action = first[torch.arange(num_roots, device=obs.device), best]
         if cem.execute == "mean":
@@ -676,6 +667,42 @@ class BootsPlanner(TensorDictModuleBase):
                 mean, std, *self._init_distribution(obs), reset_std=cem.warm_start_std == "reset"
             )
         return action, value
+
+    def _iteration_fn(self, device: torch.device) -> Callable:
+        """`functional.cem_iteration`, compiled for ``device`` when ``compile=True``."""
+        if not self.settings.compile:
+            return cem_iteration
+        if device.type not in self._compiled_iteration:
+            self._compiled_iteration[device.type] = CompiledOrEager(
+                cem_iteration,
+                "BootsPlanner(compile=True)",
+                "compile=False",
+                dynamic=False,
+                options=inference_options(device),
+            )
+        return self._compiled_iteration[device.type]
+
+    def _score_candidates(self, act_fn: Callable, roots: torch.Tensor, samples: torch.Tensor):
+        """`equ:boots-q` of each candidate: ``(scores [M, N], first_action [M, N, d])``, each
+        scored over its ``model_members`` rollouts, non-finite totals masked to ``-inf``."""
+        members = self.model_members
+        returns, first = shooting_returns(
+            roots,
+            samples.repeat_interleave(members, 1) if members > 1 else samples,
+            act_fn,
+            self._step,
+            self._q,
+            self.horizon,
+            self.reward_weights,
+            self.terminal_weight,
+            self.terminal_action,
+        )
+        if members > 1:  # candidate n's member rollouts are rows n E .. n E + E - 1
+            returns = reduce_member_returns(
+                returns, members, self.member_reduction, self.member_lcb_coef
+            )
+            first = first[:, ::members]
+        return self._mask(returns.squeeze(-1)), first
 
     def _mask(self, values: torch.Tensor) -> torch.Tensor:
         """Non-finite candidate totals become ``-inf`` so they never win."""
@@ -720,9 +747,13 @@ class BootsPlanner(TensorDictModuleBase):
             name: torch.ones((), dtype=torch.bool, device=obs.device) for name in CHECKED_OUTPUTS
         }
         autocast = self.settings.autocast
-        with torch.autocast(
-            obs.device.type, dtype=getattr(torch, autocast or "float32"), enabled=bool(autocast)
-        ):
+        # autocast=None leaves the caller's autocast state as it is (on or off)
+        precision = (
+            torch.autocast(obs.device.type, dtype=getattr(torch, autocast))
+            if autocast
+            else contextlib.nullcontext()
+        )
+        with precision:
             if self.discrete:
                 index, value = self._plan_discrete(obs)
                 action = self._format_action(index.reshape(batch))
@@ -733,8 +764,7 @@ class BootsPlanner(TensorDictModuleBase):
                         self._generators.clear()  # a new episode everywhere: re-seed (class doc)
                 action, value = self._plan_continuous(tensordict, obs)
                 action = action.reshape(*batch, self.action_dim).to(self.action_spec.dtype)
-        if autocast:
-            value = value.to(obs.dtype)  # bf16 leaves back to the observation's precision
+        value = value.to(obs.dtype)  # bf16 leaves back to the observation's precision
         self._raise_nonfinite(value)
         self._root_steps, self._finite = None, {}
         tensordict.set(self.action_key, action)

@@ -295,6 +295,33 @@ def cem_update(
     )
 
 
+def cem_iteration(
+    roots: torch.Tensor,
+    noise: torch.Tensor,
+    mean: torch.Tensor,
+    std: torch.Tensor,
+    score_fn: Callable,
+    num_elites: int,
+    smoothing: float,
+    refit: bool = True,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One iteration of the CEM of `alg:boots`: candidates ``mean + std * noise`` scored by
+    ``score_fn(roots, samples)``, then the elite refit (`cem_update`).
+
+    A pure function of tensors, so ``torch.compile`` makes a whole iteration (sampling,
+    every rollout, the refit) one graph. ``refit=False``: random shooting (no refit).
+    Args: ``roots: [M, N', D]``, ``noise: [M, N, K, d]`` (standard normal, or uniform with
+    ``mean = low``, ``std = high - low``), ``mean, std: [M, K, d]``; ``score_fn`` returns
+    ``(scores [M, N], first_action [M, N, d])``.
+    Returns: ``(scores, first_action)`` of this iteration and the refit ``(mean, std)``.
+    """
+    samples = mean.unsqueeze(1) + std.unsqueeze(1) * noise
+    scores, first = score_fn(roots, samples)
+    if refit:
+        mean, std = cem_update(mean, std, samples, scores, num_elites, smoothing)
+    return scores, first, mean, std
+
+
 def shift_warm_start(
     mean: torch.Tensor,
     std: torch.Tensor,
