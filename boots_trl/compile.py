@@ -62,7 +62,8 @@ def unfuse_bias_into_pointwise() -> object:
                 if node.op != "call_function" or node.target is not addmm or node.kwargs:
                     continue  # alpha / beta other than 1 stay fused
                 value = node.meta.get("val")
-                if value is None or value.device.type != "cpu":
+                # float32 only: bf16 / fp16 keep the bias in the GEMM's float32 accumulator
+                if value is None or value.device.type != "cpu" or value.dtype != torch.float32:
                     continue
                 if not node.users or not all(is_pointwise_use(use) for use in node.users):
                     continue  # nothing pointwise to fuse the add into
@@ -75,7 +76,7 @@ def unfuse_bias_into_pointwise() -> object:
                 graph.erase_node(node)
 
         def uuid(self) -> str:
-            return "boots_trl.unfuse_bias_into_pointwise.v1"
+            return "boots_trl.unfuse_bias_into_pointwise.v2"
 
     return BiasIntoPointwise()
 

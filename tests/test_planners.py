@@ -963,6 +963,30 @@ def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
         BootsPlanner(dynamics, lqr.reward, lqr.q, action_spec=spec, autocast="int8")
 
 
+def test_unfuse_bias_into_pointwise_moves_only_float32_biases_before_pointwise_ops():
+    """The CPU inductor pass of ``compile=True`` (`boots_trl.compile`): ``addmm`` feeding a
+    ReLU becomes ``mm + add`` (same values), the output layer's (no pointwise user) and a
+    bf16 layer's stay ``addmm``."""
+    from torch.fx.experimental.proxy_tensor import make_fx
+
+    from boots_trl.compile import inference_options, unfuse_bias_into_pointwise
+
+    torch.manual_seed(0)
+    net = nn.Sequential(nn.Linear(3, 8), nn.ReLU(), nn.Linear(8, 2))
+    x = torch.randn(5, 3)
+    for dtype, unfused in ((torch.float32, 1), (torch.bfloat16, 0)):
+        module = net.to(dtype)
+        graph_module = make_fx(module)(x.to(dtype))
+        unfuse_bias_into_pointwise()(graph_module.graph)
+        graph_module.recompile()
+        targets = [node.target for node in graph_module.graph.nodes]
+        assert targets.count(torch.ops.aten.mm.default) == unfused
+        assert targets.count(torch.ops.aten.addmm.default) == 2 - unfused
+        torch.testing.assert_close(graph_module(x.to(dtype)), module(x.to(dtype)))
+    assert inference_options("cpu")["post_grad_custom_post_pass"] is unfuse_bias_into_pointwise()
+    assert inference_options("cuda") == {}  # inductor unfuses on GPUs itself
+
+
 def test_compiled_rollouts_plan_as_eager_in_one_graph():
     """``compile=True``: the same actions and values as eager planning over an episode (warm
     start included), one compiled graph shared by every call and planner instance, and

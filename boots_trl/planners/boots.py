@@ -178,9 +178,11 @@ class BootsPlanner(TensorDictModuleBase):
             ``dynamics``, ``reward`` and ``done`` (pass ``None`` for them).
         autocast: plan under ``torch.autocast`` in this dtype (``"bfloat16"``: a CPU's AMX or a
             GPU's tensor cores; the returned value is cast back to the observation's dtype).
-        compile: ``torch.compile`` the continuous rollouts (model, reward, policy and Q over
-            every candidate and step) into one graph; the first call per input shape compiles
-            (seconds). Callables that torch cannot trace (e.g. the MuJoCo oracle) run eagerly.
+        compile: ``torch.compile`` each CEM iteration (sampling, the rollouts of model,
+            reward, policy and Q over every candidate and step, the elite refit) into one
+            graph, on CPU with `boots_trl.compile.inference_options`; the first call per input
+            shape compiles (seconds). Callables that torch cannot trace (e.g. the MuJoCo
+            oracle) run eagerly.
         seed: seed of the planner's own generator (see `set_seed`).
 
     The validated settings are in ``planner.settings`` (a frozen

@@ -105,11 +105,12 @@ class PlannerSettings:
     member_reduction: str = "mean"  # over members: "mean", "min", "lcb" (mean - c * std)
     member_lcb_coef: float = 1.0  # c of "lcb"
     # plan under torch.autocast in this dtype (matmuls of model, policy and Q; sums stay
-    # float32): "bfloat16" runs on a CPU's AMX / a GPU's tensor cores; None = float32
+    # float32): "bfloat16" runs on a CPU's AMX / a GPU's tensor cores; None = the caller's
+    # autocast state (float32 unless the caller turned autocast on)
     autocast: str | None = None
-    # torch.compile the continuous rollouts (`functional.shooting_returns`: model, reward,
-    # policy and Q over every candidate and step) into one graph; compiled once per planner
-    # and input shape (seconds), then faster where the per-op overhead matters (docs/planner.md)
+    # torch.compile each CEM iteration (`functional.cem_iteration`: sampling, the rollouts of
+    # model, reward, policy and Q over every candidate and step, the elite refit) into one
+    # graph; compiled once per input shape (seconds), shared by planners (docs/planner.md)
     compile: bool = False
 
     @classmethod
