@@ -5,7 +5,10 @@ from __future__ import annotations
 import functools
 import warnings
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from torch._inductor.custom_graph_pass import CustomGraphPass
 
 
 class CompiledOrEager:
@@ -41,7 +44,7 @@ class CompiledOrEager:
 
 
 @functools.cache
-def unfuse_bias_into_pointwise() -> object:
+def unfuse_bias_into_pointwise() -> CustomGraphPass:
     """An inductor post-grad pass that moves a CPU ``addmm``'s bias add into the pointwise
     kernel after it (the ReLU, tanh, ... that reads it), as inductor itself does on GPUs only.
 
@@ -85,8 +88,8 @@ def inference_options(device: object) -> dict:
     """Inductor options for a no-grad graph on ``device`` (the planner's CEM iteration).
 
     CPU: `unfuse_bias_into_pointwise` and ``cpp_wrapper`` (the graph's ~200 GEMM calls made
-    from generated C++, not Python); measured 1.10x and 1.05x on a HalfCheetah-sized plan
-    (docs/planner.md). Other devices: inductor's defaults."""
+    from generated C++, not Python): 1.11x and 1.04x on a HalfCheetah-sized plan, 1.06x
+    together on a Humanoid-sized one (docs/planner.md). Other devices: inductor's defaults."""
     import torch
 
     if torch.device(device).type != "cpu":

@@ -308,8 +308,9 @@ def cem_iteration(
     """One iteration of the CEM of `alg:boots`: candidates ``mean + std * noise`` scored by
     ``score_fn(roots, samples)``, then the elite refit (`cem_update`).
 
-    A pure function of tensors, so ``torch.compile`` makes a whole iteration (sampling,
-    every rollout, the refit) one graph. ``refit=False``: random shooting (no refit).
+    Stateless (tensors in, tensors out, the model reached only through ``score_fn``), so
+    ``torch.compile`` makes a whole iteration (sampling, every rollout, the refit) one
+    graph. ``refit=False``: random shooting (no refit).
     Args: ``roots: [M, N', D]``, ``noise: [M, N, K, d]`` (standard normal, or uniform with
     ``mean = low``, ``std = high - low``), ``mean, std: [M, K, d]``; ``score_fn`` returns
     ``(scores [M, N], first_action [M, N, d])``.
