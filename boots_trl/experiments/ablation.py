@@ -47,7 +47,7 @@ from boots_trl.training.boots_eval import (
     oracle_next_observation,
     relative_gain,
 )
-from boots_trl.training.config import CONTINUOUS_METHODS, ENSEMBLE_PLANNING
+from boots_trl.training.config import ENSEMBLE_PLANNING, EVAL_METHODS
 from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run_dir import write_atomic
 
@@ -129,8 +129,8 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     for key in ("episodes", "max_steps", "threads"):
         if getattr(cfg, key) < 1:
             raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
-    if cfg.method and cfg.method not in CONTINUOUS_METHODS:
-        raise ConfigError(f"method must be '' or one of {CONTINUOUS_METHODS}, got {cfg.method!r}")
+    if cfg.method and cfg.method not in EVAL_METHODS:
+        raise ConfigError(f"method must be '' or one of {EVAL_METHODS}, got {cfg.method!r}")
     if cfg.action_init and cfg.action_init not in ACTION_INIT:
         raise ConfigError(
             f"action_init must be '' or one of {ACTION_INIT}, got {cfg.action_init!r}"

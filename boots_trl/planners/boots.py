@@ -653,10 +653,11 @@ class BootsPlanner(TensorDictModuleBase):
             low = self.action_spec.space.low.to(obs)
             high = self.action_spec.space.high.to(obs)
             mean, std = low.expand_as(mean), (high - low).expand_as(std)
+        iterate = self._iteration_fn(obs.device)
         score_fn = partial(self._score_candidates, act_fn)
         refit = self.method != "random_shooting"
         for _ in range(iterations):
-            scores, first, mean, std = self._iteration_fn(obs.device)(
+            scores, first, mean, std = iterate(
                 roots, self._noise(mean, cem.num_candidates), mean, std, score_fn,
                 cem.num_elites, cem.smoothing, refit,
             )  # fmt: skip

@@ -50,11 +50,12 @@ class EvalConfig:
     autocast: str = ""
     # "cem_noise": CEM over the policy's noise (the authors'; the policy evaluated at every
     # imagined state); "cem_action": CEM over actions (TorchRL CEMPlanner's search) with the
-    # same Q leaf: ~1.0x CEMPlanner's speed at one state against 0.8-0.95x, but with
-    # action_init=policy it kept about half the oracle gain (docs/planner.md)
+    # same Q leaf: 0.9-1.2x CEMPlanner's speed at one state compiled against cem_noise's
+    # 0.8-1.06x, but with action_init=policy it kept about half the oracle gain
+    # (docs/planner.md)
     method: str = "cem_noise"
     action_init: str = "centre"  # cem_action's initial mean: "centre" or "policy" (CEMConfig)
-    # torch.compile BOOTS's rollouts through the learned model (not the oracle): 1.33x per
+    # torch.compile each CEM iteration through the learned model (not the oracle): ~1.5x per
     # action at one state on CPU (docs/planner.md); the first planned action of a process
     # compiles (~15 s), later evaluations reuse the graph
     compile: bool = True
@@ -141,7 +142,7 @@ class MbpoBootsConfig(SacBootsConfig):
 
 
 ENSEMBLE_PLANNING = ("mean", "trajectory", "min", "lcb")
-CONTINUOUS_METHODS = ("cem_noise", "cem_action")
+EVAL_METHODS = ("cem_noise", "cem_action")  # the planner's CEM searches the recipes offer
 
 
 def _at_least(cfg: object, minimum: int, *names: str, prefix: str = "") -> None:
@@ -157,8 +158,8 @@ def validate_eval(cfg: EvalConfig) -> None:
     _at_least(cfg, 0, "episodes", "boots_episodes", "horizon", prefix="eval.")
     if cfg.objective not in OBJECTIVES:
         raise ConfigError(f"eval.objective must be one of {OBJECTIVES}, got {cfg.objective!r}")
-    if cfg.method not in CONTINUOUS_METHODS:
-        raise ConfigError(f"eval.method must be one of {CONTINUOUS_METHODS}, got {cfg.method!r}")
+    if cfg.method not in EVAL_METHODS:
+        raise ConfigError(f"eval.method must be one of {EVAL_METHODS}, got {cfg.method!r}")
     if cfg.action_init == "policy" and cfg.method != "cem_action":
         raise ConfigError("eval.action_init=policy needs eval.method=cem_action")
     if cfg.ensemble_planning not in ENSEMBLE_PLANNING:
