@@ -48,10 +48,10 @@ step mbpo_boots_smoke "$PY" recipes/mbpo_boots.py preset=smoke device="$DEVICE" 
 step sac_boots_smoke_compiled "$PY" recipes/sac_boots.py preset=smoke device="$DEVICE" \
   run_dir="$runs/sac_compiled" sac.compile=true eval.compile=true
 if [ -n "${QUICK:-}" ]; then
-  step planner "$PY" bench/planner.py --quick --compile --device "$DEVICE"
+  step planner "$PY" bench/planner.py --quick --compile --keep-elites 50 --device "$DEVICE"
   step sac_update "$PY" bench/sac_throughput.py --device "$DEVICE" --updates 10 --rounds 1
 else
-  step planner "$PY" bench/planner.py --compile --device "$DEVICE"
+  step planner "$PY" bench/planner.py --compile --keep-elites 50 --device "$DEVICE"
   step sac_update "$PY" bench/sac_throughput.py --device "$DEVICE" --compile --updates 200 \
     --rounds 3
 fi

@@ -11,8 +11,11 @@ Achieved FLOP rates (matmul FLOPs counted analytically, 2 * in * out per linear 
 are printed next to the machine's measured dense-matmul rate.
 
 Usage: ``python bench/planner.py [--quick] [--threads N] [--device cpu|cuda]
-[--autocast bfloat16] [--compile] [--skip-exhaustive]`` (``--compile``: BOOTS with
-``compile=True`` timed beside the eager one and ``CEMPlanner``; ``--autocast``: both
+[--autocast bfloat16] [--compile] [--keep-elites E] [--one-state-repeats R]
+[--skip-exhaustive]`` (``--compile``: BOOTS
+with ``compile=True`` timed beside the eager one and ``CEMPlanner``; ``--keep-elites``: also
+compiled ``cem_noise`` with ``CEMConfig(keep_elites=E)``, ``N - E`` new rollouts in the
+iterations after the first; ``--autocast``: both
 planners' matmuls in bf16, side by side; on CPUs with AMX, e.g. Sapphire Rapids, a bf16
 matmul is ~8x a float32 one).
 """
@@ -262,18 +265,21 @@ def bench_continuous(
     peak: float,
     dtype: torch.dtype | None = None,
     compile: bool = False,
+    keep_elites: int = 0,
 ) -> list[str]:
     """``repeats``: states -> timed repeats (only the first size is warmed up: same code).
 
     ``dtype``: both planners under ``torch.autocast`` (same precision side by side);
     ``compile``: also BOOTS with ``compile=True`` (every size warmed up: a new input shape
-    compiles anew, which the warm-up call absorbs)."""
+    compiles anew, which the warm-up call absorbs); ``keep_elites``: also compiled
+    ``cem_noise`` carrying that many elites (needs ``compile``)."""
     dynamics, policy, twin_q, flops, obs_dim, act_dim, layers = make_continuous(name, device)
 
-    def boots_planner(method: str, compiled: bool) -> BootsPlanner:
+    def boots_planner(method: str, compiled: bool, keep: int = 0) -> BootsPlanner:
         # cem_action starts at the policy's imagined plan (action_init="policy"): the variant
         # whose plan quality matched cem_noise's (docs/planner.md)
         cem = CEM if method == "cem_noise" else dataclasses.replace(CEM, action_init="policy")
+        cem = dataclasses.replace(cem, keep_elites=keep)
         return BootsPlanner(
             dynamics,
             forward_reward,
@@ -301,6 +307,14 @@ def bench_continuous(
     planners = {"BOOTS cem_noise": (boots_planner("cem_noise", False), noise_flops)}
     if compile:
         planners["BOOTS cem_noise compiled"] = (boots_planner("cem_noise", True), noise_flops)
+    if compile and keep_elites:
+        # the iterations after the first roll out N - E new candidates, the root call is shared
+        rolled_out = CEM.num_candidates + (CEM.num_iterations - 1) * (
+            CEM.num_candidates - keep_elites
+        )
+        kept_flops = noise_flops * rolled_out / population
+        label = f"BOOTS cem_noise keep {keep_elites}"
+        planners[label] = (boots_planner("cem_noise", True, keep_elites), kept_flops)
     planners["BOOTS cem_action"] = (boots_planner("cem_action", False), action_flops)
     if compile:
         planners["BOOTS cem_action compiled"] = (boots_planner("cem_action", True), action_flops)
@@ -316,7 +330,9 @@ def bench_continuous(
     rows = []
     for i, (states, count) in enumerate(repeats.items()):
         obs = torch.randn(states, obs_dim, device=device)
-        td = TensorDict({keys.OBSERVATION: obs}, [states], device=device)
+        # step 0: each call starts an episode (no warm start carried between timed calls)
+        steps = torch.zeros(states, 1, dtype=torch.long, device=device)
+        td = TensorDict({keys.OBSERVATION: obs, keys.STEP_COUNT: steps}, [states], device=device)
         calls = [
             autocast(lambda td=td, p=planner: p(td.clone()), device, dtype)
             for planner, _ in planners.values()
@@ -345,11 +361,13 @@ def bench_continuous(
                 ratio = seconds[f"BOOTS {method}"] / seconds[f"BOOTS {method} compiled"]
                 rows.append(f"    BOOTS {method} compiled / eager speed-up = {ratio:5.2f}x")
         if dtype is None:
-            rows.append(matmul_floor(layers, states, seconds, device))
+            rows.append(matmul_floor(layers, states, seconds, device, keep_elites))
     return rows
 
 
-def matmul_floor(layers: dict, states: int, seconds: dict, device: torch.device) -> str:
+def matmul_floor(
+    layers: dict, states: int, seconds: dict, device: torch.device, keep_elites: int = 0
+) -> str:
     """The fastest each planner could be on this machine: its matmuls alone, bias-free, as
     chains of the same shapes (``matmul_chain_seconds``), and the best BOOTS/CEMPlanner ratio
     that floor allows against the CEMPlanner time just measured."""
@@ -360,11 +378,16 @@ def matmul_floor(layers: dict, states: int, seconds: dict, device: torch.device)
     floor_action = floor_cem + iterations * 2 * chain["q"]
     floor_noise = floor_action + iterations * K * chain["policy"]
     t_cem = seconds["TorchRL CEMPlanner"]
+    kept = ""
+    if keep_elites:
+        rolled_out = CEM.num_candidates + (iterations - 1) * (CEM.num_candidates - keep_elites)
+        floor_kept = floor_noise * rolled_out / (iterations * CEM.num_candidates)
+        kept = f", cem_noise keep {keep_elites} >= {floor_kept * 1e3:.1f} ms"
     return (
         f"    matmul floor (bias-free matmul chains of the same shapes, timed now): CEMPlanner "
         f">= {floor_cem * 1e3:.1f} ms, BOOTS cem_action >= {floor_action * 1e3:.1f} ms, "
-        f"cem_noise >= {floor_noise * 1e3:.1f} ms: against the measured CEMPlanner at most "
-        f"{t_cem / floor_action:.2f}x / {t_cem / floor_noise:.2f}x"
+        f"cem_noise >= {floor_noise * 1e3:.1f} ms{kept}: against the measured CEMPlanner at "
+        f"most {t_cem / floor_action:.2f}x / {t_cem / floor_noise:.2f}x"
     )
 
 
@@ -383,7 +406,21 @@ def main() -> None:
     parser.add_argument(
         "--compile", action="store_true", help="also time BOOTS with compile=True (torch.compile)"
     )
+    parser.add_argument(
+        "--one-state-repeats",
+        type=int,
+        default=0,
+        help="timed repeats (alternated calls) at one state (default: 9 / 5 quick, 15 / 9)",
+    )
+    parser.add_argument(
+        "--keep-elites",
+        type=int,
+        default=0,
+        help="with --compile: also compiled cem_noise with CEMConfig(keep_elites=E)",
+    )
     args = parser.parse_args()
+    if args.keep_elites and not args.compile:
+        parser.error("--keep-elites needs --compile")
     dtype = getattr(torch, args.autocast) if args.autocast else None
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -397,11 +434,17 @@ def main() -> None:
             print(row, flush=True)
     # The 64-state Humanoid call is ~1.5 TFLOP: one timed repeat keeps the run near 5 minutes.
     plan = {
-        "HalfCheetah": {1: 2, 16: 1} if args.quick else {1: 5, 64: 2},
-        "Humanoid": {1: 1, 16: 1} if args.quick else {1: 3, 64: 1},
+        "HalfCheetah": {1: 9, 16: 1} if args.quick else {1: 15, 64: 2},
+        "Humanoid": {1: 5, 16: 1} if args.quick else {1: 9, 64: 1},
     }
+    if args.one_state_repeats:
+        for repeats_of in plan.values():
+            repeats_of[1] = args.one_state_repeats
     for name in SIZES:
-        for row in bench_continuous(name, device, plan[name], peak, dtype, args.compile):
+        rows = bench_continuous(
+            name, device, plan[name], peak, dtype, args.compile, args.keep_elites
+        )
+        for row in rows:
             print(row, flush=True)
     print(
         f"dense float32 matmul re-measured at the end: {matmul_rate(device) / 1e9:.1f} GFLOP/s "

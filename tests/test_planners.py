@@ -425,6 +425,7 @@ FAST_CEM = CEMConfig(num_candidates=300, num_iterations=12, num_elites=30)
         ("cem_action", 2, 0.03),
         ("cem_noise", 2, 0.03),
         ("cem_action_policy_init", 2, 0.03),
+        ("cem_noise_keep_elites", 2, 0.03),
         ("random_shooting", 1, 0.15),
     ],
 )
@@ -436,6 +437,8 @@ def test_cem_finds_lqr_optimum(method, k, tol):
     cem = shooting if method == "random_shooting" else FAST_CEM
     if method == "cem_action_policy_init":  # action-space CEM started at the policy's plan
         method, cem = "cem_action", dataclasses.replace(FAST_CEM, action_init="policy")
+    if method == "cem_noise_keep_elites":  # iCEM's elite memory: 270 new rollouts + 30 kept
+        method, cem = "cem_noise", dataclasses.replace(FAST_CEM, keep_elites=30)
     planner = BootsPlanner(
         lqr.dynamics,
         lqr.reward,
@@ -450,6 +453,76 @@ def test_cem_finds_lqr_optimum(method, k, tol):
     )
     action = planner(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))[keys.ACTION]
     torch.testing.assert_close(action, lqr.optimal_action(LQR_STATES), atol=tol, rtol=0)
+
+
+def test_a_cem_iteration_with_kept_elites_refits_to_the_union():
+    """`functional.cem_iteration` with ``kept``: the kept candidates join the new ones with
+    the scores they had (equal to scoring them afresh), the refit uses the elites of the
+    union (checked by sorting), and the next kept set is the union's best."""
+    target = torch.tensor([0.3, -0.7])
+
+    def score_fn(roots, samples):  # [M, N, K, d] -> scores [M, N], first action [M, N, d]
+        return -(samples - target).pow(2).sum((-1, -2)), samples[..., 0, :]
+
+    gen = torch.Generator().manual_seed(0)
+    mean, std = torch.zeros(2, 1, 2), torch.ones(2, 1, 2)
+    roots = torch.zeros(2, 1, 1)
+    noise = torch.randn(2, 30, 1, 2, generator=gen)
+    *_, mean1, std1, kept = functional.cem_iteration(
+        roots, noise, mean, std, score_fn, 6, 0.5, num_kept=4
+    )
+    kept_samples, kept_scores, kept_first = kept
+    assert kept_samples.shape == (2, 4, 1, 2)
+    torch.testing.assert_close(kept_scores, score_fn(roots, kept_samples)[0])
+    torch.testing.assert_close(kept_first, kept_samples[:, :, 0])
+    first_scores = score_fn(roots, mean.unsqueeze(1) + std.unsqueeze(1) * noise)[0]
+    torch.testing.assert_close(kept_scores, first_scores.sort(1, descending=True).values[:, :4])
+
+    noise2 = torch.randn(2, 26, 1, 2, generator=gen)
+    scores, first, mean2, std2, kept2 = functional.cem_iteration(
+        roots, noise2, mean1, std1, score_fn, 6, 0.5, kept=kept, num_kept=4
+    )
+    union = torch.cat([kept_samples, mean1.unsqueeze(1) + std1.unsqueeze(1) * noise2], 1)
+    assert scores.shape == (2, 30)
+    torch.testing.assert_close(scores, score_fn(roots, union)[0])
+    torch.testing.assert_close(first, union[:, :, 0])
+    order = scores.argsort(1, descending=True)
+    elites = torch.stack([union[m, order[m, :6]] for m in range(2)])
+    torch.testing.assert_close(mean2, 0.5 * mean1 + 0.5 * elites.mean(1))
+    torch.testing.assert_close(std2, 0.5 * std1 + 0.5 * elites.std(1, correction=0))
+    torch.testing.assert_close(kept2[1], scores.sort(1, descending=True).values[:, :4])
+    assert (kept2[1][:, 0] >= kept_scores[:, 0]).all()  # the best seen is never lost
+
+
+def test_kept_elites_roll_out_fewer_candidates_and_execute_the_best_seen():
+    """``CEMConfig(keep_elites=E)`` in the planner: the first iteration rolls out ``N``
+    candidates, the later ones ``N - E``, and the executed value is the best score of any
+    iteration (not only of the last one's new candidates)."""
+    lqr = LQR()
+    spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
+    cem = CEMConfig(num_candidates=40, num_iterations=4, num_elites=8, keep_elites=5)
+    planner = BootsPlanner(
+        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, method="cem_action",
+        cem=cem, seed=0,
+    )  # fmt: skip
+    rolled_out, best_new = [], []
+    score = planner._score_candidates
+
+    def recording(act_fn, roots, samples):
+        scores, first = score(act_fn, roots, samples)
+        rolled_out.append(samples.shape[1])
+        best_new.append(scores.max(1).values)
+        return scores, first
+
+    planner._score_candidates = recording
+    out = planner(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))
+    assert rolled_out == [40, 35, 35, 35]
+    best_seen = torch.stack(best_new).max(0).values
+    torch.testing.assert_close(out["boots", "value"].squeeze(-1), best_seen)
+    with pytest.raises(ValueError, match="keep_elites must be in"):
+        CEMConfig(num_elites=8, keep_elites=9).validate()
+    with pytest.raises(ValueError, match="keep_elites must be in"):
+        CEMConfig(num_candidates=8, num_elites=8, keep_elites=8).validate()
 
 
 def test_policy_initialised_action_cem_starts_at_the_policy_plan():
@@ -1029,6 +1102,14 @@ def test_compiled_rollouts_plan_as_eager_in_one_graph():
         torch.testing.assert_close(value, expected, atol=1e-4, rtol=1e-5)
     make(True)(td.clone())  # a second planner reuses the graph
     assert counters["stats"]["unique_graphs"] == 1
+    # kept elites (CEMConfig.keep_elites): two more graphs, the first iteration and the later
+    # ones (N - E new candidates plus the kept), planning as eager
+    cem = dataclasses.replace(cem, keep_elites=4)
+    eager, compiled = make(False), make(True)
+    want, got = eager(td.clone()), compiled(td.clone())
+    torch.testing.assert_close(got[keys.ACTION], want[keys.ACTION], atol=1e-5, rtol=0)
+    torch.testing.assert_close(got["boots", "value"], want["boots", "value"], atol=1e-4, rtol=1e-5)
+    assert counters["stats"]["unique_graphs"] == 3
     # a machine where compiling fails (no C++ compiler): one warning, then eager planning
     from torch._dynamo.exc import BackendCompilerFailed
 

@@ -96,12 +96,18 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         run_ablation([f"runs={tmp_path}"])
     # BOOTS along training: the checkpoint written at 100 env steps, not the newest (200)
     early_args = [f"runs=[{run}]", "horizons=[1]", "dynamics=[model]", "max_steps=10"]
-    # (and BOOTS planning compiled, under bf16 autocast, both recorded per row)
+    # (and BOOTS planning compiled, under bf16 autocast, with kept elites, all recorded per row)
     early_args += [f"out_dir={out}4", "checkpoint_frames=100", "autocast=bfloat16", "compile=true"]
-    early = run_ablation(early_args)
-    assert {(r["run"], r["frames"], r["autocast"], r["compile"]) for r in early["rows"]} == {
-        ("sac@100", 100, "bfloat16", True)
-    }
+    early = run_ablation([*early_args, "keep_elites=2"])
+    assert {
+        (r["run"], r["frames"], r["autocast"], r["compile"], r["keep_elites"])
+        for r in early["rows"]
+    } == {("sac@100", 100, "bfloat16", True, 2)}
+    assert rows[0]["keep_elites"] == 0  # the run's eval.keep_elites
+    with pytest.raises(
+        ValueError, match=r"keep_elites must be in .* = \[0, 4\], got 5 \(merged with"
+    ):
+        run_ablation([*args, f"out_dir={out}6", "keep_elites=5"])
     assert math.isfinite(early["rows"][-1]["return"])
     assert rows[0]["frames"] == 200 and rows[0]["autocast"] == "float32"
     assert rows[0]["compile"] is False  # the smoke preset's eval.compile

@@ -83,6 +83,7 @@ class AblationConfig:
     ensemble_planning: str = ""
     autocast: str = ""  # "" = the run's eval.autocast; "float32" or "bfloat16" (docs/planner.md)
     compile: bool | None = None  # None = the run's eval.compile; true / false
+    keep_elites: int | None = None  # None = the run's eval.keep_elites (CEMConfig.keep_elites)
     out_dir: str = "outputs/boots_ablation"
     threads: int = 1
     device: str = ""  # "" = the device each run was trained on
@@ -152,6 +153,8 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     for key in (*keys, "checkpoint_frames"):
         if getattr(cfg, key) < 0:
             raise ConfigError(f"{key} must be >= 0, got {getattr(cfg, key)}")
+    if cfg.keep_elites is not None and cfg.keep_elites < 0:
+        raise ConfigError(f"keep_elites must be >= 0 or None (the run's), got {cfg.keep_elites}")
     return cfg
 
 
@@ -285,7 +288,12 @@ def evaluate_run(
         ensemble_planning=cfg.ensemble_planning or run.cfg.eval.ensemble_planning,
         autocast=run.cfg.eval.autocast if not cfg.autocast else cfg.autocast.replace("float32", ""),
         compile=run.cfg.eval.compile if cfg.compile is None else cfg.compile,
+        keep_elites=run.cfg.eval.keep_elites if cfg.keep_elites is None else cfg.keep_elites,
     )
+    try:  # the merged settings (e.g. keep_elites against the run's num_elites)
+        eval_cfg.cem().validate()
+    except ValueError as error:
+        raise ConfigError(f"{error} (merged with {run_dir}'s eval settings)") from None
     env = make_mujoco_env(
         name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
     )
@@ -299,6 +307,7 @@ def evaluate_run(
     base["action_init"] = eval_cfg.action_init
     base["autocast"] = eval_cfg.autocast or "float32"
     base["compile"] = eval_cfg.compile
+    base["keep_elites"] = eval_cfg.keep_elites
     base["episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps
     if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
         raise ConfigError(

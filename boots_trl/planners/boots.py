@@ -646,9 +646,6 @@ class BootsPlanner(TensorDictModuleBase):
         else:
             mean, std = self._warm_start(td, num_roots, width, obs)
         iterations = 1 if self.method == "random_shooting" else cem.num_iterations
-        roots = obs.unsqueeze(1).expand(
-            num_roots, cem.num_candidates * self.model_members, obs.shape[-1]
-        )
         if self._uniform_shooting():  # samples low + (high - low) * U[0, 1)
             low = self.action_spec.space.low.to(obs)
             high = self.action_spec.space.high.to(obs)
@@ -656,10 +653,13 @@ class BootsPlanner(TensorDictModuleBase):
         iterate = self._iteration_fn(obs.device)
         score_fn = partial(self._score_candidates, act_fn)
         refit = self.method != "random_shooting"
+        kept = None
         for _ in range(iterations):
-            scores, first, mean, std = iterate(
-                roots, self._noise(mean, cem.num_candidates), mean, std, score_fn,
-                cem.num_elites, cem.smoothing, refit,
+            num_new = cem.num_candidates - (0 if kept is None else cem.keep_elites)
+            roots = obs.unsqueeze(1).expand(num_roots, num_new * self.model_members, -1)
+            scores, first, mean, std, kept = iterate(
+                roots, self._noise(mean, num_new), mean, std, score_fn,
+                cem.num_elites, cem.smoothing, refit, kept, cem.keep_elites,
             )  # fmt: skip
         value, best = scores.max(-1)
         action = first[torch.arange(num_roots, device=obs.device), best]

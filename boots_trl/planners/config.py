@@ -46,6 +46,11 @@ class CEMConfig:
     # "policy": every call, the policy's noise-free actions along its own imagined rollout,
     # the std init_std times its action spread there (cem_noise's first distribution, open loop)
     action_init: str = "centre"
+    # iterations after the first carry the previous population's best keep_elites candidates,
+    # with their scores, and roll out only num_candidates - keep_elites new ones (iCEM's
+    # elite memory): the same population, fewer rollouts, and the executed candidate is the
+    # best seen in any iteration; 0: the authors' CEM (every iteration fully resampled)
+    keep_elites: int = 0
 
     def validate(self) -> None:
         """Raise ValueError on impossible settings."""
@@ -58,6 +63,11 @@ class CEMConfig:
             raise ValueError(
                 f"num_elites must be in [1, num_candidates={self.num_candidates}], "
                 f"got {self.num_elites}"
+            )
+        if not 0 <= self.keep_elites <= min(self.num_elites, self.num_candidates - 1):
+            raise ValueError(
+                f"keep_elites must be in [0, min(num_elites, num_candidates - 1)] = "
+                f"[0, {min(self.num_elites, self.num_candidates - 1)}], got {self.keep_elites}"
             )
         if not 0.0 <= self.smoothing < 1.0:
             raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing}")

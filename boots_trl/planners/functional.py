@@ -295,6 +295,18 @@ def cem_update(
     )
 
 
+def keep_best(
+    samples: torch.Tensor, scores: torch.Tensor, first: torch.Tensor, num_kept: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The ``num_kept`` best candidates of a population, carried into the next CEM iteration
+    (iCEM's elite memory, Pinneri et al. 2020): ``(samples [M, E, K, d], scores [M, E],
+    first_action [M, E, d])``, best first."""
+    best = scores.topk(num_kept, dim=1).indices  # [M, E]
+    kept_samples = samples.gather(1, best[:, :, None, None].expand(-1, -1, *samples.shape[2:]))
+    kept_first = first.gather(1, best[:, :, None].expand(-1, -1, first.shape[-1]))
+    return kept_samples, scores.gather(1, best), kept_first
+
+
 def cem_iteration(
     roots: torch.Tensor,
     noise: torch.Tensor,
@@ -304,23 +316,34 @@ def cem_iteration(
     num_elites: int,
     smoothing: float,
     refit: bool = True,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    kept: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
+    num_kept: int = 0,
+) -> tuple:
     """One iteration of the CEM of `alg:boots`: candidates ``mean + std * noise`` scored by
     ``score_fn(roots, samples)``, then the elite refit (`cem_update`).
 
     Stateless (tensors in, tensors out, the model reached only through ``score_fn``), so
     ``torch.compile`` makes a whole iteration (sampling, every rollout, the refit) one
-    graph. ``refit=False``: random shooting (no refit).
+    graph. ``refit=False``: random shooting (no refit). ``kept``: the previous iteration's
+    ``num_kept`` best candidates (`keep_best`), which join the population with the scores
+    they had (not rolled out again): the population is ``kept`` plus the new candidates, so
+    its best is the best seen in any iteration.
     Args: ``roots: [M, N', D]``, ``noise: [M, N, K, d]`` (standard normal, or uniform with
     ``mean = low``, ``std = high - low``), ``mean, std: [M, K, d]``; ``score_fn`` returns
     ``(scores [M, N], first_action [M, N, d])``.
-    Returns: ``(scores, first_action)`` of this iteration and the refit ``(mean, std)``.
+    Returns: ``(scores, first_action)`` of this iteration's population (``kept`` first), the
+    refit ``(mean, std)`` and its ``num_kept`` best for the next iteration (``None`` if 0).
     """
     samples = mean.unsqueeze(1) + std.unsqueeze(1) * noise
     scores, first = score_fn(roots, samples)
+    if kept is not None:
+        samples = torch.cat([kept[0], samples], 1)
+        scores = torch.cat([kept[1], scores], 1)
+        first = torch.cat([kept[2], first], 1)
     if refit:
         mean, std = cem_update(mean, std, samples, scores, num_elites, smoothing)
-    return scores, first, mean, std
+    best = keep_best(samples, scores, first, num_kept) if num_kept else None
+    return scores, first, mean, std, best
 
 
 def shift_warm_start(

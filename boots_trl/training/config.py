@@ -59,6 +59,9 @@ class EvalConfig:
     # action at one state on CPU (docs/planner.md); the first planned action of a process
     # compiles (~15 s), later evaluations reuse the graph
     compile: bool = True
+    # CEMConfig.keep_elites: iterations after the first carry the best keep_elites candidates
+    # (scored once) and roll out num_candidates - keep_elites new ones; 0 = the authors' CEM
+    keep_elites: int = 0
 
     def cem(self) -> CEMConfig:
         """The planner's optimiser settings."""
@@ -68,6 +71,7 @@ class EvalConfig:
             num_elites=self.num_elites,
             warm_start_std=self.warm_start_std,
             action_init=self.action_init,
+            keep_elites=self.keep_elites,
         )
 
 
