@@ -13,19 +13,42 @@ if TYPE_CHECKING:
 
 class CompiledOrEager:
     """``torch.compile(fn, **options)``, called; where this machine cannot compile (no C++
-    compiler, no triton) one ``RuntimeWarning`` and ``fn`` eagerly from then on."""
+    compiler, no triton) one ``RuntimeWarning`` and ``fn`` eagerly from then on.
 
-    def __init__(self, fn: Callable, name: str, off_switch: str, **options: Any) -> None:
+    ``recompile_limit``: during its calls dynamo keeps up to this many graphs of ``fn`` (its
+    default, 8, is per function: past it dynamo runs ``fn`` eagerly, with one warning)."""
+
+    def __init__(
+        self,
+        fn: Callable,
+        name: str,
+        off_switch: str,
+        recompile_limit: int | None = None,
+        **options: Any,
+    ) -> None:
         import torch
 
         self.eager = fn
         self.compiled: Callable | None = torch.compile(fn, **options)
         self.name = name  # who compiles, for the warning: "BootsPlanner(compile=True)"
         self.off_switch = off_switch  # how to silence it: "compile=False"
+        self.recompile_limit = recompile_limit
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
         if self.compiled is None:
             return self.eager(*args, **kwargs)
+        if self.recompile_limit is None:
+            return self._compiled_call(args, kwargs)
+        import torch._dynamo.config as dynamo_config
+
+        limit = dynamo_config.recompile_limit  # set and restored: 5 us, a patch() takes 34
+        dynamo_config.recompile_limit = max(limit, self.recompile_limit)
+        try:
+            return self._compiled_call(args, kwargs)
+        finally:
+            dynamo_config.recompile_limit = limit
+
+    def _compiled_call(self, args: tuple, kwargs: dict) -> Any:
         try:
             return self.compiled(*args, **kwargs)
         except Exception as error:
@@ -37,7 +60,7 @@ class CompiledOrEager:
                 f"{self.name}: torch.compile failed on this machine ({str(error)[:200]}); "
                 f"running eagerly from now on ({self.off_switch} silences this)",
                 RuntimeWarning,
-                stacklevel=2,
+                stacklevel=3,  # the caller of __call__
             )
             self.compiled = None
             return self.eager(*args, **kwargs)

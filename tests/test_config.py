@@ -100,6 +100,7 @@ def _cli(*argv: str, cwd: Path, timeout: float = 240) -> subprocess.CompletedPro
     [
         (["no_such_key=1"], "unknown config key 'no_such_key'"),
         (["preset=smoke", "eval.num_elites=100"], "eval.num_elites must be in [1, num_candidates"),
+        (["eval.num_elites=20"], "eval.keep_elites must be in [0, min(num_elites, num_candidates"),
         (["env=cartpole"], "env must be one of ['ant', 'halfcheetah'"),
         (["threads=0"], "threads must be >= 1, got 0"),
     ],

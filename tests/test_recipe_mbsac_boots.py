@@ -98,12 +98,12 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     early_args = [f"runs=[{run}]", "horizons=[1]", "dynamics=[model]", "max_steps=10"]
     # (and BOOTS planning compiled, under bf16 autocast, with kept elites, all recorded per row)
     early_args += [f"out_dir={out}4", "checkpoint_frames=100", "autocast=bfloat16", "compile=true"]
-    early = run_ablation([*early_args, "keep_elites=2"])
+    early = run_ablation([*early_args, "keep_elites=3"])
     assert {
         (r["run"], r["frames"], r["autocast"], r["compile"], r["keep_elites"])
         for r in early["rows"]
-    } == {("sac@100", 100, "bfloat16", True, 2)}
-    assert rows[0]["keep_elites"] == 0  # the run's eval.keep_elites
+    } == {("sac@100", 100, "bfloat16", True, 3)}
+    assert rows[0]["keep_elites"] == 2  # the run's eval.keep_elites (the smoke preset's)
     with pytest.raises(
         ValueError, match=r"keep_elites must be in .* = \[0, 4\], got 5 \(merged with"
     ):

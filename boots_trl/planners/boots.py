@@ -102,6 +102,11 @@ def reparametrise(dist: torch.distributions.Distribution, noise: torch.Tensor) -
 
 
 CHECKED_OUTPUTS = ("dynamics", "reward", "qvalue")  # what nonfinite="raise" checks, by name
+# compiled graphs of `cem_iteration` a process keeps (dynamo's default is 8 per function): one
+# per input shape, horizon, method and first / later iteration (with kept elites), so an
+# ablation over five horizons makes 10 and the planner bench 16; past the limit dynamo would
+# plan eagerly
+ITERATION_GRAPHS = 64
 
 
 class BootsPlanner(TensorDictModuleBase):
@@ -680,6 +685,7 @@ class BootsPlanner(TensorDictModuleBase):
                 cem_iteration,
                 "BootsPlanner(compile=True)",
                 "compile=False",
+                recompile_limit=ITERATION_GRAPHS,
                 dynamic=False,
                 options=inference_options(device),
             )

@@ -295,9 +295,13 @@ def cem_update(
     )
 
 
+# candidates carried between CEM iterations: (samples [M, E, K, d], scores [M, E], first [M, E, d])
+Kept = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+
+
 def keep_best(
     samples: torch.Tensor, scores: torch.Tensor, first: torch.Tensor, num_kept: int
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+) -> Kept:
     """The ``num_kept`` best candidates of a population, carried into the next CEM iteration
     (iCEM's elite memory, Pinneri et al. 2020): ``(samples [M, E, K, d], scores [M, E],
     first_action [M, E, d])``, best first."""
@@ -316,9 +320,9 @@ def cem_iteration(
     num_elites: int,
     smoothing: float,
     refit: bool = True,
-    kept: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
+    kept: Kept | None = None,
     num_kept: int = 0,
-) -> tuple:
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, Kept | None]:
     """One iteration of the CEM of `alg:boots`: candidates ``mean + std * noise`` scored by
     ``score_fn(roots, samples)``, then the elite refit (`cem_update`).
 

@@ -60,8 +60,10 @@ class EvalConfig:
     # compiles (~15 s), later evaluations reuse the graph
     compile: bool = True
     # CEMConfig.keep_elites: iterations after the first carry the best keep_elites candidates
-    # (scored once) and roll out num_candidates - keep_elites new ones; 0 = the authors' CEM
-    keep_elites: int = 0
+    # (scored once) and roll out num_candidates - keep_elites new ones: 8% fewer rollouts and
+    # plans at least as good in every paired cell measured (docs/planner.md); 0 = the
+    # authors' CEM, which the MuJoCo BOOTS results measured before issue 15 used
+    keep_elites: int = 50
 
     def cem(self) -> CEMConfig:
         """The planner's optimiser settings."""
