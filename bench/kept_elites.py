@@ -25,7 +25,6 @@ from pathlib import Path
 
 import torch
 from tensordict import TensorDict
-from torchrl.data import Bounded
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -34,36 +33,18 @@ sys.path.insert(0, str(ROOT / "tests"))
 from machine import describe_machine  # noqa: E402
 
 from boots_trl import keys  # noqa: E402
-from boots_trl.planners import BootsPlanner, CEMConfig  # noqa: E402
+from boots_trl.planners import CEMConfig  # noqa: E402
 
 # the start states of docs/planner.md's warm-start comparison: (theta, theta_dot)
 PENDULUM_STARTS = [(math.pi, 0.0), (math.pi - 0.3, 0.5), (-2.5, -1.0), (2.0, 4.0), (math.pi, -0.1)]
 
 
-def pendulum_return(keep: int, start: tuple[float, float], steps: int = 200) -> float:
-    """Return of ``steps`` real pendulum steps planned by CEM with ``keep_elites=keep``."""
-    from test_cem_quality import MAX_TORQUE, _gym_at, pendulum_dynamics, pendulum_reward
+def kept_elites_pendulum_return(keep: int, start: tuple[float, float]) -> float:
+    """The pendulum return from ``start`` with ``keep_elites=keep`` (500 x 10, 50 elites)."""
+    from test_cem_quality import pendulum_return
 
-    env, obs = _gym_at(*start)
-    planner = BootsPlanner(
-        pendulum_dynamics,
-        pendulum_reward,
-        lambda o, a: torch.zeros(*o.shape[:-1], 1),
-        action_spec=Bounded(-MAX_TORQUE, MAX_TORQUE, (1,)),
-        horizon=25,
-        gamma=1.0,
-        method="cem_action",
-        cem=CEMConfig(num_candidates=500, num_iterations=10, num_elites=50, keep_elites=keep),
-        seed=0,
-    )
-    total = 0.0
-    for t in range(steps):
-        td = TensorDict(
-            {keys.OBSERVATION: torch.tensor(obs)[None], keys.STEP_COUNT: torch.tensor([[t]])}, [1]
-        )
-        obs, reward, *_ = env.step(planner(td)[keys.ACTION][0].numpy())
-        total += float(reward)
-    return total
+    cem = CEMConfig(num_candidates=500, num_iterations=10, num_elites=50, keep_elites=keep)
+    return pendulum_return(cem, start)
 
 
 def planned_values(run_dir: str, keeps: list[int], states: int) -> dict[int, torch.Tensor]:
@@ -106,7 +87,7 @@ def main() -> None:
     print(describe_machine())
     if args.check == "pendulum":
         for keep in args.keep:
-            returns = [pendulum_return(keep, start) for start in PENDULUM_STARTS]
+            returns = [kept_elites_pendulum_return(keep, start) for start in PENDULUM_STARTS]
             listed = " / ".join(f"{r:.1f}" for r in returns)
             print(f"keep_elites={keep}: returns {listed} (mean {sum(returns) / len(returns):.1f})")
         return

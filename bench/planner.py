@@ -303,7 +303,8 @@ def bench_continuous(
     noise_flops = action_flops + population * K * flops["policy"]
     # cem_action's policy plan: one row per call, k model steps, k + 1 points x 3 policy calls
     action_flops += K * flops["model"] + (K + 1) * 3 * flops["policy"]
-    noise_flops += CEM.num_iterations * flops["policy"]  # the shared root call
+    root_flops = CEM.num_iterations * flops["policy"]  # the shared root call
+    noise_flops += root_flops
     planners = {"BOOTS cem_noise": (boots_planner("cem_noise", False), noise_flops)}
     if compile:
         planners["BOOTS cem_noise compiled"] = (boots_planner("cem_noise", True), noise_flops)
@@ -312,7 +313,7 @@ def bench_continuous(
         rolled_out = CEM.num_candidates + (CEM.num_iterations - 1) * (
             CEM.num_candidates - keep_elites
         )
-        kept_flops = noise_flops * rolled_out / population
+        kept_flops = (noise_flops - root_flops) * rolled_out / population + root_flops
         label = f"BOOTS cem_noise keep {keep_elites}"
         planners[label] = (boots_planner("cem_noise", True, keep_elites), kept_flops)
     planners["BOOTS cem_action"] = (boots_planner("cem_action", False), action_flops)

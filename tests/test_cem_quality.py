@@ -63,8 +63,13 @@ def test_the_torch_pendulum_is_the_simulator():
         assert float(pendulum_reward(obs_t, action, None)) == pytest.approx(reward, abs=1e-5)
 
 
-def _swing_up_return(cem: CEMConfig, steps: int = 200) -> float:
-    env, obs = _gym_at(math.pi, 0.0)  # hanging down at rest: needs a swing-up
+def pendulum_return(
+    cem: CEMConfig, start: tuple[float, float] = (math.pi, 0.0), steps: int = 200
+) -> float:
+    """Return of ``steps`` real pendulum steps from ``start = (theta, theta_dot)`` planned by
+    ``cem_action`` (k = 25, Q = 0); the default start hangs at rest: it needs a swing-up.
+    ``bench/kept_elites.py`` uses it too."""
+    env, obs = _gym_at(*start)
     planner = BootsPlanner(
         pendulum_dynamics,
         pendulum_reward,
@@ -87,8 +92,8 @@ def _swing_up_return(cem: CEMConfig, steps: int = 200) -> float:
 
 
 def test_default_cem_swings_the_pendulum_up_where_the_carried_std_stalls():
-    default = _swing_up_return(CEMConfig(num_candidates=500, num_iterations=10, num_elites=50))
-    carried = _swing_up_return(
+    default = pendulum_return(CEMConfig(num_candidates=500, num_iterations=10, num_elites=50))
+    carried = pendulum_return(
         CEMConfig(num_candidates=500, num_iterations=10, num_elites=50, warm_start_std="carry")
     )
     # upright after the swing-up costs ~0 per step; hanging down costs ~-pi^2 = -9.9 per step
