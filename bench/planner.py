@@ -26,6 +26,7 @@ import argparse
 import dataclasses
 import os
 import platform
+import random
 import statistics
 import time
 from collections.abc import Callable
@@ -74,14 +75,16 @@ def timed(fn: Callable[[], object], repeats: int, device: torch.device) -> float
 def timed_alternating(
     fns: list[Callable[[], object]], repeats: int, device: torch.device, warmup: bool = True
 ) -> list[float]:
-    """Median seconds of each of ``fns``, calls alternated so all see the same load."""
+    """Median seconds of each of ``fns``, calls interleaved (a shuffled order per round) so
+    all see the same load."""
     if warmup:
         for fn in fns:
             fn()
     times: list[list[float]] = [[] for _ in fns]
+    order = random.Random(0)  # each round in a fresh order: no call always runs after another
     for _ in range(repeats):
-        for fn, bucket in zip(fns, times, strict=True):
-            bucket.append(_once(fn, device))
+        for i in order.sample(range(len(fns)), len(fns)):
+            times[i].append(_once(fns[i], device))
     return [statistics.median(bucket) for bucket in times]
 
 
@@ -305,9 +308,19 @@ def bench_continuous(
     action_flops += K * flops["model"] + (K + 1) * 3 * flops["policy"]
     root_flops = CEM.num_iterations * flops["policy"]  # the shared root call
     noise_flops += root_flops
+    # compiled, the first model step multiplies the root's observation columns of the first
+    # layer once per root, not per candidate (`boots_trl.compile.share_broadcast_rows`)
+    root_columns = 2 * obs_dim * layers["model"][1]
+
+    def compiled_flops(total: float, rolled_out: int) -> float:
+        return total - (rolled_out - CEM.num_iterations) * root_columns
+
     planners = {"BOOTS cem_noise": (boots_planner("cem_noise", False), noise_flops)}
     if compile:
-        planners["BOOTS cem_noise compiled"] = (boots_planner("cem_noise", True), noise_flops)
+        planners["BOOTS cem_noise compiled"] = (
+            boots_planner("cem_noise", True),
+            compiled_flops(noise_flops, population),
+        )
     if compile and keep_elites:
         # the iterations after the first roll out N - E new candidates, the root call is shared
         rolled_out = CEM.num_candidates + (CEM.num_iterations - 1) * (
@@ -315,10 +328,16 @@ def bench_continuous(
         )
         kept_flops = (noise_flops - root_flops) * rolled_out / population + root_flops
         label = f"BOOTS cem_noise keep {keep_elites}"
-        planners[label] = (boots_planner("cem_noise", True, keep_elites), kept_flops)
+        planners[label] = (
+            boots_planner("cem_noise", True, keep_elites),
+            compiled_flops(kept_flops, rolled_out),
+        )
     planners["BOOTS cem_action"] = (boots_planner("cem_action", False), action_flops)
     if compile:
-        planners["BOOTS cem_action compiled"] = (boots_planner("cem_action", True), action_flops)
+        planners["BOOTS cem_action compiled"] = (
+            boots_planner("cem_action", True),
+            compiled_flops(action_flops, population),
+        )
     env = ModelEnv(dynamics, obs_dim, act_dim, device)
     cem_planner = CEMPlanner(
         env,
@@ -383,7 +402,12 @@ def matmul_floor(
     if keep_elites:
         rolled_out = CEM.num_candidates + (iterations - 1) * (CEM.num_candidates - keep_elites)
         floor_kept = floor_noise * rolled_out / (iterations * CEM.num_candidates)
-        kept = f", cem_noise keep {keep_elites} >= {floor_kept * 1e3:.1f} ms"
+        # less the root's observation columns of the first model layer, multiplied once per
+        # root when compiled (`share_broadcast_rows`)
+        obs_dim, first_hidden = layers["policy"][0], layers["model"][1]
+        root_columns = matmul_chain_seconds([obs_dim, first_hidden], rows, device)
+        floor_kept -= root_columns * rolled_out / CEM.num_candidates
+        kept = f", cem_noise keep {keep_elites} (compiled) >= {floor_kept * 1e3:.1f} ms"
     return (
         f"    matmul floor (bias-free matmul chains of the same shapes, timed now): CEMPlanner "
         f">= {floor_cem * 1e3:.1f} ms, BOOTS cem_action >= {floor_action * 1e3:.1f} ms, "
