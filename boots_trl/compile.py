@@ -248,7 +248,7 @@ def share_broadcast_rows() -> CustomGraphPass:
                 if node.op == "call_function" and node.target in matmuls:
                     with graph.inserting_before(node):  # after every input of node
                         self.rewrites += share(graph, node, memo)
-            if self.rewrites:
+            if memo:  # rewritten matmuls' inputs, and compact nodes no rewrite used
                 graph.eliminate_dead_code()
 
         def uuid(self) -> str:
@@ -279,9 +279,10 @@ def inference_options(device: object) -> dict:
     """Inductor options for a no-grad graph on ``device`` (the planner's CEM iteration).
 
     CPU: `cpu_inference_passes` (`unfuse_bias_into_pointwise`, `share_broadcast_rows`) and
-    ``cpp_wrapper`` (the graph's ~200 GEMM calls made from generated C++, not Python): the
-    first two 1.11x and 1.04x on a HalfCheetah-sized plan, 1.06x together on a
-    Humanoid-sized one (docs/planner.md). Other devices: inductor's defaults."""
+    ``cpp_wrapper`` (the graph's ~200 GEMM calls made from generated C++, not Python). The
+    bias pass and the C++ wrapper measured 1.11x and 1.04x on a HalfCheetah-sized plan, 1.06x
+    together on a Humanoid-sized one; the shared root rows 1.03x on a Humanoid-sized plan
+    (docs/planner.md). Other devices: inductor's defaults."""
     import torch
 
     if torch.device(device).type != "cpu":
