@@ -74,9 +74,9 @@ def timed(fn: Callable[[], object], repeats: int, device: torch.device) -> float
 
 def timed_alternating(
     fns: list[Callable[[], object]], repeats: int, device: torch.device, warmup: bool = True
-) -> list[float]:
-    """Median seconds of each of ``fns``, calls interleaved (a shuffled order per round) so
-    all see the same load."""
+) -> list[list[float]]:
+    """Wall seconds of each call of each of ``fns``, ``repeats`` rounds with the calls
+    interleaved (a shuffled order per round) so all see the same load."""
     if warmup:
         for fn in fns:
             fn()
@@ -85,7 +85,15 @@ def timed_alternating(
     for _ in range(repeats):
         for i in order.sample(range(len(fns)), len(fns)):
             times[i].append(_once(fns[i], device))
-    return [statistics.median(bucket) for bucket in times]
+    return times
+
+
+def quartiles_ms(times: list[float]) -> str:
+    """``" (IQR a-b ms)"``: the middle half of ``times`` (empty under 4 samples)."""
+    if len(times) < 4:
+        return ""
+    low, _, high = statistics.quantiles(times, n=4)
+    return f" (IQR {low * 1e3:.1f}-{high * 1e3:.1f} ms)"
 
 
 def _once(fn, device: torch.device) -> float:
@@ -358,8 +366,9 @@ def bench_continuous(
             for planner, _ in planners.values()
         ]
         with torch.no_grad():
-            medians = timed_alternating(calls, count, device, warmup=i == 0 or compile)
-        seconds = dict(zip(planners, medians, strict=True))
+            samples = timed_alternating(calls, count, device, warmup=i == 0 or compile)
+        seconds = dict(zip(planners, map(statistics.median, samples), strict=True))
+        spread = dict(zip(planners, map(quartiles_ms, samples), strict=True))
         rows.append(f"    ({count} timed repeat(s), median)")
         for label, t in seconds.items():
             rate = states * planners[label][1] / t
@@ -367,6 +376,7 @@ def bench_continuous(
                 f"({'c' if label.startswith('TorchRL') else 'b'}) {label:26s} {name:11s} "
                 f"states={states:3d}  {t * 1e3:9.1f} ms/call  {states / t:9.2f} actions/s  "
                 f"{rate / 1e9:7.1f} GFLOP/s ({100 * rate / peak:5.1f}% of matmul)"
+                f"{spread[label]}"
             )
         t_cem = seconds["TorchRL CEMPlanner"]
         for label, t in seconds.items():
