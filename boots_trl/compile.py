@@ -118,7 +118,8 @@ def share_broadcast_rows() -> CustomGraphPass:
     dim ``d`` when its stride there is 0 (an ``expand``) or it is a pointwise op of such
     blocks and of tensors of size 1 there. In a plan's first model step this drops the
     observation columns of the first layer's GEMM, ``D / (D + d)`` of it: 4% of a
-    Humanoid-sized plan's FLOPs. ``mm`` and ``addmm`` (alpha = beta = 1) only."""
+    Humanoid-sized plan's FLOPs. Float32 ``mm`` and ``addmm`` (alpha = beta = 1) only: in
+    bf16 the two products would each be rounded before the add."""
     import torch
     from torch._inductor.custom_graph_pass import CustomGraphPass
 
@@ -194,6 +195,8 @@ def share_broadcast_rows() -> CustomGraphPass:
             return False
         if batched_value.ndim < 2 or batched_value.shape[-1] != flat_value.shape[-1]:
             return False  # the view must merge batch dims only
+        if out_value.dtype != torch.float32:
+            return False  # bf16 / fp16: one rounding of the whole sum, as the GEMM does it
         last = batched_value.ndim - 1
         is_cat = batched.target is aten.cat.default and batched.args[1:] in ((-1,), (last,))
         parts = list(batched.args[0]) if is_cat else [batched]
@@ -248,8 +251,7 @@ def share_broadcast_rows() -> CustomGraphPass:
                 if node.op == "call_function" and node.target in matmuls:
                     with graph.inserting_before(node):  # after every input of node
                         self.rewrites += share(graph, node, memo)
-            if memo:  # rewritten matmuls' inputs, and compact nodes no rewrite used
-                graph.eliminate_dead_code()
+            graph.eliminate_dead_code()  # rewritten matmuls' inputs, nodes no rewrite used
 
         def uuid(self) -> str:
             return "boots_trl.share_broadcast_rows.v1"

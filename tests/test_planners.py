@@ -1102,8 +1102,8 @@ def test_share_broadcast_rows_multiplies_a_root_state_once_per_root():
     """The CPU inductor pass `share_broadcast_rows`: a first layer on ``cat([norm(root
     expanded over N candidates), action])`` multiplies the observation block on one row per
     root (``M x D`` instead of ``M N x D``), the action block on every row; the outputs equal
-    the eager model's. Inputs with nothing broadcast, or broadcast blocks mixed with a
-    per-row tensor before the cat, are left alone."""
+    the eager model's. Inputs with nothing broadcast, broadcast blocks mixed with a per-row
+    tensor before the cat, and bf16 matmuls are left alone."""
     from torch.fx.experimental.proxy_tensor import make_fx
 
     from boots_trl.compile import share_broadcast_rows, unfuse_bias_into_pointwise
@@ -1148,6 +1148,13 @@ def test_share_broadcast_rows_multiplies_a_root_state_once_per_root():
                 ]
             else:
                 assert _matmul_shapes(graph_module.graph) == before
+    # bf16 (autocast's precision) is left alone: the GEMM rounds the whole sum once
+    half = nn.Linear(obs_dim + act_dim, hidden).bfloat16()
+    graph_module = make_fx(lambda obs, a: half(torch.cat([obs, a], -1)))(
+        root[:, :1].bfloat16().expand_as(root), action.bfloat16()
+    )
+    share(graph_module.graph)
+    assert share.rewrites == 0
 
 
 def test_compiled_rollouts_plan_as_eager_in_one_graph():
