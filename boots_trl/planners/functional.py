@@ -277,14 +277,17 @@ def cem_update(
     scores: torch.Tensor,
     num_elites: int,
     smoothing: float,
+    elite_idx: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Cross-entropy step (`alg:boots` uses CEM): refit ``N(mean, std)`` to the elites.
 
     ``mean <- smoothing * mean + (1 - smoothing) * mean(elites)``, the same for ``std`` with
     the population (biased) std of the elites, as in the authors' planner (no std floor).
-    Args: ``mean, std: [M, K, d]``, ``samples: [M, N, K, d]``, ``scores: [M, N]``.
+    Args: ``mean, std: [M, K, d]``, ``samples: [M, N, K, d]``, ``scores: [M, N]``;
+    ``elite_idx [M, E]``: the elites' indices if already ranked (else ``scores.topk``).
     """
-    elite_idx = scores.topk(num_elites, dim=1).indices  # [M, E]
+    if elite_idx is None:
+        elite_idx = scores.topk(num_elites, dim=1).indices  # [M, E]
     index = elite_idx[:, :, None, None].expand(-1, -1, *samples.shape[2:])
     elites = samples.gather(1, index)
     new_mean = elites.mean(1)
@@ -300,12 +303,20 @@ Kept = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
 
 
 def keep_best(
-    samples: torch.Tensor, scores: torch.Tensor, first: torch.Tensor, num_kept: int
+    samples: torch.Tensor,
+    scores: torch.Tensor,
+    first: torch.Tensor,
+    num_kept: int,
+    ranked: torch.Tensor | None = None,
 ) -> Kept:
     """The ``num_kept`` best candidates of a population, carried into the next CEM iteration
     (iCEM's elite memory, Pinneri et al. 2020): ``(samples [M, E, K, d], scores [M, E],
-    first_action [M, E, d])``, best first."""
-    best = scores.topk(num_kept, dim=1).indices  # [M, E]
+    first_action [M, E, d])``, best first. ``ranked [M, >= E]``: the population's indices
+    best first, if already ranked (else ``scores.topk``)."""
+    if ranked is not None and ranked.shape[1] >= num_kept:
+        best = ranked[:, :num_kept]
+    else:
+        best = scores.topk(num_kept, dim=1).indices  # [M, E]
     kept_samples = samples.gather(1, best[:, :, None, None].expand(-1, -1, *samples.shape[2:]))
     kept_first = first.gather(1, best[:, :, None].expand(-1, -1, first.shape[-1]))
     return kept_samples, scores.gather(1, best), kept_first
@@ -344,9 +355,11 @@ def cem_iteration(
         samples = torch.cat([kept[0], samples], 1)
         scores = torch.cat([kept[1], scores], 1)
         first = torch.cat([kept[2], first], 1)
+    # one ranking for the refit and the kept (topk is best first; num_kept <= num_elites)
+    ranked = scores.topk(num_elites, dim=1).indices if refit else None
     if refit:
-        mean, std = cem_update(mean, std, samples, scores, num_elites, smoothing)
-    best = keep_best(samples, scores, first, num_kept) if num_kept else None
+        mean, std = cem_update(mean, std, samples, scores, num_elites, smoothing, ranked)
+    best = keep_best(samples, scores, first, num_kept, ranked) if num_kept else None
     return scores, first, mean, std, best
 
 
