@@ -89,7 +89,10 @@ def imagine(
             tensordict=model_env.reset(start),
             break_when_any_done=False,
         )  # [N, length]
-    rollout = rollout.select(*SAC_KEYS)
+    # TorchRL's rollout is a lazy stack over the steps; masking it would give a lazy stack of
+    # one TensorDict per kept transition, which torch.compile'd SAC traces element by element
+    # (a Humanoid batch of ~250: ~10 minutes to compile). Made dense here, it stays one batch.
+    rollout = rollout.select(*SAC_KEYS).contiguous()
     done = rollout.get((keys.NEXT, keys.DONE)).squeeze(-1)
     alive = torch.ones_like(done)
     alive[:, 1:] = ~done[:, :-1].cumsum(1).bool()
