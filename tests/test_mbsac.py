@@ -172,6 +172,32 @@ def test_imagine_by_rollout_equals_a_plain_loop_with_mixed_terminations():
     for key in SAC_KEYS:
         torch.testing.assert_close(got.get(key), expected.get(key), rtol=0, atol=0)
     assert int(got["next", "terminated"].sum()) == 5
+    # one dense batch, not a lazy stack of one TensorDict per kept transition (which the
+    # compiled SAC update would trace element by element: minutes of compiling per update)
+    assert type(got) is TensorDict
+    mixed = mbsac_batch(_buffer_of(starts), model_env, agent.actor, MBSACConfig(virtual_starts=8))
+    assert type(mixed) is TensorDict
+
+
+def _buffer_of(observations: torch.Tensor) -> ReplayBuffer:
+    """A replay buffer holding one transition per row of ``observations``."""
+    n, act_dim = observations.shape[0], 3
+    buffer = ReplayBuffer(storage=LazyTensorStorage(n))
+    batch = TensorDict(
+        {
+            "observation": observations,
+            "action": torch.zeros(n, act_dim),
+            "next": {
+                "observation": observations,
+                "reward": torch.zeros(n, 1),
+                "done": torch.zeros(n, 1, dtype=torch.bool),
+                "terminated": torch.zeros(n, 1, dtype=torch.bool),
+            },
+        },
+        [n],
+    )
+    buffer.extend(batch)
+    return buffer
 
 
 def test_mbsac_batch_and_update():
@@ -199,3 +225,28 @@ def test_mbsac_batch_and_update():
     assert any(not torch.equal(b, p) for b, p in zip(before, model.parameters(), strict=True))
     with pytest.raises(ValueError, match="policy_updates_per_step"):
         MBSACConfig(policy_updates_per_step=0).validate()
+
+
+@pytest.mark.slow
+def test_first_compiled_mbsac_update_on_humanoid_takes_under_a_minute():
+    """The Humanoid preset's first compiled update (terminations drop imagined steps)."""
+    import time
+
+    torch.manual_seed(0)
+    env = make_mujoco_env("Humanoid", sim_state=False)
+    obs_dim, act_dim = 351, 17
+    agent = make_sac(env, SACConfig(compile=True, alpha_init=0.05, fixed_alpha=True))
+    model_cfg = DynamicsConfig(kind="fixup", fixup_units=500, fixup_blocks=1, loss="rms")
+    model = make_dynamics_model(model_cfg, obs_dim, act_dim)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    buffer = ReplayBuffer(storage=LazyTensorStorage(1000))
+    with torch.no_grad():
+        buffer.extend(env.rollout(300, break_when_any_done=False).exclude("episode_reward"))
+    model_env = LearnedModelEnv(
+        model, reward_fn("Humanoid"), termination_fn("Humanoid"), env.full_action_spec["action"],
+        obs_dim,
+    )  # fmt: skip
+    tic = time.process_time()  # CPU seconds: other jobs on the machine do not count
+    losses = mbsac_update(agent, model, optimizer, model_env, buffer, MBSACConfig(), model_cfg)
+    assert math.isfinite(float(losses["loss_qvalue"]))
+    assert time.process_time() - tic < 60.0  # ~25 s on a 2-core Xeon; ~10 min before the fix

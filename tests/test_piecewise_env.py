@@ -295,6 +295,21 @@ def test_monte_carlo_policy_forms_agree(mdp, solution):
         assert other == reference
 
 
+def test_monte_carlo_accepts_torchrls_random_policy(mdp):
+    """TorchRL's ``RandomPolicy`` (TensorDict in and out) against a uniform random callable."""
+    from torchrl.envs.utils import RandomPolicy
+
+    env = PiecewiseLinearMDPEnv(mdp, [4])
+    torch.manual_seed(0)
+    torchrl_random = monte_carlo_return(mdp, RandomPolicy(env.action_spec), 20_000, seed=3)
+    generator = torch.Generator().manual_seed(1)
+    by_hand = monte_carlo_return(
+        mdp, lambda obs: torch.randint(0, 2, obs.shape[:1], generator=generator), 20_000, seed=4
+    )
+    spread = (torchrl_random.std_error**2 + by_hand.std_error**2) ** 0.5
+    assert abs(torchrl_random.mean - by_hand.mean) < 4 * spread
+
+
 def test_monte_carlo_discount(mdp, solution):
     discounted = dataclasses.replace(mdp, gamma=0.5)
     exact = evaluate_policy(discounted, solution.policy)

@@ -56,7 +56,7 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         return ablation.main(ablation.resolve_config(overrides))
 
     args = [f"runs=[{run}]", "horizons=[1,2]", "max_steps=10", "num_candidates=16"]
-    args.append("num_elites=4")
+    args += ["num_elites=4", "episodes=2"]
     out = tmp_path / "ablation"
     result = run_ablation([*args, f"out_dir={out}"])
     rows = result["rows"]
@@ -67,8 +67,11 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         ("oracle", 1),
         ("oracle", 2),
     ]
-    for r in rows[1:]:
-        gain = (r["return"] - r["policy_return"]) / abs(r["policy_return"])
+    policy_seeds = [e["start_seed"] for e in rows[0]["episodes"]]
+    assert len(set(policy_seeds)) == 2  # two different start states ...
+    for r in rows[1:]:  # ... and every variant from the same two (paired)
+        assert [e["start_seed"] for e in r["episodes"]] == policy_seeds
+        gain = (r["return"] - rows[0]["return"]) / abs(rows[0]["return"])
         assert r["gain"] == pytest.approx(gain)
     assert (out / "boots_ablation.png").stat().st_size > 1000 and (out / "table.md").is_file()
     errors = json.loads((out / "results.json").read_text())["model_errors"]
@@ -87,9 +90,10 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
     merged = run_ablation([f"merge=[{out}/results.json,{out}2/results.json]", f"out_dir={out}3"])
     assert len(merged["rows"]) == 2 * len(rows)
-    assert merged["title"].endswith("1 x 10-step episode(s)")  # the merged runs', not defaults
+    assert merged["title"].endswith("2 x 10-step episode(s)")  # the merged runs', not defaults
     model_k1 = next(s for s in merged["summary"] if (s["variant"], s["k"]) == ("model", 1))
-    assert model_k1["runs"] == 2 and model_k1["return_std"] == 0.0
+    assert model_k1["runs"] == 2 and model_k1["episodes"] == 4
+    assert model_k1["difference_low"] <= model_k1["difference"] <= model_k1["difference_high"]
     policy = next(s for s in merged["summary"] if s["variant"] == "policy")
     assert policy["runs"] == 1  # the same run evaluated twice counts once
     with pytest.raises(ValueError, match="config.json"):

@@ -4,15 +4,14 @@ into the authors' per-env settings, and bad overrides fail before anything start
 from __future__ import annotations
 
 import pytest
-import torch
 from conftest import load_recipe
 
 from boots_trl.config import ConfigError
 
 
-def test_mbpo_paper_sweep_dry_run_checks_every_trial(monkeypatch, tmp_path):
-    """``preset=mbpo_paper dry_run=true``: ten trials with MBPO's G and budgets, nothing run."""
-    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)  # the preset names cuda
+def test_mbpo_paper_sweep_dry_run_checks_every_trial(tmp_path):
+    """``preset=mbpo_paper dry_run=true``: ten trials with MBPO's G and budgets, nothing run,
+    checked on a CPU machine too (the preset names cuda: a dry run does not ask for it)."""
     recipe = load_recipe("sweep")
     cfg = recipe.resolve_config(["preset=mbpo_paper", "dry_run=true", f"sweep_dir={tmp_path}/s"])
     result = recipe.main(cfg)

@@ -4,7 +4,7 @@ Per real env step, ``policy_updates_per_step`` times: ``model_updates_per_policy
 steps of the dynamics model on real data, then one SAC update on ``real_batch_size`` real
 transitions + ``virtual_starts`` replay states rolled ``rollout_length`` steps through the model
 with the current stochastic policy (regenerated every update, no model buffer). The authors'
-numbers (``../shared/reference/official-code.md``): 64 + 64 x 3 = 256, 8 updates per step on
+numbers (the authors' code, ``github.com/roosephu/boots``): 64 + 64 x 3 = 256, 8 updates per step on
 HalfCheetah / Walker2d and 1 on Ant / Humanoid, model pretraining 10k steps on 10k random steps.
 """
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +29,7 @@ import torch
 from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.record.loggers import TensorboardLogger
 
-from boots_trl import keys
+from boots_trl import keys, stats
 from boots_trl.config import ConfigError, config_to_dict, log_config
 from boots_trl.models import (
     fit_with_config,
@@ -40,18 +39,16 @@ from boots_trl.models import (
 )
 from boots_trl.models.dynamics import MODEL_KINDS
 from boots_trl.planners.config import ACTION_INIT
+from boots_trl.provenance import provenance
 from boots_trl.training.algorithms import load_run
-from boots_trl.training.boots_eval import (
-    evaluate_episodes,
-    make_boots_planner,
-    oracle_next_observation,
-    relative_gain,
-)
+from boots_trl.training.boots_eval import make_boots_planner, mean_return, oracle_next_observation
 from boots_trl.training.config import ENSEMBLE_PLANNING, EVAL_METHODS
 from boots_trl.training.loop import quiet_torchrl
+from boots_trl.training.paired import Variant, paired_episodes, returns_of, start_seeds
 from boots_trl.training.run_dir import write_atomic
 
 DYNAMICS = ("model", "oracle")
+VARIANT_COLOURS = {"model": "tab:blue", "oracle": "tab:orange"}
 
 
 @dataclass(frozen=True)
@@ -61,7 +58,7 @@ class AblationConfig:
     runs: tuple[str, ...] = ("outputs/sac_boots",)
     horizons: tuple[int, ...] = (1, 2, 4, 8, 16)
     dynamics: tuple[str, ...] = DYNAMICS
-    episodes: int = 1  # per variant, from the same start states
+    episodes: int = 5  # per variant and run, from the same seeded start states (paired)
     max_steps: int = 1000  # episode cap
     seed: int = 0  # eval env and planner seed
     # 0 = each run's newest intact checkpoint; N = its checkpoint at N env steps (BOOTS along
@@ -187,10 +184,9 @@ def cell_key(row: dict) -> tuple[str, str, int]:
     return row["run"], row["variant"], int(row["k"])
 
 
-def mean_std(values: list[float]) -> tuple[float, float]:
-    """Mean and population std (0 for one value)."""
-    mean = sum(values) / len(values)
-    return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / len(values))
+def mean(values: list[float]) -> float:
+    """The plain mean."""
+    return sum(values) / len(values)
 
 
 def state_scale(observations: torch.Tensor) -> torch.Tensor:
@@ -308,7 +304,7 @@ def evaluate_run(
     base["autocast"] = eval_cfg.autocast or "float32"
     base["compile"] = eval_cfg.compile
     base["keep_elites"] = eval_cfg.keep_elites
-    base["episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps
+    base["num_episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps
     if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
         raise ConfigError(
             f"ensemble_planning={eval_cfg.ensemble_planning!r} needs an ensemble: the run's "
@@ -321,22 +317,25 @@ def evaluate_run(
         f"[{label}] {base['model_kind']} model after {cfg.refit_steps} refit steps: val MSE "
         f"{fit['val_mse']:.4g}"
     )
+    seeds = start_seeds(cfg.seed, cfg.episodes)
     if (label, "policy", 0) in done:
-        policy_return = done[label, "policy", 0]["return"]
+        policy_episodes = done[label, "policy", 0]["episodes"]
     else:
-        env.set_seed(cfg.seed)
-        policy = evaluate_episodes(
-            env, run.agent.actor, cfg.episodes, cfg.max_steps, ExplorationType.DETERMINISTIC
-        )
-        policy_return = policy["return"]
-        rows.append({**base, "variant": "policy", "k": 0, "return": policy_return})
-        logger.log_scalar("ablation/policy_return", policy_return, 0)
+        policy_episodes = paired_episodes(
+            env, {"policy": Variant(run.agent.actor)}, seeds, cfg.max_steps
+        )["policy"]
+        rows.append(
+            {**base, "variant": "policy", "k": 0, "episodes": policy_episodes,
+             "return": mean_return(policy_episodes)}
+        )  # fmt: skip
+        logger.log_scalar("ablation/policy_return", mean_return(policy_episodes), 0)
+    policy_return = mean_return(policy_episodes)
     print(f"[{label}] policy {policy_return:.1f}", flush=True)
     oracle = OracleDynamics(name, sim_state_key=None, num_threads=1)
     models = {d: model if d == "model" else oracle_next_observation(oracle) for d in cfg.dynamics}
     errors.extend({**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, name))
     for dynamics_name, dynamics in models.items():
-        variant = {**base, "variant": dynamics_name, "policy_return": policy_return}
+        variant = {**base, "variant": dynamics_name, "policy_episodes": policy_episodes}
         variant["compile"] = base["compile"] and dynamics_name == "model"  # the oracle: eager
         horizons = [k for k in cfg.horizons if (label, dynamics_name, k) not in done]
         sweep_horizons(cfg, run, env, eval_cfg, dynamics, variant, logger, rows, save, horizons)
@@ -357,22 +356,26 @@ def sweep_horizons(
 ) -> None:
     """BOOTS through ``dynamics`` for every k of ``horizons`` from the seeded start states;
     appends one row per k to ``rows`` (``variant``: the row's run and dynamics fields)."""
-    dynamics_name, policy_return = variant["variant"], variant["policy_return"]
+    dynamics_name = variant["variant"]
+    policy_episodes = variant.pop("policy_episodes")
+    seeds = [e["start_seed"] for e in policy_episodes]
+    policy_return = mean_return(policy_episodes)
     for k in horizons:
         planner = make_boots_planner(
             run.env_name, env, run.agent, dynamics, dataclasses.replace(eval_cfg, horizon=k),
             run.cfg.sac.gamma, cfg.seed,
         )  # fmt: skip
-        env.set_seed(cfg.seed)
-        tic = time.perf_counter()
-        result = evaluate_episodes(
-            env, planner, cfg.episodes, cfg.max_steps, ExplorationType.RANDOM
-        )
-        ms = 1e3 * (time.perf_counter() - tic) / max(result["steps"], 1)
-        gain = relative_gain(result["return"], policy_return)
+        episodes = paired_episodes(
+            env, {dynamics_name: Variant(planner, ExplorationType.RANDOM)}, seeds, cfg.max_steps
+        )[dynamics_name]
+        result = {"return": mean_return(episodes)}
+        steps = sum(e["length"] for e in episodes)
+        ms = sum(e["ms_per_action"] * e["length"] for e in episodes) / max(steps, 1)
+        gain = stats.relative_gain(result["return"], policy_return)
         rows.append(
-            {**variant, "k": k, "return": result["return"], "gain": gain, "ms_per_action": ms}
-        )
+            {**variant, "k": k, "episodes": episodes, "return": result["return"], "gain": gain,
+             "ms_per_action": ms}
+        )  # fmt: skip
         logger.log_scalar(f"ablation/{dynamics_name}_return", result["return"], k)
         logger.log_scalar(f"ablation/{dynamics_name}_gain", gain, k)
         logger.log_scalar(f"planner/ms_per_action_{dynamics_name}", ms, k)
@@ -384,56 +387,89 @@ def sweep_horizons(
         save()
 
 
+def row_episodes(row: dict) -> list[dict]:
+    """A row's episode records (a row written before rows kept them: its mean as one)."""
+    return row.get("episodes") or [{"start_seed": -1, "return": row["return"], "length": 0}]
+
+
 def summarise(rows: list[dict]) -> list[dict]:
-    """Mean / std over runs of the return and the relative gain per (dynamics, k)."""
+    """Per (dynamics, k) over runs: the return and, paired with each run's policy episodes
+    from the same starts, BOOTS - policy, the relative gain (ratio of means) and
+    P(BOOTS > policy), each with a 95% stratified-bootstrap CI (strata: runs)."""
+    policy: dict[str, list[dict]] = {}
+    for row in rows:  # one policy per run (merged jobs of the same run each evaluated it)
+        if row["variant"] == "policy":
+            policy.setdefault(row["run"], row_episodes(row))
     out = []
-    # one policy return per run (merged jobs of the same run each evaluated it)
-    policy = list({r["run"]: r["return"] for r in rows if r["variant"] == "policy"}.values())
     if policy:
-        mean, std = mean_std(policy)
-        out.append(
-            {
-                "variant": "policy",
-                "k": 0,
-                "runs": len(policy),
-                "return_mean": mean,
-                "return_std": std,
-                "gain_mean": 0.0,
-                "gain_std": 0.0,
-            }
-        )
-    variants = sorted({(r["variant"], r["k"]) for r in rows if r["variant"] != "policy"})
-    for variant, k in variants:
-        picked = [r for r in rows if r["variant"] == variant and r["k"] == k]
-        ret_mean, ret_std = mean_std([r["return"] for r in picked])
-        gain_mean, gain_std = mean_std([r["gain"] for r in picked])
-        out.append(
-            {
-                "variant": variant,
-                "k": k,
-                "runs": len(picked),
-                "return_mean": ret_mean,
-                "return_std": ret_std,
-                "gain_mean": gain_mean,
-                "gain_std": gain_std,
-            }
-        )
+        arm = [[e["return"] for e in episodes] for episodes in policy.values()]
+        out.append(summary_row("policy", 0, arm, None))
+    for variant, k in sorted({(r["variant"], r["k"]) for r in rows if r["variant"] != "policy"}):
+        arm, base = [], []
+        for row in (r for r in rows if r["variant"] == variant and r["k"] == k):
+            episodes = row_episodes(row)
+            seeds = [e["start_seed"] for e in episodes]
+            arm.append(returns_of(episodes, seeds))
+            base.append(returns_of(policy[row["run"]], seeds))
+        out.append(summary_row(variant, k, arm, base))
     return out
+
+
+def summary_row(variant: str, k: int, arm: list[list[float]], base: list[list[float]] | None):
+    """One summary row (flat numbers for the JSON file and the tables)."""
+    mean = stats.mean_estimate(arm)
+    row = {
+        "variant": variant,
+        "k": k,
+        "runs": len(arm),
+        "episodes": mean.n,
+        "return_mean": mean.value,
+        "return_low": mean.low,
+        "return_high": mean.high,
+        "return_std": stats.sample_std([v for run in arm for v in run]),
+    }
+    if base is not None:
+        difference = stats.paired_difference(arm, base)
+        gain = stats.paired_relative_gain(arm, base)
+        better = stats.probability_of_improvement(arm, base)
+        row.update(
+            difference=difference.value, difference_low=difference.low,
+            difference_high=difference.high, gain=gain.value, gain_low=gain.low,
+            gain_high=gain.high, p_improvement=better.value,
+        )  # fmt: skip
+    return row
+
+
+def format_ci(value: float, low: float, high: float, digits: int = 0, percent: bool = False) -> str:
+    """``value [low, high]`` (as percentages when ``percent``)."""
+    scale, unit = (100.0, "%") if percent else (1.0, "")
+    return (
+        f"{scale * value:+.{digits}f}{unit} [{scale * low:+.{digits}f}, {scale * high:+.{digits}f}]"
+        if percent
+        else f"{value:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+    )
 
 
 def markdown_table(summary: list[dict], group_columns: tuple[str, ...] = ()) -> str:
     """The summary as a markdown table (``group_columns`` first, e.g. the sweep's ``env``)."""
     head = "".join(f"| {c} " for c in group_columns)
     lines = [
-        f"{head}| variant | k | runs | return (mean +- std) | relative gain over policy "
-        "(mean +- std) |",
-        "| --- " * (len(group_columns) + 5) + "|",
+        f"{head}| variant | k | n (runs x starts) | return, mean [95% CI] | BOOTS - policy "
+        "[95% CI] | relative gain [95% CI] | P(BOOTS > policy) |",
+        "| --- " * (len(group_columns) + 7) + "|",
     ]
     for s in summary:
         groups = "".join(f"| {s[c]} " for c in group_columns)
+        n = f"{s['runs']} x {s['episodes'] // max(s['runs'], 1)}"
+        ret = format_ci(s["return_mean"], s["return_low"], s["return_high"])
+        if "gain" in s:
+            diff = format_ci(s["difference"], s["difference_low"], s["difference_high"])
+            gain = format_ci(s["gain"], s["gain_low"], s["gain_high"], 1, percent=True)
+            better = f"{s['p_improvement']:.2f}"
+        else:
+            diff = gain = better = "-"
         lines.append(
-            f"{groups}| {s['variant']} | {s['k']} | {s['runs']} | {s['return_mean']:.0f} +- "
-            f"{s['return_std']:.0f} | {s['gain_mean']:+.3f} +- {s['gain_std']:.3f} |"
+            f"{groups}| {s['variant']} | {s['k']} | {n} | {ret} | {diff} | {gain} | {better} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -447,9 +483,9 @@ def errors_table(errors: list[dict]) -> str:
     ]
     for variant, h in sorted({(e["variant"], e["h"]) for e in errors}):
         picked = [e for e in errors if e["variant"] == variant and e["h"] == h]
-        state, _ = mean_std([e["state_rms"] for e in picked])
-        reward, _ = mean_std([e["reward_sum_mae"] for e in picked])
-        true, _ = mean_std([e["true_reward_sum_mean_abs"] for e in picked])
+        state = mean([e["state_rms"] for e in picked])
+        reward = mean([e["reward_sum_mae"] for e in picked])
+        true = mean([e["true_reward_sum_mean_abs"] for e in picked])
         lines.append(
             f"| {variant} | {h} | {len(picked)} | {state:.3g} | {reward:.3g} | {true:.3g} |"
         )
@@ -469,16 +505,18 @@ def plot(summary: list[dict], path: Path, title: str):
         if not picked:
             continue
         ks = [s["k"] for s in picked]
-        for ax, key in ((ax_ret, "return"), (ax_gain, "gain")):
-            mean = torch.tensor([s[f"{key}_mean"] for s in picked])
-            std = torch.tensor([s[f"{key}_std"] for s in picked])
-            ax.plot(ks, mean, marker="o", label=f"BOOTS, {variant}")
-            ax.fill_between(ks, mean - std, mean + std, alpha=0.2)
+        for ax, key, scale in ((ax_ret, "return", 1.0), (ax_gain, "gain", 100.0)):
+            value = [scale * s[key if key == "gain" else "return_mean"] for s in picked]
+            low = [scale * s[f"{key}_low"] for s in picked]
+            high = [scale * s[f"{key}_high"] for s in picked]
+            colour = VARIANT_COLOURS[variant]
+            ax.plot(ks, value, marker="o", color=colour, label=f"BOOTS, {variant}")
+            ax.fill_between(ks, low, high, color=colour, alpha=0.2)
     policy = [s for s in summary if s["variant"] == "policy"]
     if policy:
         ax_ret.axhline(policy[0]["return_mean"], color="k", ls="--", label="policy")
     ax_gain.axhline(0.0, color="k", ls="--")
-    for ax, ylabel in ((ax_ret, "return"), (ax_gain, "relative gain")):
+    for ax, ylabel in ((ax_ret, "return"), (ax_gain, "relative gain (%), 95% CI")):
         ax.set_xscale("log", base=2)
         ax.set_xlabel("planning horizon k")
         ax.set_ylabel(ylabel)
@@ -501,14 +539,16 @@ def run(cfg: AblationConfig) -> dict:
     errors: list[dict] = earlier["model_errors"]
     fits: list[dict] = earlier["model_fits"]
 
+    start = time.perf_counter()
+
     def save() -> None:
         summary = summarise(rows)
         payload = {"config": config_to_dict(cfg), "rows": rows, "summary": summary}
+        payload["provenance"] = provenance(time.perf_counter() - start)
         payload["model_errors"], payload["model_fits"] = errors, fits
         write_atomic(out_dir / "results.json", json.dumps(payload, indent=1))
         write_atomic(out_dir / "table.md", markdown_table(summary) + "\n" + errors_table(errors))
 
-    start = time.perf_counter()
     episode_settings = {(cfg.episodes, cfg.max_steps)}
     if cfg.merge:
         episode_settings = set()
@@ -517,9 +557,9 @@ def run(cfg: AblationConfig) -> dict:
             merged_cfg = payload.get("config", {})  # rows written before they carried these
             default = (merged_cfg.get("episodes"), merged_cfg.get("max_steps"))
             for row in payload["rows"]:
-                episode_settings.add(
-                    (row.get("episodes"), row.get("max_steps")) if "max_steps" in row else default
-                )
+                count = row.get("num_episodes", row.get("episodes"))  # older rows: "episodes"
+                count = len(count) if isinstance(count, list) else count
+                episode_settings.add((count, row["max_steps"]) if "max_steps" in row else default)
             rows.extend(payload["rows"])
             errors.extend(payload.get("model_errors", []))
             fits.extend(payload.get("model_fits", []))
@@ -529,7 +569,8 @@ def run(cfg: AblationConfig) -> dict:
     save()
     summary = summarise(rows)
     episodes = " / ".join(f"{n} x {m}-step episode(s)" for n, m in sorted(episode_settings))
-    title = f"BOOTS ablation: {len({r['run'] for r in rows})} run(s), {episodes}"
+    what = ", ".join(sorted({r["identity"].rsplit("-seed", 1)[0] for r in rows if "identity" in r}))
+    title = f"BOOTS on {what or 'saved runs'}: {len({r['run'] for r in rows})} run(s), {episodes}"
     figure = plot(summary, out_dir / "boots_ablation.png", title)
     log_summary(cfg, summary, errors, figure)
     print(markdown_table(summary))

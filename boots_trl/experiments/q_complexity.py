@@ -33,6 +33,7 @@ from boots_trl.config import ConfigError, config_to_dict, log_config  # noqa: E4
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.piecewise import PiecewiseLinear, solve  # noqa: E402
 from boots_trl.piecewise.batch import make_generated_mdp, solve_many  # noqa: E402
+from boots_trl.provenance import provenance  # noqa: E402
 from boots_trl.training.loop import quiet_torchrl  # noqa: E402
 from boots_trl.training.run_dir import write_atomic  # noqa: E402
 
@@ -185,6 +186,7 @@ def summarise(rows: list[dict], kind: str) -> dict:
 def run(cfg: QComplexityConfig) -> dict:
     """Run the experiment; returns (and writes) the JSON summary."""
     cfg = validate(cfg)
+    started = time.perf_counter()
     quiet_torchrl()
     output_dir = Path(cfg.output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
@@ -235,6 +237,7 @@ def run(cfg: QComplexityConfig) -> dict:
         logger.experiment.add_figure(f"figures/{tag}", figure, global_step=0)
         plt.close(figure)
     logger.experiment.flush()
+    summary["provenance"] = provenance(time.perf_counter() - started)
     write_atomic(output_dir / "summary.json", json.dumps(summary, indent=2))
     write_atomic(output_dir / "per_mdp.json", json.dumps(per_mdp))
     print(json.dumps(summary["horizons"], indent=2))

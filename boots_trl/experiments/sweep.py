@@ -116,9 +116,14 @@ def trial_overrides(cfg: SweepConfig, env: str) -> list[str]:
     return [o for o in cfg.train_overrides if o.split("=", 1)[0] not in replaced] + own
 
 
-def check_trial_configs(train_specs: list[dict], ablation_specs: list[dict]) -> list[object]:
+def check_trial_configs(
+    train_specs: list[dict], ablation_specs: list[dict], here: bool = True
+) -> list[object]:
     """Compose (and validate) every training trial's config and the ablation's overrides
-    before Ray starts, so a typo fails in a second, naming the trial; the training configs."""
+    before Ray starts, so a typo fails in a second, naming the trial; the training configs.
+
+    ``here=False`` (a dry run) checks everything but whether this machine has the trials'
+    device, so a GPU sweep can be checked on a CPU machine before renting the GPU."""
     from boots_trl.config import compose_config
     from boots_trl.experiments.ablation import AblationConfig
     from boots_trl.training.algorithms import algorithm
@@ -129,7 +134,8 @@ def check_trial_configs(train_specs: list[dict], ablation_specs: list[dict]) -> 
         overrides = [*spec["overrides"], f"run_dir={spec['dir']}"]
         try:
             cfg = compose_config(algo.config_class, spec["recipe"], spec["config_dir"], overrides)
-            configs.append(algo.validate(cfg))
+            checked = algo.validate(cfg if here else dataclasses.replace(cfg, device="cpu"))
+            configs.append(checked if here else cfg)
         except (ConfigError, ValueError) as error:
             raise ConfigError(f"trial {spec['name']}: {error}") from None
     for spec in ablation_specs[:1]:  # the same overrides for every run
@@ -293,13 +299,16 @@ def plot(table: list[dict], path: Path):
             rows = [r for r in table if r["env"] == env and r["variant"] == variant]
             if rows:
                 ks = [r["k"] for r in rows]
-                gains = [100 * r["gain_mean"] for r in rows]
-                errors = [100 * r["gain_std"] for r in rows]
+                gains = [100 * r["gain"] for r in rows]
+                errors = [
+                    [100 * (r["gain"] - r["gain_low"]) for r in rows],
+                    [100 * (r["gain_high"] - r["gain"]) for r in rows],
+                ]  # the paired 95% CI
                 axis.errorbar(ks, gains, yerr=errors, marker="o", capsize=3, label=variant)
         axis.axhline(0.0, color="grey", lw=1)
         axis.set_title(env)
         axis.set_xlabel("planning horizon k")
-        axis.set_ylabel("BOOTS gain over policy (%)")
+        axis.set_ylabel("BOOTS gain over policy (%), 95% CI")
         axis.legend(fontsize=7)
     figure.tight_layout()
     figure.savefig(path)
@@ -341,10 +350,13 @@ def run(cfg: SweepConfig, configs_root: str | Path, trainable: Callable | None =
     configs_root = Path(configs_root).resolve()
     train_specs = training_trials(cfg, configs_root)
     ablation_specs = ablation_trials(cfg, configs_root, train_specs) if cfg.ablation else []
-    train_configs = check_trial_configs(train_specs, ablation_specs)
+    train_configs = check_trial_configs(train_specs, ablation_specs, here=not cfg.dry_run)
     if cfg.dry_run:
-        for spec in train_specs:
-            print(f"{spec['name']}: {spec['recipe']} {' '.join(spec['overrides'])}")
+        for spec, trial in zip(train_specs, train_configs, strict=True):
+            print(
+                f"{spec['name']}: {spec['recipe']} {' '.join(spec['overrides'])} "
+                f"(device {trial.device})"
+            )
         return sweep_result(cfg, start, trial_configs=train_configs)
     try:
         import ray

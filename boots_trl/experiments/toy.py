@@ -69,6 +69,7 @@ from boots_trl.piecewise import (  # noqa: E402
     solve,
 )
 from boots_trl.planners import BootsPlanner  # noqa: E402
+from boots_trl.provenance import provenance  # noqa: E402
 from boots_trl.training import (  # noqa: E402
     collect_and_train,
     evaluate_return,
@@ -430,12 +431,12 @@ def run_policy_optimisation(cfg, mdp, optimum, method, seed, logger, bar) -> dic
 
 
 def _curves(runs: list[dict], key, sub=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Trajectories, mean and std over seeds of one curve."""
+    """Trajectories, mean and sample std (ddof 1; 0 for one seed) over seeds of one curve."""
     xs = np.array([row["trajectories"] for row in runs[0]["history"]])
     ys = np.array(
         [[row[key] if sub is None else row[key][sub] for row in r["history"]] for r in runs]
     )
-    return xs, ys.mean(0), ys.std(0)
+    return xs, ys.mean(0), ys.std(0, ddof=1) if len(runs) > 1 else np.zeros(xs.shape)
 
 
 def plot_panels(results: dict, cfg: ToyBootsConfig, path: Path) -> plt.Figure:
@@ -479,7 +480,7 @@ def budget_line(cfg: ToyBootsConfig) -> str:
     return (
         f"budget={cfg.budget}: {cfg.num_trajectories} trajectories per DQN, "
         f"{cfg.updates_per_batch} updates per {cfg.num_envs} episodes, "
-        f"{len(cfg.seeds)} seed(s) (mean +- std)"
+        f"{len(cfg.seeds)} seed(s) (mean +- sample std)"
     )
 
 
@@ -516,7 +517,9 @@ def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
             "method": method,
             "setting": setting,
             "final_normalized_return": float(values.mean()),
-            "std": float(values.std()),
+            "std": float(values.std(ddof=1)) if values.size > 1 else float("nan"),  # sample std
+            "std_ddof": 1,
+            "values": values.tolist(),  # per seed
             "seeds": list(cfg.seeds),
             **extra,
         }
@@ -582,7 +585,7 @@ def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
 def table_markdown(rows: list[dict]) -> str:
     """The table as markdown (pieces: per seed, ``Q(.,0)/Q(.,1)`` and the greedy policy)."""
     lines = [
-        "| method | width / k | final return / optimal (mean +- std) | seeds | Q pieces | "
+        "| method | width / k | final return / optimal (mean +- sample std) | seeds | Q pieces | "
         "policy pieces |",
         "|---|---|---|---|---|---|",
     ]
@@ -657,6 +660,7 @@ def run(cfg: ToyBootsConfig) -> dict:
             **{method: results[method] for method in cfg.baselines},
         },
         "seconds": time.perf_counter() - start,
+        "provenance": provenance(time.perf_counter() - start),
     }
     write_atomic(output_dir / "summary.json", json.dumps(summary, indent=1, default=str))
     table = f"{budget_line(cfg)}\n\n{table_markdown(rows)}"

@@ -95,8 +95,9 @@ class _CallablePolicy(torch.nn.Module):
 def _as_policy_module(policy: PolicyLike, horizon: int) -> TensorDictModuleBase:
     """Wrap every accepted policy form into a TensorDict module writing ``"action"``."""
     from tensordict.nn import TensorDictModule, TensorDictModuleBase
+    from torchrl.envs.utils import RandomPolicy
 
-    if isinstance(policy, TensorDictModuleBase):
+    if isinstance(policy, (TensorDictModuleBase, RandomPolicy)):  # TensorDict in, TensorDict out
         return policy
     if isinstance(policy, PiecewiseConstant):
         return TensorDictModule(_StationaryPolicy(policy), [OBSERVATION], [ACTION])
@@ -131,7 +132,8 @@ def monte_carlo_return(
     steps (``env.rollout(T, policy, break_when_any_done=False)``) and averages the discounted
     returns. Accepted ``policy`` forms:
 
-    - a TensorDict module (``TensorDictModuleBase``, e.g. a TorchRL actor) reading
+    - a TensorDict module (``TensorDictModuleBase``, e.g. a TorchRL actor, or TorchRL's
+      ``RandomPolicy``, whose actions are drawn for the batch of starts) reading
       ``"observation"`` (``[N, 1]``, or ``[N, 2]`` with ``time_feature``) and possibly
       ``"step_count"`` (``[N, 1]``), writing ``"action"`` (``[N]``, ``[N, 1]`` or bool one-hot);
     - a :class:`PiecewiseConstant` (stationary): ``a = policy(observation[..., 0])``;
@@ -151,6 +153,8 @@ def monte_carlo_return(
     Returns:
         The sample mean, its standard error and ``num_states``.
     """
+    from torchrl.envs.utils import RandomPolicy
+
     from boots_trl.envs.piecewise_env import PiecewiseLinearMDPEnv
 
     if isinstance(num_states, bool) or not isinstance(num_states, int) or num_states < 2:
@@ -162,6 +166,8 @@ def monte_carlo_return(
     env = PiecewiseLinearMDPEnv(
         mdp, [num_states], time_feature=time_feature, dtype=dtype, seed=seed
     )
+    if isinstance(module, RandomPolicy):  # uniform actions, drawn for this batch of starts
+        module = RandomPolicy(env.full_action_spec)
     with torch.no_grad():
         rollout = env.rollout(
             mdp.horizon, policy=module, auto_reset=True, break_when_any_done=False

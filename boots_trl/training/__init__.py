@@ -40,9 +40,11 @@ _LAZY = {
     "validate_mbsac_boots": "config",
     "load_run": "algorithms",
     "read_config": "algorithms",
-    "evaluate_episodes": "boots_eval",
     "make_boots_planner": "boots_eval",
-    "relative_gain": "boots_eval",
+    "Variant": "paired",
+    "paired_episodes": "paired",
+    "start_seeds": "paired",
+    "summarise_paired": "paired",
 }
 
 

@@ -250,7 +250,9 @@ def load_run(run_dir: str | Path, device: str | None = None, frames: int | None 
 def summary_line(recipe: str, summary: dict) -> str:
     """One line a recipe prints at the end: frames, updates, speed, the last evaluation."""
     last = summary["history"][-1] if summary["history"] else {}
-    evaluation = ", ".join(f"{k}={v:.4g}" for k, v in last.items())
+    evaluation = ", ".join(
+        f"{k}={v:.4g}" for k, v in last.items() if isinstance(v, (int, float))
+    )  # the numbers, not the per-episode records
     stopped = f" (stopped by {summary['interrupted']})" if summary.get("interrupted") else ""
     return (
         f"{recipe}: {summary['frames']} frames{stopped}, {summary['updates']} updates, "

@@ -7,17 +7,17 @@ steps on the replay buffer first, step 3 of `alg:boots`) and, optionally, the or
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import torch
-from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
+from torchrl.envs import EnvBase, ExplorationType
 from tqdm import tqdm
 
-from boots_trl import keys
 from boots_trl.models import fit_with_config
 from boots_trl.planners import BootsPlanner
+from boots_trl.stats import relative_gain
+from boots_trl.training.paired import Variant, paired_episodes, start_seeds
 
 if TYPE_CHECKING:
     from boots_trl.agents.sac import SACAgent
@@ -32,27 +32,6 @@ FINAL_METRICS = (
     "final/boots_gain",
     "final/boots_oracle_return",
 )
-
-
-def evaluate_episodes(
-    env: EnvBase, policy: Callable, episodes: int, max_steps: int, exploration: ExplorationType
-) -> dict[str, float]:
-    """Mean undiscounted return and length over ``episodes`` (capped) episodes, steps taken."""
-    returns, lengths = [], []
-    with torch.no_grad(), set_exploration_type(exploration):
-        for _ in range(episodes):
-            if hasattr(policy, "reset"):
-                policy.reset()
-            rollout = env.rollout(max_steps, policy, break_when_any_done=True)
-            returns.append(float(rollout[keys.NEXT, keys.REWARD].sum()))
-            lengths.append(rollout.numel())
-    count = max(len(returns), 1)
-    return {"return": sum(returns) / count, "length": sum(lengths) / count, "steps": sum(lengths)}
-
-
-def relative_gain(boots_return: float, policy_return: float) -> float:
-    """Relative gain of BOOTS over its policy (`fig:oracle-planning-gain`)."""
-    return (boots_return - policy_return) / max(abs(policy_return), 1e-8)
 
 
 def make_boots_planner(
@@ -118,28 +97,45 @@ def oracle_next_observation(oracle: Callable) -> Callable:
 
 
 def run_evaluation(run: OnlineRun, oracle, logger, step: int) -> dict:
-    """Deterministic / stochastic policy and BOOTS (learned model, optionally the oracle)."""
+    """Deterministic / stochastic policy and BOOTS (learned model, optionally the oracle), all
+    from the run's evaluation start states (:func:`~boots_trl.training.paired.start_seeds`):
+    BOOTS plays the first ``eval.boots_episodes`` of them, so its gain is paired."""
     cfg, env = run.cfg, run.eval_env
+    seeds = start_seeds(cfg.seed, cfg.eval.episodes)
+    episodes = paired_episodes(
+        env,
+        {
+            "policy": Variant(run.agent.actor, ExplorationType.DETERMINISTIC),
+            "stochastic": Variant(run.agent.actor, ExplorationType.RANDOM),
+        },
+        seeds,
+        cfg.eval.max_steps,
+    )
     row: dict = {"frames": step}
-    for label, exploration in (
-        ("policy", ExplorationType.DETERMINISTIC),
-        ("stochastic", ExplorationType.RANDOM),
-    ):
-        result = evaluate_episodes(
-            env, run.agent.actor, cfg.eval.episodes, cfg.eval.max_steps, exploration
-        )
-        row[f"{label}_return"] = result["return"]
-        logger.log_scalar(f"eval/{label}_return", result["return"], step)
-        logger.log_scalar(f"final/{label}_return", result["return"], step)
-        if label == "policy":
-            logger.log_scalar("eval/episode_length", result["length"], step)
+    for label, records in episodes.items():
+        row[f"{label}_return"] = mean_return(records)
+        logger.log_scalar(f"eval/{label}_return", row[f"{label}_return"], step)
+        logger.log_scalar(f"final/{label}_return", row[f"{label}_return"], step)
+    lengths = [r["length"] for r in episodes["policy"]]
+    logger.log_scalar("eval/episode_length", sum(lengths) / len(lengths), step)
     if cfg.eval.boots:
-        _evaluate_boots(run, oracle, logger, step, row)
-    tqdm.write(f"[eval @ {step}] " + ", ".join(f"{k}={v:.4g}" for k, v in row.items()))
+        episodes.update(_evaluate_boots(run, oracle, logger, step, row, episodes["policy"]))
+    row["episodes"] = episodes
+    tqdm.write(
+        f"[eval @ {step}] "
+        + ", ".join(f"{k}={v:.4g}" for k, v in row.items() if isinstance(v, (int, float)))
+    )
     return row
 
 
-def _evaluate_boots(run: OnlineRun, oracle, logger, step: int, row: dict) -> None:
+def mean_return(records: list[dict]) -> float:
+    """The mean return of episode records."""
+    return sum(r["return"] for r in records) / max(len(records), 1)
+
+
+def _evaluate_boots(
+    run: OnlineRun, oracle, logger, step: int, row: dict, policy_episodes: list[dict]
+) -> dict[str, list[dict]]:
     cfg = run.cfg
     fit = fit_with_config(
         run.model, run.buffer, cfg.model.steps_per_fit, cfg.model, run.model_optimizer
@@ -148,28 +144,34 @@ def _evaluate_boots(run: OnlineRun, oracle, logger, step: int, row: dict) -> Non
     logger.log_scalar("model/val_mse", fit["val_mse"], step)
     if cfg.model.steps_per_fit:
         logger.log_scalar("model/train_loss", fit["train_loss"], step)
-    variants = [("boots", run.model)]
+    variants = {"boots": run.model}
     if oracle is not None:
-        variants.append(("boots_oracle", oracle_next_observation(oracle)))
-    for label, dynamics in variants:
-        planner = make_boots_planner(
-            run.env_name, run.eval_env, run.agent, dynamics, cfg.eval, cfg.sac.gamma, cfg.seed
-        )
-        tic = time.perf_counter()
-        result = evaluate_episodes(
-            run.eval_env,
-            planner,
-            cfg.eval.boots_episodes,
-            cfg.eval.max_steps,
+        variants["boots_oracle"] = oracle_next_observation(oracle)
+    planners = {
+        label: Variant(
+            make_boots_planner(
+                run.env_name, run.eval_env, run.agent, dynamics, cfg.eval, cfg.sac.gamma, cfg.seed
+            ),
             ExplorationType.RANDOM,
         )
-        ms = 1e3 * (time.perf_counter() - tic) / max(result["steps"], 1)
-        row[f"{label}_return"] = result["return"]
+        for label, dynamics in variants.items()
+    }
+    paired = policy_episodes[: cfg.eval.boots_episodes]  # the same starts as the policy's first
+    seeds = [e["start_seed"] for e in paired]
+    episodes = paired_episodes(run.eval_env, planners, seeds, cfg.eval.max_steps)
+    policy_return = mean_return(paired)
+    for label, records in episodes.items():
+        row[f"{label}_return"] = mean_return(records)
+        ms = sum(r["ms_per_action"] * r["length"] for r in records) / max(
+            1, sum(r["length"] for r in records)
+        )
         row[f"{label}_ms_per_action"] = ms
-        logger.log_scalar(f"eval/{label}_return", result["return"], step)
-        logger.log_scalar(f"final/{label}_return", result["return"], step)
+        logger.log_scalar(f"eval/{label}_return", row[f"{label}_return"], step)
+        logger.log_scalar(f"final/{label}_return", row[f"{label}_return"], step)
         suffix = "" if label == "boots" else "_oracle"
         logger.log_scalar(f"planner/ms_per_action{suffix}", ms, step)
-    gain = relative_gain(row["boots_return"], row["policy_return"])
+    gain = relative_gain(row["boots_return"], policy_return)
     row["boots_gain"] = gain
+    logger.log_scalar("eval/boots_gain", gain, step)
     logger.log_scalar("final/boots_gain", gain, step)
+    return episodes

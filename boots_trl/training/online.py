@@ -11,7 +11,9 @@ holds (envs, agent, model, replay, checkpointer) and restores the newest checkpo
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -29,16 +31,19 @@ from boots_trl import keys
 from boots_trl.agents.sac import make_sac
 from boots_trl.config import config_to_dict, log_config
 from boots_trl.models import make_dynamics_model, make_model_optimizer
+from boots_trl.provenance import provenance
 from boots_trl.training.boots_eval import FINAL_METRICS, run_evaluation
 from boots_trl.training.checkpoints import FilledReplayBuffer, VerifiedRunCheckpointer
 from boots_trl.training.config import SacBootsConfig
 from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run import OnlineRun
+from boots_trl.training.run_dir import write_atomic
 
 Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
 Hook = Callable[["OnlineRun", TensorboardLogger], None]
 LOSS_NAMES = ("qvalue", "actor", "alpha")
 TB_DIR = "tb"  # the run's one TensorBoard run: <run_dir>/tb
+EVALUATIONS_FILE = "evaluations.json"  # every evaluation's episodes, rewritten after each
 
 
 def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun:
@@ -94,6 +99,21 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
     )
 
 
+def earlier_evaluations(run: OnlineRun) -> list[dict]:
+    """The evaluations a resumed run made up to its checkpoint (from ``evaluations.json``)."""
+    path = Path(run.cfg.run_dir) / EVALUATIONS_FILE
+    if not run.resumed or not path.is_file():
+        return []
+    try:
+        evaluations = json.loads(path.read_text())["evaluations"]
+    except (ValueError, KeyError):  # unreadable: set aside, named, never overwritten
+        damaged = path.with_name(EVALUATIONS_FILE + ".damaged")
+        path.replace(damaged)
+        tqdm.write(f"[resume] {path} is unreadable: moved to {damaged}", file=sys.stderr)
+        return []
+    return [e for e in evaluations if e.get("frames", 0) <= run.state["frames"]]
+
+
 class ResumableTensorboardLogger(TensorboardLogger):
     """TorchRL's ``TensorboardLogger`` whose writer purges steps ``>= purge_step``.
 
@@ -138,7 +158,7 @@ class OnlineTrainer:
         self.logger = make_logger(run, recipe)
         run.logger = self.logger
         self.start_frames = run.state["frames"]
-        self.history: list[dict] = []
+        self.history: list[dict] = earlier_evaluations(run)
         self.losses: dict[str, list[float]] = {name: [] for name in LOSS_NAMES}
         self.interrupted: str | None = None  # the signal that stopped the run early
         self.oracle = None
@@ -152,7 +172,7 @@ class OnlineTrainer:
         cfg, run = self.cfg, self.run
         run.env.set_seed(cfg.seed + self.start_frames)
         run.eval_env.set_seed(cfg.seed + 10_000)
-        start = time.perf_counter()
+        start = self.started = time.perf_counter()
         remaining = cfg.total_frames - self.start_frames
         if remaining > 0:
             with StopOnSignal() as run.stop:
@@ -218,7 +238,19 @@ class OnlineTrainer:
         if frames // cfg.eval.interval > state["evals"] and not run.stopping:
             state["evals"] = frames // cfg.eval.interval
             self.history.append(run_evaluation(run, self.oracle, self.logger, frames))
+            self._write_evaluations()
         run.checkpointer.save(frames)
+
+    def _write_evaluations(self) -> None:
+        """``<run_dir>/evaluations.json``: every evaluation so far with its episodes (a small
+        data file to commit; checkpoints are not)."""
+        payload = {
+            "recipe": self.recipe,
+            "config": config_to_dict(self.cfg),
+            "provenance": provenance(time.perf_counter() - self.started),
+            "evaluations": self.history,
+        }
+        write_atomic(Path(self.cfg.run_dir) / EVALUATIONS_FILE, json.dumps(payload, indent=1))
 
     def _log_episodes(self, data: TensorDictBase, frames: int) -> None:
         done = data[keys.NEXT, keys.DONE].squeeze(-1)

@@ -1,5 +1,5 @@
 # @package _global_
-# The authors' MBSAC settings for HalfCheetah-v5 (shared/reference/official-code.md): fixed alpha,
+# The authors' MBSAC settings for HalfCheetah-v5 (the authors' code, github.com/roosephu/boots): fixed alpha,
 # policy updates per env step, Fixup width x blocks, policy width; 400k steps after 10k random.
 env: HalfCheetah
 total_frames: 400000

@@ -2,7 +2,7 @@
 # Paper-scale MBPO + BOOTS-MBPO (issue 13) on one GPU machine: five envs x 2 seeds with the
 # authors' per-env settings (recipes/configs/mbpo_boots/env/*), G = 40 / 20, 100k model
 # rollouts per step, to the step counts of MBPO's published curves (Hopper 125k, the rest
-# 300k; shared/reference/anchors.md has the returns at 100k / 200k / 300k), BOOTS evaluated
+# 300k; public MBPO returns at 100k / 200k / 300k: Janner et al. 2019, jannerm/mbpo), BOOTS evaluated
 # along training (eval.boots, k = 4, every 25k steps), then the ablation (learned ensemble vs
 # oracle, k = 1, 2, 4, 8) on every final checkpoint. Ten trials share the GPU (0.1 each, one
 # CPU each). Wall time and what it was estimated from: docs/mbpo.md.

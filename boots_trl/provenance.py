@@ -1,0 +1,72 @@
+"""Where a result came from: the machine, the commit, the command and its wall time.
+
+Every data file under ``docs/results/`` carries this record (``"provenance"``), so a number on
+the results page can be traced to the code and the machine that produced it.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+
+def describe_machine() -> str:
+    """CPU model, logical cores, Python, numpy and torch versions, torch threads."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as handle:
+            for line in handle:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    parts = [f"cpu={cpu}", f"cores={os.cpu_count()}", f"python={platform.python_version()}"]
+    try:
+        import numpy
+
+        parts.append(f"numpy={numpy.__version__}")
+    except ImportError:
+        pass
+    try:
+        import torch
+
+        parts.append(f"torch={torch.__version__} threads={torch.get_num_threads()}")
+        if torch.cuda.is_available():
+            parts.append(f"gpu={torch.cuda.get_device_name(0)}")
+    except ImportError:
+        pass
+    return "machine: " + ", ".join(parts)
+
+
+def git_commit(path: str | Path | None = None) -> str:
+    """The checkout's commit (``+dirty`` when it has uncommitted changes), or ``"unknown"``."""
+    where = str(Path(path or Path(__file__).resolve().parent))
+    try:
+        commit = subprocess.run(
+            ["git", "-C", where, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", where, "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return (commit + ("+dirty" if dirty else "")) if commit else "unknown"
+
+
+def provenance(seconds: float, command: str | None = None) -> dict:
+    """The record a data file carries: command, commit, machine, UTC date, wall seconds."""
+    return {
+        "command": command if command is not None else " ".join(["python", *sys.argv]),
+        "commit": git_commit(),
+        "machine": describe_machine().removeprefix("machine: "),
+        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "wall_seconds": round(float(seconds), 1),
+    }

@@ -1,0 +1,130 @@
+"""Paired evaluation: every variant (the policy, BOOTS through a model or the oracle, any k)
+plays full episodes from the *same* seeded start states, so their returns pair up.
+
+Episode ``j`` of every variant starts from ``env.set_seed(start_seeds[j])``'s reset and a
+planner is seeded with the same number, so an episode depends only on its start and what
+plays it, not on which variants ran before. :func:`summarise_paired` turns the episodes of
+several runs (the strata) into the paired statistics of :mod:`boots_trl.stats`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import torch
+from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
+
+from boots_trl import keys, stats
+from boots_trl.planners.config import PLANNER
+
+START_SEED_OFFSET = 10_000  # eval starts: seeds run_seed + 10_000 + j (training uses run_seed)
+
+
+def start_seeds(run_seed: int, episodes: int) -> list[int]:
+    """The reset seeds of a run's ``episodes`` evaluation episodes (the same for every variant)."""
+    return [run_seed + START_SEED_OFFSET + j for j in range(episodes)]
+
+
+@dataclass(frozen=True)
+class Variant:
+    """What plays an episode: a policy (or planner) and the exploration type it runs under."""
+
+    policy: Callable
+    exploration: ExplorationType = ExplorationType.DETERMINISTIC
+
+
+def play_episode(env: EnvBase, variant: Variant, start_seed: int, max_steps: int) -> dict:
+    """One episode from ``start_seed``'s reset, at most ``max_steps`` steps: its record."""
+    policy = variant.policy
+    env.set_seed(start_seed)
+    if hasattr(policy, "set_seed"):
+        policy.set_seed(start_seed)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    tic = time.perf_counter()
+    with torch.no_grad(), set_exploration_type(variant.exploration):
+        rollout = env.rollout(max_steps, policy, break_when_any_done=True)
+    seconds = time.perf_counter() - tic
+    done = rollout.get((keys.NEXT, keys.DONE))
+    record = {
+        "start_seed": int(start_seed),
+        "return": float(rollout[keys.NEXT, keys.REWARD].sum()),
+        "length": int(rollout.numel()),
+        "terminated": bool(rollout.get((keys.NEXT, keys.TERMINATED), done)[-1].item()),
+        "ms_per_action": 1e3 * seconds / max(rollout.numel(), 1),
+    }
+    if (PLANNER, "value") in rollout.keys(True, True):
+        record["planned_value"] = float(rollout.get((PLANNER, "value")).float().mean())
+    return record
+
+
+def paired_episodes(
+    env: EnvBase,
+    variants: Mapping[str, Variant],
+    seeds: Sequence[int],
+    max_steps: int,
+    done: Mapping[str, list[dict]] | None = None,
+    on_episode: Callable[[str, dict], None] | None = None,
+) -> dict[str, list[dict]]:
+    """``{variant: [episode record per start seed]}``, every variant from the same ``seeds``.
+
+    ``done`` holds records kept from an earlier, interrupted evaluation (same seeds): those
+    episodes are not played again. ``on_episode(name, record)`` is called after each episode.
+    """
+    if not seeds:
+        raise ValueError("paired_episodes needs at least one start seed")
+    if max_steps < 1:
+        raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+    results: dict[str, list[dict]] = {}
+    for name, variant in variants.items():
+        kept = {r["start_seed"]: r for r in (done or {}).get(name, [])}
+        records = []
+        for seed in seeds:
+            record = kept.get(int(seed))
+            if record is None:
+                record = play_episode(env, variant, int(seed), max_steps)
+                if on_episode is not None:
+                    on_episode(name, record)
+            records.append(record)
+        results[name] = records
+    return results
+
+
+def returns_of(episodes: Sequence[dict], seeds: Sequence[int]) -> list[float]:
+    """The returns of ``episodes`` in the order of ``seeds`` (``KeyError`` naming a missing one)."""
+    by_seed = {e["start_seed"]: e["return"] for e in episodes}
+    missing = [s for s in seeds if s not in by_seed]
+    if missing:
+        raise KeyError(f"no episode from start seed(s) {missing}")
+    return [by_seed[s] for s in seeds]
+
+
+def summarise_paired(
+    strata: Sequence[Mapping[str, Sequence[dict]]], control: str = "policy", seed: int = 0
+) -> dict[str, dict]:
+    """Per variant: mean and IQM return; against ``control``: the paired difference, the
+    relative gain (ratio of means) and the probability of improvement, each with its 95%
+    stratified-bootstrap CI. ``strata``: one ``{variant: episodes}`` per trained run; within a
+    run the episodes pair up by start seed."""
+    names = [n for n in strata[0] if all(n in s for s in strata)]
+    summary: dict[str, dict] = {}
+    seeds = [[e["start_seed"] for e in run[control]] for run in strata]
+    base = [returns_of(run[control], s) for run, s in zip(strata, seeds, strict=True)]
+    for name in names:
+        arm = [returns_of(run[name], s) for run, s in zip(strata, seeds, strict=True)]
+        pooled = [value for run in arm for value in run]
+        row = {
+            "mean": stats.mean_estimate(arm, seed=seed).as_dict(),
+            "iqm": stats.iqm_estimate(arm, seed=seed).as_dict(),
+            "std": stats.sample_std(pooled),
+            "length": sum(e["length"] for run in strata for e in run[name])
+            / max(1, sum(len(run[name]) for run in strata)),
+        }
+        if name != control:
+            row["difference"] = stats.paired_difference(arm, base, seed=seed).as_dict()
+            row["gain"] = stats.paired_relative_gain(arm, base, seed=seed).as_dict()
+            row["p_improvement"] = stats.probability_of_improvement(arm, base, seed=seed).as_dict()
+        summary[name] = row
+    return summary
