@@ -16,6 +16,7 @@ YAML files under ``recipes/configs/<name>/<group>/``). Overrides are TorchRL's
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import sys
 import types
@@ -31,6 +32,17 @@ MULTIRUN_FLAGS = ("-m", "--multirun")
 
 class ConfigError(ValueError):
     """A user's configuration mistake; the CLI prints it as one line."""
+
+
+def check_finite(cfg: Any, prefix: str = "") -> None:
+    """``ConfigError`` naming the first number of ``cfg`` (nested dataclasses included) that
+    is NaN or infinite: such values pass range checks like ``lr <= 0`` and fail much later."""
+    for item in dataclasses.fields(cfg):
+        value = getattr(cfg, item.name)
+        if dataclasses.is_dataclass(value):
+            check_finite(value, f"{prefix}{item.name}.")
+        elif isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"{prefix}{item.name} must be a finite number, got {value}")
 
 
 # ---------------------------------------------------------------- dataclass <-> dict

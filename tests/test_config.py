@@ -167,3 +167,24 @@ def test_eval_planner_method_and_action_init_are_checked():
     cfg = EvalConfig(method="cem_action", action_init="policy")
     validate_eval(cfg)
     assert cfg.cem().action_init == "policy"
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("sac.lr=nan", r"sac.lr must be a finite number, got nan"),
+        ("updates_per_frame=inf", r"updates_per_frame must be a finite number, got inf"),
+        ("model.lr=-inf", r"model.lr must be a finite number, got -inf"),
+        ("run_dir=''", r"run_dir must name a directory, got ''"),
+    ],
+)
+def test_non_finite_numbers_are_refused_before_anything_is_built(override, message):
+    """NaN and inf pass checks like ``lr <= 0``; the whole config is checked for them first
+    (and an empty run_dir, which would train into the working directory)."""
+    from boots_trl.config import ConfigError
+    from boots_trl.training.config import SacBootsConfig, validate_sac_boots
+
+    recipe_dir = Path(__file__).resolve().parents[1] / "recipes" / "configs" / "sac_boots"
+    cfg = compose_config(SacBootsConfig, "sac_boots", recipe_dir, [override])
+    with pytest.raises(ConfigError, match=message):
+        validate_sac_boots(cfg)

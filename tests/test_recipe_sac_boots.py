@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import pytest
@@ -41,7 +42,15 @@ def test_sac_boots_smoke_checkpoint_and_resume(tmp_path):
     assert second["resumed"] and second["start_frames"] == 200 and second["frames"] == 400
     assert second["updates"] == 300  # 100 restored + 200 more (UTD 1)
     assert second["replay_size"] == 400  # the replay buffer came back with the checkpoint
-    assert second["finite_losses"] and [r["frames"] for r in second["history"]] == [400]
+    # the evaluations before the resume come back from evaluations.json (the run's data file)
+    assert second["finite_losses"] and [r["frames"] for r in second["history"]] == [200, 400]
+    written = json.loads((run / "evaluations.json").read_text())
+    assert [e["frames"] for e in written["evaluations"]] == [200, 400]
+    last = written["evaluations"][-1]["episodes"]
+    assert [e["start_seed"] for e in last["boots"]] == [e["start_seed"] for e in last["policy"]][
+        : len(last["boots"])
+    ]  # BOOTS plays the policy's first start states: paired
+    assert written["provenance"]["commit"] and written["config"]["seed"] == 0
 
     scalars = _scalars(next((run / "tb").rglob("events.out.tfevents.*")).parent)
     expected = {

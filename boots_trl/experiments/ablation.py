@@ -499,6 +499,8 @@ def plot(summary: list[dict], path: Path, title: str):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if len({s["k"] for s in summary if s["variant"] != "policy"}) == 1:
+        return plot_bars(summary, path, title)
     fig, (ax_ret, ax_gain) = plt.subplots(1, 2, figsize=(8, 3.2), dpi=90)
     for variant in DYNAMICS:
         picked = [s for s in summary if s["variant"] == variant]
@@ -527,6 +529,33 @@ def plot(summary: list[dict], path: Path, title: str):
     return fig
 
 
+def plot_bars(summary: list[dict], path: Path, title: str):
+    """One horizon: the return of the policy and of each BOOTS variant, and BOOTS's relative
+    gain, as bars with their 95% CIs (a line over one k would show nothing)."""
+    import matplotlib.pyplot as plt
+
+    fig, (ax_ret, ax_gain) = plt.subplots(1, 2, figsize=(8, 3.2), dpi=90)
+    colours = {"policy": "tab:grey", **VARIANT_COLOURS}
+    names = [s["variant"] for s in summary]
+    for index, s in enumerate(summary):
+        error = [[s["return_mean"] - s["return_low"]], [s["return_high"] - s["return_mean"]]]
+        ax_ret.bar(index, s["return_mean"], yerr=error, capsize=4, color=colours[s["variant"]])
+    gains = [s for s in summary if "gain" in s]
+    for index, s in enumerate(gains):
+        error = [[100 * (s["gain"] - s["gain_low"])], [100 * (s["gain_high"] - s["gain"])]]
+        ax_gain.bar(index, 100 * s["gain"], yerr=error, capsize=4, color=colours[s["variant"]])
+    k = next(s["k"] for s in summary if s["variant"] != "policy")
+    ax_ret.set_xticks(range(len(names)), [n if n == "policy" else f"BOOTS\n{n}" for n in names])
+    ax_gain.set_xticks(range(len(gains)), [f"BOOTS\n{s['variant']}" for s in gains])
+    ax_ret.set_ylabel("return, 95% CI")
+    ax_gain.set_ylabel(f"gain over the policy (%), k = {k}")
+    ax_gain.axhline(0.0, color="k", lw=1)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    return fig
+
+
 def run(cfg: AblationConfig) -> dict:
     """Evaluate every run (or merge earlier results), summarise, write the outputs."""
     cfg = validate(cfg)
@@ -540,11 +569,14 @@ def run(cfg: AblationConfig) -> dict:
     fits: list[dict] = earlier["model_fits"]
 
     start = time.perf_counter()
+    sources: list[dict] = []
 
     def save() -> None:
         summary = summarise(rows)
         payload = {"config": config_to_dict(cfg), "rows": rows, "summary": summary}
         payload["provenance"] = provenance(time.perf_counter() - start)
+        if sources:  # a merge: the evaluations it merged, each with its own provenance
+            payload["provenance"]["sources"] = sources
         payload["model_errors"], payload["model_fits"] = errors, fits
         write_atomic(out_dir / "results.json", json.dumps(payload, indent=1))
         write_atomic(out_dir / "table.md", markdown_table(summary) + "\n" + errors_table(errors))
@@ -554,6 +586,7 @@ def run(cfg: AblationConfig) -> dict:
         episode_settings = set()
         for path in cfg.merge:
             payload = json.loads(Path(path).read_text())
+            sources.append(payload.get("provenance", {"command": f"(no provenance in {path})"}))
             merged_cfg = payload.get("config", {})  # rows written before they carried these
             default = (merged_cfg.get("episodes"), merged_cfg.get("max_steps"))
             for row in payload["rows"]:

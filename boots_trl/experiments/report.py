@@ -309,6 +309,12 @@ def section_provenance(results: dict[str, dict]) -> str:
         p = data.get("provenance", {})
         commit = p.get("commit") or f"{p.get('committed_in', '?')} (added in)"
         wall = p.get("wall_seconds")
+        sources = p.get("sources", [])
+        if sources:  # a merge of evaluations run separately: their commands, their time
+            p = {**p, "command": "`; `".join(s.get("command", "?") for s in sources)}
+            walls = [s.get("wall_seconds") for s in sources]
+            if all(isinstance(w, (int, float)) for w in walls):
+                wall = sum(walls)  # summed, although the jobs may have run side by side
         wall_text = f"{wall / 60:.0f} min" if isinstance(wall, (int, float)) else "-"
         lines.append(
             f"| `{name}.json` | `{p.get('command', '?')}` | {commit[:12]} | "

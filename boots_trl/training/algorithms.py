@@ -51,11 +51,13 @@ def sac_update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
     cfg = run.cfg
     losses = None
     for _ in range(run.due("sac", data.numel(), cfg.updates_per_frame)):
-        if run.stopping:  # finish the update under way, checkpoint, exit
-            break
+        if run.stopping:  # finish the update under way, checkpoint, exit (a resume makes up
+            break  # the rest: run.due counts what was done, not what was due)
         losses = run.agent.update(run.buffer.sample(cfg.sac.batch_size))
         run.state["updates"] += 1
+        run.count("sac")
     model_steps = run.due("model", data.numel(), cfg.model.updates_per_frame)
+    run.count("model", model_steps)
     if model_steps:
         fit_with_config(
             run.model, run.buffer, model_steps, cfg.model, run.model_optimizer, validate=False
@@ -105,6 +107,7 @@ def make_mbsac_update(run: OnlineRun) -> Update:
                 cfg.model,
             )  # fmt: skip
             run.state["updates"] += 1
+            run.count("mbsac")
         return losses
 
     return update
@@ -159,6 +162,7 @@ def make_mbpo_update(run: OnlineRun) -> Update:
             )
             losses = run.agent.update(batch)
             run.state["updates"] += 1
+            run.count("mbpo")
         return losses
 
     return update

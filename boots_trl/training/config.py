@@ -15,7 +15,7 @@ import torch
 from boots_trl.agents.branched import BranchedRolloutConfig
 from boots_trl.agents.mbsac import MBSACConfig
 from boots_trl.agents.sac import SACConfig
-from boots_trl.config import ConfigError
+from boots_trl.config import ConfigError, check_finite
 from boots_trl.models import DynamicsConfig
 from boots_trl.planners import CEMConfig
 from boots_trl.planners.functional import OBJECTIVES
@@ -189,6 +189,9 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
 
     if cfg.env.removesuffix("-v5") not in MUJOCO_ENV_NAMES:
         raise ConfigError(f"env must be one of {list(MUJOCO_ENV_NAMES)}, got {cfg.env!r}")
+    check_finite(cfg)  # NaN / inf pass the range checks below
+    if not cfg.run_dir.strip():
+        raise ConfigError("run_dir must name a directory, got '' (it would train into '.')")
     _at_least(cfg, 1, "total_frames", "frames_per_batch", "buffer_size", "checkpoint_interval")
     _at_least(cfg, 1, "max_episode_steps", "threads")
     _at_least(cfg, 0, "init_random_frames", "seed")

@@ -65,8 +65,9 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
         name, sim_state=False, max_episode_steps=cfg.eval.max_steps, device=device
     )
     sac_cfg = cfg.sac
-    if cfg.position_blind_agent:
-        sac_cfg = dataclasses.replace(sac_cfg, ignored_observation_indices=position_indices(name))
+    if cfg.position_blind_agent:  # the positions, merged with any indices the user named
+        ignored = sorted(set(sac_cfg.ignored_observation_indices) | set(position_indices(name)))
+        sac_cfg = dataclasses.replace(sac_cfg, ignored_observation_indices=tuple(ignored))
     agent = make_sac(env, sac_cfg)
     obs_dim = int(env.observation_spec[keys.OBSERVATION].shape[-1])
     act_dim = int(env.full_action_spec_unbatched[keys.ACTION].shape[-1])
@@ -172,6 +173,11 @@ class OnlineTrainer:
         cfg, run = self.cfg, self.run
         run.env.set_seed(cfg.seed + self.start_frames)
         run.eval_env.set_seed(cfg.seed + 10_000)
+        if run.resumed:
+            tqdm.write(
+                f"[resume] from the checkpoint at {self.start_frames} env steps "
+                f"({run.state['updates']} updates) in {cfg.run_dir}"
+            )
         start = self.started = time.perf_counter()
         remaining = cfg.total_frames - self.start_frames
         if remaining > 0:

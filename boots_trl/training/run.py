@@ -3,7 +3,8 @@ checkpoint, passed to the algorithm's update and to the evaluation)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -29,8 +30,6 @@ class OnlineRun:
     state: dict
     checkpointer: RunCheckpointer
     resumed: bool
-    # fractional update counts carried between collected batches, per schedule
-    credit: dict[str, float] = field(default_factory=dict)
     recipe: str = ""  # set by load_run: the algorithm that trained it
     stop: StopOnSignal | None = None  # set while training: SIGINT / SIGTERM received
     logger: Any = None  # the trainer's TensorboardLogger, for what an update logs itself
@@ -46,7 +45,22 @@ class OnlineRun:
         return self.cfg.env.removesuffix("-v5")
 
     def due(self, schedule: str, frames: int, per_frame: float) -> int:
-        """Whole updates ``schedule`` owes for ``frames`` new frames at ``per_frame``."""
-        owed = self.credit.get(schedule, 0.0) + frames * per_frame
-        self.credit[schedule] = owed - int(owed)
-        return int(owed)
+        """Whole updates ``schedule`` owes now that ``frames`` new frames are in ``state``.
+
+        Owed = ``floor((frames so far - init_random_frames) * per_frame)`` minus the updates
+        done (``state["updates_<schedule>"]``, saved with the checkpoint, advanced by
+        :meth:`count`), so updates skipped by an interrupt are made up after a resume, and a
+        resumed run makes the same number as an unbroken one."""
+        key = f"updates_{schedule}"
+        if key not in self.state:  # a fresh run, or a checkpoint saved before the counters
+            self.state[key] = updates_owed(self.state["frames"] - frames, self.cfg, per_frame)
+        return updates_owed(self.state["frames"], self.cfg, per_frame) - self.state[key]
+
+    def count(self, schedule: str, updates: int = 1) -> None:
+        """Record ``updates`` done on ``schedule``."""
+        self.state[f"updates_{schedule}"] += updates
+
+
+def updates_owed(frames: int, cfg: SacBootsConfig, per_frame: float) -> int:
+    """Updates a schedule of ``per_frame`` updates per frame owes after ``frames`` frames."""
+    return math.floor(max(0, frames - cfg.init_random_frames) * per_frame + 1e-9)
