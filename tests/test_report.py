@@ -42,3 +42,44 @@ def test_check_names_the_first_line_that_differs(tmp_path):
     assert first_difference("a\nb\nc", "a\nb") == "the page has 2 lines, the data give 3"
     with pytest.raises(ConfigError, match="no data files"):
         run(ReportConfig(results_dir=str(tmp_path / "none")))
+
+
+def test_an_ablation_data_file_becomes_a_paired_table_and_a_figure(tmp_path):
+    results = tmp_path / "results"
+    shutil.copytree(ROOT / "docs" / "results", results)
+
+    def row(run, variant, k, returns):
+        episodes = [
+            {"start_seed": 10_000 + j, "return": r, "length": 300} for j, r in enumerate(returns)
+        ]
+        return {
+            "run": run, "identity": "HalfCheetah-sac_boots-seed0", "frames": 30_000,
+            "variant": variant, "k": k, "episodes": episodes, "return": sum(returns) / 3,
+            "method": "cem_noise", "keep_elites": 50,
+        }  # fmt: skip
+
+    rows = [
+        row("s0", "policy", 0, [100.0, 200.0, 300.0]),
+        row("s1", "policy", 0, [150.0, 250.0, 350.0]),
+        row("s0", "oracle", 4, [150.0, 260.0, 330.0]),
+        row("s1", "oracle", 4, [200.0, 280.0, 400.0]),
+    ]
+    payload = {
+        "config": {"max_steps": 300, "episodes": 3, "refit_steps": 0},
+        "rows": rows,
+        "summary": [],
+        "provenance": {"command": "python recipes/boots_ablation.py ...", "commit": "abc"},
+    }
+    (results / "boots_test.json").write_text(__import__("json").dumps(payload))
+    page = render(results)
+    line = next(li for li in page.splitlines() if li.startswith("| oracle | 4 |"))
+    # n = 2 runs x 3 starts; paired differences 50, 60, 30, 50, 30, 50: mean 45
+    assert "| 2 x 3 |" in line and "45 [" in line
+    assert "+- 0.9%" in page and "`boots_test.json`" in page
+    figures = tmp_path / "figures"
+    run(
+        ReportConfig(
+            results_dir=str(results), page=str(tmp_path / "p.md"), figures_dir=str(figures)
+        )
+    )
+    assert (figures / "results" / "boots_test.png").stat().st_size > 1000

@@ -364,6 +364,7 @@ def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]
     ):
         source = Path(results_dir) / f"{name}.json"
         if source.is_file():
+            (figures_dir / "toy_boots").mkdir(parents=True, exist_ok=True)
             written.append(replot(source, figures_dir / "toy_boots" / target))
     for name, data in load_results(results_dir).items():
         if "rows" in data and "summary" in data:
