@@ -276,9 +276,8 @@ state of the art, and BOOTS helps most on Humanoid.
 **Not measured yet.** It needs MBSAC trained at the authors' settings to 300k env steps (two
 seeds) and MBPO to 100k; BOOTS-MBSAC is then evaluated on the saved checkpoints:
 
-    python recipes/mbsac_boots.py env=humanoid seed=S total_frames=300000 eval.boots=false \\
-        run_dir=outputs/mbsac_humanoid_sS               # resume=true carries a stopped run on
-    python recipes/boots_ablation.py runs=[outputs/mbsac_humanoid_s0,outputs/mbsac_humanoid_s1] \\
+    bash recipes/headline_humanoid.sh       # starts, or carries on, both runs in the background
+    python recipes/boots_ablation.py runs=[outputs/headline/mbsac_humanoid_s0,outputs/headline/mbsac_humanoid_s1] \\
         horizons=[4] dynamics=[model] checkpoint_frames=N
 
 Public MBPO on Humanoid (Janner et al. 2019, `jannerm/mbpo`) is the reference curve.

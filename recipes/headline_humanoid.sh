@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The headline's training runs (`fig:comparison`): MBSAC on Humanoid-v5 at the authors'
+# settings to 300k env steps, seeds 0 and 1, one core each, no BOOTS while training (BOOTS is
+# evaluated afterwards on the checkpoints, every 10k steps). Starts each run in the
+# background, niced, or carries it on (resume=true) where its run directory already holds one;
+# a run that is already at its budget exits at once. Logs: $OUT/<run>.log.
+#
+#   bash recipes/headline_humanoid.sh                      # OUT=outputs/headline
+#   OUT=/data/runs SEEDS="0 1 2" bash recipes/headline_humanoid.sh
+#
+# About 5 h per seed at 12-20 env steps/s on a free 2-core-CPU core.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${OUT:-outputs/headline}
+SEEDS=${SEEDS:-"0 1"}
+FRAMES=${FRAMES:-300000}
+PYTHON=${PYTHON:-python}
+mkdir -p "$OUT"
+for seed in $SEEDS; do
+  run="$OUT/mbsac_humanoid_s$seed"
+  if pgrep -f "run_dir=$run( |$)" > /dev/null; then
+    echo "$run: already training"; continue
+  fi
+  resume=false; [ -f "$run/config.json" ] && resume=true
+  setsid nohup nice -n 10 "$PYTHON" recipes/mbsac_boots.py env=humanoid "seed=$seed" \
+    "total_frames=$FRAMES" eval.boots=false threads=1 "run_dir=$run" "resume=$resume" \
+    >> "$run.log" 2>&1 < /dev/null &
+  echo "$run: started (resume=$resume), log $run.log"
+done
