@@ -108,8 +108,9 @@ def section_q_complexity(data: dict) -> str:
     return f"""## Q\\* and pi\\* of random MDPs have many pieces (`sec:random_mdp`, `fig:histogram`)
 
 **Claim.** Even 1-D piecewise-linear MDPs with few pieces have optimal Q-functions and policies
-with very many pieces: 8.6% of RAND MDPs have a pi\\* of more than 100 pieces, 68.7% of
-SEMI-RAND MDPs more than 1000 (H = 10).
+with very many pieces: {percent(paper["rand_fraction_above_100"])} of RAND MDPs have a pi\\* of
+more than 100 pieces, {percent(paper["semi_rand_fraction_above_1000"])} of SEMI-RAND MDPs more
+than 1000 (H = 10).
 
 **Run.** {n} RAND and {n} SEMI-RAND MDPs (seeds 0-{n - 1}), each solved exactly, undiscounted;
 pieces of pi\\* counted at the first decision step. Two readings of "H = 10": T = 10 decisions,
