@@ -44,8 +44,22 @@ def describe_machine() -> str:
 
 
 def git_commit(path: str | Path | None = None) -> str:
-    """The checkout's commit (``+dirty`` when it has uncommitted changes), or ``"unknown"``."""
-    where = str(Path(path or Path(__file__).resolve().parent))
+    """The commit of the checkout that ran (``+dirty`` with uncommitted changes): the one
+    holding ``path``, else the running script's, the package's or the working directory's
+    (an installed, non-editable package is no checkout); ``"unknown"`` outside any."""
+    if path is not None:
+        return _commit_at(Path(path))
+    script = Path(sys.argv[0]).resolve().parent if sys.argv and sys.argv[0] else Path.cwd()
+    for where in (script, Path(__file__).resolve().parent, Path.cwd()):
+        commit = _commit_at(where)
+        if commit != "unknown":
+            return commit
+    return "unknown"
+
+
+def _commit_at(where: Path) -> str:
+    """``git rev-parse HEAD`` (+dirty) at ``where``, or ``"unknown"``."""
+    where = str(where)
     try:
         commit = subprocess.run(
             ["git", "-C", where, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10
@@ -64,9 +78,15 @@ def git_commit(path: str | Path | None = None) -> str:
 def provenance(seconds: float, command: str | None = None) -> dict:
     """The record a data file carries: command, commit, machine, UTC date, wall seconds."""
     return {
-        "command": command if command is not None else " ".join(["python", *sys.argv]),
+        "command": command if command is not None else recipe_command(),
         "commit": git_commit(),
         "machine": describe_machine().removeprefix("machine: "),
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "wall_seconds": round(float(seconds), 1),
     }
+
+
+def recipe_command() -> str:
+    """The command line that is running, without the search path a recipe adds for Hydra."""
+    args = [a for a in sys.argv if not a.startswith("hydra.searchpath=")]
+    return " ".join(["python", *args])
