@@ -469,6 +469,11 @@ class OracleDynamics(WorldModel):
         if action.shape != (*batch, L.nu):
             raise ValueError(f"action must have shape {(*batch, L.nu)}, got {tuple(action.shape)}")
         n = math.prod(batch)
+        if n == 0:  # an empty batch steps to an empty batch
+            empty = observation.new_empty((*batch, L.obs_dim))
+            return empty, torch.empty(
+                (*batch, L.sim_state_dim), dtype=torch.float64, device=observation.device
+            )
         if sim_state is not None:
             if sim_state.shape != (*batch, L.sim_state_dim):
                 raise ValueError(

@@ -168,6 +168,15 @@ def test_oracle_world_model_interface_and_call_styles():
     torch.testing.assert_close(exact, with_sim(obs, action, td[SIM_STATE])[0], atol=0, rtol=0)
 
 
+@pytest.mark.parametrize("name", ["Hopper", "Humanoid"])  # rollout-based and looped steps
+def test_oracle_steps_an_empty_batch_to_an_empty_batch(name):
+    oracle = OracleDynamics(name, sim_state_key=None, num_threads=1)
+    layout = oracle.layout
+    obs = torch.zeros(0, layout.obs_dim)
+    next_obs, next_sim = oracle(obs, torch.zeros(0, layout.nu))
+    assert next_obs.shape == (0, layout.obs_dim) and next_sim.shape == (0, layout.sim_state_dim)
+
+
 def test_oracle_rejects_nonfinite_states_and_actions():
     """MuJoCo resets a NaN state and returns finite, wrong states; the oracle raises instead."""
     oracle = OracleDynamics("Hopper", num_threads=1)

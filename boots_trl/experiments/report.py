@@ -243,8 +243,26 @@ def ablation_section_rows(name: str, data: dict, figures_dir: str) -> str:
 the agent unless `refit_steps` > 0 (here {cfg["refit_steps"]}).
 
 {markdown_table(summary)}
+{verdict(summary)}
+
 ![{name}](figures/results/{name}.png)
 """
+
+
+def verdict(summary: list[dict]) -> str:
+    """Per BOOTS variant: above, below or level with the policy, by its paired 95% CI."""
+    parts = []
+    for s in summary:
+        if "difference" not in s:
+            continue
+        if s["difference_low"] > 0:
+            where = "above the policy (the paired CI excludes 0)"
+        elif s["difference_high"] < 0:
+            where = "below the policy (the paired CI excludes 0)"
+        else:
+            where = "not distinguishable from the policy (the paired CI includes 0)"
+        parts.append(f"BOOTS with the {s['variant']} dynamics at k = {s['k']} is {where}")
+    return "**Reading.** " + "; ".join(parts) + "." if parts else ""
 
 
 def section_boots_mujoco(results: dict[str, dict], figures_dir: str) -> str:
