@@ -98,6 +98,11 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     assert policy["runs"] == 1  # the same run evaluated twice counts once
     with pytest.raises(ValueError, match="config.json"):
         run_ablation([f"runs={tmp_path}"])
+    empty = tmp_path / "no_checkpoint"  # a run whose checkpoints are gone: one line, no traceback
+    empty.mkdir()
+    (empty / "config.json").write_text((run / "config.json").read_text())
+    with pytest.raises(ValueError, match="without an intact checkpoint"):
+        run_ablation([f"runs=[{empty}]", f"out_dir={out}7"])
     # BOOTS along training: the checkpoint written at 100 env steps, not the newest (200)
     early_args = [f"runs=[{run}]", "horizons=[1]", "dynamics=[model]", "max_steps=10"]
     # (and BOOTS planning compiled, under bf16 autocast, with kept elites, all recorded per row)

@@ -109,6 +109,16 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     missing = [r for r in cfg.runs if not (Path(r) / "config.json").is_file()]
     if missing:
         raise ConfigError(f"runs without config.json (not a training run dir?): {missing}")
+    if cfg.checkpoint_frames == 0:
+        from boots_trl.training.checkpoints import newest_intact_checkpoint
+
+        broken = [
+            r
+            for r in cfg.runs
+            if newest_intact_checkpoint(Path(r) / "checkpoints", report=lambda *_: None) is None
+        ]
+        if broken:
+            raise ConfigError(f"runs without an intact checkpoint (nothing to evaluate): {broken}")
     if cfg.checkpoint_frames > 0:
         from boots_trl.training.checkpoints import checkpoint_step, list_checkpoints
 
