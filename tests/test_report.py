@@ -47,6 +47,8 @@ def test_check_names_the_first_line_that_differs(tmp_path):
 def test_an_ablation_data_file_becomes_a_paired_table_and_a_figure(tmp_path):
     results = tmp_path / "results"
     shutil.copytree(ROOT / "docs" / "results", results)
+    for committed in results.glob("boots_*.json"):  # only the file made here
+        committed.unlink()
 
     def row(run, variant, k, returns):
         episodes = [

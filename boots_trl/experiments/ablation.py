@@ -580,6 +580,9 @@ def run(cfg: AblationConfig) -> dict:
 
     start = time.perf_counter()
     sources: list[dict] = []
+    run_configs = {
+        Path(r).name: json.loads((Path(r) / "config.json").read_text()) for r in cfg.runs
+    } if not cfg.merge else {}  # fmt: skip
 
     def save() -> None:
         summary = summarise(rows)
@@ -587,6 +590,7 @@ def run(cfg: AblationConfig) -> dict:
         payload["provenance"] = provenance(time.perf_counter() - start)
         if sources:  # a merge: the evaluations it merged, each with its own provenance
             payload["provenance"]["sources"] = sources
+        payload["run_configs"] = run_configs  # how each evaluated agent was trained
         payload["model_errors"], payload["model_fits"] = errors, fits
         write_atomic(out_dir / "results.json", json.dumps(payload, indent=1))
         write_atomic(out_dir / "table.md", markdown_table(summary) + "\n" + errors_table(errors))
@@ -597,6 +601,7 @@ def run(cfg: AblationConfig) -> dict:
         for path in cfg.merge:
             payload = json.loads(Path(path).read_text())
             sources.append(payload.get("provenance", {"command": f"(no provenance in {path})"}))
+            run_configs.update(payload.get("run_configs", {}))
             merged_cfg = payload.get("config", {})  # rows written before they carried these
             default = (merged_cfg.get("episodes"), merged_cfg.get("max_steps"))
             for row in payload["rows"]:

@@ -235,12 +235,31 @@ def ablation_section_rows(name: str, data: dict, figures_dir: str) -> str:
     identities = sorted({r["identity"] for r in rows})
     summary = summarise(rows)
     planner = rows[-1]
+    caps = sorted({r.get("max_steps", cfg["max_steps"]) for r in rows})
+    starts = sorted({len(r["episodes"]) for r in rows if r.get("episodes")})
+    refits = sorted({f.get("refit_steps", 0) for f in data.get("model_fits", [])}) or [0]
+    sources = data["provenance"].get("sources") or [data["provenance"]]
+    commands = "\n".join(f"    {s.get('command', '?')}" for s in sources)
+    trained = {k: c.get("config", c) for k, c in data.get("run_configs", {}).items()}
+    agents = ""
+    if trained:
+        first = next(iter(trained.values()))
+        seeds = sorted(c.get("seed") for c in trained.values())
+        agents = (
+            f" The agents: `{first.get('env')}`, {first.get('total_frames')} env steps, seeds "
+            f"{seeds}, trained with the recipe's defaults otherwise (their resolved configs are "
+            "in the data file)."
+        )
     return f"""### {", ".join(identities)} at {", ".join(f"{f // 1000}k" for f in frames)} env steps
 
-`{data["provenance"]["command"]}` (data: `docs/results/{name}.json`). Episodes capped at
-{cfg["max_steps"]} steps, {cfg["episodes"]} start states per run; CEM over the policy's noise
-({planner["method"]}), kept elites {planner["keep_elites"]}, the model as trained alongside
-the agent unless `refit_steps` > 0 (here {cfg["refit_steps"]}).
+Data: `docs/results/{name}.json`, from
+
+{commands}
+
+Episodes capped at {" / ".join(map(str, caps))} steps, {" / ".join(map(str, starts))} start
+states per run; CEM over the policy's noise ({planner["method"]}), kept elites
+{planner["keep_elites"]}; the learned model is the one trained alongside the agent, refit
+{" / ".join(map(str, refits))} more steps.{agents}
 
 {markdown_table(summary)}
 {verdict(summary)}
@@ -282,7 +301,15 @@ from the same start states (see *How to read the numbers*).
         return text + "\n**Not measured at today's defaults yet.**\n"
     for name, data in ablations.items():
         text += "\n" + ablation_section_rows(name, data, figures_dir)
-    return text
+    return (
+        text
+        + """
+**Where this falls short of the paper.** One env and one budget (HalfCheetah, 30k env steps,
+300-step episodes) with two seeds; the paper's curves run to 400k+ steps on Humanoid and Ant.
+The horizon sweeps, MBSAC, the other envs and MBPO have not been rerun with this protocol at
+today's planner defaults and are left off this page until they are.
+"""
+    )
 
 
 def section_headline() -> str:
@@ -325,17 +352,18 @@ def section_provenance(results: dict[str, dict]) -> str:
     ]
     for name, data in results.items():
         p = data.get("provenance", {})
-        commit = p.get("commit") or f"{p.get('committed_in', '?')} (added in)"
+        commit = (p.get("commit") or "")[:12] or f"{p.get('committed_in', '?')} (added in)"
         wall = p.get("wall_seconds")
         sources = p.get("sources", [])
         if sources:  # a merge of evaluations run separately: their commands, their time
             p = {**p, "command": "`; `".join(s.get("command", "?") for s in sources)}
+            commit = ", ".join(sorted({str(s.get("commit", "?"))[:12] for s in sources}))
             walls = [s.get("wall_seconds") for s in sources]
             if all(isinstance(w, (int, float)) for w in walls):
                 wall = sum(walls)  # summed, although the jobs may have run side by side
         wall_text = f"{wall / 60:.0f} min" if isinstance(wall, (int, float)) else "-"
         lines.append(
-            f"| `{name}.json` | `{p.get('command', '?')}` | {commit[:12]} | "
+            f"| `{name}.json` | `{p.get('command', '?')}` | {commit} | "
             f"{p.get('machine', '?')} | {p.get('date', '?')} | {wall_text} |"
         )
     return "\n".join(lines) + "\n"
@@ -388,8 +416,13 @@ def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]
         if "rows" in data and "summary" in data:
             path = figures_dir / "results" / f"{name}.png"
             path.parent.mkdir(parents=True, exist_ok=True)
-            identities = ", ".join(sorted({r["identity"] for r in data["rows"]}))
-            plt.close(plot(summarise(data["rows"]), path, f"BOOTS on {identities}"))
+            rows = data["rows"]
+            what = ", ".join(sorted({r["identity"].rsplit("-seed", 1)[0] for r in rows}))
+            runs = len({r["run"] for r in rows})
+            starts = max(len(r.get("episodes") or [0]) for r in rows)
+            frames = ", ".join(sorted({f"{r['frames'] // 1000}k" for r in rows}))
+            title = f"BOOTS on {what} at {frames} env steps: {runs} runs x {starts} starts"
+            plt.close(plot(summarise(rows), path, title))
             written.append(path)
     return written
 
