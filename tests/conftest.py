@@ -38,3 +38,32 @@ def _one_torch_thread():
 def _run_in_tmp_dir(tmp_path, monkeypatch):
     """MuJoCo and loggers write files into the working directory: keep them out of the repo."""
     monkeypatch.chdir(tmp_path)
+
+
+def transition_buffer(
+    observations: torch.Tensor, action_dim: int, next_observations: torch.Tensor | None = None
+):
+    """A replay buffer of one zero-action, zero-reward, not-done transition per row of
+    ``observations`` (``next_observations`` defaults to the same states)."""
+    from tensordict import TensorDict
+    from torchrl.data import LazyTensorStorage, ReplayBuffer
+
+    n = observations.shape[0]
+    buffer = ReplayBuffer(storage=LazyTensorStorage(n))
+    nxt = observations if next_observations is None else next_observations
+    buffer.extend(
+        TensorDict(
+            {
+                "observation": observations,
+                "action": torch.zeros(n, action_dim),
+                "next": {
+                    "observation": nxt,
+                    "reward": torch.zeros(n, 1),
+                    "done": torch.zeros(n, 1, dtype=torch.bool),
+                    "terminated": torch.zeros(n, 1, dtype=torch.bool),
+                },
+            },
+            [n],
+        )
+    )
+    return buffer

@@ -7,7 +7,7 @@ import math
 
 import pytest
 import torch
-from conftest import load_recipe
+from conftest import load_recipe, transition_buffer
 from tensordict import TensorDict
 from test_recipe_sac_boots import _scalars
 from torchrl.data import LazyTensorStorage, ReplayBuffer
@@ -49,21 +49,7 @@ def test_model_buffer_holds_the_retained_epochs_of_rollouts():
 
 
 def _buffer(offset: float, size: int = 500) -> ReplayBuffer:
-    buffer = ReplayBuffer(storage=LazyTensorStorage(size))
-    data = TensorDict(
-        {"observation": torch.full((size, 2), offset), "action": torch.zeros(size, 1)}, [size]
-    )
-    data["next"] = TensorDict(
-        {
-            "observation": torch.zeros(size, 2),
-            "reward": torch.zeros(size, 1),
-            "done": torch.zeros(size, 1, dtype=torch.bool),
-            "terminated": torch.zeros(size, 1, dtype=torch.bool),
-        },
-        [size],
-    )
-    buffer.extend(data)
-    return buffer
+    return transition_buffer(torch.full((size, 2), offset), 1, torch.zeros(size, 2))
 
 
 def test_mixed_batches_take_the_real_ratio_from_real_data():

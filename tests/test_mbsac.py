@@ -6,6 +6,7 @@ import math
 
 import pytest
 import torch
+from conftest import transition_buffer
 from tensordict import TensorDict
 from test_dynamics_model import _linear_buffer
 from torchrl.data import LazyTensorStorage, ReplayBuffer
@@ -175,29 +176,10 @@ def test_imagine_by_rollout_equals_a_plain_loop_with_mixed_terminations():
     # one dense batch, not a lazy stack of one TensorDict per kept transition (which the
     # compiled SAC update would trace element by element: minutes of compiling per update)
     assert type(got) is TensorDict
-    mixed = mbsac_batch(_buffer_of(starts), model_env, agent.actor, MBSACConfig(virtual_starts=8))
-    assert type(mixed) is TensorDict
-
-
-def _buffer_of(observations: torch.Tensor) -> ReplayBuffer:
-    """A replay buffer holding one transition per row of ``observations``."""
-    n, act_dim = observations.shape[0], 3
-    buffer = ReplayBuffer(storage=LazyTensorStorage(n))
-    batch = TensorDict(
-        {
-            "observation": observations,
-            "action": torch.zeros(n, act_dim),
-            "next": {
-                "observation": observations,
-                "reward": torch.zeros(n, 1),
-                "done": torch.zeros(n, 1, dtype=torch.bool),
-                "terminated": torch.zeros(n, 1, dtype=torch.bool),
-            },
-        },
-        [n],
+    mixed = mbsac_batch(
+        transition_buffer(starts, 3), model_env, agent.actor, MBSACConfig(virtual_starts=8)
     )
-    buffer.extend(batch)
-    return buffer
+    assert type(mixed) is TensorDict
 
 
 def test_mbsac_batch_and_update():
