@@ -81,8 +81,8 @@ def test_summarise_paired_pairs_by_start_seed_across_runs():
     ]
     summary = summarise_paired(runs)
     # pairs: (12, 10), (25, 20), (33, 30), (44, 40): differences 2, 5, 3, 4
-    assert summary["boots"]["difference"]["value"] == pytest.approx(3.5)
-    assert summary["boots"]["difference"]["n"] == 4 and summary["boots"]["mean"]["strata"] == 2
-    assert summary["boots"]["gain"]["value"] == pytest.approx(14 / 100)
-    assert summary["boots"]["p_improvement"]["value"] == 1.0
+    assert summary["boots"]["difference"] == pytest.approx(3.5)
+    assert summary["boots"]["episodes"] == 4 and summary["boots"]["runs"] == 2
+    assert summary["boots"]["gain"] == pytest.approx(14 / 100)
+    assert summary["boots"]["p_improvement"] == 1.0
     assert "difference" not in summary["policy"]

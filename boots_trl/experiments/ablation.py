@@ -41,10 +41,18 @@ from boots_trl.models.dynamics import MODEL_KINDS
 from boots_trl.planners.config import ACTION_INIT
 from boots_trl.provenance import provenance
 from boots_trl.training.algorithms import load_run
-from boots_trl.training.boots_eval import make_boots_planner, mean_return, oracle_next_observation
+from boots_trl.training.boots_eval import make_boots_planner, oracle_next_observation
 from boots_trl.training.config import ENSEMBLE_PLANNING, EVAL_METHODS
 from boots_trl.training.loop import quiet_torchrl
-from boots_trl.training.paired import Variant, paired_episodes, returns_of, start_seeds
+from boots_trl.training.paired import (
+    Variant,
+    mean_return,
+    ms_per_action,
+    paired_episodes,
+    paired_statistics,
+    returns_of,
+    start_seeds,
+)
 from boots_trl.training.run_dir import write_atomic
 
 DYNAMICS = ("model", "oracle")
@@ -379,8 +387,7 @@ def sweep_horizons(
             env, {dynamics_name: Variant(planner, ExplorationType.RANDOM)}, seeds, cfg.max_steps
         )[dynamics_name]
         result = {"return": mean_return(episodes)}
-        steps = sum(e["length"] for e in episodes)
-        ms = sum(e["ms_per_action"] * e["length"] for e in episodes) / max(steps, 1)
+        ms = ms_per_action(episodes)
         gain = stats.relative_gain(result["return"], policy_return)
         rows.append(
             {**variant, "k": k, "episodes": episodes, "return": result["return"], "gain": gain,
@@ -427,27 +434,7 @@ def summarise(rows: list[dict]) -> list[dict]:
 
 def summary_row(variant: str, k: int, arm: list[list[float]], base: list[list[float]] | None):
     """One summary row (flat numbers for the JSON file and the tables)."""
-    mean = stats.mean_estimate(arm)
-    row = {
-        "variant": variant,
-        "k": k,
-        "runs": len(arm),
-        "episodes": mean.n,
-        "return_mean": mean.value,
-        "return_low": mean.low,
-        "return_high": mean.high,
-        "return_std": stats.sample_std([v for run in arm for v in run]),
-    }
-    if base is not None:
-        difference = stats.paired_difference(arm, base)
-        gain = stats.paired_relative_gain(arm, base)
-        better = stats.probability_of_improvement(arm, base)
-        row.update(
-            difference=difference.value, difference_low=difference.low,
-            difference_high=difference.high, gain=gain.value, gain_low=gain.low,
-            gain_high=gain.high, p_improvement=better.value,
-        )  # fmt: skip
-    return row
+    return {"variant": variant, "k": k, **paired_statistics(arm, base)}
 
 
 def format_ci(value: float, low: float, high: float, digits: int = 0, percent: bool = False) -> str:

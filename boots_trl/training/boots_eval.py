@@ -17,7 +17,13 @@ from tqdm import tqdm
 from boots_trl.models import fit_with_config
 from boots_trl.planners import BootsPlanner
 from boots_trl.stats import relative_gain
-from boots_trl.training.paired import Variant, paired_episodes, start_seeds
+from boots_trl.training.paired import (
+    Variant,
+    mean_return,
+    ms_per_action,
+    paired_episodes,
+    start_seeds,
+)
 
 if TYPE_CHECKING:
     from boots_trl.agents.sac import SACAgent
@@ -128,11 +134,6 @@ def run_evaluation(run: OnlineRun, oracle, logger, step: int) -> dict:
     return row
 
 
-def mean_return(records: list[dict]) -> float:
-    """The mean return of episode records."""
-    return sum(r["return"] for r in records) / max(len(records), 1)
-
-
 def _evaluate_boots(
     run: OnlineRun, oracle, logger, step: int, row: dict, policy_episodes: list[dict]
 ) -> dict[str, list[dict]]:
@@ -162,9 +163,7 @@ def _evaluate_boots(
     policy_return = mean_return(paired)
     for label, records in episodes.items():
         row[f"{label}_return"] = mean_return(records)
-        ms = sum(r["ms_per_action"] * r["length"] for r in records) / max(
-            1, sum(r["length"] for r in records)
-        )
+        ms = ms_per_action(records)
         row[f"{label}_ms_per_action"] = ms
         logger.log_scalar(f"eval/{label}_return", row[f"{label}_return"], step)
         logger.log_scalar(f"final/{label}_return", row[f"{label}_return"], step)

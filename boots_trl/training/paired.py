@@ -101,30 +101,54 @@ def returns_of(episodes: Sequence[dict], seeds: Sequence[int]) -> list[float]:
     return [by_seed[s] for s in seeds]
 
 
+def mean_return(records: Sequence[dict]) -> float:
+    """The mean return of episode records."""
+    return sum(r["return"] for r in records) / max(len(records), 1)
+
+
+def ms_per_action(records: Sequence[dict]) -> float:
+    """Planner (or policy) milliseconds per action over the records' steps."""
+    steps = sum(r["length"] for r in records)
+    return sum(r["ms_per_action"] * r["length"] for r in records) / max(steps, 1)
+
+
+def paired_statistics(
+    arm: Sequence[Sequence[float]], base: Sequence[Sequence[float]] | None, seed: int = 0
+) -> dict[str, float]:
+    """Flat numbers for one variant's returns ``arm`` (one list per run): mean with its CI,
+    IQM, sample std and, paired with ``base`` (the control's returns from the same starts),
+    BOOTS - policy, the relative gain (ratio of means) and P(better), each with its CI."""
+    mean = stats.mean_estimate(arm, seed=seed)
+    row = {
+        "runs": mean.strata,
+        "episodes": mean.n,
+        "return_mean": mean.value,
+        "return_low": mean.low,
+        "return_high": mean.high,
+        "return_iqm": stats.iqm_estimate(arm, seed=seed).value,
+        "return_std": stats.sample_std([v for run in arm for v in run]),
+    }
+    if base is not None:
+        for name, estimate in (
+            ("difference", stats.paired_difference(arm, base, seed=seed)),
+            ("gain", stats.paired_relative_gain(arm, base, seed=seed)),
+        ):
+            row.update({name: estimate.value, f"{name}_low": estimate.low})
+            row[f"{name}_high"] = estimate.high
+        row["p_improvement"] = stats.probability_of_improvement(arm, base, seed=seed).value
+    return row
+
+
 def summarise_paired(
     strata: Sequence[Mapping[str, Sequence[dict]]], control: str = "policy", seed: int = 0
 ) -> dict[str, dict]:
-    """Per variant: mean and IQM return; against ``control``: the paired difference, the
-    relative gain (ratio of means) and the probability of improvement, each with its 95%
-    stratified-bootstrap CI. ``strata``: one ``{variant: episodes}`` per trained run; within a
-    run the episodes pair up by start seed."""
+    """:func:`paired_statistics` per variant, against ``control``. ``strata``: one
+    ``{variant: episodes}`` per trained run; within a run the episodes pair up by start seed."""
     names = [n for n in strata[0] if all(n in s for s in strata)]
-    summary: dict[str, dict] = {}
     seeds = [[e["start_seed"] for e in run[control]] for run in strata]
     base = [returns_of(run[control], s) for run, s in zip(strata, seeds, strict=True)]
+    summary = {}
     for name in names:
         arm = [returns_of(run[name], s) for run, s in zip(strata, seeds, strict=True)]
-        pooled = [value for run in arm for value in run]
-        row = {
-            "mean": stats.mean_estimate(arm, seed=seed).as_dict(),
-            "iqm": stats.iqm_estimate(arm, seed=seed).as_dict(),
-            "std": stats.sample_std(pooled),
-            "length": sum(e["length"] for run in strata for e in run[name])
-            / max(1, sum(len(run[name]) for run in strata)),
-        }
-        if name != control:
-            row["difference"] = stats.paired_difference(arm, base, seed=seed).as_dict()
-            row["gain"] = stats.paired_relative_gain(arm, base, seed=seed).as_dict()
-            row["p_improvement"] = stats.probability_of_improvement(arm, base, seed=seed).as_dict()
-        summary[name] = row
+        summary[name] = paired_statistics(arm, None if name == control else base, seed)
     return summary
