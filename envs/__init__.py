@@ -22,6 +22,7 @@ _MUJOCO_NAMES = (
     "OracleDynamics",
     "make_mujoco_env",
     "make_planning_gym_env",
+    "group_indices",
     "position_indices",
     "reward_fn",
     "termination_fn",

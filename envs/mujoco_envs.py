@@ -39,6 +39,7 @@ from boots_trl.keys import ACTION, NEXT, OBSERVATION, SIM_STATE
 from boots_trl.models.base import WorldModel
 
 __all__ = [
+    "group_indices",
     "position_indices",
     "LAYOUTS",
     "MUJOCO_ENV_NAMES",
@@ -199,6 +200,20 @@ def position_indices(name: str) -> tuple[int, ...]:
     if layout.extra_x is not None:
         indices.append(layout.forward_x)
     return tuple(indices)
+
+
+def group_indices(name: str, groups: tuple[str, ...] | list[str]) -> tuple[int, ...]:
+    """Observation entries of the named layout groups (``"cfrc_ext"``, ``"cvel"``, ...).
+
+    Raises ``ValueError`` naming the unknown groups and the ones ``name`` has.
+    """
+    layout = _layout(name)
+    unknown = sorted(set(groups) - set(layout.slices))
+    if unknown:
+        raise ValueError(
+            f"{layout.name} has no observation groups {unknown}; it has {list(layout.slices)}"
+        )
+    return tuple(i for g in groups for i in range(layout.obs_dim)[layout.slices[g]])
 
 
 def make_planning_gym_env(name: str, **kw) -> gym.Env:

@@ -100,6 +100,10 @@ class SacBootsConfig:
     # actor and critics ignore absolute positions (gymnasium's default observation has none;
     # the x kept for the reward would otherwise be an unbounded, irrelevant input)
     position_blind_agent: bool = True
+    # observation groups (layout names, docs/mujoco.md) the actor and critics also ignore; the
+    # Ant / Humanoid presets name "cfrc_ext": contact forces up to ~5e3 that the authors' gym v2
+    # observations held as zeros (mujoco-py >= 2.0, github.com/openai/gym/issues/1541)
+    agent_ignored_groups: tuple[str, ...] = ()
     run_dir: str = "outputs/sac_boots"  # config.json, checkpoints/ and tb/ go below
     resume: bool = False
     # a fresh run (resume=false) in a run_dir that holds a run: "refuse" or "new" (the next
@@ -185,7 +189,7 @@ def validate_eval(cfg: EvalConfig) -> None:
 
 def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     """Reject bad settings of sac_boots early, naming the key and what is allowed."""
-    from boots_trl.envs import MUJOCO_ENV_NAMES
+    from boots_trl.envs import MUJOCO_ENV_NAMES, group_indices
 
     if cfg.env.removesuffix("-v5") not in MUJOCO_ENV_NAMES:
         raise ConfigError(f"env must be one of {list(MUJOCO_ENV_NAMES)}, got {cfg.env!r}")
@@ -208,6 +212,10 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError(f"device={cfg.device!r} but torch.cuda.is_available() is False")
     validate_eval(cfg.eval)
+    try:
+        group_indices(cfg.env.removesuffix("-v5"), cfg.agent_ignored_groups)
+    except ValueError as error:
+        raise ConfigError(f"agent_ignored_groups: {error}") from None
     if cfg.eval.ensemble_planning != "mean" and cfg.model.kind != "ensemble":
         raise ConfigError(
             f"eval.ensemble_planning={cfg.eval.ensemble_planning!r} needs an ensemble model "

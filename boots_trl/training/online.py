@@ -53,7 +53,7 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
     prepare_run_dir` picks the newest intact one); checkpoints are saved with checksums and
     the replay buffer at its filled size.
     """
-    from boots_trl.envs import make_mujoco_env, position_indices
+    from boots_trl.envs import group_indices, make_mujoco_env, position_indices
 
     quiet_torchrl()
     name = cfg.env.removesuffix("-v5")
@@ -65,9 +65,13 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
         name, sim_state=False, max_episode_steps=cfg.eval.max_steps, device=device
     )
     sac_cfg = cfg.sac
-    if cfg.position_blind_agent:  # the positions, merged with any indices the user named
-        ignored = sorted(set(sac_cfg.ignored_observation_indices) | set(position_indices(name)))
-        sac_cfg = dataclasses.replace(sac_cfg, ignored_observation_indices=tuple(ignored))
+    # the positions and the named groups, merged with any indices the user named
+    ignored = set(sac_cfg.ignored_observation_indices) | set(
+        group_indices(name, cfg.agent_ignored_groups)
+    )
+    if cfg.position_blind_agent:
+        ignored |= set(position_indices(name))
+    sac_cfg = dataclasses.replace(sac_cfg, ignored_observation_indices=tuple(sorted(ignored)))
     agent = make_sac(env, sac_cfg)
     obs_dim = int(env.observation_spec[keys.OBSERVATION].shape[-1])
     act_dim = int(env.full_action_spec_unbatched[keys.ACTION].shape[-1])

@@ -41,6 +41,7 @@ FIXED_KEYS = (
     "seed",
     "buffer_size",
     "position_blind_agent",
+    "agent_ignored_groups",
     "sac.actor_cells",
     "sac.qvalue_cells",
     "sac.fixed_alpha",

@@ -13,3 +13,6 @@ mbpo:
   rollout_schedule: [20, 300, 1, 20]
 model:
   ensemble_hidden: 400
+# contact forces (up to ~5e3) hidden from actor and critics, as in the authors' gym v2
+# observations, which held them as zeros (mujoco-py >= 2.0); the model still predicts them
+agent_ignored_groups: [cfrc_ext]
