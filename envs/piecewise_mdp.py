@@ -182,6 +182,11 @@ class PiecewiseLinearMDP:
                 f"observation states must be finite, got {bad} NaN/inf of {state.numel()} "
                 f"(observation shape {tuple(obs.shape)})"
             )
+        if state.numel() and (state.min() < 0 or state.max() > 1):  # [0, 1]: 1 from rounding
+            raise ValueError(
+                f"observation states must lie in the state space [0, 1), got values in "
+                f"[{float(state.min())}, {float(state.max())}]"
+            )
         index = self._action_index(state, action)
         if index.numel() and (index.min() < 0 or index.max() >= self.num_actions):
             raise ValueError(

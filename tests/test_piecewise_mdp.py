@@ -202,6 +202,10 @@ def test_nonfinite_states_and_one_hot_actions_raise(bad):
     for fn in (mdp.dynamics, mdp.reward):
         with pytest.raises(ValueError, match="states must be finite, got 1 NaN/inf of 3"):
             fn(obs, action)
+    for outside in (2.0, -0.1):  # the last / first piece would extrapolate (or wrap) silently
+        states = torch.tensor([[0.2], [outside], [0.7]], dtype=torch.float64)
+        with pytest.raises(ValueError, match=r"must lie in the state space \[0, 1\), got values"):
+            mdp.dynamics(states, action)
     good = torch.tensor([[0.2], [0.5], [0.7]], dtype=torch.float64)
     one_hot = torch.nn.functional.one_hot(action, 2).double()
     torch.testing.assert_close(mdp.dynamics(good, one_hot), mdp.dynamics(good, action))

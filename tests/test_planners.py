@@ -731,6 +731,13 @@ def test_nonfinite_raise_or_mask():
     )
     with pytest.raises(ValueError, match="every candidate"):
         all_nan(td.clone())
+    nan_start = TensorDict({keys.OBSERVATION: LQR_STATES * float("nan")}, [4])
+    for horizon in (0, 1):  # the input is named, not the Q-function (k = 0) or the model
+        planner = BootsPlanner(
+            lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=horizon, cem=FAST_CEM
+        )
+        with pytest.raises(ValueError, match="the observation to plan from holds NaN/inf"):
+            planner(nan_start.clone())
 
 
 # ------------------------------------------------------------------------------ model envs

@@ -288,3 +288,43 @@ def test_compile_mode_is_checked():
     """A misspelt ``sac.compile_mode`` is refused by name before anything compiles."""
     with pytest.raises(ValueError, match="compile_mode"):
         SACConfig(compile=True, compile_mode="fast").validate()
+
+
+def test_humanoid_preset_hides_contact_forces_from_actor_and_critics(tmp_path):
+    """``agent_ignored_groups=[cfrc_ext]`` (the Humanoid presets): contact forces move no
+    action or Q; the positions stay hidden too; an unknown group is refused, naming the groups."""
+    from boots_trl.envs import LAYOUTS, group_indices
+    from boots_trl.training.online import build_run
+
+    recipe = load_recipe("sac_boots")
+    cfg = recipe.resolve_config(
+        ["env=humanoid", "sac.actor_cells=[16]", "sac.qvalue_cells=[16]", f"run_dir={tmp_path}/r"]
+    )
+    assert cfg.agent_ignored_groups == ("cfrc_ext",)
+    contact = group_indices("Humanoid", ["cfrc_ext"])
+    assert contact == tuple(range(272, 350))
+    assert LAYOUTS["Humanoid"].slices["cfrc_ext"] == slice(272, 350)
+    assert load_recipe("mbsac_boots").resolve_config(["env=humanoid"]).agent_ignored_groups == (
+        "cfrc_ext",
+    )
+    agent = build_run(dataclasses.replace(cfg, sac=dataclasses.replace(cfg.sac, compile=False)))
+    agent = agent.agent
+    obs = torch.randn(4, 351)
+    action = torch.rand(4, 17) * 0.8 - 0.4
+    hidden = list(contact) + list(position_indices("Humanoid"))
+    moved = obs.clone()
+    moved[:, hidden] += torch.randn(4, len(hidden)) * 1000
+    shown = obs.clone()
+    shown[:, 5] += 1.0
+    out = {}
+    for name, o in (("obs", obs), ("moved", moved), ("shown", shown)):
+        td = TensorDict({"observation": o, "action": action}, [4])
+        out[name] = (
+            agent.actor.get_dist(td.clone()).loc,
+            agent.qvalues[0](td.clone())["state_action_value"],
+        )
+    for a, b in zip(out["obs"], out["moved"], strict=True):
+        torch.testing.assert_close(a, b)
+    assert not torch.allclose(out["obs"][0], out["shown"][0])
+    with pytest.raises(ValueError, match=r"Ant has no observation groups \['cvels'\]; it has"):
+        recipe.resolve_config(["env=ant", "agent_ignored_groups=[cvels]"])

@@ -98,11 +98,12 @@ def test_resume_skips_a_damaged_checkpoint_for_the_newest_intact_one(
     assert summary["resumed"] and summary["start_frames"] == 100 and summary["frames"] == 300
     assert summary["replay_size"] == 300  # 100 restored from the intact checkpoint + 200 new
     out = capsys.readouterr()
-    assert f"checkpoint damaged, not loaded: {newest.name}" in out.out + out.err
+    assert f"checkpoint damaged, not loaded: {newest.name}" in out.err  # with the errors
+    assert "[resume] from the checkpoint at 100 env steps" in out.err
     assert older.name == "checkpoint-000000000100"
     # the damaged checkpoint is kept aside, untouched: nothing loaded from or written into it
     kept = newest.with_name(f"{newest.name}.damaged")
-    assert _snapshot(kept) == damaged and f"kept as {kept.name}" in out.out
+    assert _snapshot(kept) == damaged and f"kept as {kept.name}" in out.err
     assert [p.name for p in list_checkpoints(run_dir / "checkpoints")] == [
         "checkpoint-000000000300",
         "checkpoint-000000000200",
@@ -158,7 +159,7 @@ def test_stale_staging_folders_of_a_killed_save_are_removed(finished_run, tmp_pa
         (checkpoints / name / "tensor.memmap").write_bytes(b"\0" * 1000)
     _train(run_dir, "resume=true", "total_frames=300")
     assert not list(checkpoints.glob(".checkpoint-*")) and not list(checkpoints.glob(".delete-*"))
-    assert "removed 2 stale staging folder(s)" in capsys.readouterr().out
+    assert "removed 2 stale staging folder(s)" in capsys.readouterr().err  # notes: stderr
 
 
 def test_checkpoints_scale_with_the_data_not_the_buffer_capacity(tmp_path):
@@ -272,3 +273,62 @@ def test_updates_skipped_by_a_stop_are_owed_until_done():
     assert done == 1.5 * (400 - 100)  # the fifth batch made up the third of the fourth's
     resumed = SimpleNamespace(state={"frames": 250}, cfg=run.cfg)  # a checkpoint without
     assert OnlineRun.due(resumed, "sac", 50, 1.0) == 50  # counters: assumed up to date
+
+
+def test_unusable_run_dirs_are_refused_in_one_line_and_nothing_is_created(finished_run, tmp_path):
+    """A file as run_dir, one that cannot be made, resume of a missing directory, a corrupt
+    config.json: each a ``ConfigError`` naming the problem; no directory or lock appears."""
+    a_file = tmp_path / "a_file"
+    a_file.write_text("not a run")
+    with pytest.raises(ConfigError, match="is a file, not a directory"):
+        _train(a_file)
+    missing = tmp_path / "missing"
+    with pytest.raises(ConfigError, match="holds no run to resume"):
+        _train(missing, "resume=true")
+    assert not missing.exists()
+    run_dir = _copy(finished_run, tmp_path)
+    (run_dir / "config.json").write_text('{"recipe": "sac_boots", "config": {"env": ')
+    with pytest.raises(ConfigError, match=r"config.json cannot be read as a run's config"):
+        _train(run_dir, "resume=true", "total_frames=300")
+    # a directory that cannot be made (read-only place; here: below a file, which root can't
+    # bypass either)
+    with pytest.raises(ConfigError, match=r"a_file/run cannot be written \(Not a directory\)"):
+        _train(a_file / "run")
+
+
+def test_a_config_json_from_before_agent_ignored_groups_still_resumes(finished_run, tmp_path):
+    run_dir = _copy(finished_run, tmp_path)
+    path = run_dir / "config.json"
+    payload = json.loads(path.read_text())
+    del payload["config"]["agent_ignored_groups"]
+    path.write_text(json.dumps(payload))
+    assert _train(run_dir, "resume=true", "total_frames=300")["frames"] == 300
+    with pytest.raises(ConfigError, match=r"agent_ignored_groups: \[\] -> \['qvel'\]"):
+        _train(run_dir, "resume=true", "total_frames=400", "agent_ignored_groups=[qvel]")
+
+
+def test_a_full_disk_while_checkpointing_gives_one_line_and_keeps_the_old_checkpoints(
+    finished_run, tmp_path, monkeypatch
+):
+    import errno
+
+    from torchrl.checkpoint import CheckpointRotation
+
+    run_dir = _copy(finished_run, tmp_path)
+    real_save = CheckpointRotation.save
+
+    def full_disk(self, *args, **kwargs):
+        (Path(self.directory) / ".checkpoint-000000000300.stage-00ff").mkdir()
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(CheckpointRotation, "save", full_disk)
+    with pytest.raises(ConfigError, match=r"at 300 env steps failed \(No space left on device\)"):
+        _train(run_dir, "resume=true", "total_frames=300")
+    checkpoints = run_dir / "checkpoints"
+    assert sorted(p.name for p in list_checkpoints(checkpoints)) == [
+        "checkpoint-000000000100",
+        "checkpoint-000000000200",
+    ]
+    assert not list(checkpoints.glob(".checkpoint-*"))  # the half-written save is gone
+    monkeypatch.setattr(CheckpointRotation, "save", real_save)
+    assert _train(run_dir, "resume=true", "total_frames=300")["frames"] == 300

@@ -53,7 +53,7 @@ from boots_trl.training.paired import (
     returns_of,
     start_seeds,
 )
-from boots_trl.training.run_dir import write_atomic
+from boots_trl.training.run_dir import read_config_json, write_atomic
 
 DYNAMICS = ("model", "oracle")
 VARIANT_COLOURS = {"model": "tab:blue", "oracle": "tab:orange"}
@@ -568,7 +568,7 @@ def run(cfg: AblationConfig) -> dict:
     start = time.perf_counter()
     sources: list[dict] = []
     run_configs = {
-        Path(r).name: json.loads((Path(r) / "config.json").read_text()) for r in cfg.runs
+        Path(r).name: read_config_json(Path(r) / "config.json") for r in cfg.runs
     } if not cfg.merge else {}  # fmt: skip
 
     def save() -> None:

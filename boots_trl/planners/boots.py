@@ -101,7 +101,8 @@ def reparametrise(dist: torch.distributions.Distribution, noise: torch.Tensor) -
     return action
 
 
-CHECKED_OUTPUTS = ("dynamics", "reward", "qvalue")  # what nonfinite="raise" checks, by name
+# what nonfinite="raise" checks, by name, in this order: the input first, then the outputs
+CHECKED_OUTPUTS = ("observation", "dynamics", "reward", "qvalue")
 # compiled graphs of `cem_iteration` a process keeps (dynamo's default is 8 per function): one
 # per input shape, horizon, method and first / later iteration (with kept elites), so an
 # ablation over five horizons makes 10 and the planner bench 16; past the limit dynamo would
@@ -722,6 +723,11 @@ class BootsPlanner(TensorDictModuleBase):
         flags = [flag.to(value.device) for flag in self._finite.values()]
         checks = torch.stack([*flags, torch.isfinite(value).all()]).tolist()
         for name, ok in zip(self._finite, checks, strict=False):
+            if not ok and name == "observation":
+                raise ValueError(
+                    "the observation to plan from holds NaN/inf: check the env or the states "
+                    "given (nothing was planned)"
+                )
             if not ok:
                 raise ValueError(
                     f"{name} produced non-finite values while planning; fix the model or "
@@ -755,6 +761,7 @@ class BootsPlanner(TensorDictModuleBase):
         self._finite = {  # separate tensors, not one aliased (a compiled rollout guards on it)
             name: torch.ones((), dtype=torch.bool, device=obs.device) for name in CHECKED_OUTPUTS
         }
+        self._check("observation", obs)
         autocast = self.settings.autocast
         # autocast=None leaves the caller's autocast state as it is (on or off)
         precision = (

@@ -8,7 +8,6 @@ and the once-only ``before_updates`` hook; :data:`ALGORITHMS` is the registry ``
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +40,8 @@ from boots_trl.training.run_dir import (
     CONFIG_FILE,
     RETIRED_KEYS,
     prepare_run_dir,
+    read_config_json,
+    report_to_stderr,
     save_config,
 )
 
@@ -200,7 +201,7 @@ def train(cfg: SacBootsConfig, recipe: str) -> dict:
 
     algo = algorithm(recipe)
     cfg = algo.validate(cfg)
-    cfg, lock, resume_from = prepare_run_dir(cfg, recipe, report=tqdm.write)
+    cfg, lock, resume_from = prepare_run_dir(cfg, recipe, report=report_to_stderr)
     try:
         torch.set_num_threads(cfg.threads)
         torch.manual_seed(cfg.seed)
@@ -220,7 +221,7 @@ def read_config(run_dir: str | Path) -> tuple[str, object]:
     path = Path(run_dir) / CONFIG_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{path} not found: is {run_dir} a sac_boots / mbsac_boots run?")
-    payload = json.loads(path.read_text())
+    payload = read_config_json(path)
     recipe = payload.get("recipe")
     config_class = algorithm(recipe).config_class
     data = {k: v for k, v in payload["config"].items() if k not in RETIRED_KEYS}

@@ -18,6 +18,7 @@ import hashlib
 import json
 import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,8 @@ import torch
 from tensordict import TensorDict
 from torchrl.checkpoint import RunCheckpointer
 from torchrl.data import ReplayBuffer
+
+from boots_trl.training.run_dir import RunDirError
 
 CHECKSUMS = "checksums.json"
 DAMAGED = ".damaged"  # suffix of a quarantined checkpoint folder
@@ -115,7 +118,7 @@ def written_before_checksums(checkpoint: Path) -> bool:
 
 
 def newest_intact_checkpoint(
-    directory: Path, report=print, quarantine: bool = False
+    directory: Path, report: Callable[[str], None] | None = None, quarantine: bool = False
 ) -> Path | None:
     """The newest checkpoint whose checksums match; ``report`` names each damaged one.
 
@@ -124,6 +127,8 @@ def newest_intact_checkpoint(
     rotation. Checkpoints written before checksums existed (runs of earlier versions) are
     loaded with a note, since nothing can verify them.
     """
+    if report is None:
+        from boots_trl.training.run_dir import report_to_stderr as report
     for checkpoint in list_checkpoints(directory):
         if written_before_checksums(checkpoint):
             report(f"{checkpoint.name} predates checksums: loaded unverified")
@@ -170,14 +175,33 @@ def remove_stale_staging(directory: Path) -> list[str]:
     return sorted(removed)
 
 
+class CheckpointSaveError(RunDirError):
+    """A checkpoint could not be written (printed as one line by the CLI)."""
+
+
 class VerifiedRunCheckpointer(RunCheckpointer):
     """``RunCheckpointer`` whose saves end with ``checksums.json`` (see module docstring)."""
 
     def save(self, step: int, *, force: bool = False) -> Path | None:
-        """Save as ``RunCheckpointer`` does, then write the checksums (last)."""
-        path = super().save(step, force=force)
-        if path is not None:
-            write_checksums(Path(path))
+        """Save as ``RunCheckpointer`` does, then write the checksums (last).
+
+        A failed write (disk full, folder gone read-only) raises :class:`CheckpointSaveError`,
+        one line, after removing the half-written staging folder; the earlier checkpoints are
+        untouched, so ``resume=true`` continues from the newest of them.
+        """
+        try:
+            path = super().save(step, force=force)
+            if path is not None:
+                write_checksums(Path(path))
+        except OSError as error:
+            directory = getattr(self.rotation, "directory", None)
+            if directory is not None:
+                remove_stale_staging(Path(directory))
+            raise CheckpointSaveError(
+                f"saving the checkpoint at {step} env steps failed ({error.strerror or error}); "
+                "the checkpoints written before are intact: free space and continue with "
+                "resume=true"
+            ) from None
         return path
 
 

@@ -180,7 +180,8 @@ class OnlineTrainer:
         if run.resumed:
             tqdm.write(
                 f"[resume] from the checkpoint at {self.start_frames} env steps "
-                f"({run.state['updates']} updates) in {cfg.run_dir}"
+                f"({run.state['updates']} updates) in {cfg.run_dir}",
+                file=sys.stderr,
             )
         start = self.started = time.perf_counter()
         remaining = cfg.total_frames - self.start_frames

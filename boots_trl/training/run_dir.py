@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import sys
 from pathlib import Path
 
 from boots_trl.config import ConfigError, config_to_dict
@@ -54,6 +55,8 @@ FIXED_KEYS = (
     "model.ensemble_hidden",
     "model.ensemble_layers",
 )
+# keys added after runs were written: a config.json without one holds this value
+ADDED_KEY_DEFAULTS: dict[str, object] = {"agent_ignored_groups": []}
 LOCK_FILE = ".lock"
 RUN_MARKERS = (CONFIG_FILE, "checkpoints", "tb")
 
@@ -78,8 +81,21 @@ def next_free_run_dir(run_dir: Path) -> Path:
 def _value(config: dict, dotted: str) -> object:
     node: object = config
     for part in dotted.split("."):
+        if isinstance(node, dict) and part not in node and dotted in ADDED_KEY_DEFAULTS:
+            return ADDED_KEY_DEFAULTS[dotted]
         node = node.get(part) if isinstance(node, dict) else None
     return list(node) if isinstance(node, (list, tuple)) else node
+
+
+def read_config_json(path: Path) -> dict:
+    """``config.json`` as written by :func:`save_config`; a ``RunDirError`` names a bad one."""
+    try:
+        stored = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise RunDirError(f"{path} cannot be read as a run's config ({error})") from None
+    if not isinstance(stored, dict) or not isinstance(stored.get("config"), dict):
+        raise RunDirError(f"{path} is not a run's config (no 'config' object)")
+    return stored
 
 
 def check_resume_compatible(cfg: object, recipe: str, run_dir: Path) -> None:
@@ -87,7 +103,7 @@ def check_resume_compatible(cfg: object, recipe: str, run_dir: Path) -> None:
     path = run_dir / CONFIG_FILE
     if not path.is_file():
         raise RunDirError(f"resume=true but {path} is missing: {run_dir} holds no run to resume")
-    stored = json.loads(path.read_text())
+    stored = read_config_json(path)
     if stored.get("recipe") != recipe:
         raise RunDirError(
             f"resume=true: {run_dir} holds a {stored.get('recipe')!r} run, not {recipe!r}"
@@ -119,9 +135,16 @@ class RunLock:
         import socket
         import time
 
-        run_dir.mkdir(parents=True, exist_ok=True)
+        if run_dir.exists() and not run_dir.is_dir():
+            raise RunDirError(f"run_dir {run_dir} is a file, not a directory: pick another run_dir")
         self.path = run_dir / LOCK_FILE
-        self._handle = self.path.open("a+")
+        try:
+            run_dir.mkdir(parents=True, exist_ok=True)
+            self._handle = self.path.open("a+")
+        except OSError as error:
+            raise RunDirError(
+                f"run_dir {run_dir} cannot be written ({error.strerror}): pick a writable run_dir"
+            ) from None
         try:
             fcntl.flock(self._handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -143,7 +166,17 @@ class RunLock:
             self._handle.close()
 
 
-def prepare_run_dir(cfg: object, recipe: str, report=print) -> tuple[object, RunLock, Path | None]:
+def report_to_stderr(message: str) -> None:
+    """A run-directory note (resume point, damage, clean-up) on stderr, with the errors and the
+    progress bar (``tqdm.write`` keeps the bar intact)."""
+    from tqdm import tqdm
+
+    tqdm.write(message, file=sys.stderr)
+
+
+def prepare_run_dir(
+    cfg: object, recipe: str, report=report_to_stderr
+) -> tuple[object, RunLock, Path | None]:
     """Claim ``cfg.run_dir`` for one run before anything is built or written.
 
     A fresh run refuses a directory that holds a run (or, with
@@ -154,6 +187,11 @@ def prepare_run_dir(cfg: object, recipe: str, report=print) -> tuple[object, Run
     from boots_trl.training.checkpoints import newest_intact_checkpoint, remove_stale_staging
 
     run_dir = Path(cfg.run_dir)
+    if cfg.resume and not (run_dir / CONFIG_FILE).is_file():  # before the lock creates it
+        raise RunDirError(
+            f"resume=true but {run_dir / CONFIG_FILE} is missing: {run_dir} holds no run to "
+            "resume (start it with resume=false)"
+        )
     if not cfg.resume and holds_a_run(run_dir):
         if cfg.if_run_dir_exists != "new":
             raise RunDirError(

@@ -11,6 +11,3 @@ mbpo:
   model_train_interval: 250
   model_retain_epochs: 1
   rollout_schedule: [20, 100, 1, 25]
-# contact forces (up to ~5e3) hidden from actor and critics, as in the authors' gym v2
-# observations, which held them as zeros (mujoco-py >= 2.0); the model still predicts them
-agent_ignored_groups: [cfrc_ext]

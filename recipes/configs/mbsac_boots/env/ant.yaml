@@ -13,6 +13,3 @@ mbsac:
 model:
   fixup_units: 500
   fixup_blocks: 1
-# contact forces (up to ~5e3) hidden from actor and critics, as in the authors' gym v2
-# observations, which held them as zeros (mujoco-py >= 2.0); the model still predicts them
-agent_ignored_groups: [cfrc_ext]

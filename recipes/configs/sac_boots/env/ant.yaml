@@ -1,6 +1,3 @@
 # @package _global_
 # SAC on Ant-v5: the recipe's defaults (100k steps, 5k uniform-random first).
 env: Ant
-# contact forces (up to ~5e3) hidden from actor and critics, as in the authors' gym v2
-# observations, which held them as zeros (mujoco-py >= 2.0); the model still predicts them
-agent_ignored_groups: [cfrc_ext]
