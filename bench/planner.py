@@ -1,4 +1,4 @@
-"""Planned actions per second of `BootsPlanner` (issue 3), vs TorchRL's `CEMPlanner`.
+"""Planned actions per second of `BootsPlanner` vs TorchRL's `CEMPlanner`.
 
 (a) exhaustive search on the toy MDP (`app:implement_toy`), k = 4 and 8, 1 and 4096 states;
 (b) CEM in the policy's noise space with HalfCheetah- and Humanoid-sized networks (the
@@ -11,9 +11,10 @@ Achieved FLOP rates (matmul FLOPs counted analytically, 2 * in * out per linear 
 are printed next to the machine's measured dense-matmul rate.
 
 Usage: ``python bench/planner.py [--quick] [--threads N] [--device cpu|cuda]
-[--autocast bfloat16] [--compile] [--keep-elites E] [--one-state-repeats R]
-[--skip-exhaustive]`` (``--compile``: BOOTS
-with ``compile=True`` timed beside the eager one and ``CEMPlanner``; ``--keep-elites``: also
+[--autocast bfloat16] [--compile] [--keep-elites E] [--inductor-passes]
+[--one-state-repeats R] [--skip-exhaustive]`` (``--compile``: BOOTS
+with ``compile=True`` timed beside the eager one and ``CEMPlanner``; ``--inductor-passes``:
+also compiled with the graph passes of ``bench/inductor_passes.py``; ``--keep-elites``: also
 compiled ``cem_noise`` with ``CEMConfig(keep_elites=E)``, ``N - E`` new rollouts in the
 iterations after the first; ``--autocast``: both
 planners' matmuls in bf16, side by side; on CPUs with AMX, e.g. Sapphire Rapids, a bf16
@@ -277,13 +278,15 @@ def bench_continuous(
     dtype: torch.dtype | None = None,
     compile: bool = False,
     keep_elites: int = 0,
+    inductor_passes: bool = False,
 ) -> list[str]:
     """``repeats``: states -> timed repeats (only the first size is warmed up: same code).
 
     ``dtype``: both planners under ``torch.autocast`` (same precision side by side);
     ``compile``: also BOOTS with ``compile=True`` (every size warmed up: a new input shape
     compiles anew, which the warm-up call absorbs); ``keep_elites``: also compiled
-    ``cem_noise`` carrying that many elites (needs ``compile``)."""
+    ``cem_noise`` carrying that many elites (needs ``compile``); ``inductor_passes``: also
+    compiled ``cem_noise`` with the graph passes of ``bench/inductor_passes.py``."""
     dynamics, policy, twin_q, flops, obs_dim, act_dim, layers = make_continuous(name, device)
 
     def boots_planner(method: str, compiled: bool, keep: int = 0) -> BootsPlanner:
@@ -316,19 +319,23 @@ def bench_continuous(
     action_flops += K * flops["model"] + (K + 1) * 3 * flops["policy"]
     root_flops = CEM.num_iterations * flops["policy"]  # the shared root call
     noise_flops += root_flops
-    # compiled, the first model step multiplies the root's observation columns of the first
-    # layer once per root, not per candidate (`boots_trl.compile.share_broadcast_rows`)
+    # with bench/inductor_passes.py, the first model step multiplies the root's observation
+    # columns of the first layer once per root, not per candidate (`share_broadcast_rows`)
     root_columns = 2 * obs_dim * layers["model"][1]
 
-    def compiled_flops(total: float, rolled_out: int) -> float:
+    def shared_root_flops(total: float, rolled_out: int) -> float:
         return total - (rolled_out - CEM.num_iterations) * root_columns
 
     planners = {"BOOTS cem_noise": (boots_planner("cem_noise", False), noise_flops)}
     if compile:
-        planners["BOOTS cem_noise compiled"] = (
+        planners["BOOTS cem_noise compiled"] = (boots_planner("cem_noise", True), noise_flops)
+    with_passes = set()
+    if compile and inductor_passes:
+        planners["BOOTS cem_noise passes"] = (
             boots_planner("cem_noise", True),
-            compiled_flops(noise_flops, population),
+            shared_root_flops(noise_flops, population),
         )
+        with_passes.add("BOOTS cem_noise passes")
     if compile and keep_elites:
         # the iterations after the first roll out N - E new candidates, the root call is shared
         rolled_out = CEM.num_candidates + (CEM.num_iterations - 1) * (
@@ -336,16 +343,10 @@ def bench_continuous(
         )
         kept_flops = (noise_flops - root_flops) * rolled_out / population + root_flops
         label = f"BOOTS cem_noise keep {keep_elites}"
-        planners[label] = (
-            boots_planner("cem_noise", True, keep_elites),
-            compiled_flops(kept_flops, rolled_out),
-        )
+        planners[label] = (boots_planner("cem_noise", True, keep_elites), kept_flops)
     planners["BOOTS cem_action"] = (boots_planner("cem_action", False), action_flops)
     if compile:
-        planners["BOOTS cem_action compiled"] = (
-            boots_planner("cem_action", True),
-            compiled_flops(action_flops, population),
-        )
+        planners["BOOTS cem_action compiled"] = (boots_planner("cem_action", True), action_flops)
     env = ModelEnv(dynamics, obs_dim, act_dim, device)
     cem_planner = CEMPlanner(
         env,
@@ -362,8 +363,14 @@ def bench_continuous(
         steps = torch.zeros(states, 1, dtype=torch.long, device=device)
         td = TensorDict({keys.OBSERVATION: obs, keys.STEP_COUNT: steps}, [states], device=device)
         calls = [
-            autocast(lambda td=td, p=planner: p(td.clone()), device, dtype)
-            for planner, _ in planners.values()
+            autocast(
+                passes_around(lambda td=td, p=planner: p(td.clone()))
+                if label in with_passes
+                else (lambda td=td, p=planner: p(td.clone())),
+                device,
+                dtype,
+            )
+            for label, (planner, _) in planners.items()
         ]
         with torch.no_grad():
             samples = timed_alternating(calls, count, device, warmup=i == 0 or compile)
@@ -390,9 +397,23 @@ def bench_continuous(
             for method in ("cem_noise", "cem_action"):
                 ratio = seconds[f"BOOTS {method}"] / seconds[f"BOOTS {method} compiled"]
                 rows.append(f"    BOOTS {method} compiled / eager speed-up = {ratio:5.2f}x")
+        if with_passes:
+            ratio = seconds["BOOTS cem_noise compiled"] / seconds["BOOTS cem_noise passes"]
+            rows.append(f"    inductor passes speed-up (compiled cem_noise) = {ratio:5.2f}x")
         if dtype is None:
             rows.append(matmul_floor(layers, states, seconds, device, keep_elites))
     return rows
+
+
+def passes_around(call: Callable) -> Callable:
+    """``call`` inside ``with_inductor_passes()`` (the planner compiles on its first call)."""
+    from inductor_passes import with_inductor_passes
+
+    def wrapped():
+        with with_inductor_passes():
+            return call()
+
+    return wrapped
 
 
 def matmul_floor(
@@ -412,11 +433,6 @@ def matmul_floor(
     if keep_elites:
         rolled_out = CEM.num_candidates + (iterations - 1) * (CEM.num_candidates - keep_elites)
         floor_kept = floor_noise * rolled_out / (iterations * CEM.num_candidates)
-        # less the root's observation columns of the first model layer, multiplied once per
-        # root when compiled (`share_broadcast_rows`)
-        obs_dim, first_hidden = layers["policy"][0], layers["model"][1]
-        root_columns = matmul_chain_seconds([obs_dim, first_hidden], rows, device)
-        floor_kept -= root_columns * rolled_out / CEM.num_candidates
         kept = f", cem_noise keep {keep_elites} (compiled) >= {floor_kept * 1e3:.1f} ms"
     return (
         f"    matmul floor (bias-free matmul chains of the same shapes, timed now): CEMPlanner "
@@ -448,14 +464,19 @@ def main() -> None:
         help="timed repeats (alternated calls) at one state (default: 9 / 5 quick, 15 / 9)",
     )
     parser.add_argument(
+        "--inductor-passes",
+        action="store_true",
+        help="with --compile: also compiled cem_noise with bench/inductor_passes.py's passes",
+    )
+    parser.add_argument(
         "--keep-elites",
         type=int,
         default=0,
         help="with --compile: also compiled cem_noise with CEMConfig(keep_elites=E)",
     )
     args = parser.parse_args()
-    if args.keep_elites and not args.compile:
-        parser.error("--keep-elites needs --compile")
+    if (args.keep_elites or args.inductor_passes) and not args.compile:
+        parser.error("--keep-elites and --inductor-passes need --compile")
     dtype = getattr(torch, args.autocast) if args.autocast else None
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -477,7 +498,14 @@ def main() -> None:
             repeats_of[1] = args.one_state_repeats
     for name in SIZES:
         rows = bench_continuous(
-            name, device, plan[name], peak, dtype, args.compile, args.keep_elites
+            name,
+            device,
+            plan[name],
+            peak,
+            dtype,
+            args.compile,
+            args.keep_elites,
+            args.inductor_passes,
         )
         for row in rows:
             print(row, flush=True)

@@ -138,10 +138,12 @@ def writable_schema(cls: type) -> Any:
     from omegaconf import DictConfig, ListConfig, OmegaConf
 
     def clear(node: Any) -> None:
-        node._set_flag("readonly", None)
+        OmegaConf.set_readonly(node, None)  # None: no flag of its own (inherit, i.e. writable)
         if isinstance(node, DictConfig):
-            for key in node.keys():
-                child = node._get_node(key)
+            for key in node:
+                if OmegaConf.is_missing(node, key):
+                    continue
+                child = node[key]  # a container child is returned as the node itself
                 if isinstance(child, (DictConfig, ListConfig)):
                     clear(child)
 

@@ -224,7 +224,7 @@ class FilledReplayBuffer:
         if size:
             filled = self.buffer.storage[:size]
             data = {k: v.clone() for k, v in filled.flatten_keys("/").items(True, True)}
-        return {"size": size, "data": data, "writer": dict(self.buffer._writer.state_dict())}
+        return {"size": size, "data": data, "writer": dict(self.buffer.writer.state_dict())}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Refill an empty buffer with the saved transitions and cursor."""
@@ -239,7 +239,7 @@ class FilledReplayBuffer:
             device = getattr(self.buffer.storage, "device", None)
             data = flat.unflatten_keys("/")
             self.buffer.extend(data.to(device) if device not in (None, "auto") else data)
-        self.buffer._writer.load_state_dict(
+        self.buffer.writer.load_state_dict(
             {
                 k: int(v) if isinstance(v, (int, torch.Tensor)) else v
                 for k, v in state["writer"].items()
