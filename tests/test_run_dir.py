@@ -332,3 +332,24 @@ def test_a_full_disk_while_checkpointing_gives_one_line_and_keeps_the_old_checkp
     assert not list(checkpoints.glob(".checkpoint-*"))  # the half-written save is gone
     monkeypatch.setattr(CheckpointRotation, "save", real_save)
     assert _train(run_dir, "resume=true", "total_frames=300")["frames"] == 300
+
+
+def test_the_same_command_gives_the_same_bits_checkpoint_rng_included(tmp_path):
+    """Two runs of one command: every checkpoint file identical (weights, optimisers, replay,
+    the global torch / numpy / Python RNG states), after numpy's global generator has been
+    disturbed between them."""
+    import numpy as np
+
+    checksums = []
+    for name in ("a", "b"):
+        np.random.seed(int(time.time_ns() % 2**32))  # whatever state the process was in
+        np.random.rand(7)
+        _train(tmp_path / name)
+        newest = list_checkpoints(tmp_path / name / "checkpoints")[0]
+        files = json.loads((newest / CHECKSUMS).read_text())
+        # the config holds the run_dir, the manifest the save time: everything else must match
+        files.pop("manifest.json")
+        files.pop("components/0000-config/value.json")
+        checksums.append(files)
+    assert checksums[0] == checksums[1]
+    assert any("rng" in path for path in checksums[0]), sorted(checksums[0])

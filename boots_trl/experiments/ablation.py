@@ -40,6 +40,7 @@ from boots_trl.models import (
 from boots_trl.models.dynamics import MODEL_KINDS
 from boots_trl.planners.config import ACTION_INIT
 from boots_trl.provenance import provenance
+from boots_trl.seeding import seed_globals
 from boots_trl.training.algorithms import load_run
 from boots_trl.training.boots_eval import make_boots_planner, oracle_next_observation
 from boots_trl.training.config import ENSEMBLE_PLANNING, EVAL_METHODS
@@ -313,7 +314,7 @@ def evaluate_run(
     )
     base = {"run": label, "identity": run_identity(run), "recipe": run.recipe}
     base["frames"] = int(run.state["frames"])
-    torch.manual_seed(cfg.seed)  # the refit, so a resumed ablation plans with the same model
+    seed_globals(cfg.seed)  # the refit, so a resumed ablation plans with the same model
     model, fit = planning_model(cfg, run)
     base["model_kind"] = cfg.model_kind or run.cfg.model.kind
     base["ensemble_planning"] = eval_cfg.ensemble_planning

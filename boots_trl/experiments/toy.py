@@ -70,6 +70,7 @@ from boots_trl.piecewise import (  # noqa: E402
 )
 from boots_trl.planners import BootsPlanner  # noqa: E402
 from boots_trl.provenance import provenance  # noqa: E402
+from boots_trl.seeding import toy_eval_seed  # noqa: E402
 from boots_trl.training import (  # noqa: E402
     collect_and_train,
     evaluate_return,
@@ -259,7 +260,7 @@ def run_dqn(cfg, mdp, solution, width, seed, logger, bar) -> dict:
         # evaluation (and BOOTS's model fitting) draws on its own RNG stream, so the DQN's
         # training is the same whether or not BOOTS is evaluated on it (tested)
         with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(20_000 + seed + step)
+            torch.manual_seed(toy_eval_seed(seed, step))
             row = {"trajectories": step, "loss": losses[-1]}
             row["dqn"] = evaluate(cfg, mdp, agent.actor, optimum, seed)
             logger.log_scalar(f"eval/policy_return/{name}/seed{seed}", row["dqn"], step)

@@ -26,6 +26,7 @@ from boots_trl.agents.branched import (
 from boots_trl.agents.mbsac import imagine, mbsac_update
 from boots_trl.config import config_from_dict
 from boots_trl.models import fit_with_config
+from boots_trl.seeding import seed_globals
 from boots_trl.training.config import (
     MbpoBootsConfig,
     MbsacBootsConfig,
@@ -204,7 +205,7 @@ def train(cfg: SacBootsConfig, recipe: str) -> dict:
     cfg, lock, resume_from = prepare_run_dir(cfg, recipe, report=report_to_stderr)
     try:
         torch.set_num_threads(cfg.threads)
-        torch.manual_seed(cfg.seed)
+        seed_globals(cfg.seed)  # a resume then restores the checkpoint's generators
         run = build_run(cfg, resume_from)
         save_config(cfg, recipe)
         trainer = OnlineTrainer(

@@ -32,6 +32,7 @@ from boots_trl.agents.sac import make_sac
 from boots_trl.config import config_to_dict, log_config
 from boots_trl.models import make_dynamics_model, make_model_optimizer
 from boots_trl.provenance import provenance
+from boots_trl.seeding import eval_env_seed, train_env_seed
 from boots_trl.training.boots_eval import FINAL_METRICS, run_evaluation
 from boots_trl.training.checkpoints import FilledReplayBuffer, VerifiedRunCheckpointer
 from boots_trl.training.config import SacBootsConfig
@@ -175,8 +176,8 @@ class OnlineTrainer:
     def train(self) -> dict:
         """Run to ``total_frames`` (from the restored step on resume); the summary dict."""
         cfg, run = self.cfg, self.run
-        run.env.set_seed(cfg.seed + self.start_frames)
-        run.eval_env.set_seed(cfg.seed + 10_000)
+        run.env.set_seed(train_env_seed(cfg.seed, self.start_frames))
+        run.eval_env.set_seed(eval_env_seed(cfg.seed))
         if run.resumed:
             tqdm.write(
                 f"[resume] from the checkpoint at {self.start_frames} env steps "

@@ -18,13 +18,9 @@ from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 
 from boots_trl import keys, stats
 from boots_trl.planners.config import PLANNER
+from boots_trl.seeding import eval_start_seeds
 
-START_SEED_OFFSET = 10_000  # eval starts: seeds run_seed + 10_000 + j (training uses run_seed)
-
-
-def start_seeds(run_seed: int, episodes: int) -> list[int]:
-    """The reset seeds of a run's ``episodes`` evaluation episodes (the same for every variant)."""
-    return [run_seed + START_SEED_OFFSET + j for j in range(episodes)]
+start_seeds = eval_start_seeds  # the reset seeds of a run's evaluation episodes
 
 
 @dataclass(frozen=True)
