@@ -275,6 +275,14 @@ def fail(message: str, code: int = 2) -> typing.NoReturn:
     raise SystemExit(code)
 
 
+def report_to_stderr(message: str) -> None:
+    """A note for the user (resume point, damage, clean-up) on stderr, with the errors and the
+    progress bar (``tqdm.write`` keeps a running bar intact)."""
+    from tqdm import tqdm
+
+    tqdm.write(message, file=sys.stderr)
+
+
 def run_cli(
     name: str,
     cls: type[ConfigT],

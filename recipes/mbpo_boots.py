@@ -20,7 +20,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from boots_trl.config import compose_config, run_cli
-from boots_trl.training.algorithms import summary_line, train
 from boots_trl.training.config import MbpoBootsConfig, validate_mbpo_boots
 
 NAME = "mbpo_boots"
@@ -34,6 +33,8 @@ def resolve_config(overrides: list[str]) -> MbpoBootsConfig:
 
 def main(cfg: MbpoBootsConfig) -> dict:
     """Train MBPO, evaluate MBPO and BOOTS-MBPO periodically; print and return the summary."""
+    from boots_trl.training.algorithms import summary_line, train  # torch: after the check
+
     summary = train(cfg, NAME)
     print(summary_line(NAME, summary))
     return summary

@@ -20,7 +20,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from boots_trl.config import compose_config, run_cli
-from boots_trl.training.algorithms import summary_line, train
 from boots_trl.training.config import MbsacBootsConfig, validate_mbsac_boots
 
 NAME = "mbsac_boots"
@@ -34,6 +33,8 @@ def resolve_config(overrides: list[str]) -> MbsacBootsConfig:
 
 def main(cfg: MbsacBootsConfig) -> dict:
     """Train MBSAC, evaluate MBSAC and BOOTS-MBSAC periodically; print and return the summary."""
+    from boots_trl.training.algorithms import summary_line, train  # torch: after the check
+
     summary = train(cfg, NAME)
     print(summary_line(NAME, summary))
     return summary

@@ -21,7 +21,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from boots_trl.config import compose_config, run_cli
-from boots_trl.training.algorithms import summary_line, train
 from boots_trl.training.config import SacBootsConfig, validate_sac_boots
 
 NAME = "sac_boots"
@@ -35,6 +34,8 @@ def resolve_config(overrides: list[str]) -> SacBootsConfig:
 
 def main(cfg: SacBootsConfig) -> dict:
     """Train SAC, evaluate SAC and BOOTS-SAC periodically; print and return the summary."""
+    from boots_trl.training.algorithms import summary_line, train  # torch: after the check
+
     summary = train(cfg, NAME)
     print(summary_line(NAME, summary))
     return summary

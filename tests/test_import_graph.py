@@ -4,7 +4,9 @@ A static check over every ``import`` in ``boots_trl/`` and ``envs/`` (installed 
 ``boots_trl.envs``), function-level (lazy) imports included: a lazy import hides a cycle
 from the interpreter, not from the reader. ``from package import name`` inside that package
 counts as importing the package's ``__init__`` (the pattern that made ``planners/__init__``
-and ``planners/boots`` a cycle); from outside, a submodule ``name`` is the module itself.
+and ``planners/boots`` a cycle); from outside, a submodule ``name`` is the module itself. A
+package's lazy exports (``_EXPORTS = {"name": "submodule"}``) count as imports of those
+submodules.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+LAZY_TABLES = ("_EXPORTS", "_LAZY")  # the tables a package's __init__ hands to lazy_exports
 
 
 def _module_files() -> dict[str, Path]:
@@ -47,6 +50,12 @@ def _import_graph() -> dict[str, set[str]]:
                 for alias in node.names:
                     target = f"{base}.{alias.name}"
                     edges.add(target if target in files and not inside else base)
+            elif isinstance(node, ast.Assign) and any(
+                isinstance(t, ast.Name) and t.id in LAZY_TABLES for t in node.targets
+            ):  # a package's lazy exports (boots_trl.lazy): name -> submodule, as strings
+                for item in ast.walk(node.value):
+                    if isinstance(item, ast.Constant) and f"{package}.{item.value}" in files:
+                        edges.add(f"{package}.{item.value}")
         edges.discard(name)
         graph[name] = edges
     return graph

@@ -39,3 +39,37 @@ def test_the_library_uses_no_private_torch_inductor_omegaconf_or_torchrl_api():
         if private.search(line)
     ]
     assert not found, "\n".join(found)
+
+
+def test_a_recipe_checks_its_config_before_importing_torch():
+    """``--help`` and a bad override answer before torch / TorchRL / gymnasium load (about a
+    second instead of ~8): the configs, their validation and the layouts are torch-free."""
+    import subprocess
+    import sys
+
+    heavy = ("torch", "torchrl", "tensordict", "gymnasium", "mujoco")
+    probe = (
+        "import runpy, sys\n"
+        "sys.argv = ['{recipe}', {argv}]\n"
+        "try:\n"
+        "    runpy.run_path('recipes/{recipe}.py', run_name='__main__')\n"
+        "except SystemExit as stop:\n"
+        "    print('exit', stop.code)\n"
+        f"print('loaded', sorted(m for m in {heavy!r} if m in sys.modules))\n"
+    )
+    for recipe in ("sac_boots", "mbsac_boots", "mbpo_boots"):
+        for argv, code, message in (
+            ("'--help'", "0", "== Config =="),
+            ("'sac.lr=-1'", "2", "error: sac.lr must be > 0, got -1"),
+            ("'env=humanoid', 'agent_ignored_groups=[nope]'", "2", "no observation groups"),
+        ):
+            run = subprocess.run(
+                [sys.executable, "-c", probe.format(recipe=recipe, argv=argv)],
+                cwd=ROOT,
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
+            out = run.stdout + run.stderr
+            assert f"exit {code}" in out and message in out, (recipe, argv, out[-2000:])
+            assert "loaded []" in out, (recipe, argv, out[-500:])

@@ -12,52 +12,13 @@ jannerm/mbpo, docs/mbpo.md).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 
+from boots_trl.agents.config import BranchedRolloutConfig
 from boots_trl.agents.mbsac import SAC_KEYS
-
-
-@dataclass(frozen=True)
-class BranchedRolloutConfig:
-    """MBPO's schedule (the ``mbpo`` section of ``mbpo_boots``)."""
-
-    model_train_interval: int = 250  # env steps between model trainings + rollouts
-    rollout_batch_size: int = 100_000  # real start states per rollout round
-    # (min_epoch, max_epoch, min_length, max_length), epochs of epoch_length env steps
-    rollout_schedule: tuple[int, ...] = (20, 150, 1, 1)
-    epoch_length: int = 1000
-    model_retain_epochs: int = 1  # the model buffer holds this many epochs of rollouts
-    updates_per_step: float = 40.0  # G (HalfCheetah 40, the other envs 20)
-    real_ratio: float = 0.05
-    model_train_steps: int = 5000  # at most this many Adam steps per training (early stop)
-
-    def validate(self) -> None:
-        """Raise ``ValueError`` on impossible settings."""
-        for name in ("model_train_interval", "rollout_batch_size", "epoch_length"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"mbpo.{name} must be >= 1, got {getattr(self, name)}")
-        if self.model_retain_epochs < 1 or self.model_train_steps < 1:
-            raise ValueError("mbpo.model_retain_epochs and mbpo.model_train_steps must be >= 1")
-        if len(self.rollout_schedule) != 4:
-            raise ValueError(
-                "mbpo.rollout_schedule is [min_epoch, max_epoch, min_length, max_length], got "
-                f"{list(self.rollout_schedule)}"
-            )
-        low_epoch, high_epoch, low, high = self.rollout_schedule
-        if high_epoch <= low_epoch or not 1 <= low <= high:
-            raise ValueError(
-                f"mbpo.rollout_schedule needs min_epoch < max_epoch and 1 <= min_length <= "
-                f"max_length, got {list(self.rollout_schedule)}"
-            )
-        if self.updates_per_step <= 0 or not 0.0 <= self.real_ratio <= 1.0:
-            raise ValueError(
-                f"mbpo.updates_per_step must be > 0 and real_ratio in [0, 1], got "
-                f"{self.updates_per_step}, {self.real_ratio}"
-            )
 
 
 def rollout_length(schedule: tuple[int, ...], epoch: float) -> int:

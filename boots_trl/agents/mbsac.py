@@ -10,8 +10,6 @@ HalfCheetah / Walker2d and 1 on Ant / Humanoid, model pretraining 10k steps on 1
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
@@ -19,6 +17,7 @@ from torchrl.data import ReplayBuffer
 from torchrl.envs import ExplorationType, set_exploration_type
 
 from boots_trl import keys
+from boots_trl.agents.config import MBSACConfig
 from boots_trl.agents.sac import SACAgent
 from boots_trl.envs.model_env import LearnedModelEnv
 from boots_trl.models.dynamics import DynamicsConfig, NormalizedDeltaDynamics, fit_with_config
@@ -32,33 +31,6 @@ SAC_KEYS = (
     (keys.NEXT, keys.DONE),
     (keys.NEXT, keys.TERMINATED),
 )
-
-
-@dataclass(frozen=True)
-class MBSACConfig:
-    """MBSAC's schedule (defaults: the authors' HalfCheetah settings)."""
-
-    policy_updates_per_step: float = 8.0  # n_policy (fractions accumulate across steps)
-    model_updates_per_policy_update: int = 1  # n_model
-    real_batch_size: int = 64
-    virtual_starts: int = 64
-    rollout_length: int = 3
-    pretrain_steps: int = 10_000  # model Adam steps on the random warm-up data
-    virtual_terminations: bool = True  # termination_fn in imagination; the authors: never
-
-    def validate(self) -> None:
-        """Raise ``ValueError`` on out-of-range settings."""
-        if self.policy_updates_per_step <= 0:
-            raise ValueError(
-                f"mbsac.policy_updates_per_step must be > 0, got {self.policy_updates_per_step}"
-            )
-        for name in ("model_updates_per_policy_update", "pretrain_steps", "rollout_length"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"mbsac.{name} must be >= 0, got {getattr(self, name)}")
-        if self.real_batch_size < 0 or self.virtual_starts < 0:
-            raise ValueError("mbsac.real_batch_size and mbsac.virtual_starts must be >= 0")
-        if self.real_batch_size + self.virtual_starts * self.rollout_length == 0:
-            raise ValueError("MBSAC batches would be empty: set real_batch_size or virtual_starts")
 
 
 @torch.no_grad()

@@ -19,79 +19,8 @@ from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import SACLoss, SoftUpdate
 
 from boots_trl import keys
+from boots_trl.agents.config import SACConfig
 from boots_trl.compile import CompiledOrEager
-
-LOSS_FUNCTIONS = ("l2", "smooth_l1", "l1")
-COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
-
-
-@dataclass(frozen=True)
-class SACConfig:
-    """SAC hyper-parameters (issue defaults; the authors' MBSAC uses the same SAC numbers)."""
-
-    actor_cells: tuple[int, ...] = (256, 256)
-    qvalue_cells: tuple[int, ...] = (256, 256)
-    lr: float = 3e-4  # actor, critics and alpha
-    gamma: float = 0.99
-    tau: float = 5e-3  # soft target update: theta' <- (1 - tau) theta' + tau theta
-    batch_size: int = 256
-    alpha_init: float = 1.0  # the authors fix alpha per env (HalfCheetah 0.2): fixed_alpha=true
-    fixed_alpha: bool = False
-    target_entropy: str = "auto"  # "auto" = -dim(A), or a number as text
-    loss_function: str = "l2"  # 0.5 * MSE on both critics, as the authors
-    # TorchRL's loop over the twin critics instead of vmap, and torch's fused Adam kernels
-    # (CPU and CUDA): together 0.89x instead of 0.77x a plain PyTorch update on this CPU
-    # (bench/sac_throughput.py, docs/sac.md), the same losses; on by default since issue 15
-    # (a run directory keeps the values it was trained with in its config.json)
-    deactivate_vmap: bool = True
-    fused_adam: bool = True
-    # torch.compile the SAC loss (forward and, through AOTAutograd, its backward) as one graph
-    # (fullgraph=True); Adam and the target update stay eager (fused). The twin critics then run
-    # in a plain loop that dynamo traces without recompiling (TorchRL's pseudo-vmap edits the
-    # pytree registry on every call) and the hidden ReLUs are `ReLUFromOutput`. 1.32x a plain
-    # eager PyTorch update on this CPU (docs/sac.md); off here as in TorchRL's sota SAC (the
-    # first update compiles for ~10 s), on in the recipes' configs
-    compile: bool = False
-    compile_mode: str = "default"  # torch.compile mode: "reduce-overhead" = CUDA graphs
-    # observation entries the actor and critics do not see (e.g. absolute x: see
-    # `boots_trl.envs.position_indices`); the planner still passes full observations
-    ignored_observation_indices: tuple[int, ...] = ()
-
-    def validate(self) -> None:
-        """Raise ``ValueError`` on out-of-range settings."""
-        if self.loss_function not in LOSS_FUNCTIONS:
-            raise ValueError(
-                f"loss_function must be one of {LOSS_FUNCTIONS}, got {self.loss_function!r}"
-            )
-        if self.compile_mode not in COMPILE_MODES:
-            raise ValueError(
-                f"compile_mode must be one of {COMPILE_MODES}, got {self.compile_mode!r}"
-            )
-        for name in ("lr", "batch_size", "alpha_init"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"tau must be in (0, 1], got {self.tau}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
-        if any(i < 0 for i in self.ignored_observation_indices):
-            raise ValueError(
-                f"ignored_observation_indices must be >= 0, got {self.ignored_observation_indices}"
-            )
-        for name in ("actor_cells", "qvalue_cells"):
-            cells = getattr(self, name)
-            if not cells or min(cells) < 1:
-                raise ValueError(
-                    f"sac.{name} needs at least one hidden layer, each of >= 1 units, got "
-                    f"{list(cells)}"
-                )
-        if self.target_entropy != "auto":
-            try:
-                float(self.target_entropy)
-            except ValueError:
-                raise ValueError(
-                    f"target_entropy must be 'auto' or a number, got {self.target_entropy!r}"
-                ) from None
 
 
 class LoopedCriticsSACLoss(SACLoss):

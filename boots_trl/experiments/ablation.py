@@ -37,7 +37,7 @@ from boots_trl.models import (
     make_model_optimizer,
     open_loop_errors,
 )
-from boots_trl.models.dynamics import MODEL_KINDS
+from boots_trl.models.config import MODEL_KINDS
 from boots_trl.planners.config import ACTION_INIT
 from boots_trl.provenance import provenance
 from boots_trl.seeding import seed_globals

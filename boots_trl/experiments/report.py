@@ -312,9 +312,28 @@ today's planner defaults and are left off this page until they are.
     )
 
 
-def section_headline() -> str:
-    """`fig:comparison`: BOOTS-MBSAC vs MBPO on Humanoid."""
-    return """## BOOTS-MBSAC beats MBPO on Humanoid (`fig:comparison`, `fig:humanoid_c`)
+def curve_table(runs: list[dict], value: str) -> list[str]:
+    """Markdown rows: one per evaluation step, one column per run (``value``: "policy_return"
+    from the evaluations, or "critic_loss" window medians)."""
+    columns = [f"{r['setting']}, seed {r['seed']}" for r in runs]
+    series = []
+    for r in runs:
+        if value == "critic_loss":
+            series.append({c["frames"]: c["median"] for c in r["critic_loss"]})
+        else:
+            series.append({e["frames"]: e[value] for e in r["evals"] if value in e})
+    steps = sorted({step for s in series for step in s})
+    digits = "{:.0f}" if value != "critic_loss" else "{:.3g}"
+    lines = ["| env steps | " + " | ".join(columns) + " |", "| ---" * (len(runs) + 1) + " |"]
+    for step in steps:
+        cells = [digits.format(s[step]) if step in s else "" for s in series]
+        lines.append(f"| {step // 1000}k | " + " | ".join(cells) + " |")
+    return lines
+
+
+def section_headline(results: dict[str, dict], figures_dir: str) -> str:
+    """`fig:comparison`: BOOTS-MBSAC vs MBPO on Humanoid, and the training runs behind it."""
+    text = """## BOOTS-MBSAC beats MBPO on Humanoid (`fig:comparison`, `fig:humanoid_c`)
 
 **Claim.** On Humanoid, MBSAC with BOOTS at evaluation time outperforms MBPO, the previous
 state of the art, and BOOTS helps most on Humanoid.
@@ -326,8 +345,57 @@ seeds) and MBPO to 100k; BOOTS-MBSAC is then evaluated on the saved checkpoints:
     python recipes/boots_ablation.py runs=[outputs/headline/mbsac_humanoid_s0,outputs/headline/mbsac_humanoid_s1] \\
         horizons=[4] dynamics=[model] checkpoint_frames=N
 
-Public MBPO on Humanoid (Janner et al. 2019, `jannerm/mbpo`) is the reference curve.
+Public MBPO on Humanoid (Janner et al. 2019, `jannerm/mbpo`): 542 / 3323 / 4991 at 100k /
+200k / 300k env steps (5 seeds, gymnasium v4; the results files of the DHMBPO paper, TMLR
+2025). MBPO's Humanoid uses a truncated 45-d observation.
 """
+    curves = {
+        n: d for n, d in results.items()
+        if d.get("kind") == "training_curves" and any(r["env"] == "Humanoid" for r in d["runs"])
+    }  # fmt: skip
+    for name, data in curves.items():
+        runs = sorted(data["runs"], key=lambda r: (r["setting"] != "full observation", r["seed"]))
+        reached = ", ".join(
+            f"{r['setting']} seed {r['seed']}: {r['frames'] // 1000}k steps"
+            + (f" in {r['wall_seconds'] / 3600:.1f} h" if r.get("wall_seconds") else "")
+            for r in runs
+        )
+        text += (
+            f"""
+### The training runs so far (`{name}.json`)
+
+MBSAC on Humanoid-v5 at the authors' settings (alpha 0.05 fixed, 1 policy and 1 model update
+per env step, Fixup model 500 x 1 block, 10k random steps), one CPU core per run. Two
+observation settings for the actor and critics: the **full observation** (348 entries of v5
+plus the mass-centre x), and with the **contact forces hidden** (`agent_ignored_groups=[cfrc_ext]`,
+the Humanoid preset's default; the model still predicts them for the reward). Reached:
+{reached}.
+
+Deterministic-policy return (5 episodes per evaluation, at most 1000 steps):
+
+"""
+            + "\n".join(curve_table(runs, "policy_return"))
+            + f"""
+
+Median SAC critic loss over each {data["window"] // 1000}k-step window (the squared TD error;
+a diverging critic shows here first):
+
+"""
+            + "\n".join(curve_table(runs, "critic_loss"))
+            + f"""
+
+![Humanoid MBSAC training]({figures_dir.removeprefix("docs/")}/results/{name}.png)
+
+**Reading.** With the full observation the critic loss leaves its early range (~40-170) after
+40k-50k env steps and grows to 10^3-10^5, while the return stays where it was at 20k-30k
+(~300, the healthy bonus of a fall after ~60 steps). v5 reports the contact forces unclipped
+(entries up to ~5e3 in these runs' replay, against |x| < 50 for the rest); the authors' gym v2
+Humanoid reported them as zeros (mujoco-py >= 2.0, github.com/openai/gym/issues/1541), so their
+networks never saw them. Hiding them is the preset's default for that reason; whether it keeps
+the critic in range past 50k is what the runs above measure as they go on.
+"""
+        )
+    return text
 
 
 def section_speed() -> str:
@@ -385,7 +453,7 @@ def render(results_dir: str | Path, figures_dir: str = "docs/figures") -> str:
         sections.append(section_toy(results["toy_boots"], results.get("toy_boots_long")))
     sections += [
         section_boots_mujoco(results, figures_dir),
-        section_headline(),
+        section_headline(results, figures_dir),
         section_speed(),
         section_provenance(results),
     ]
@@ -413,6 +481,11 @@ def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]
             (figures_dir / "toy_boots").mkdir(parents=True, exist_ok=True)
             written.append(replot(source, figures_dir / "toy_boots" / target))
     for name, data in load_results(results_dir).items():
+        if data.get("kind") == "training_curves":
+            path = figures_dir / "results" / f"{name}.png"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            plt.close(plot_training_curves(data, path))
+            written.append(path)
         if "rows" in data and "summary" in data:
             path = figures_dir / "results" / f"{name}.png"
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -425,6 +498,36 @@ def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]
             plt.close(plot(summarise(rows), path, title))
             written.append(path)
     return written
+
+
+def plot_training_curves(data: dict, path: Path):
+    """Return and critic loss against env steps: one colour per setting, one line style per
+    seed (a training_curves data file)."""
+    import matplotlib.pyplot as plt
+
+    settings = sorted({r["setting"] for r in data["runs"]})
+    colours = dict(zip(settings, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
+    styles = ["-", "--", ":", "-."]
+    fig, (ret, loss) = plt.subplots(1, 2, figsize=(9, 3.4))
+    envs = sorted({r["env"] for r in data["runs"]})
+    recipes = sorted({r["recipe"] for r in data["runs"]})
+    for r in sorted(data["runs"], key=lambda r: (r["setting"], r["seed"])):
+        style = dict(color=colours[r["setting"]], ls=styles[r["seed"] % len(styles)], lw=1.4)
+        label = f"{r['setting']}, seed {r['seed']}"
+        evals = [e for e in r["evals"] if "policy_return" in e]
+        ret.plot([e["frames"] / 1000 for e in evals], [e["policy_return"] for e in evals], **style)
+        points = r["critic_loss"]
+        loss.plot([c["frames"] / 1000 for c in points], [c["median"] for c in points], **style,
+                  label=label)  # fmt: skip
+    ret.set(xlabel="env steps (k)", ylabel="deterministic return", title="evaluation return")
+    loss.set(xlabel="env steps (k)", ylabel="critic loss (window median)", yscale="log",
+             title="SAC critic loss")  # fmt: skip
+    loss.legend(fontsize=7, loc="upper left")
+    algorithms = [r.removesuffix("_boots").upper() for r in recipes]
+    fig.suptitle(f"{', '.join(algorithms)} on {', '.join(envs)}-v5: training", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    return fig
 
 
 def first_difference(expected: str, actual: str) -> str | None:

@@ -2,45 +2,29 @@
 
 from __future__ import annotations
 
-from boots_trl.models.base import NormalizedDeltaDynamics, RunningNormalizer, WorldModel
-from boots_trl.models.dynamics import (
-    DeltaMLPDynamics,
-    DynamicsConfig,
-    fit_dynamics_model,
-    fit_with_config,
-    make_dynamics_model,
-    make_model_optimizer,
-    normalized_delta_loss,
-    open_loop_errors,
-)
-from boots_trl.models.ensemble import (
-    EnsembleLinear,
-    EnsemblePredictionView,
-    GaussianEnsembleDynamics,
-    fit_gaussian_ensemble,
-)
-from boots_trl.models.fixup import FixupBlock, FixupDynamics, FixupNet
-from boots_trl.models.toy import ToyDynamicsModel, fit_dynamics
+from boots_trl.lazy import lazy_exports
 
-__all__ = [
-    "DeltaMLPDynamics",
-    "DynamicsConfig",
-    "EnsembleLinear",
-    "EnsemblePredictionView",
-    "FixupBlock",
-    "GaussianEnsembleDynamics",
-    "fit_gaussian_ensemble",
-    "FixupDynamics",
-    "FixupNet",
-    "NormalizedDeltaDynamics",
-    "RunningNormalizer",
-    "ToyDynamicsModel",
-    "WorldModel",
-    "fit_dynamics",
-    "fit_dynamics_model",
-    "fit_with_config",
-    "make_dynamics_model",
-    "make_model_optimizer",
-    "normalized_delta_loss",
-    "open_loop_errors",
-]
+_EXPORTS = {
+    "DeltaMLPDynamics": "dynamics",
+    "DynamicsConfig": "config",
+    "EnsembleLinear": "ensemble",
+    "EnsemblePredictionView": "ensemble",
+    "fit_dynamics": "toy",
+    "fit_dynamics_model": "dynamics",
+    "fit_gaussian_ensemble": "ensemble",
+    "fit_with_config": "dynamics",
+    "FixupBlock": "fixup",
+    "FixupDynamics": "fixup",
+    "FixupNet": "fixup",
+    "GaussianEnsembleDynamics": "ensemble",
+    "make_dynamics_model": "dynamics",
+    "make_model_optimizer": "dynamics",
+    "normalized_delta_loss": "dynamics",
+    "NormalizedDeltaDynamics": "base",
+    "open_loop_errors": "dynamics",
+    "RunningNormalizer": "base",
+    "ToyDynamicsModel": "toy",
+    "WorldModel": "base",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted(_EXPORTS)

@@ -33,9 +33,9 @@ from torch.nn import functional as F
 from torchrl.data import ReplayBuffer
 
 from boots_trl.models.base import NormalizedDeltaDynamics
+from boots_trl.models.config import PREDICTIONS
 from boots_trl.models.data import holdout_split, replay_transitions
 
-PREDICTIONS = ("mean", "sample", "trajectory")
 MBPO_WEIGHT_DECAYS = (2.5e-5, 5e-5, 7.5e-5, 7.5e-5, 1e-4)
 
 

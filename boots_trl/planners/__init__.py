@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-from boots_trl.planners import functional
-from boots_trl.planners.boots import BootsPlanner, reparametrise
-from boots_trl.planners.config import CEMConfig, PlannerSettings
-from boots_trl.planners.transition import ModelEnvTransition
+from boots_trl.lazy import lazy_exports
 
-__all__ = [
-    "BootsPlanner",
-    "CEMConfig",
-    "ModelEnvTransition",
-    "PlannerSettings",
-    "functional",
-    "reparametrise",
-]
+_EXPORTS = {
+    "BootsPlanner": "boots",
+    "CEMConfig": "config",
+    "functional": "functional",
+    "ModelEnvTransition": "transition",
+    "PlannerSettings": "config",
+    "reparametrise": "boots",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted(_EXPORTS)

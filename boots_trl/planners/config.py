@@ -9,7 +9,32 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from boots_trl.planners.functional import OBJECTIVES, REDUCTIONS, objective_weights
+OBJECTIVES = ("paper", "authors")
+REDUCTIONS = ("min", "mean", "max")
+
+
+def objective_weights(k: int, gamma: float, objective: str = "paper") -> tuple[list[float], float]:
+    """Weights of `equ:boots-q`: reward ``h`` gets ``w[h]``, the terminal ``Q`` gets ``w_k``.
+
+    ``paper``: ``sum_{h<k} gamma^h r(s_h, a_h) + gamma^k Q(s_k, a_k)`` (the discounted form of
+    `equ:boots-q` used in the proof in `app:bootstrap`), so ``w[h] = gamma^h``,
+    ``w_k = gamma^k``. ``authors``: the objective as coded in the authors' planner,
+    ``r_0 + ... + r_{k-2} + Q(s_k, a_{k-1})`` undiscounted (last reward dropped), so
+    ``w[h] = 1`` for ``h < k - 1``, ``w[k-1] = 0`` and ``w_k = 1``; it needs ``k >= 1``.
+
+    Returns:
+        ``(reward_weights, terminal_weight)``: a list of ``k`` floats and a float.
+    """
+    if k < 0:
+        raise ValueError(f"horizon k must be >= 0, got {k}")
+    if objective == "paper":
+        return [gamma**h for h in range(k)], gamma**k
+    if objective == "authors":
+        if k < 1:
+            raise ValueError("objective='authors' takes Q(s_k, a_{k-1}) and needs horizon k >= 1")
+        return [1.0] * (k - 1) + [0.0], 1.0
+    raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+
 
 DISCRETE_METHODS = ("exhaustive", "beam")
 CONTINUOUS_METHODS = ("cem_noise", "cem_action", "random_shooting")

@@ -2,27 +2,26 @@
 
 - the online trainer (:mod:`~boots_trl.training.online`, :mod:`~boots_trl.training.algorithms`,
   :mod:`~boots_trl.training.boots_eval`, :mod:`~boots_trl.training.run_dir`): ``train``,
-  ``load_run``, the configs; loaded on first use (they import the agents, which import the
-  loop pieces below);
+  ``load_run``, the configs;
 - the toy loop pieces: collection, replay, gradient steps, imagination, evaluation.
+
+Every name loads its module on first use, so the configs import no torch.
 """
 
 from __future__ import annotations
 
-import importlib
-
-from boots_trl.training.evaluation import NormalizedReturn, evaluate_return
-from boots_trl.training.imagination import imagine_rollouts
-from boots_trl.training.loop import (
-    CollectionStats,
-    collect_and_train,
-    gradient_step,
-    horizon_as_terminal,
-    make_replay_buffer,
-    quiet_torchrl,
-)
+from boots_trl.lazy import lazy_exports
 
 _LAZY = {
+    "NormalizedReturn": "evaluation",
+    "evaluate_return": "evaluation",
+    "imagine_rollouts": "imagination",
+    "CollectionStats": "loop",
+    "collect_and_train": "loop",
+    "gradient_step": "loop",
+    "horizon_as_terminal": "loop",
+    "make_replay_buffer": "loop",
+    "quiet_torchrl": "loop",
     "ALGORITHMS": "algorithms",
     "Algorithm": "algorithms",
     "train": "algorithms",
@@ -48,21 +47,5 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(f"boots_trl.training.{_LAZY[name]}"), name)
-    raise AttributeError(f"module 'boots_trl.training' has no attribute {name!r}")
-
-
-__all__ = [
-    *_LAZY,
-    "CollectionStats",
-    "NormalizedReturn",
-    "collect_and_train",
-    "evaluate_return",
-    "gradient_step",
-    "horizon_as_terminal",
-    "imagine_rollouts",
-    "make_replay_buffer",
-    "quiet_torchrl",
-]
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
+__all__ = sorted(_LAZY)

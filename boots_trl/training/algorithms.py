@@ -24,7 +24,7 @@ from boots_trl.agents.branched import (
     rollout_length,
 )
 from boots_trl.agents.mbsac import imagine, mbsac_update
-from boots_trl.config import config_from_dict
+from boots_trl.config import config_from_dict, report_to_stderr
 from boots_trl.models import fit_with_config
 from boots_trl.seeding import seed_globals
 from boots_trl.training.config import (
@@ -42,7 +42,6 @@ from boots_trl.training.run_dir import (
     RETIRED_KEYS,
     prepare_run_dir,
     read_config_json,
-    report_to_stderr,
     save_config,
 )
 

@@ -27,7 +27,7 @@ from tensordict import TensorDict
 from torchrl.checkpoint import RunCheckpointer
 from torchrl.data import ReplayBuffer
 
-from boots_trl.training.run_dir import RunDirError
+from boots_trl.config import ConfigError, report_to_stderr
 
 CHECKSUMS = "checksums.json"
 DAMAGED = ".damaged"  # suffix of a quarantined checkpoint folder
@@ -128,7 +128,7 @@ def newest_intact_checkpoint(
     loaded with a note, since nothing can verify them.
     """
     if report is None:
-        from boots_trl.training.run_dir import report_to_stderr as report
+        report = report_to_stderr
     for checkpoint in list_checkpoints(directory):
         if written_before_checksums(checkpoint):
             report(f"{checkpoint.name} predates checksums: loaded unverified")
@@ -175,7 +175,7 @@ def remove_stale_staging(directory: Path) -> list[str]:
     return sorted(removed)
 
 
-class CheckpointSaveError(RunDirError):
+class CheckpointSaveError(ConfigError):
     """A checkpoint could not be written (printed as one line by the CLI)."""
 
 

@@ -10,15 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import torch
-
-from boots_trl.agents.branched import BranchedRolloutConfig
-from boots_trl.agents.mbsac import MBSACConfig
-from boots_trl.agents.sac import SACConfig
+from boots_trl.agents.config import BranchedRolloutConfig, MBSACConfig, SACConfig
 from boots_trl.config import ConfigError, check_finite
-from boots_trl.models import DynamicsConfig
-from boots_trl.planners import CEMConfig
-from boots_trl.planners.functional import OBJECTIVES
+from boots_trl.models.config import DynamicsConfig
+from boots_trl.planners.config import OBJECTIVES, CEMConfig
 
 RUN_DIR_POLICIES = ("refuse", "new")
 
@@ -187,6 +182,21 @@ def validate_eval(cfg: EvalConfig) -> None:
         raise ConfigError(f"eval.{error}") from None
 
 
+def check_device(name: str) -> None:
+    """``ConfigError`` unless ``name`` is a torch device this machine has (torch is imported
+    only for devices other than the CPU, so a CPU config checks in well under a second)."""
+    if name == "cpu":
+        return
+    import torch
+
+    try:
+        device = torch.device(name)
+    except RuntimeError:
+        raise ConfigError(f"device must name a torch device, got {name!r}") from None
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"device={name!r} but torch.cuda.is_available() is False")
+
+
 def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     """Reject bad settings of sac_boots early, naming the key and what is allowed."""
     from boots_trl.envs import MUJOCO_ENV_NAMES, group_indices
@@ -205,12 +215,7 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
         raise ConfigError(
             f"if_run_dir_exists must be one of {RUN_DIR_POLICIES}, got {cfg.if_run_dir_exists!r}"
         )
-    try:
-        device = torch.device(cfg.device)
-    except RuntimeError:
-        raise ConfigError(f"device must name a torch device, got {cfg.device!r}") from None
-    if device.type == "cuda" and not torch.cuda.is_available():
-        raise ConfigError(f"device={cfg.device!r} but torch.cuda.is_available() is False")
+    check_device(cfg.device)
     validate_eval(cfg.eval)
     try:
         group_indices(cfg.env.removesuffix("-v5"), cfg.agent_ignored_groups)

@@ -10,10 +10,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import sys
 from pathlib import Path
 
-from boots_trl.config import ConfigError, config_to_dict
+from boots_trl.config import ConfigError, config_to_dict, report_to_stderr
 
 CONFIG_FILE = "config.json"
 # keys older runs stored that the config no longer has (dropped on load, nothing else changes)
@@ -164,14 +163,6 @@ class RunLock:
         """Drop the lock (also dropped by the OS when the process ends)."""
         if not self._handle.closed:
             self._handle.close()
-
-
-def report_to_stderr(message: str) -> None:
-    """A run-directory note (resume point, damage, clean-up) on stderr, with the errors and the
-    progress bar (``tqdm.write`` keeps the bar intact)."""
-    from tqdm import tqdm
-
-    tqdm.write(message, file=sys.stderr)
 
 
 def prepare_run_dir(

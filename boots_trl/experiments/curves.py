@@ -1,0 +1,114 @@
+"""Training curves of saved runs as a data file: evaluation returns and the critic's loss of
+each run directory, read from its TensorBoard events, for the results page.
+
+``collect(cfg)`` writes ``cfg.out`` (one record per run: recipe, env, seed, the settings that
+tell runs apart, every evaluation, the critic loss's median per window, the training wall
+time from the event timestamps) with its provenance; ``recipes/report.py`` renders it.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from boots_trl.config import ConfigError
+
+CRITIC_LOSS = "loss/qvalue"  # the SAC critic loss (TD error squared), one point per batch
+EVAL_TAGS = {"policy_return": "eval/policy_return", "episode_length": "eval/episode_length"}
+
+
+@dataclass(frozen=True)
+class CurvesConfig:
+    """Runs to read (run directories of the online trainer) and the data file to write."""
+
+    runs: tuple[str, ...] = ()
+    out: str = "docs/results/training_curves.json"
+    window: int = 10_000  # env steps per critic-loss median
+
+
+def validate(cfg: CurvesConfig) -> CurvesConfig:
+    """Every run must be a trainer run directory with TensorBoard events."""
+    if not cfg.runs:
+        raise ConfigError("runs=[...] must name at least one run directory")
+    if cfg.window < 1:
+        raise ConfigError(f"window must be >= 1 env step, got {cfg.window}")
+    for run in cfg.runs:
+        if not (Path(run) / "config.json").is_file():
+            raise ConfigError(f"runs: {run} has no config.json (not a training run directory)")
+        if not list((Path(run) / "tb").rglob("events.out.tfevents.*")):
+            raise ConfigError(f"runs: {run} has no TensorBoard events under {run}/tb")
+    return cfg
+
+
+def setting_label(config: dict) -> str:
+    """What tells these runs apart on the page: the observation the actor and critics see."""
+    hidden = config.get("agent_ignored_groups") or []
+    return f"{', '.join(hidden)} hidden" if hidden else "full observation"
+
+
+def window_medians(points: list[tuple[int, float]], window: int, frames: int) -> list[dict]:
+    """``[{"frames": end of window, "median": ...}]`` of ``(step, value)`` points, complete
+    windows only (those ending at or before ``frames``, the steps the run has made)."""
+    groups: dict[int, list[float]] = {}
+    for step, value in points:
+        groups.setdefault((step - 1) // window, []).append(value)
+    return [
+        {"frames": (k + 1) * window, "median": statistics.median(v), "points": len(v)}
+        for k, v in sorted(groups.items())
+        if (k + 1) * window <= frames
+    ]
+
+
+def read_run(run_dir: str, window: int) -> dict:
+    """One run's record (see the module docstring)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    stored = json.loads((Path(run_dir) / "config.json").read_text())
+    config = stored["config"]
+    events = EventAccumulator(str(Path(run_dir) / "tb"), size_guidance={"scalars": 0})
+    events.Reload()
+    tags = set(events.Tags()["scalars"])
+    scalars = {tag: events.Scalars(tag) for tag in tags}
+    evals: dict[int, dict] = {}
+    for key, tag in EVAL_TAGS.items():
+        for e in scalars.get(tag, []):
+            evals.setdefault(int(e.step), {"frames": int(e.step)})[key] = float(e.value)
+    loss = [(int(e.step), float(e.value)) for e in scalars.get(CRITIC_LOSS, [])]
+    stamps = [e.wall_time for series in scalars.values() for e in series]
+    frames = max((int(e.step) for series in scalars.values() for e in series), default=0)
+    return {
+        "run": Path(run_dir).name,
+        "recipe": stored.get("recipe"),
+        "env": config.get("env"),
+        "seed": config.get("seed"),
+        "setting": setting_label(config),
+        "total_frames": config.get("total_frames"),
+        "frames": frames,
+        "wall_seconds": round(max(stamps) - min(stamps), 1) if stamps else None,
+        "evals": [evals[k] for k in sorted(evals)],
+        "critic_loss": window_medians(loss, window, frames),
+        "config": config,
+    }
+
+
+def collect(cfg: CurvesConfig) -> dict:
+    """Read every run and write the data file; the payload."""
+    from boots_trl.provenance import provenance
+
+    start = time.perf_counter()
+    payload = {
+        "kind": "training_curves",
+        "window": cfg.window,
+        "runs": [read_run(run, cfg.window) for run in cfg.runs],
+    }
+    payload["provenance"] = provenance(time.perf_counter() - start)
+    out = Path(cfg.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(payload, indent=1) + "\n")
+    return payload
+
+
+__all__ = ["CurvesConfig", "collect", "read_run", "setting_label", "validate", "window_medians"]
