@@ -115,13 +115,22 @@ def field_type(cls: type, path: Sequence[str]) -> Any:
     return node
 
 
-def log_config(logger: Any, cfg: object, recipe: str, metrics: tuple[str, ...]) -> None:
-    """The resolved config as hparams tied to ``metrics`` (scalar tags of the same run) and as
-    a YAML text summary, so settings and returns sit side by side in TensorBoard."""
+def log_config(
+    logger: Any,
+    cfg: object,
+    recipe: str,
+    metrics: tuple[str, ...],
+    params: dict[str, int | float | str | bool] | None = None,
+) -> None:
+    """The resolved config as a YAML text summary and hparams tied to ``metrics`` (scalar tags
+    the same run writes), so settings and returns sit side by side in TensorBoard.
+
+    ``params``: the hparams to log (default: ``recipe`` and every key of the config)."""
     from omegaconf import OmegaConf
     from torch.utils.tensorboard.summary import hparams
 
-    params = {"recipe": recipe, **config_to_hparams(cfg)}
+    if params is None:
+        params = {"recipe": recipe, **config_to_hparams(cfg)}
     for summary in hparams(params, {metric: float("nan") for metric in metrics}):
         logger.experiment.file_writer.add_summary(summary)
     text = OmegaConf.to_yaml(OmegaConf.create(config_to_dict(cfg)))

@@ -60,7 +60,7 @@ def test_mixed_batches_take_the_real_ratio_from_real_data():
     assert bool((only_real["observation"] > 0).all())  # no model data yet: real only
 
 
-def test_mbpo_boots_smoke_run_and_resume(tmp_path):
+def test_mbpo_boots_smoke_run_and_resume(tmp_path, capsys):
     recipe = load_recipe("mbpo_boots")
     run = tmp_path / "run"
     first = recipe.main(recipe.resolve_config(["preset=smoke", f"run_dir={run}"]))
@@ -68,9 +68,14 @@ def test_mbpo_boots_smoke_run_and_resume(tmp_path):
     assert first["frames"] == 200 and first["updates"] == 50 and first["finite_losses"]
     (row,) = first["history"]
     assert math.isfinite(row["boots_return"]) and math.isfinite(row["model_val_mse"])
+    assert "model_train_loss" not in row  # BOOTS plans with the round's model: no fit, no loss
+    assert "nan" not in capsys.readouterr().out
     scalars = _scalars(run / "tb")
     assert scalars["mbpo/rollout_length"] == [150, 200]  # a round per 50-step interval
     assert {"model/val_mse", "mbpo/model_buffer_size", "eval/boots_return"} <= set(scalars)
+    # the round's fit, once per round: the evaluation at 200 measured that same model
+    assert scalars["model/val_mse"] == scalars["model/train_loss"] == [150, 200]
+    assert {"train/q_value", "train/q_target"} <= set(scalars)
     second = recipe.main(
         recipe.resolve_config(["preset=smoke", f"run_dir={run}", "resume=true", "total_frames=300"])
     )

@@ -22,6 +22,20 @@ def _scalars(log_dir) -> dict[str, list[int]]:
     return {tag: [e.step for e in events.Scalars(tag)] for tag in events.Tags()["scalars"]}
 
 
+def _hparams(log_dir) -> tuple[dict, list[str]]:
+    """The hparams of a TensorBoard run (name -> value) and the metric tags it declares."""
+    from tensorboard.plugins.hparams import plugin_data_pb2
+
+    events = EventAccumulator(str(log_dir))
+    events.Reload()
+    content = events.PluginTagToContent("hparams")
+    data = {tag: plugin_data_pb2.HParamsPluginData.FromString(c) for tag, c in content.items()}
+    start = data["_hparams_/session_start_info"].session_start_info.hparams
+    params = {name: getattr(v, v.WhichOneof("kind")) for name, v in start.items()}
+    metrics = [m.name.tag for m in data["_hparams_/experiment"].experiment.metric_infos]
+    return params, metrics
+
+
 def test_sac_boots_smoke_checkpoint_and_resume(tmp_path):
     recipe = load_recipe("sac_boots")
     run = tmp_path / "run"
@@ -63,12 +77,111 @@ def test_sac_boots_smoke_checkpoint_and_resume(tmp_path):
         "loss/actor",
         "loss/alpha",
         "train/alpha",
+        "train/q_value",
+        "train/q_target",
         "model/val_mse",
+        "model/train_loss",
         "planner/ms_per_action",
+        "eval/boots_gain",
     }
     assert expected <= set(scalars), expected - set(scalars)
     assert scalars["eval/policy_return"] == [200, 400]  # the step count continued
     assert max(scalars["loss/qvalue"]) == 400 and min(scalars["loss/qvalue"]) == 150
+    # Q(s, a) and its TD target at the losses' steps
+    assert scalars["train/q_value"] == scalars["train/q_target"] == scalars["loss/qvalue"]
+    assert scalars["model/val_mse"] == scalars["model/train_loss"] == [200, 400]
+    # final/*: each process's last evaluation, once, for the hparams dashboard
+    params, metrics = _hparams(next((run / "tb").rglob("events.out.tfevents.*")).parent)
+    assert sorted(metrics) == sorted(
+        f"final/{name}"
+        for name in (
+            "policy_return", "stochastic_return", "boots_return", "boots_gain",
+            "boots_oracle_return",
+        )
+    )  # fmt: skip
+    for metric in metrics:  # the resumed process ran without the oracle
+        assert scalars[metric] == ([200] if "oracle" in metric else [200, 400]), metric
+    assert params["recipe"] == "sac_boots" and params["env"] == "HalfCheetah"
+    assert params["seed"] == 0 and params["total_frames"] == 200 and params["eval.oracle"]
+    assert params["model.kind"] == "mlp" and params["eval.horizon"] == 4
+    assert {"sac.lr", "sac.alpha_init", "updates_per_frame", "model.cells"} <= set(params)
+    not_applying = [p for p in params if p.startswith(("model.ensemble", "model.fixup", "mbsac"))]
+    assert not not_applying and "run_dir" not in params and "resume" not in params
+
+
+def test_sac_boots_dashboard_without_boots(tmp_path):
+    """Two evaluations in one process: ``eval/*`` has both, ``final/*`` only the last; without
+    BOOTS neither the model's nor the planner's settings and metrics are declared."""
+    recipe = load_recipe("sac_boots")
+    run = tmp_path / "run"
+    args = ["preset=smoke", f"run_dir={run}", "eval.boots=false", "eval.interval=100"]
+    recipe.main(recipe.resolve_config([*args, "model.updates_per_frame=0"]))
+    scalars = _scalars(run / "tb")
+    params, metrics = _hparams(run / "tb")
+    assert scalars["eval/policy_return"] == [100, 200]
+    assert sorted(metrics) == ["final/policy_return", "final/stochastic_return"]
+    assert scalars["final/policy_return"] == scalars["final/stochastic_return"] == [200]
+    assert not [t for t in scalars if t.startswith(("final/boots", "eval/boots", "model/"))]
+    assert params["model.updates_per_frame"] == 0  # the model's schedule: off
+    applying = [p for p in params if p.startswith(("model.", "eval."))]
+    assert applying == ["model.updates_per_frame"], params
+    assert params["sac.lr"] == 3e-4 and params["updates_per_frame"] == 1.0
+
+
+def _q_batch(agent, env, terminated: bool = False):
+    with torch.no_grad():
+        data = env.rollout(16, agent.actor)
+    if terminated:
+        data["next", "terminated"] = torch.ones_like(data["next", "terminated"])
+    return data
+
+
+@pytest.mark.parametrize("compile", [False, True])  # QStatsSACLoss, LoopedCriticsSACLoss
+def test_sac_loss_reports_q_values_and_td_targets(compile):
+    """``q_value``: the mean over both critics and the batch of Q(s, a) before the update;
+    ``q_target``: the mean of the target the critics' loss regressed on (a terminated batch:
+    the reward)."""
+    env = make_mujoco_env("HalfCheetah", sim_state=False)
+    torch.manual_seed(0)
+    agent = make_sac(env, SACConfig(actor_cells=(16,), qvalue_cells=(16,), compile=compile))
+    agent = dataclasses.replace(agent, compiled_loss=None)  # eager: the compiled one is slow
+    data = _q_batch(agent, env)
+    with torch.no_grad():
+        q = torch.stack([critic(data.clone())["state_action_value"] for critic in agent.qvalues])
+    batch = data.clone()
+    losses = agent.update(batch)
+    torch.testing.assert_close(losses["q_value"], q.mean())
+    torch.testing.assert_close(batch["state_action_value"], q.mean(0))
+    target = batch["value_target"]
+    torch.testing.assert_close(losses["q_target"], target.mean())
+    # the target is the one loss_qvalue = sum_i mean (Q_i - y)^2 was computed with
+    torch.testing.assert_close(losses["loss_qvalue"], (q - target).pow(2).mean((1, 2)).sum())
+    ended = _q_batch(agent, env, terminated=True)
+    losses = agent.update(ended)
+    torch.testing.assert_close(losses["q_target"], ended["next", "reward"].mean())
+
+
+def test_q_statistics_leave_torchrl_sac_losses_unchanged(monkeypatch):
+    """``QStatsSACLoss`` (TorchRL's ``qvalue_v2_loss`` rewritten to keep Q and the target)
+    gives TorchRL ``SACLoss``'s losses and parameters, update after update."""
+    from torchrl.objectives import SACLoss
+
+    import boots_trl.agents.sac as sac
+
+    env = make_mujoco_env("HalfCheetah", sim_state=False)
+    small = SACConfig(actor_cells=(16,), qvalue_cells=(16,), batch_size=8)
+    torch.manual_seed(0)
+    ours = make_sac(env, small)
+    monkeypatch.setattr(sac, "QStatsSACLoss", SACLoss)
+    torch.manual_seed(0)
+    theirs = make_sac(env, small)
+    assert type(theirs.loss) is SACLoss and isinstance(ours.loss, sac.QStatsSACLoss)
+    with torch.no_grad():
+        data = env.rollout(16, ours.actor)
+    with_q = _three_updates(ours, data)
+    assert [{k: row[k] for k in LOSS_KEYS} for row in with_q] == _three_updates(theirs, data)
+    for a, b in zip(ours.loss.parameters(), theirs.loss.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
 
 
 def test_make_sac_updates_the_collection_actor():
@@ -207,12 +320,16 @@ def _twin_agents(**second):
     return first, other, data
 
 
+LOSS_KEYS = ("loss_qvalue", "loss_actor", "loss_alpha")
+
+
 def _three_updates(agent, data) -> list[dict[str, float]]:
     torch.manual_seed(1)
     rows = []
     for _ in range(3):
         losses = agent.update(data.clone())
-        rows.append({k: float(losses[k]) for k in ("loss_qvalue", "loss_actor", "loss_alpha")})
+        names = (*LOSS_KEYS, "q_value", "q_target")
+        rows.append({k: float(losses[k]) for k in names if k in losses.keys()})
     return rows
 
 

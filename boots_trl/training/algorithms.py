@@ -85,9 +85,7 @@ def pretrain_model(run: OnlineRun, logger) -> None:
     fit = fit_with_config(
         run.model, run.buffer, cfg.mbsac.pretrain_steps, cfg.model, run.model_optimizer
     )
-    frames = run.state["frames"]
-    logger.log_scalar("model/val_mse", fit["val_mse"], frames)
-    logger.log_scalar("model/train_loss", fit["train_loss"], frames)
+    run.log_model_fit(fit, run.state["frames"])
     tqdm.write(
         f"[model pretraining] {cfg.mbsac.pretrain_steps} steps: val MSE {fit['val_mse']:.4g}"
     )
@@ -133,8 +131,7 @@ def model_rollout_round(run: OnlineRun, model_env, model_buffer) -> ReplayBuffer
     state["model_rounds"] = state["frames"] // cfg.mbpo.model_train_interval
     if run.logger is not None:
         frames = state["frames"]
-        run.logger.log_scalar("model/val_mse", fit["val_mse"], frames)
-        run.logger.log_scalar("model/train_loss", fit["train_loss"], frames)
+        run.log_model_fit(fit, frames)
         run.logger.log_scalar("mbpo/rollout_length", length, frames)
         run.logger.log_scalar("mbpo/model_buffer_size", len(model_buffer), frames)
     return model_buffer

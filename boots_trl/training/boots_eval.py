@@ -30,14 +30,24 @@ if TYPE_CHECKING:
     from boots_trl.training.config import EvalConfig
     from boots_trl.training.run import OnlineRun
 
-# scalar tags the hparams dashboard relates the config to (the latest evaluation's values)
-FINAL_METRICS = (
-    "final/policy_return",
-    "final/stochastic_return",
-    "final/boots_return",
-    "final/boots_gain",
-    "final/boots_oracle_return",
-)
+FINAL_PREFIX = "final/"  # the hparams dashboard's metrics: the last evaluation, written once
+
+
+def final_metrics(eval_cfg: EvalConfig) -> tuple[str, ...]:
+    """The ``final/*`` tags a run with ``eval_cfg`` writes (what its hparams declare)."""
+    names = ["policy_return", "stochastic_return"]
+    if eval_cfg.boots:
+        names += ["boots_return", "boots_gain"]
+        if eval_cfg.oracle:
+            names.append("boots_oracle_return")
+    return tuple(FINAL_PREFIX + name for name in names)
+
+
+def log_final_metrics(logger, eval_cfg: EvalConfig, evaluation: dict) -> None:
+    """``final/*``: ``evaluation``'s values of :func:`final_metrics`, once, at its step (the
+    hparams dashboard reads them; ``eval/*`` holds the time series)."""
+    for tag in final_metrics(eval_cfg):
+        logger.log_scalar(tag, evaluation[tag.removeprefix(FINAL_PREFIX)], evaluation["frames"])
 
 
 def make_boots_planner(
@@ -121,7 +131,6 @@ def run_evaluation(run: OnlineRun, oracle, logger, step: int) -> dict:
     for label, records in episodes.items():
         row[f"{label}_return"] = mean_return(records)
         logger.log_scalar(f"eval/{label}_return", row[f"{label}_return"], step)
-        logger.log_scalar(f"final/{label}_return", row[f"{label}_return"], step)
     lengths = [r["length"] for r in episodes["policy"]]
     logger.log_scalar("eval/episode_length", sum(lengths) / len(lengths), step)
     if cfg.eval.boots:
@@ -141,10 +150,10 @@ def _evaluate_boots(
     fit = fit_with_config(
         run.model, run.buffer, cfg.model.steps_per_fit, cfg.model, run.model_optimizer
     )
-    row.update(model_train_loss=fit["train_loss"], model_val_mse=fit["val_mse"])
-    logger.log_scalar("model/val_mse", fit["val_mse"], step)
-    if cfg.model.steps_per_fit:
-        logger.log_scalar("model/train_loss", fit["train_loss"], step)
+    row["model_val_mse"] = fit["val_mse"]
+    if cfg.model.steps_per_fit:  # no steps (the model the training loop fit): no train loss
+        row["model_train_loss"] = fit["train_loss"]
+    run.log_model_fit(fit, step)
     variants = {"boots": run.model}
     if oracle is not None:
         variants["boots_oracle"] = oracle_next_observation(oracle)
@@ -166,11 +175,9 @@ def _evaluate_boots(
         ms = ms_per_action(records)
         row[f"{label}_ms_per_action"] = ms
         logger.log_scalar(f"eval/{label}_return", row[f"{label}_return"], step)
-        logger.log_scalar(f"final/{label}_return", row[f"{label}_return"], step)
         suffix = "" if label == "boots" else "_oracle"
         logger.log_scalar(f"planner/ms_per_action{suffix}", ms, step)
     gain = relative_gain(row["boots_return"], policy_return)
     row["boots_gain"] = gain
-    logger.log_scalar("eval/boots_gain", gain, step)
-    logger.log_scalar("final/boots_gain", gain, step)
+    logger.log_scalar("eval/boots_gain", gain, step)  # a fraction: 0.1 = +10%
     return episodes

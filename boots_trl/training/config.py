@@ -15,7 +15,7 @@ import torch
 from boots_trl.agents.branched import BranchedRolloutConfig
 from boots_trl.agents.mbsac import MBSACConfig
 from boots_trl.agents.sac import SACConfig
-from boots_trl.config import ConfigError, check_finite
+from boots_trl.config import ConfigError, check_finite, config_to_hparams
 from boots_trl.models import DynamicsConfig
 from boots_trl.planners import CEMConfig
 from boots_trl.planners.functional import OBJECTIVES
@@ -264,3 +264,54 @@ def validate_mbsac_boots(cfg: MbsacBootsConfig) -> MbsacBootsConfig:
             "mbsac.model_updates_per_policy_update (set model.updates_per_frame=0)"
         )
     return cfg
+
+
+# TensorBoard HPARAMS: the settings that tell runs apart (run_hparams); config.json and the
+# run's "config" text summary hold all of them
+RUN_HPARAMS = ("preset", "env", "seed", "total_frames", "init_random_frames")
+SAC_HPARAMS = ("lr", "gamma", "tau", "batch_size", "alpha_init", "fixed_alpha")
+SAC_CELLS = ("actor_cells", "qvalue_cells")
+MODEL_HPARAMS = ("kind", "lr", "batch_size")
+MODEL_KIND_HPARAMS = {
+    "mlp": ("cells", "loss"),
+    "fixup": ("fixup_units", "fixup_blocks", "loss"),
+    "ensemble": (
+        "ensemble_members",
+        "ensemble_elites",
+        "ensemble_hidden",
+        "ensemble_layers",
+        "ensemble_prediction",
+    ),
+}
+BOOTS_HPARAMS = ("horizon", "num_candidates", "num_iterations", "num_elites", "objective")
+BOOTS_METHOD_HPARAMS = ("method", "oracle")
+ALGORITHM_SECTIONS = ("mbsac", "mbpo")  # a model-based agent's own section, logged whole
+
+
+def run_hparams(cfg: SacBootsConfig, recipe: str) -> dict[str, int | float | str | bool]:
+    """The hparams of an online run: what identifies it and the settings that apply to it.
+
+    ``recipe``, env, seed, budget; SAC's main settings; the algorithm's schedule
+    (``updates_per_frame`` for SAC, the whole ``mbsac.*`` / ``mbpo.*`` section); the model's
+    settings of its ``model.kind`` only, and only when a model is used (BOOTS, MBSAC, MBPO,
+    or trained alongside SAC); the planner's when BOOTS is evaluated (``model.steps_per_fit``,
+    ``eval.ensemble_planning`` with an ensemble). Sequences become strings.
+    """
+    flat = config_to_hparams(cfg)
+    names = [*RUN_HPARAMS, *(f"sac.{k}" for k in SAC_HPARAMS + SAC_CELLS)]
+    if not cfg.sac.fixed_alpha:
+        names.append("sac.target_entropy")
+    sections = [s for s in ALGORITHM_SECTIONS if hasattr(cfg, s)]
+    if sections:
+        names += [k for k in flat if k.split(".", 1)[0] in sections]
+    else:
+        names += ["updates_per_frame", "model.updates_per_frame"]
+    if sections or cfg.eval.boots or cfg.model.updates_per_frame > 0:
+        kind_keys = MODEL_KIND_HPARAMS.get(cfg.model.kind, ())
+        names += [f"model.{k}" for k in MODEL_HPARAMS + kind_keys]
+    if cfg.eval.boots:
+        names += [f"eval.{k}" for k in BOOTS_HPARAMS + BOOTS_METHOD_HPARAMS]
+        names.append("model.steps_per_fit")
+        if cfg.model.kind == "ensemble":
+            names.append("eval.ensemble_planning")
+    return {"recipe": recipe, **{name: flat[name] for name in dict.fromkeys(names)}}

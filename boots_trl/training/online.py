@@ -32,9 +32,9 @@ from boots_trl.agents.sac import make_sac
 from boots_trl.config import config_to_dict, log_config
 from boots_trl.models import make_dynamics_model, make_model_optimizer
 from boots_trl.provenance import provenance
-from boots_trl.training.boots_eval import FINAL_METRICS, run_evaluation
+from boots_trl.training.boots_eval import final_metrics, log_final_metrics, run_evaluation
 from boots_trl.training.checkpoints import FilledReplayBuffer, VerifiedRunCheckpointer
-from boots_trl.training.config import SacBootsConfig
+from boots_trl.training.config import SacBootsConfig, run_hparams
 from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run import OnlineRun
 from boots_trl.training.run_dir import write_atomic
@@ -42,6 +42,7 @@ from boots_trl.training.run_dir import write_atomic
 Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
 Hook = Callable[["OnlineRun", TensorboardLogger], None]
 LOSS_NAMES = ("qvalue", "actor", "alpha")
+Q_STATISTICS = (keys.Q_VALUE, keys.Q_TARGET)  # the last update's, as train/q_value, q_target
 TB_DIR = "tb"  # the run's one TensorBoard run: <run_dir>/tb
 EVALUATIONS_FILE = "evaluations.json"  # every evaluation's episodes, rewritten after each
 
@@ -140,11 +141,14 @@ class ResumableTensorboardLogger(TensorboardLogger):
 
 
 def make_logger(run: OnlineRun, recipe: str) -> TensorboardLogger:
-    """``<run_dir>/tb``: one TensorBoard run; a fresh run logs its config as hparams + text."""
+    """``<run_dir>/tb``: one TensorBoard run; a fresh run logs its config as text and the
+    settings that tell runs apart (:func:`~boots_trl.training.config.run_hparams`) as hparams
+    with the ``final/*`` metrics it will write."""
     purge = run.state["frames"] + 1 if run.resumed else None
     logger = ResumableTensorboardLogger(TB_DIR, str(run.cfg.run_dir), purge_step=purge)
     if not run.resumed:
-        log_config(logger, run.cfg, recipe, FINAL_METRICS)
+        cfg = run.cfg
+        log_config(logger, cfg, recipe, final_metrics(cfg.eval), run_hparams(cfg, recipe))
     return logger
 
 
@@ -190,6 +194,9 @@ class OnlineTrainer:
                 self._loop(remaining)
                 run.checkpointer.save(run.state["frames"], force=True)
             run.stop = None
+        last = self.history[-1] if self.history else None
+        if last is not None and last["frames"] > self.start_frames:  # evaluated by this process
+            log_final_metrics(self.logger, cfg.eval, last)
         if self.interrupted:
             tqdm.write(
                 f"[{self.interrupted}] stopped at {run.state['frames']} env steps; checkpoint "
@@ -217,8 +224,8 @@ class OnlineTrainer:
             for data in collector:
                 self.step(data.reshape(-1).exclude("loc", "scale"))
                 bar.update(data.numel())
-                if self.losses["qvalue"]:
-                    bar.set_postfix_str(f"q {self.losses['qvalue'][-1]:.3g}", refresh=False)
+                if self.losses["qvalue"]:  # the critics' loss, not a Q value
+                    bar.set_postfix_str(f"q_loss {self.losses['qvalue'][-1]:.3g}", refresh=False)
                 frames = run.state["frames"]
                 seconds = time.perf_counter() - tic
                 self.logger.log_scalar(
@@ -280,6 +287,8 @@ class OnlineTrainer:
             self.losses[name].append(float(losses[f"loss_{name}"]))
             self.logger.log_scalar(f"loss/{name}", self.losses[name][-1], frames)
         self.logger.log_scalar("train/alpha", float(losses["alpha"]), frames)
+        for name in Q_STATISTICS:  # CleanRL's qf_values: mean Q(s, a) and TD target of the batch
+            self.logger.log_scalar(f"train/{name}", float(losses[name]), frames)
 
     def summary(self, seconds: float) -> dict:
         """What ``main`` returns (and the recipe prints)."""

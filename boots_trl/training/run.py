@@ -4,7 +4,7 @@ checkpoint, passed to the algorithm's update and to the evaluation)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import torch
@@ -33,6 +33,7 @@ class OnlineRun:
     recipe: str = ""  # set by load_run: the algorithm that trained it
     stop: StopOnSignal | None = None  # set while training: SIGINT / SIGTERM received
     logger: Any = None  # the trainer's TensorboardLogger, for what an update logs itself
+    _model_logged_at: int | None = field(default=None, init=False, repr=False)  # its step
 
     @property
     def stopping(self) -> bool:
@@ -43,6 +44,20 @@ class OnlineRun:
     def env_name(self) -> str:
         """The MuJoCo task without its version suffix."""
         return self.cfg.env.removesuffix("-v5")
+
+    def log_model_fit(self, fit: dict, step: int) -> None:
+        """``model/val_mse`` and ``model/train_loss`` of a model fit at env step ``step``.
+
+        Once per step: an evaluation that measures the model the training loop fit at the same
+        step (MBPO's model round, ``model.steps_per_fit=0``) adds no second point; the train
+        loss only when the fit took steps (NaN otherwise)."""
+        if self.logger is None or step == self._model_logged_at:
+            return
+        self._model_logged_at = step
+        if math.isfinite(fit["val_mse"]):
+            self.logger.log_scalar("model/val_mse", fit["val_mse"], step)
+        if math.isfinite(fit["train_loss"]):
+            self.logger.log_scalar("model/train_loss", fit["train_loss"], step)
 
     def due(self, schedule: str, frames: int, per_frame: float) -> int:
         """Whole updates ``schedule`` owes now that ``frames`` new frames are in ``state``.
