@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import sys
 
 import pytest
@@ -80,6 +81,25 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         gain = (r["return"] - rows[0]["return"]) / abs(rows[0]["return"])
         assert r["gain"] == pytest.approx(gain)
     assert (out / "boots_ablation.png").stat().st_size > 1000 and (out / "table.md").is_file()
+    assert result["title"] == "BOOTS-SAC on HalfCheetah: 1 run(s), 2 x 10-step episode(s)"
+    # TensorBoard: one run per run directory, a tag per (dynamics, k), at the checkpoint's step
+    runs_logged = {p.parent for p in (out / "tb").rglob("events.out.tfevents.*")}
+    assert runs_logged == {out / "tb" / "summary", out / "tb" / "HalfCheetah-sac_boots-seed0/sac"}
+    scalars = _scalars(out / "tb" / "HalfCheetah-sac_boots-seed0" / "sac")
+    assert scalars["ablation/policy_return"] == [200]
+    for tag in ("model_return", "model_gain", "oracle_return", "oracle_gain"):
+        assert scalars[f"ablation/{tag}/k=1"] == scalars[f"ablation/{tag}/k=2"] == [200], tag
+    assert scalars["planner/ms_per_action_model/k=2"] == [200]
+    # two run directories of the same env, recipe and seed stay two TensorBoard runs
+    twin = tmp_path / "sac_twin"
+    shutil.copytree(run, twin)
+    pair = tmp_path / "pair"
+    one_cell = ["horizons=[1]", "dynamics=[model]", *args[2:], f"out_dir={pair}"]
+    run_ablation([f"runs=[{run},{twin}]", *one_cell])
+    runs_logged = {p.parent.name for p in pair.glob("tb/*/*/events.out.tfevents.*")}
+    assert runs_logged == {"sac", "sac_twin"}
+    with pytest.raises(ValueError, match=r"different folder names; shared: \['sac'\]"):
+        run_ablation([f"runs=[{run},{tmp_path / 'other' / 'sac'}]", *one_cell])
     errors = json.loads((out / "results.json").read_text())["model_errors"]
     assert sorted((e["variant"], e["h"]) for e in errors) == [
         ("model", 1),

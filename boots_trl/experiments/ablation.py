@@ -12,9 +12,11 @@ PNG and TensorBoard scalars under ``out_dir``.
     python recipes/boots_ablation.py runs=[outputs/sac_hc_s0,outputs/sac_hc_s1] \\
         horizons=[1,2,4,8,16] dynamics=[model,oracle] max_steps=200
 
-TensorBoard: one run per evaluated training run, named by its identity
-``<out_dir>/tb/<env>-<recipe>-seed<seed>`` (step = k), plus ``<out_dir>/tb/summary`` with the
-table, the model-error table and the figure.
+TensorBoard: one run per evaluated training run, ``<out_dir>/tb/<env>-<recipe>-seed<seed>/
+<run folder>`` (:func:`tensorboard_run`), with one tag per dynamics and k
+(``ablation/model_return/k=4``, ``ablation/oracle_gain/k=4``: gains are fractions) at the
+step of the evaluated checkpoint (env steps), plus ``<out_dir>/tb/summary`` with the table,
+the model-error table and the figure.
 """
 
 from __future__ import annotations
@@ -56,7 +58,9 @@ from boots_trl.training.paired import (
 from boots_trl.training.run_dir import read_config_json, write_atomic
 
 DYNAMICS = ("model", "oracle")
-VARIANT_COLOURS = {"model": "tab:blue", "oracle": "tab:orange"}
+# one colour per method in every panel and figure (ablation, report, sweep)
+METHOD_COLOURS = {"policy": "tab:grey", "model": "tab:blue", "oracle": "tab:orange"}
+ALGORITHM_NAMES = {"sac_boots": "SAC", "mbsac_boots": "MBSAC", "mbpo_boots": "MBPO"}
 
 
 @dataclass(frozen=True)
@@ -114,6 +118,10 @@ def validate(cfg: AblationConfig) -> AblationConfig:
         return cfg
     if not cfg.runs:
         raise ConfigError("runs must name at least one run directory")
+    names = [Path(r).name for r in cfg.runs]
+    shared = sorted({n for n in names if names.count(n) > 1})
+    if shared:  # rows and TensorBoard runs are labelled by the folder's name
+        raise ConfigError(f"runs must have different folder names; shared: {shared}")
     missing = [r for r in cfg.runs if not (Path(r) / "config.json").is_file()]
     if missing:
         raise ConfigError(f"runs without config.json (not a training run dir?): {missing}")
@@ -258,9 +266,26 @@ def planning_model(cfg: AblationConfig, run) -> tuple[torch.nn.Module, dict]:
 
 
 def run_identity(run) -> str:
-    """``<env>-<recipe>-seed<seed>``: a run's TensorBoard name (runs of different envs never
-    share tags, whatever their folders are called)."""
+    """``<env>-<recipe>-seed<seed>``: what a training run is (rows and titles name it)."""
     return f"{run.env_name}-{run.recipe}-seed{run.cfg.seed}"
+
+
+def tensorboard_run(run, run_dir: str) -> str:
+    """``<identity>/<run folder>``: a run's TensorBoard name under ``<out_dir>/tb``. Runs of
+    different envs never share tags, and two run directories (``validate`` refuses shared
+    folder names) never merge into one TensorBoard run, even with the same env and seed."""
+    return f"{run_identity(run)}/{Path(run_dir).name}"
+
+
+def figure_title(rows: list[dict], detail: str) -> str:
+    """``BOOTS-SAC on HalfCheetah: <detail>``: the algorithms and envs of ``rows``."""
+    pairs = set()
+    for row in rows:
+        if "identity" in row:
+            env, recipe = row["identity"].rsplit("-seed", 1)[0].split("-", 1)
+            pairs.add((ALGORITHM_NAMES.get(recipe, recipe), env))
+    what = "; ".join(f"BOOTS-{algorithm} on {env}" for algorithm, env in sorted(pairs))
+    return f"{what or 'BOOTS on saved runs'}: {detail}"
 
 
 def evaluate_run(
@@ -288,7 +313,9 @@ def evaluate_run(
         print(f"[{label}] resuming: {len(done)} cell(s) done earlier, {len(missing)} to go")
     run = load_run(run_dir, cfg.device or None, cfg.checkpoint_frames or None)
     name = run.env_name
-    logger = TensorboardLogger(exp_name=run_identity(run), log_dir=str(Path(cfg.out_dir) / "tb"))
+    logger = TensorboardLogger(
+        exp_name=tensorboard_run(run, run_dir), log_dir=str(Path(cfg.out_dir) / "tb")
+    )
     eval_cfg = dataclasses.replace(
         run.cfg.eval,
         max_steps=cfg.max_steps,
@@ -346,7 +373,7 @@ def evaluate_run(
             {**base, "variant": "policy", "k": 0, "episodes": policy_episodes,
              "return": mean_return(policy_episodes)}
         )  # fmt: skip
-        logger.log_scalar("ablation/policy_return", mean_return(policy_episodes), 0)
+        logger.log_scalar("ablation/policy_return", mean_return(policy_episodes), base["frames"])
     policy_return = mean_return(policy_episodes)
     print(f"[{label}] policy {policy_return:.1f}", flush=True)
     oracle = OracleDynamics(name, sim_state_key=None, num_threads=1)
@@ -393,9 +420,10 @@ def sweep_horizons(
             {**variant, "k": k, "episodes": episodes, "return": result["return"], "gain": gain,
              "ms_per_action": ms}
         )  # fmt: skip
-        logger.log_scalar(f"ablation/{dynamics_name}_return", result["return"], k)
-        logger.log_scalar(f"ablation/{dynamics_name}_gain", gain, k)
-        logger.log_scalar(f"planner/ms_per_action_{dynamics_name}", ms, k)
+        step = variant["frames"]  # the checkpoint's env steps; k is in the tag
+        logger.log_scalar(f"ablation/{dynamics_name}_return/k={k}", result["return"], step)
+        logger.log_scalar(f"ablation/{dynamics_name}_gain/k={k}", gain, step)
+        logger.log_scalar(f"planner/ms_per_action_{dynamics_name}/k={k}", ms, step)
         print(
             f"[{variant['run']}] {dynamics_name} k={k}: {result['return']:.1f} (policy "
             f"{policy_return:.1f}, gain {gain:+.3f}), {ms:.0f} ms/action",
@@ -508,13 +536,14 @@ def plot(summary: list[dict], path: Path, title: str):
             value = [scale * s[key if key == "gain" else "return_mean"] for s in picked]
             low = [scale * s[f"{key}_low"] for s in picked]
             high = [scale * s[f"{key}_high"] for s in picked]
-            colour = VARIANT_COLOURS[variant]
+            colour = METHOD_COLOURS[variant]
             ax.plot(ks, value, marker="o", color=colour, label=f"BOOTS, {variant}")
             ax.fill_between(ks, low, high, color=colour, alpha=0.2)
     policy = [s for s in summary if s["variant"] == "policy"]
     if policy:
-        ax_ret.axhline(policy[0]["return_mean"], color="k", ls="--", label="policy")
-    ax_gain.axhline(0.0, color="k", ls="--")
+        colour = METHOD_COLOURS["policy"]
+        ax_ret.axhline(policy[0]["return_mean"], color=colour, ls="--", label="policy")
+    ax_gain.axhline(0.0, color=METHOD_COLOURS["policy"], ls="--")
     for ax, ylabel in ((ax_ret, "return"), (ax_gain, "relative gain (%), 95% CI")):
         ax.set_xscale("log", base=2)
         ax.set_xlabel("planning horizon k")
@@ -532,7 +561,7 @@ def plot_bars(summary: list[dict], path: Path, title: str):
     import matplotlib.pyplot as plt
 
     fig, (ax_ret, ax_gain) = plt.subplots(1, 2, figsize=(8, 3.2), dpi=90)
-    colours = {"policy": "tab:grey", **VARIANT_COLOURS}
+    colours = METHOD_COLOURS
     names = [s["variant"] for s in summary]
     for index, s in enumerate(summary):
         error = [[s["return_mean"] - s["return_low"]], [s["return_high"] - s["return_mean"]]]
@@ -604,8 +633,7 @@ def run(cfg: AblationConfig) -> dict:
     save()
     summary = summarise(rows)
     episodes = " / ".join(f"{n} x {m}-step episode(s)" for n, m in sorted(episode_settings))
-    what = ", ".join(sorted({r["identity"].rsplit("-seed", 1)[0] for r in rows if "identity" in r}))
-    title = f"BOOTS on {what or 'saved runs'}: {len({r['run'] for r in rows})} run(s), {episodes}"
+    title = figure_title(rows, f"{len({r['run'] for r in rows})} run(s), {episodes}")
     figure = plot(summary, out_dir / "boots_ablation.png", title)
     log_summary(cfg, summary, errors, figure)
     print(markdown_table(summary))

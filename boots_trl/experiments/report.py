@@ -399,7 +399,7 @@ def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from boots_trl.experiments.ablation import plot, summarise
+    from boots_trl.experiments.ablation import figure_title, plot, summarise
     from boots_trl.experiments.toy import replot
 
     figures_dir = Path(figures_dir)
@@ -417,11 +417,10 @@ def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]
             path = figures_dir / "results" / f"{name}.png"
             path.parent.mkdir(parents=True, exist_ok=True)
             rows = data["rows"]
-            what = ", ".join(sorted({r["identity"].rsplit("-seed", 1)[0] for r in rows}))
             runs = len({r["run"] for r in rows})
             starts = max(len(r.get("episodes") or [0]) for r in rows)
             frames = ", ".join(sorted({f"{r['frames'] // 1000}k" for r in rows}))
-            title = f"BOOTS on {what} at {frames} env steps: {runs} runs x {starts} starts"
+            title = figure_title(rows, f"{runs} runs x {starts} starts at {frames} env steps")
             plt.close(plot(summarise(rows), path, title))
             written.append(path)
     return written

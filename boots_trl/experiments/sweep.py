@@ -292,6 +292,8 @@ def plot(table: list[dict], path: Path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from boots_trl.experiments.ablation import METHOD_COLOURS
+
     envs = list(dict.fromkeys(r["env"] for r in table))
     figure, axes = plt.subplots(1, len(envs), figsize=(3.6 * len(envs), 3.2), dpi=80)
     for axis, env in zip([axes] if len(envs) == 1 else axes, envs, strict=True):
@@ -304,8 +306,11 @@ def plot(table: list[dict], path: Path):
                     [100 * (r["gain"] - r["gain_low"]) for r in rows],
                     [100 * (r["gain_high"] - r["gain"]) for r in rows],
                 ]  # the paired 95% CI
-                axis.errorbar(ks, gains, yerr=errors, marker="o", capsize=3, label=variant)
-        axis.axhline(0.0, color="grey", lw=1)
+                axis.errorbar(
+                    ks, gains, yerr=errors, marker="o", capsize=3, label=variant,
+                    color=METHOD_COLOURS[variant],
+                )  # fmt: skip
+        axis.axhline(0.0, color=METHOD_COLOURS["policy"], lw=1)
         axis.set_title(env)
         axis.set_xlabel("planning horizon k")
         axis.set_ylabel("BOOTS gain over policy (%), 95% CI")
