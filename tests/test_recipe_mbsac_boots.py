@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import sys
 
 import pytest
 from conftest import load_recipe
-from test_recipe_sac_boots import _scalars
+from test_recipe_sac_boots import _hparams, _scalars
 
 
 def test_mbsac_boots_smoke_checkpoint_and_resume(tmp_path):
@@ -30,8 +31,14 @@ def test_mbsac_boots_smoke_checkpoint_and_resume(tmp_path):
     assert second["updates"] == 100 and second["replay_size"] == 300
     scalars = _scalars(next((run / "tb").rglob("events.out.tfevents.*")).parent)
     assert scalars["model/train_loss"] == [100]  # pretraining ran once, not again on resume
+    assert scalars["model/val_mse"] == [100, 200]  # pretraining, then the evaluation
     expected = {"eval/policy_return", "eval/boots_return", "loss/qvalue", "planner/ms_per_action"}
-    assert expected <= set(scalars)
+    assert expected | {"train/q_value", "train/q_target"} <= set(scalars)
+    params, metrics = _hparams(run / "tb")
+    assert params["recipe"] == "mbsac_boots" and params["model.kind"] == "fixup"
+    assert params["mbsac.policy_updates_per_step"] == 0.5 and "model.fixup_units" in params
+    assert not [p for p in params if p.startswith("model.ensemble") or p == "updates_per_frame"]
+    assert "final/boots_oracle_return" not in metrics and "final/boots_gain" in metrics
 
 
 def test_mbsac_presets_follow_the_authors():
@@ -74,6 +81,25 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         gain = (r["return"] - rows[0]["return"]) / abs(rows[0]["return"])
         assert r["gain"] == pytest.approx(gain)
     assert (out / "boots_ablation.png").stat().st_size > 1000 and (out / "table.md").is_file()
+    assert result["title"] == "BOOTS-SAC on HalfCheetah: 1 run(s), 2 x 10-step episode(s)"
+    # TensorBoard: one run per run directory, a tag per (dynamics, k), at the checkpoint's step
+    runs_logged = {p.parent for p in (out / "tb").rglob("events.out.tfevents.*")}
+    assert runs_logged == {out / "tb" / "summary", out / "tb" / "HalfCheetah-sac_boots-seed0/sac"}
+    scalars = _scalars(out / "tb" / "HalfCheetah-sac_boots-seed0" / "sac")
+    assert scalars["ablation/policy_return"] == [200]
+    for tag in ("model_return", "model_gain", "oracle_return", "oracle_gain"):
+        assert scalars[f"ablation/{tag}/k=1"] == scalars[f"ablation/{tag}/k=2"] == [200], tag
+    assert scalars["planner/ms_per_action_model/k=2"] == [200]
+    # two run directories of the same env, recipe and seed stay two TensorBoard runs
+    twin = tmp_path / "sac_twin"
+    shutil.copytree(run, twin)
+    pair = tmp_path / "pair"
+    one_cell = ["horizons=[1]", "dynamics=[model]", *args[2:], f"out_dir={pair}"]
+    run_ablation([f"runs=[{run},{twin}]", *one_cell])
+    runs_logged = {p.parent.name for p in pair.glob("tb/*/*/events.out.tfevents.*")}
+    assert runs_logged == {"sac", "sac_twin"}
+    with pytest.raises(ValueError, match=r"different folder names; shared: \['sac'\]"):
+        run_ablation([f"runs=[{run},{tmp_path / 'other' / 'sac'}]", *one_cell])
     errors = json.loads((out / "results.json").read_text())["model_errors"]
     assert sorted((e["variant"], e["h"]) for e in errors) == [
         ("model", 1),
