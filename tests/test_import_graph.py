@@ -106,3 +106,22 @@ def test_the_checker_sees_the_cycles_it_should():
 
 def test_library_has_no_import_cycle():
     assert _cycles(_import_graph()) == []
+
+
+def test_layers_point_downward():
+    """The building blocks (agents, models, planners, envs, piecewise) never import the
+    trainer or the experiments, and the trainer never imports the experiments (lazy imports
+    included)."""
+    graph = _import_graph()
+    lower = ("agents", "models", "planners", "envs", "piecewise")
+    rules = {f"boots_trl.{p}": ("boots_trl.training", "boots_trl.experiments") for p in lower}
+    rules["boots_trl.training"] = ("boots_trl.experiments",)
+    upward = [
+        f"{module} -> {target}"
+        for module, targets in graph.items()
+        for layer, above in rules.items()
+        if module == layer or module.startswith(layer + ".")
+        for target in targets
+        if any(target == a or target.startswith(a + ".") for a in above)
+    ]
+    assert upward == []

@@ -16,8 +16,8 @@ from torchrl.objectives.value import GAE
 from boots_trl import keys
 from boots_trl.agents.categorical import GreedyPolicy, make_categorical_actor, relu_mlp
 from boots_trl.agents.dqn import toy_epsilon
-from boots_trl.training.imagination import imagine_rollouts
-from boots_trl.training.loop import gradient_step
+from boots_trl.agents.imagination import imagine_rollouts
+from boots_trl.agents.updates import gradient_step
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from boots_trl.lazy import lazy_exports
 _LAZY = {
     "NormalizedReturn": "evaluation",
     "evaluate_return": "evaluation",
-    "imagine_rollouts": "imagination",
+    "imagine_rollouts": "loop",
     "CollectionStats": "loop",
     "collect_and_train": "loop",
     "gradient_step": "loop",

@@ -6,44 +6,20 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import torch
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.envs import EnvBase
 
 from boots_trl import keys
+
+# the agents' pieces, exported with the loop (``boots_trl.training.make_replay_buffer``, ...)
+from boots_trl.agents.imagination import imagine_rollouts  # noqa: F401
+from boots_trl.agents.updates import gradient_step, make_replay_buffer  # noqa: F401
 
 
 def quiet_torchrl() -> None:
     """TorchRL's INFO lines ("Initialized LazyTensorStorage ...") would break progress bars."""
     logging.getLogger("torchrl").setLevel(logging.WARNING)
-
-
-def make_replay_buffer(capacity: int = 10_000, batch_size: int = 128) -> ReplayBuffer:
-    """Uniform replay of `app:implement_toy` (size 1e4, batch 128)."""
-    if capacity < 1 or batch_size < 1:
-        raise ValueError(f"capacity and batch_size must be >= 1, got {capacity}, {batch_size}")
-    return ReplayBuffer(storage=LazyTensorStorage(capacity), batch_size=batch_size)
-
-
-def gradient_step(
-    loss_module: torch.nn.Module, optimizer: torch.optim.Optimizer, batch: TensorDictBase
-) -> TensorDictBase:
-    """One optimiser step on the sum of a TorchRL loss's ``"loss*"`` entries; detached losses.
-
-    TorchRL losses return their terms separately (``loss_actor``, ``loss_qvalue``, ...); their
-    sum is what the paper's agents minimise jointly with one optimiser.
-    """
-    losses = loss_module(batch)
-    names = [name for name in losses.keys() if name.startswith("loss")]
-    if not names:
-        raise KeyError(f"the loss module wrote no 'loss*' entry; keys: {sorted(losses.keys())}")
-    total = sum(losses.get(name) for name in names)
-    optimizer.zero_grad()
-    total.backward()
-    optimizer.step()
-    return losses.select(*names).detach()
 
 
 def horizon_as_terminal(batch: TensorDictBase) -> TensorDictBase:
