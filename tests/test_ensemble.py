@@ -238,3 +238,37 @@ def test_ensemble_planning_config_is_checked():
         sac.resolve_config(["eval.ensemble_planning=median", "model.kind=ensemble"])
     cfg = sac.resolve_config(["eval.ensemble_planning=lcb", "model.kind=ensemble"])
     assert cfg.eval.ensemble_planning == "lcb"
+
+
+def test_early_stopping_on_the_held_out_likelihood_trains_the_variance_head():
+    """With MBPO's held-out MSE (patience 5) the fit stops before the variance head has learned
+    the noise (the same std at |s_0| = 0 and 0.9, true 0.02 and 0.29); stopping on the held-out
+    NLL trains on and learns it (std 0.29 at 0.9, the ratio well above 1)."""
+    buffer = _heteroscedastic_buffer()
+
+    def learned_stds(stop_on: str) -> tuple[dict, list[float]]:
+        torch.manual_seed(0)
+        model = _model(hidden=64, layers=3, weight_decays=(2.5e-5, 5e-5, 7.5e-5, 1e-4))
+        fit = fit_gaussian_ensemble(model, buffer, 3000, 128, stop_on=stop_on)
+        stds = []
+        for s0 in (0.0, 0.9):
+            with torch.no_grad():
+                _, logvar = model.predict_members(
+                    torch.tensor([[s0, 0.1, -0.2]]), torch.zeros(1, 2)
+                )
+            std = torch.exp(0.5 * logvar[model.elites]).mean(0)[0] * model.delta_norm.std.float()
+            stds.append(float(std.mean()))
+        return fit, stds
+
+    mse_fit, (mse_low, mse_high) = learned_stds("mse")
+    nll_fit, (nll_low, nll_high) = learned_stds("nll")
+    assert mse_high / mse_low < 1.5  # nothing learned when the MSE stopped the fit
+    assert nll_fit["steps"] > 2 * mse_fit["steps"]
+    assert nll_high / nll_low > 4 and abs(nll_high - 0.29) < 0.06
+    assert nll_fit["elites"] == sorted(
+        torch.tensor(nll_fit["member_val_nll"]).argsort()[:2].tolist()
+    )
+    with pytest.raises(ValueError, match="stop_on must be one of"):
+        fit_gaussian_ensemble(_model(), buffer, 1, stop_on="likelihood")
+    with pytest.raises(ValueError, match="model.ensemble_stop_on must be one of"):
+        DynamicsConfig(kind="ensemble", ensemble_stop_on="likelihood").validate()

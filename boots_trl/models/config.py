@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 PREDICTIONS = ("mean", "sample", "trajectory")  # ensemble predictions (models/ensemble.py)
+STOP_ON = ("mse", "nll")  # the ensemble fit's held-out score (early stopping, elites)
 
 MODEL_KINDS = ("mlp", "fixup", "ensemble")
 LOSSES = ("mse", "rms")
@@ -26,6 +27,10 @@ class DynamicsConfig:
     ensemble_layers: int = 4
     ensemble_prediction: str = "mean"  # "mean" of the elites, or "sample" (MBPO's rollouts)
     ensemble_patience: int = 5  # epochs without a 1% held-out improvement before stopping
+    # the held-out score that stops the fit and picks the elites: "mse" of the mean (MBPO's),
+    # or "nll", the Gaussian likelihood the members train on, which also watches the variance
+    # head (docs/mbpo.md: on a known heteroscedastic noise "mse" stops before any is learned)
+    ensemble_stop_on: str = "mse"
     normalize_action: bool = True  # the authors feed clip(a, -1, 1) unnormalized (fixup preset)
     loss: str = "mse"  # "mse" or "rms" (authors)
     lr: float = 1e-3
@@ -60,6 +65,11 @@ class DynamicsConfig:
             for name in ("ensemble_hidden", "ensemble_layers", "ensemble_patience"):
                 if getattr(self, name) < 1:
                     raise ValueError(f"model.{name} must be >= 1, got {getattr(self, name)}")
+            if self.ensemble_stop_on not in STOP_ON:
+                raise ValueError(
+                    f"model.ensemble_stop_on must be one of {STOP_ON}, got "
+                    f"{self.ensemble_stop_on!r}"
+                )
             if self.ensemble_prediction not in PREDICTIONS:
                 raise ValueError(
                     f"model.ensemble_prediction must be one of {PREDICTIONS}, got "

@@ -239,7 +239,13 @@ def fit_with_config(
     }
     if isinstance(model, GaussianEnsembleDynamics):
         fit = fit_gaussian_ensemble(
-            model, replay_buffer, steps, cfg.batch_size, patience=cfg.ensemble_patience, **shared
+            model,
+            replay_buffer,
+            steps,
+            cfg.batch_size,
+            patience=cfg.ensemble_patience,
+            stop_on=cfg.ensemble_stop_on,
+            **shared,
         )
         return {**fit, "val_rms": float("nan")}
     return fit_dynamics_model(

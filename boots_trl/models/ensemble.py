@@ -33,7 +33,7 @@ from torch.nn import functional as F
 from torchrl.data import ReplayBuffer
 
 from boots_trl.models.base import NormalizedDeltaDynamics
-from boots_trl.models.config import PREDICTIONS
+from boots_trl.models.config import PREDICTIONS, STOP_ON
 from boots_trl.models.data import holdout_split, replay_transitions
 
 MBPO_WEIGHT_DECAYS = (2.5e-5, 5e-5, 7.5e-5, 7.5e-5, 1e-4)
@@ -221,6 +221,16 @@ class GaussianEnsembleDynamics(NormalizedDeltaDynamics):
         return nll.sum() + decay + bound, nll.detach()
 
     @torch.no_grad()
+    def member_nll(
+        self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor
+    ) -> torch.Tensor:
+        """``[E]``: each member's Gaussian NLL (up to constants, the training loss's term) of
+        the normalized delta."""
+        mean, logvar = self.predict_members(obs, action)
+        target = self.delta_norm.normalize(next_obs - obs)
+        return gaussian_nll_per_member(mean, logvar, target)
+
+    @torch.no_grad()
     def member_mse(
         self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor
     ) -> torch.Tensor:
@@ -241,6 +251,7 @@ def fit_gaussian_ensemble(
     patience: int = 5,
     grad_clip: float = 1000.0,
     generator: torch.Generator | None = None,
+    stop_on: str = "mse",
 ) -> dict:
     """MBPO's model training: bootstrap batches, held-out early stopping, elites.
 
@@ -248,9 +259,14 @@ def fit_gaussian_ensemble(
     rows) the held-out MSE of every member is measured; a member's weights are kept when it
     improved by more than 1%; training stops after ``patience`` epochs without any
     improvement, or at ``max_steps``. Each member ends on its best weights; the ``elites``
-    are the members with the lowest held-out MSE. Returns ``train_loss``, ``val_mse`` (of
-    the elites' mean prediction), ``member_val_mse``, ``elites``, ``steps``, ``epochs``.
+    are the members with the lowest held-out score. ``stop_on``: the held-out score, ``"mse"``
+    of the mean (MBPO's), or ``"nll"``, the Gaussian negative log-likelihood the members are
+    trained on, which also watches the variance head. Returns ``train_loss``, ``val_mse`` (of
+    the elites' mean prediction), ``member_val_mse``, ``member_val_nll``, ``elites``,
+    ``steps``, ``epochs``.
     """
+    if stop_on not in STOP_ON:
+        raise ValueError(f"stop_on must be one of {STOP_ON}, got {stop_on!r}")
     if max_steps < 0 or batch_size < 1 or patience < 1:
         raise ValueError(
             f"max_steps must be >= 0, batch_size and patience >= 1, got {max_steps}, "
@@ -262,6 +278,7 @@ def fit_gaussian_ensemble(
         optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
     members = model.num_members
     steps_per_epoch = max(1, math.ceil(len(train_index) / batch_size))
+    score = model.member_mse if stop_on == "mse" else model.member_nll
     best = torch.full((members,), float("inf"))
     best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
     stale, steps, epochs, train_loss = 0, 0, 0, float("nan")
@@ -278,8 +295,9 @@ def fit_gaussian_ensemble(
             optimizer.step()
             steps, train_loss = steps + 1, float(loss.detach())
         epochs += 1
-        held_out = model.member_mse(obs[val_index], action[val_index], next_obs[val_index])
-        improved = torch.isinf(best) | (best - held_out > 0.01 * best)  # MBPO: by > 1%
+        held_out = score(obs[val_index], action[val_index], next_obs[val_index])
+        # MBPO: by more than 1% (of |best|: the NLL may be negative)
+        improved = torch.isinf(best) | (best - held_out > 0.01 * best.abs())
         if improved.any():
             state = model.state_dict()
             for name, value in state.items():
@@ -294,7 +312,9 @@ def fit_gaussian_ensemble(
     model.load_state_dict(best_state)
     model.eval()
     member_val = model.member_mse(obs[val_index], action[val_index], next_obs[val_index])
-    model.elites.copy_(member_val.argsort()[: model.num_elites].sort().values)
+    member_nll = model.member_nll(obs[val_index], action[val_index], next_obs[val_index])
+    ranking = member_val if stop_on == "mse" else member_nll
+    model.elites.copy_(ranking.argsort()[: model.num_elites].sort().values)
     with torch.no_grad():
         prediction, model.prediction = model.prediction, "mean"
         delta = model.predict_normalized_delta(obs[val_index], action[val_index])
@@ -305,6 +325,7 @@ def fit_gaussian_ensemble(
         "train_loss": train_loss,
         "val_mse": val_mse,
         "member_val_mse": member_val.tolist(),
+        "member_val_nll": member_nll.tolist(),
         "elites": model.elites.tolist(),
         "steps": steps,
         "epochs": epochs,
