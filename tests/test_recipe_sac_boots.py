@@ -226,6 +226,7 @@ def test_sac_boots_config_errors():
         "eval.num_elites=600": "eval.num_elites must be in",
         "eval.horizon=-1": "eval.horizon must be >= 0",
         "seed=abc": "seed: Value 'abc'",
+        "sac.ignored_observation_indices=[3,18]": r"\[18\] out of range for HalfCheetah's",
     }
     for override, message in bad.items():
         with pytest.raises(ValueError, match=message):

@@ -199,7 +199,7 @@ def check_device(name: str) -> None:
 
 def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     """Reject bad settings of sac_boots early, naming the key and what is allowed."""
-    from boots_trl.envs import MUJOCO_ENV_NAMES, group_indices
+    from boots_trl.envs import LAYOUTS, MUJOCO_ENV_NAMES, group_indices
 
     if cfg.env.removesuffix("-v5") not in MUJOCO_ENV_NAMES:
         raise ConfigError(f"env must be one of {list(MUJOCO_ENV_NAMES)}, got {cfg.env!r}")
@@ -221,6 +221,13 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
         group_indices(cfg.env.removesuffix("-v5"), cfg.agent_ignored_groups)
     except ValueError as error:
         raise ConfigError(f"agent_ignored_groups: {error}") from None
+    obs_dim = LAYOUTS[cfg.env.removesuffix("-v5")].obs_dim
+    outside = sorted(i for i in cfg.sac.ignored_observation_indices if i >= obs_dim)
+    if outside:  # checked here, before the run directory is claimed, not at the build
+        raise ConfigError(
+            f"sac.ignored_observation_indices {outside} out of range for {cfg.env}'s "
+            f"observation of {obs_dim} entries (docs/mujoco.md)"
+        )
     if cfg.eval.ensemble_planning != "mean" and cfg.model.kind != "ensemble":
         raise ConfigError(
             f"eval.ensemble_planning={cfg.eval.ensemble_planning!r} needs an ensemble model "
