@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe_machine  # noqa: E402
 
-from boots_trl.piecewise.batch import solve_generated, solve_many  # noqa: E402
+from boots_trl.envs.generated import solve_generated, solve_many  # noqa: E402
 
 
 def main() -> None:

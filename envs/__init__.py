@@ -10,6 +10,8 @@ from boots_trl.lazy import lazy_exports
 _EXPORTS = {
     "LearnedModelEnv": "model_env",
     "PiecewiseLinearMDPEnv": "piecewise_env",
+    "MonteCarloEstimate": "monte_carlo",
+    "monte_carlo_return": "monte_carlo",
     **dict.fromkeys(
         (
             "PiecewiseLinearMDP",

@@ -110,12 +110,14 @@ def test_library_has_no_import_cycle():
 
 def test_layers_point_downward():
     """The building blocks (agents, models, planners, envs, piecewise) never import the
-    trainer or the experiments, and the trainer never imports the experiments (lazy imports
-    included)."""
+    trainer or the experiments, the trainer never imports the experiments, and the exact
+    maths (piecewise) never imports the MDPs (envs) (lazy imports included)."""
     graph = _import_graph()
     lower = ("agents", "models", "planners", "envs", "piecewise")
     rules = {f"boots_trl.{p}": ("boots_trl.training", "boots_trl.experiments") for p in lower}
     rules["boots_trl.training"] = ("boots_trl.experiments",)
+    # the exact maths sits below the MDPs built on it
+    rules["boots_trl.piecewise"] += ("boots_trl.envs",)
     upward = [
         f"{module} -> {target}"
         for module, targets in graph.items()

@@ -18,6 +18,7 @@ from torchrl.modules import MLP, QValueActor
 from boots_trl.envs import (
     PiecewiseLinearMDPEnv,
     expressivity_mdp,
+    monte_carlo_return,
     paper_semi_rand_mdp,
     rand_mdp,
 )
@@ -31,11 +32,7 @@ from boots_trl.keys import (
     TERMINATED,
     TRUNCATED,
 )
-from boots_trl.piecewise import (
-    evaluate_policy,
-    monte_carlo_return,
-    solve,
-)
+from boots_trl.piecewise import evaluate_policy, solve
 
 BATCH_SIZES = [None, [4], (2, 3)]
 

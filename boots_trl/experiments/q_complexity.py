@@ -31,8 +31,8 @@ from tqdm import tqdm  # noqa: E402
 
 from boots_trl.config import ConfigError, config_to_dict, log_config  # noqa: E402
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
+from boots_trl.envs.generated import make_generated_mdp, solve_many  # noqa: E402
 from boots_trl.piecewise import PiecewiseLinear, solve  # noqa: E402
-from boots_trl.piecewise.batch import make_generated_mdp, solve_many  # noqa: E402
 from boots_trl.provenance import provenance  # noqa: E402
 from boots_trl.training.loop import quiet_torchrl  # noqa: E402
 from boots_trl.training.run_dir import write_atomic  # noqa: E402

@@ -9,7 +9,6 @@ from boots_trl.piecewise.functions import (
     pointwise_max,
     select_by_policy,
 )
-from boots_trl.piecewise.monte_carlo import MonteCarloEstimate, monte_carlo_return
 from boots_trl.piecewise.optimal_q import OptimalQValue, optimal_q_module
 from boots_trl.piecewise.relu import from_relu_mlp, greedy_policy_pieces
 from boots_trl.piecewise.solver import (
@@ -23,7 +22,6 @@ from boots_trl.piecewise.solver import (
 
 __all__ = [
     "ExactSolution",
-    "MonteCarloEstimate",
     "OptimalQValue",
     "PiecewiseConstant",
     "PiecewiseLinear",
@@ -33,7 +31,6 @@ __all__ = [
     "evaluate_policy",
     "from_relu_mlp",
     "greedy_policy_pieces",
-    "monte_carlo_return",
     "optimal_q_module",
     "pointwise_max",
     "policy_value",

@@ -8,7 +8,7 @@ from typing import Any
 
 import torch
 
-from boots_trl.piecewise.monte_carlo import monte_carlo_return
+from boots_trl.envs.monte_carlo import monte_carlo_return
 
 
 @dataclass(frozen=True)

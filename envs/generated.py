@@ -31,7 +31,7 @@ class SolvedSummary:
 
 def make_generated_mdp(kind: str, seed: int, horizon: int = 10, gamma: float = 1.0):
     """``rand_mdp`` or ``semi_rand_mdp`` by name (`sec:pseudo-random`)."""
-    from boots_trl.envs import rand_mdp, semi_rand_mdp  # envs depends on this package
+    from boots_trl.envs.piecewise_mdp import rand_mdp, semi_rand_mdp
 
     makers: dict[str, Callable] = {"rand": rand_mdp, "semi_rand": semi_rand_mdp}
     if kind not in makers:

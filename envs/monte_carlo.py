@@ -4,8 +4,7 @@
 start states at once in one batched :class:`~boots_trl.envs.PiecewiseLinearMDPEnv`. The exact
 counterpart for piecewise-constant policies is :func:`boots_trl.piecewise.evaluate_policy`.
 
-TorchRL and tensordict are imported inside the functions: ``boots_trl.envs`` imports
-``boots_trl.piecewise.functions``, and the exact solver should stay importable without them.
+Here, in ``boots_trl.envs``, above the exact maths of ``boots_trl.piecewise`` it builds on.
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ from boots_trl.piecewise.functions import PiecewiseConstant
 if TYPE_CHECKING:
     from tensordict.nn import TensorDictModuleBase
 
-    from boots_trl.envs.piecewise_mdp import PiecewiseLinearMDP
+    from boots_trl.envs.piecewise_mdp import PiecewiseLinearMDP  # noqa: F401
 
     PolicyLike = (
         TensorDictModuleBase
