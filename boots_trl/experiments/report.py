@@ -284,9 +284,21 @@ def verdict(summary: list[dict]) -> str:
     return "**Reading.** " + "; ".join(parts) + "." if parts else ""
 
 
+def is_ablation(data: dict) -> bool:
+    """A ``recipes/boots_ablation.py`` data file."""
+    return "rows" in data and "summary" in data
+
+
+def is_headline(data: dict) -> bool:
+    """An ablation of MBSAC runs on Humanoid: the headline section's (`fig:comparison`)."""
+    return is_ablation(data) and all(
+        r["identity"].startswith("Humanoid-mbsac_boots") for r in data["rows"]
+    )
+
+
 def section_boots_mujoco(results: dict[str, dict], figures_dir: str) -> str:
     """`fig:oracle-planning`: BOOTS on trained MuJoCo agents, learned model vs oracle."""
-    ablations = {n: d for n, d in results.items() if "rows" in d and "summary" in d}
+    ablations = {n: d for n, d in results.items() if is_ablation(d) and not is_headline(d)}
     text = """## BOOTS improves a trained agent on MuJoCo, the oracle more than a learned model (`fig:oracle-planning`, `sec:benchmark`)
 
 **Claim.** Planning k steps with BOOTS at evaluation time raises the return of a trained SAC /
@@ -338,8 +350,9 @@ def section_headline(results: dict[str, dict], figures_dir: str) -> str:
 **Claim.** On Humanoid, MBSAC with BOOTS at evaluation time outperforms MBPO, the previous
 state of the art, and BOOTS helps most on Humanoid.
 
-**Not measured yet.** It needs MBSAC trained at the authors' settings to 300k env steps (two
-seeds) and MBPO to 100k; BOOTS-MBSAC is then evaluated on the saved checkpoints:
+**Not measured yet at the paper's budget.** The comparison needs MBSAC trained at the authors'
+settings to 300k env steps (two seeds) and MBPO to 100k; BOOTS-MBSAC is evaluated on the saved
+checkpoints (below: the checkpoints reached so far):
 
     bash recipes/headline_humanoid.sh       # starts, or carries on, both runs in the background
     python recipes/boots_ablation.py runs=[outputs/headline/mbsac_humanoid_s0,outputs/headline/mbsac_humanoid_s1] \\
@@ -349,6 +362,9 @@ Public MBPO on Humanoid (Janner et al. 2019, `jannerm/mbpo`): 542 / 3323 / 4991 
 200k / 300k env steps (5 seeds, gymnasium v4; the results files of the DHMBPO paper, TMLR
 2025). MBPO's Humanoid uses a truncated 45-d observation.
 """
+    for name, data in results.items():
+        if is_headline(data):
+            text += "\n" + ablation_section_rows(name, data, figures_dir)
     curves = {
         n: d for n, d in results.items()
         if d.get("kind") == "training_curves" and any(r["env"] == "Humanoid" for r in d["runs"])
