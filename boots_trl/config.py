@@ -126,15 +126,40 @@ def log_config(
     the same run writes), so settings and returns sit side by side in TensorBoard.
 
     ``params``: the hparams to log (default: ``recipe`` and every key of the config)."""
-    from omegaconf import OmegaConf
-    from torch.utils.tensorboard.summary import hparams
-
     if params is None:
         params = {"recipe": recipe, **config_to_hparams(cfg)}
-    for summary in hparams(params, {metric: float("nan") for metric in metrics}):
-        logger.experiment.file_writer.add_summary(summary)
+    log_hparams(logger, params, metrics)
+    logger.experiment.add_text("config", config_markdown(cfg, recipe), 0)
+
+
+def config_markdown(cfg: object, recipe: str) -> str:
+    """The resolved config as a YAML block headed by the recipe's name (a text summary)."""
+    from omegaconf import OmegaConf
+
     text = OmegaConf.to_yaml(OmegaConf.create(config_to_dict(cfg)))
-    logger.experiment.add_text("config", f"```yaml\n# {recipe}\n{text}```", 0)
+    return f"```yaml\n# {recipe}\n{text}```"
+
+
+def log_hparams(
+    logger: Any,
+    params: dict[str, int | float | str | bool],
+    metrics: tuple[str, ...],
+    columns: dict[str, int | float | str | bool] | None = None,
+) -> None:
+    """One TensorBoard run's hparams ``params``, with ``metrics``: the scalar tags it writes.
+
+    TensorBoard's HPARAMS dashboard takes its columns (hparam names and metrics) from the
+    first run it finds, for the whole logdir. Runs of one recipe whose hparams differ (the
+    toy recipe's methods) pass the same ``columns``: every hparam name any of them logs, with
+    a value of its type, so whichever run is found first lists them all."""
+    from torch.utils.tensorboard.summary import hparams
+
+    metric_dict = {metric: float("nan") for metric in metrics}
+    experiment, start, end = hparams(params, metric_dict)
+    if columns is not None:
+        experiment = hparams({**columns, **params}, metric_dict)[0]
+    for summary in (experiment, start, end):
+        logger.experiment.file_writer.add_summary(summary)
 
 
 # ---------------------------------------------------------------- Hydra schema

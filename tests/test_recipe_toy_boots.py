@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from conftest import load_recipe
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+from test_recipe_sac_boots import _hparams, _scalars
 
 
 def test_toy_boots_recipe_tiny_budget(tmp_path):
@@ -59,29 +60,99 @@ def test_toy_boots_recipe_tiny_budget(tmp_path):
     redrawn = replot(out / "summary.json", tmp_path / "redrawn.png")
     assert redrawn.stat().st_size > 5_000
     assert "| MBPO |" in table and "| SLBO |" in table
-    events = EventAccumulator(str(next((tmp_path / "tb").rglob("events.out.tfevents.*")).parent))
+    _check_tensorboard(tmp_path / "tb" / "tb", written)
+
+
+def _columns(log_dir) -> list[str]:
+    """The hparam names a TensorBoard run's experiment summary lists (the HPARAMS columns)."""
+    from tensorboard.plugins.hparams import plugin_data_pb2
+
+    events = EventAccumulator(str(log_dir))
     events.Reload()
-    scalars = set(events.Tags()["scalars"])
-    assert {
-        "loss/qvalue/dqn16/seed0",
-        "train/return/dqn16/seed0",
-        "eval/policy_return/dqn16/seed0",
-        "eval/boots_return/k1/seed0",
-        "eval/boots_return/k2/seed0",
-        "eval/planning_return/seed0",
-        "loss/model/dqn16/seed0",
-        "loss/model/planning/seed0",
-        "eval/policy_return/mbpo/seed0",
-        "eval/policy_return/slbo/seed0",
-        "loss/qvalue/mbpo/seed0",
-        "loss/actor/mbpo/seed0",
-        "loss/objective/slbo/seed0",
-        "loss/critic/slbo/seed0",
-        "loss/model/mbpo/seed0",
-        "loss/model/slbo/seed0",
-        "train/return/slbo/seed0",
-    } <= scalars
+    content = events.PluginTagToContent("hparams")["_hparams_/experiment"]
+    experiment = plugin_data_pb2.HParamsPluginData.FromString(content).experiment
+    return sorted(info.name for info in experiment.hparam_infos)
+
+
+def _check_tensorboard(root, written: dict) -> None:
+    """One run per method and seed with plain tags, its settings as hparams and final/* equal
+    to the seed's value in the table; the config, table and figure in ``summary``."""
+    runs = {
+        "dqn16": ({"train/return", "loss/qvalue", "eval/return"}, {"method": "DQN", "width": 16}),
+        **{
+            f"boots_dqn16_k{k}": (
+                {"eval/return", "loss/model"},
+                {"method": "BOOTS-DQN", "width": 16, "k": k, "model_data": "all"},
+            )
+            for k in (1, 2)
+        },
+        "planning": ({"eval/return", "loss/model"}, {"method": "model-based planning", "k": 10}),
+        "mbpo": (
+            {
+                "train/return",
+                "eval/return",
+                "loss/model",
+                "loss/qvalue",
+                "loss/actor",
+                "loss/alpha",
+            },
+            {"method": "MBPO", "trajectories": 32},
+        ),
+        "slbo": (
+            {
+                "train/return",
+                "eval/return",
+                "loss/model",
+                "loss/objective",
+                "loss/critic",
+                "loss/entropy",
+            },
+            {"method": "SLBO", "trajectories": 32, "virtual_episodes": 32},
+        ),
+    }
+    found = sorted(str(p.parent.relative_to(root)) for p in root.rglob("events.out.tfevents.*"))
+    assert found == sorted([*(f"{name}/seed0" for name in runs), "summary"])
+    final = {(r["method"], r["setting"]): r["values"][0] for r in written["table"]}
+    expected_final = {
+        "dqn16": {"final/return": final["DQN", "width 16"]},
+        "planning": {
+            "final/return": final["model-based planning", "k = remaining horizon (32 traj.)"]
+        },
+        "mbpo": {"final/return": final["MBPO", "SAC, policy/Q 512, M = k = G = 5 (32 traj.)"]},
+        "slbo": {"final/return": final["SLBO", "PPO, policy/V 512, 5 PPO iterations (32 traj.)"]},
+    }
+    for k in (1, 2):
+        setting = f"width 16, k = {k}"
+        expected_final[f"boots_dqn16_k{k}"] = {
+            "final/return": final["BOOTS-DQN", setting],
+            "final/return_true_model": final["BOOTS-DQN, true model (diagnosis)", setting],
+            "final/return_optimal_q": final["BOOTS, learned model + exact Q* (diagnosis)", setting],
+        }
+    metrics_declared = ["final/return", "final/return_optimal_q", "final/return_true_model"]
+    columns = None
+    for name, (tags, settings) in runs.items():
+        log_dir = root / name / "seed0"
+        scalars = _scalars(log_dir)
+        assert set(scalars) == tags | set(expected_final[name]), name
+        events = EventAccumulator(str(log_dir))
+        events.Reload()
+        for tag, value in expected_final[name].items():
+            (event,) = events.Scalars(tag)  # once, at the last evaluation's step
+            assert event.value == pytest.approx(value, rel=1e-6) and event.step > 0, (name, tag)
+        params, metrics = _hparams(log_dir)
+        assert params["recipe"] == "toy_boots" and params["seed"] == 0, name
+        assert params["budget"] == "tiny" and params.items() >= settings.items(), (name, params)
+        assert sorted(metrics) == metrics_declared, name
+        # every run lists every method's hparams, so the dashboard's columns are complete
+        columns = columns or _columns(log_dir)
+        assert _columns(log_dir) == columns and set(params) <= set(columns), name
+    assert {"width", "k", "virtual_episodes", "seed", "method"} <= set(columns)
+    events = EventAccumulator(str(root / "summary"))
+    events.Reload()
     assert "figures/random_mdp" in events.Tags()["images"]
+    assert not events.Tags()["scalars"]
+    texts = {tag for tag, _ in events.PluginTagToContent("text").items()}
+    assert {"config/text_summary", "table/text_summary"} <= texts
 
 
 def test_toy_boots_config_errors():

@@ -57,8 +57,9 @@ from boots_trl.agents import (  # noqa: E402
 from boots_trl.config import (  # noqa: E402
     ConfigError,
     config_from_dict,
+    config_markdown,
     config_to_dict,
-    log_config,
+    log_hparams,
 )
 from boots_trl.envs import PiecewiseLinearMDPEnv, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.models import ToyDynamicsModel, fit_dynamics  # noqa: E402
@@ -157,6 +158,97 @@ def validate(cfg: ToyBootsConfig) -> ToyBootsConfig:
     return cfg
 
 
+def run_name(method: str, width: int = 0, k: int = 0) -> str:
+    """A TensorBoard run's folder: ``dqn64``, ``boots_dqn64_k2``, ``planning``, ``mbpo``."""
+    if method == "dqn":
+        return f"dqn{width}"
+    if method == "boots":
+        return f"boots_dqn{width}_k{k}"
+    return method
+
+
+Hparams = dict[str, int | float | str | bool]
+
+
+def run_hparams(cfg: ToyBootsConfig, horizon: int) -> dict[str, Hparams]:
+    """The hparams of every method's TensorBoard run (folder -> hparams; the seed comes apart):
+    the method as the table names it and the settings that apply to it."""
+    common = {
+        "recipe": "toy_boots",
+        "budget": cfg.budget,
+        "gamma": cfg.gamma,
+        "time_feature": cfg.time_feature,
+        "num_envs": cfg.num_envs,
+        "eval_states": cfg.eval_states,
+    }
+    dqn = {"trajectories": cfg.num_trajectories, "updates_per_batch": cfg.updates_per_batch}
+    runs = {
+        run_name("dqn", width): {**common, "method": "DQN", "width": width, **dqn}
+        for width in cfg.widths
+    }
+    for k in cfg.boots_k:
+        runs[run_name("boots", cfg.boots_width, k)] = {
+            **common,
+            "method": "BOOTS-DQN",
+            "width": cfg.boots_width,
+            "k": k,
+            **dqn,
+            "model_data": cfg.boots_model_data,
+            "model_steps_per_eval": cfg.model_steps_per_eval,
+        }
+    runs["planning"] = {
+        **common,
+        "method": "model-based planning",
+        "k": horizon,  # the whole remaining horizon
+        "trajectories": cfg.mb_trajectories,
+        "model_steps_per_batch": cfg.mb_model_steps_per_batch,
+    }
+    for method in cfg.baselines:
+        runs[method] = {
+            **common,
+            "method": method.upper(),
+            "trajectories": cfg.baseline_trajectories,
+            "model_steps_per_batch": cfg.baseline_model_steps_per_batch,
+            "iterations_per_batch": cfg.baseline_iterations_per_batch if method == "mbpo" else 1,
+        }
+        if method == "slbo":
+            runs[method]["virtual_episodes"] = cfg.slbo_virtual_episodes
+    return runs
+
+
+@dataclass
+class ToyLogs:
+    """One TensorBoard run per method and seed, ``<root>/<method>/seed<seed>`` (seeds overlay),
+    and ``<root>/summary`` (config, table, figure)."""
+
+    root: Path
+    hparams: dict[str, Hparams]  # run_hparams
+    metrics: tuple[str, ...]  # the final/* tags every run declares
+
+    @classmethod
+    def for_config(cls, cfg: ToyBootsConfig, output_dir: Path, horizon: int) -> ToyLogs:
+        metrics = ("final/return",)
+        if cfg.diagnose:
+            metrics += ("final/return_true_model", "final/return_optimal_q")
+        root = Path(cfg.log_dir or output_dir) / "tb"
+        return cls(root, run_hparams(cfg, horizon), metrics)
+
+    def open(self, name: str, seed: int) -> TensorboardLogger:
+        """The run ``name``/``seed<seed>`` with its hparams (every run: the same columns)."""
+        logger = TensorboardLogger(exp_name=f"{name}/seed{seed}", log_dir=str(self.root))
+        columns = {"seed": 0}
+        for params in self.hparams.values():
+            columns.update(params)
+        log_hparams(logger, {**self.hparams[name], "seed": seed}, self.metrics, columns)
+        return logger
+
+
+def close(*loggers: TensorboardLogger) -> None:
+    """Flush and close TensorBoard runs."""
+    for logger in loggers:
+        logger.experiment.close()
+
+
 def known_reward(mdp):
     """The known reward r(s, a) of `app:implement_toy` as the planner's ``(s, a, s') -> r``."""
     return lambda obs, action, next_obs: mdp.reward(obs[..., :1], action)
@@ -200,7 +292,7 @@ def evaluate(cfg, mdp, policy, optimum, seed, chunk: int | None = None) -> float
     ).normalized
 
 
-def run_dqn(cfg, mdp, solution, width, seed, logger, bar) -> dict:
+def run_dqn(cfg, mdp, solution, width, seed, logs: ToyLogs, bar) -> dict:
     """DQN (and, at ``boots_width``, BOOTS-DQN with a model fit on the run's samples)."""
     optimum = solution.optimal_return
     torch.manual_seed(seed)
@@ -221,7 +313,10 @@ def run_dqn(cfg, mdp, solution, width, seed, logger, bar) -> dict:
     model_optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
     qstar = optimal_q_module(solution) if with_boots and cfg.diagnose else None
     points = eval_points(cfg.num_trajectories // cfg.num_envs, cfg.num_evals)
-    name = f"dqn{width}"
+    logger = logs.open(run_name("dqn", width), seed)
+    boots_loggers = (
+        {k: logs.open(run_name("boots", width, k), seed) for k in cfg.boots_k} if with_boots else {}
+    )
     history: list[dict] = []
     losses: list[float] = []
 
@@ -253,8 +348,8 @@ def run_dqn(cfg, mdp, solution, width, seed, logger, bar) -> dict:
             agent.target_updater.step()
         losses.append(float(loss))
         step = stats.trajectories
-        logger.log_scalar(f"loss/qvalue/{name}/seed{seed}", losses[-1], step)
-        logger.log_scalar(f"train/return/{name}/seed{seed}", stats.train_return, step)
+        logger.log_scalar("loss/qvalue", losses[-1], step)
+        logger.log_scalar("train/return", stats.train_return, step)
         if stats.batches not in points:
             return
         # evaluation (and BOOTS's model fitting) draws on its own RNG stream, so the DQN's
@@ -263,16 +358,16 @@ def run_dqn(cfg, mdp, solution, width, seed, logger, bar) -> dict:
             torch.manual_seed(toy_eval_seed(seed, step))
             row = {"trajectories": step, "loss": losses[-1]}
             row["dqn"] = evaluate(cfg, mdp, agent.actor, optimum, seed)
-            logger.log_scalar(f"eval/policy_return/{name}/seed{seed}", row["dqn"], step)
+            logger.log_scalar("eval/return", row["dqn"], step)
             if with_boots:
                 row["model_loss"] = fit_dynamics(
                     model, model_optimizer, model_buffer, cfg.model_steps_per_eval
                 )
-                logger.log_scalar(f"loss/model/{name}/seed{seed}", row["model_loss"], step)
                 row["model_samples"] = len(model_buffer)
                 row["boots"] = boots_returns(model, agent.actor)
                 for k, value in row["boots"].items():
-                    logger.log_scalar(f"eval/boots_return/k{k}/seed{seed}", value, step)
+                    boots_loggers[k].log_scalar("loss/model", row["model_loss"], step)
+                    boots_loggers[k].log_scalar("eval/return", value, step)
                 if cfg.diagnose and stats.batches == max(points):
                     # which part limits BOOTS: swap in the true model, then the exact Q*
                     row["model_error"] = model_error(model, mdp)
@@ -290,6 +385,14 @@ def run_dqn(cfg, mdp, solution, width, seed, logger, bar) -> dict:
         before_batch=before_batch,
         progress=bar.update,
     )
+    final = history[-1]
+    logger.log_scalar("final/return", final["dqn"], final["trajectories"])
+    for k, boots_logger in boots_loggers.items():
+        boots_logger.log_scalar("final/return", final["boots"][k], final["trajectories"])
+        if cfg.diagnose:
+            for key, tag in (("boots_true_model", "true_model"), ("boots_optimal_q", "optimal_q")):
+                boots_logger.log_scalar(f"final/return_{tag}", final[key][k], final["trajectories"])
+    close(logger, *boots_loggers.values())
     extra = (0.0,) if cfg.time_feature else ()  # pieces at the first step
     q, _, policy = greedy_policy_pieces(agent.qnet, extra)
     return {
@@ -300,7 +403,7 @@ def run_dqn(cfg, mdp, solution, width, seed, logger, bar) -> dict:
     }
 
 
-def run_model_based_planning(cfg, mdp, optimum, seed, logger, bar) -> dict:
+def run_model_based_planning(cfg, mdp, optimum, seed, logs: ToyLogs, bar) -> dict:
     """Model-based planning (`app:implement_toy`): learn f_hat, plan exhaustively to the end."""
     torch.manual_seed(seed)
     env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
@@ -325,6 +428,7 @@ def run_model_based_planning(cfg, mdp, optimum, seed, logger, bar) -> dict:
     buffer = make_replay_buffer(10_000, 128)
     num_batches = cfg.mb_trajectories // cfg.num_envs
     points = eval_points(num_batches, cfg.num_evals)
+    logger = logs.open("planning", seed)
     history: list[dict] = []
 
     def before_batch(stats):
@@ -334,7 +438,7 @@ def run_model_based_planning(cfg, mdp, optimum, seed, logger, bar) -> dict:
         buffer.extend(data.reshape(-1))
         loss = fit_dynamics(model, optimizer, buffer, cfg.mb_model_steps_per_batch)
         step = stats.trajectories
-        logger.log_scalar(f"loss/model/planning/seed{seed}", loss, step)
+        logger.log_scalar("loss/model", loss, step)
         if stats.batches in points:
             final = stats.batches == num_batches
             states = cfg.eval_states if final else cfg.planning_curve_states
@@ -347,7 +451,7 @@ def run_model_based_planning(cfg, mdp, optimum, seed, logger, bar) -> dict:
                 seed=10_000 + seed,
                 time_feature=cfg.time_feature,
             ).normalized
-            logger.log_scalar(f"eval/planning_return/seed{seed}", value, step)
+            logger.log_scalar("eval/return", value, step)
             history.append({"trajectories": step, "planning": value, "model_loss": loss})
 
     collect_and_train(
@@ -358,10 +462,12 @@ def run_model_based_planning(cfg, mdp, optimum, seed, logger, bar) -> dict:
         before_batch=before_batch,
         progress=bar.update,
     )
+    logger.log_scalar("final/return", history[-1]["planning"], history[-1]["trajectories"])
+    close(logger)
     return {"history": history}
 
 
-def run_policy_optimisation(cfg, mdp, optimum, method, seed, logger, bar) -> dict:
+def run_policy_optimisation(cfg, mdp, optimum, method, seed, logs: ToyLogs, bar) -> dict:
     """MBPO or SLBO (`sec:random_mdp`): real data -> f_hat -> policy optimisation in f_hat."""
     torch.manual_seed(seed)
     env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
@@ -380,6 +486,7 @@ def run_policy_optimisation(cfg, mdp, optimum, method, seed, logger, bar) -> dic
     model = ToyDynamicsModel(mdp.num_actions)
     model_optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
     points = eval_points(cfg.baseline_trajectories // cfg.num_envs, cfg.num_evals)
+    logger = logs.open(method, seed)
     history: list[dict] = []
     finite = True
 
@@ -405,12 +512,12 @@ def run_policy_optimisation(cfg, mdp, optimum, method, seed, logger, bar) -> dic
         values = {name: float(value) for name, value in losses.items()}
         finite = finite and bool(np.all(np.isfinite(list(values.values()) + [model_loss])))
         for name, value in values.items():
-            logger.log_scalar(f"loss/{name.removeprefix('loss_')}/{method}/seed{seed}", value, step)
-        logger.log_scalar(f"loss/model/{method}/seed{seed}", model_loss, step)
-        logger.log_scalar(f"train/return/{method}/seed{seed}", stats.train_return, step)
+            logger.log_scalar(f"loss/{name.removeprefix('loss_')}", value, step)
+        logger.log_scalar("loss/model", model_loss, step)
+        logger.log_scalar("train/return", stats.train_return, step)
         if stats.batches in points:
             value = evaluate(cfg, mdp, agent.greedy, optimum, seed)
-            logger.log_scalar(f"eval/policy_return/{method}/seed{seed}", value, step)
+            logger.log_scalar("eval/return", value, step)
             history.append(
                 {"trajectories": step, method: value, "model_loss": model_loss, **values}
             )
@@ -423,6 +530,8 @@ def run_policy_optimisation(cfg, mdp, optimum, method, seed, logger, bar) -> dic
         before_batch=before_batch,
         progress=bar.update,
     )
+    logger.log_scalar("final/return", history[-1][method], history[-1]["trajectories"])
+    close(logger)
     extra = (0.0,) if cfg.time_feature else ()
     _, _, policy = greedy_policy_pieces(agent.logits_net, extra)
     result = {"history": history, "policy_pieces": policy.num_pieces, "finite_losses": finite}
@@ -614,9 +723,8 @@ def run(cfg: ToyBootsConfig) -> dict:
     start = time.perf_counter()
     output_dir = Path(cfg.output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
-    logger = TensorboardLogger(exp_name="tb", log_dir=cfg.log_dir or str(output_dir))
-    log_config(logger, cfg, "toy_boots", ())
     mdp = paper_semi_rand_mdp(gamma=cfg.gamma)
+    logs = ToyLogs.for_config(cfg, output_dir, mdp.horizon)
     solution = solve(mdp)
     optimum = solution.optimal_return
     exact = {
@@ -632,24 +740,23 @@ def run(cfg: ToyBootsConfig) -> dict:
         for seed in cfg.seeds:
             for width in cfg.widths:
                 bar.set_postfix_str(f"seed {seed} DQN-{width}")
-                results["dqn"][width].append(run_dqn(cfg, mdp, solution, width, seed, logger, bar))
+                results["dqn"][width].append(run_dqn(cfg, mdp, solution, width, seed, logs, bar))
             bar.set_postfix_str(f"seed {seed} planning")
-            results["planning"].append(
-                run_model_based_planning(cfg, mdp, optimum, seed, logger, bar)
-            )
+            results["planning"].append(run_model_based_planning(cfg, mdp, optimum, seed, logs, bar))
             for method in cfg.baselines:
                 bar.set_postfix_str(f"seed {seed} {method.upper()}")
                 results[method].append(
-                    run_policy_optimisation(cfg, mdp, optimum, method, seed, logger, bar)
+                    run_policy_optimisation(cfg, mdp, optimum, method, seed, logs, bar)
                 )
     rows = build_table(results, cfg, exact)
     figure = plot_panels(results, cfg, output_dir / "random_mdp.png")
-    logger.experiment.add_figure("figures/random_mdp", figure, global_step=0)
+    table = f"{budget_line(cfg)}\n\n{table_markdown(rows)}"
+    summary_logger = TensorboardLogger(exp_name="summary", log_dir=str(logs.root))
+    summary_logger.experiment.add_text("config", config_markdown(cfg, "toy_boots"), 0)
+    summary_logger.experiment.add_text("table", table, 0)
+    summary_logger.experiment.add_figure("figures/random_mdp", figure, global_step=0)
     plt.close(figure)
-    for r in rows:
-        tag = f"final/{r['method']}/{r['setting']}".replace(" ", "_")
-        logger.log_scalar(tag, r["final_normalized_return"], 0)
-    logger.experiment.flush()
+    close(summary_logger)
     summary = {
         "config": config_to_dict(cfg),
         "optimal_return": optimum,
@@ -664,7 +771,6 @@ def run(cfg: ToyBootsConfig) -> dict:
         "provenance": provenance(time.perf_counter() - start),
     }
     write_atomic(output_dir / "summary.json", json.dumps(summary, indent=1, default=str))
-    table = f"{budget_line(cfg)}\n\n{table_markdown(rows)}"
     write_atomic(output_dir / "table.md", table)
     print(table)
     print(f"total {summary['seconds']:.0f} s")
