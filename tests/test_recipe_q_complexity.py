@@ -7,6 +7,7 @@ import json
 import pytest
 from conftest import load_recipe
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+from test_recipe_sac_boots import _hparams
 
 
 def test_q_complexity_recipe_writes_figures_json_and_tensorboard(tmp_path):
@@ -42,13 +43,17 @@ def test_q_complexity_recipe_writes_figures_json_and_tensorboard(tmp_path):
         str(next((tmp_path / "out" / "tb").rglob("events.out.tfevents.*")).parent)
     )
     events.Reload()
-    scalars = set(events.Tags()["scalars"])
-    assert {
-        "T10/rand/fraction_above_100",
-        "T10/semi_rand/fraction_above_1000",
-        "T6/listed/as_printed/policy_pieces",
-    } <= scalars
-    assert "figures/histogram" in events.Tags()["images"]
+    # results as one markdown table and the figures as images, not one-point scalar charts
+    assert not events.Tags()["scalars"]
+    assert {"figures/histogram", "figures/truly_random"} <= set(events.Tags()["images"])
+    (text,) = events.Tensors("q_complexity/table/text_summary")
+    table = text.tensor_proto.string_val[0].decode()
+    fraction = at_10["rand"]["above_threshold"]
+    assert f"| 10 | RAND | 12 | > 100: {fraction['fraction']:.3f} +- " in table
+    assert "| 10 | as printed | 1226 | 16137/15391 | 31528 |" in table
+    assert "| 6 | SEMI-RAND | 12 | > 1000: " in table
+    params, metrics = _hparams(events.path)
+    assert params["recipe"] == "q_complexity" and params["num_mdps"] == 12 and metrics == []
 
 
 def test_q_complexity_rejects_unknown_keys():

@@ -183,6 +183,49 @@ def summarise(rows: list[dict], kind: str) -> dict:
     }
 
 
+def table_markdown(summary: dict, num_mdps: int) -> str:
+    """The results as markdown: per horizon and generator the fraction above the paper's
+    threshold (with its s.e. and the paper's value) and piece statistics; then the listed
+    MDP's piece counts next to the paper's."""
+    paper = {
+        "rand": PAPER["rand_fraction_above_100"],
+        "semi_rand": PAPER["semi_rand_fraction_above_1000"],
+    }
+    lines = [
+        "| T | generator | MDPs | fraction above threshold (+- s.e.) | paper (H = 10) | "
+        "policy pieces median / max | Q pieces median (both actions) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for horizon, result in summary["horizons"].items():
+        for kind in ("rand", "semi_rand"):
+            row = result[kind]
+            above = row["above_threshold"]
+            lines.append(
+                f"| {horizon} | {kind.upper().replace('_', '-')} | {num_mdps} | "
+                f"> {above['threshold']}: {above['fraction']:.3f} +- {above['std_error']:.3f} | "
+                f"{paper[kind]:.3f} | {row['policy_pieces_median']:g} / {row['policy_pieces_max']} "
+                f"| {row['q_pieces_total_median']:g} |"
+            )
+    lines += [
+        "",
+        f"Listed MDP (paper: {PAPER['listed_policy_pieces']} policy pieces, "
+        f"~{PAPER['listed_q_pieces_approx']:.0e} Q pieces):",
+        "",
+        "| T | dynamics | policy pieces | Q pieces per action | Q pieces total | V pieces | "
+        "optimal return |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for horizon, result in summary["horizons"].items():
+        for name, counts in result["listed_mdp"].items():
+            per_action = "/".join(str(n) for n in counts["q_pieces_per_action"])
+            lines.append(
+                f"| {horizon} | {name.replace('_', ' ')} | {counts['policy_pieces']} | "
+                f"{per_action} | {counts['q_pieces_total']} | {counts['v_pieces']} | "
+                f"{counts['optimal_return']:.4f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
 def run(cfg: QComplexityConfig) -> dict:
     """Run the experiment; returns (and writes) the JSON summary."""
     cfg = validate(cfg)
@@ -205,20 +248,13 @@ def run(cfg: QComplexityConfig) -> dict:
         per_mdp[str(horizon)] = rows
         pieces[horizon] = {k: np.array([r["policy_pieces"] for r in rows[k]]) for k in rows}
         for kind in rows:
-            tag = f"T{horizon}/{kind}"
-            fraction = result[kind]["above_threshold"]["fraction"]
-            logger.log_scalar(f"{tag}/fraction_above_{THRESHOLDS[kind]}", fraction, 0)
-            logger.log_scalar(
-                f"{tag}/policy_pieces_median", result[kind]["policy_pieces_median"], 0
-            )
             logger.log_histogram(
-                f"{tag}/policy_pieces_log10", np.log10(pieces[horizon][kind]), step=0, bins=30
+                f"T{horizon}/{kind}/policy_pieces_log10",
+                np.log10(pieces[horizon][kind]),
+                step=0,
+                bins=30,
             )
-        for name, counts in result["listed_mdp"].items():
-            logger.log_scalar(f"T{horizon}/listed/{name}/policy_pieces", counts["policy_pieces"], 0)
-            logger.log_scalar(
-                f"T{horizon}/listed/{name}/q_pieces_total", counts["q_pieces_total"], 0
-            )
+    logger.experiment.add_text("q_complexity/table", table_markdown(summary, cfg.num_mdps), 0)
 
     horizon = cfg.horizons[0]
     rand_rows = per_mdp[str(horizon)]["rand"]
