@@ -196,10 +196,11 @@ def test_a_resumed_run_logs_no_step_twice(tmp_path):
         assert len(values) == len(set(values)), tag
 
 
-def _start(run_dir: Path, *overrides: str) -> subprocess.Popen:
+def _start(run_dir: Path, *overrides: str, checkpoint_interval: int = 100000) -> subprocess.Popen:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
     command = [sys.executable, str(REPO / "recipes" / "sac_boots.py"), *SMOKE]
-    command += [f"run_dir={run_dir}", "total_frames=100000", "checkpoint_interval=100000"]
+    command += [f"run_dir={run_dir}", "total_frames=100000"]
+    command += [f"checkpoint_interval={checkpoint_interval}"]
     return subprocess.Popen(
         [*command, *overrides],
         cwd=run_dir.parent,
@@ -254,6 +255,45 @@ def test_an_interrupt_checkpoints_and_resume_continues_from_there(tmp_path, sign
     # the updates an interrupt skipped are made up: as many as an unbroken run (UTD 1 after
     # the smoke preset's 100 random frames)
     assert summary["updates"] == stopped_at + 50 - 100
+
+
+def _intact_checkpoints(run_dir: Path) -> list[int]:
+    """Steps of the checkpoints whose save finished (``checksums.json`` is written last)."""
+    return [
+        int(c.name.split("-")[1])
+        for c in list_checkpoints(run_dir / "checkpoints")
+        if (c / CHECKSUMS).is_file()
+    ]
+
+
+def test_a_run_killed_with_sigkill_resumes_from_its_last_checkpoint(tmp_path):
+    """kill -9 runs no handler and writes no checkpoint: the resume starts from the newest
+    intact one (checkpoints every 100 env steps), redoes the steps since then and ends with
+    the update count of an unbroken run."""
+    run_dir = tmp_path / "run"
+    first = _start(run_dir, checkpoint_interval=100)
+    try:
+        deadline = time.monotonic() + 180
+        while not [s for s in _intact_checkpoints(run_dir) if s > 100]:  # past the warm-up
+            if first.poll() is not None:
+                raise AssertionError(f"training exited early:\n{first.stdout.read()}")
+            assert time.monotonic() < deadline, "no checkpoint in time"
+            time.sleep(0.1)
+        time.sleep(1.0)  # mid-training, perhaps mid-save
+        first.send_signal(signal.SIGKILL)
+        output, _ = first.communicate(timeout=60)
+    finally:
+        first.kill()
+    assert first.returncode == -signal.SIGKILL
+    assert "stopped at" not in output  # no handler ran
+    newest = max(_intact_checkpoints(run_dir))
+    total = newest + 150
+    summary = _train(run_dir, "resume=true", f"total_frames={total}")
+    assert summary["resumed"] and summary["start_frames"] >= newest - 100
+    assert summary["frames"] == total and summary["replay_size"] == total
+    # UTD 1 after the smoke preset's 100 random frames, as many as an unbroken run
+    unbroken = _train(tmp_path / "unbroken", f"total_frames={total}")
+    assert summary["updates"] == unbroken["updates"] == total - 100
 
 
 def test_updates_skipped_by_a_stop_are_owed_until_done():
