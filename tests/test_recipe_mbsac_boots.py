@@ -9,6 +9,7 @@ import sys
 
 import pytest
 from conftest import load_recipe
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from test_recipe_sac_boots import _hparams, _scalars
 
 
@@ -90,6 +91,25 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     for tag in ("model_return", "model_gain", "oracle_return", "oracle_gain"):
         assert scalars[f"ablation/{tag}/k=1"] == scalars[f"ablation/{tag}/k=2"] == [200], tag
     assert scalars["planner/ms_per_action_model/k=2"] == [200]
+    # hparams: what the run is and how BOOTS planned, with the ablation tags as metrics
+    params, metrics = _hparams(out / "tb" / "HalfCheetah-sac_boots-seed0" / "sac")
+    assert params["recipe"] == "boots_ablation" and params["trained_by"] == "sac_boots"
+    assert params["env"] == "HalfCheetah" and params["seed"] == 0 and params["run"] == "sac"
+    assert params["num_candidates"] == 16 and params["episodes"] == 2
+    assert sorted(metrics) == sorted(
+        ["ablation/policy_return"]
+        + [
+            f"ablation/{d}_{what}/k={k}"
+            for d in ("model", "oracle")
+            for what in ("return", "gain")
+            for k in (1, 2)
+        ]
+    )
+    assert set(metrics) <= set(scalars)
+    summary_events = EventAccumulator(str(out / "tb" / "summary"))
+    summary_events.Reload()
+    with pytest.raises(KeyError):  # the summary holds no metrics, so it declares no hparams
+        summary_events.PluginTagToContent("hparams")
     # two run directories of the same env, recipe and seed stay two TensorBoard runs
     twin = tmp_path / "sac_twin"
     shutil.copytree(run, twin)

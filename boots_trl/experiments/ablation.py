@@ -32,7 +32,7 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.record.loggers import TensorboardLogger
 
 from boots_trl import keys, stats
-from boots_trl.config import ConfigError, config_to_dict, log_config
+from boots_trl.config import ConfigError, config_markdown, config_to_dict, log_hparams
 from boots_trl.models import (
     fit_with_config,
     make_dynamics_model,
@@ -278,6 +278,39 @@ def tensorboard_run(run, run_dir: str) -> str:
     return f"{run_identity(run)}/{Path(run_dir).name}"
 
 
+def ablation_metrics(cfg: AblationConfig) -> tuple[str, ...]:
+    """The ``ablation/*`` tags an evaluated run's TensorBoard run writes (its hparams metrics)."""
+    cells = [
+        f"{d}_{what}/k={k}"
+        for d in cfg.dynamics
+        for k in cfg.horizons
+        for what in ("return", "gain")
+    ]
+    return ("ablation/policy_return", *(f"ablation/{cell}" for cell in cells))
+
+
+def ablation_hparams(
+    cfg: AblationConfig, run, run_dir: str, eval_cfg
+) -> dict[str, int | float | str | bool]:
+    """What an evaluated run is (env, algorithm, seed, folder) and how BOOTS plans on it."""
+    return {
+        "recipe": "boots_ablation",
+        "trained_by": run.recipe,
+        "env": run.env_name,
+        "seed": run.cfg.seed,
+        "run": Path(run_dir).name,
+        "episodes": cfg.episodes,
+        "max_steps": cfg.max_steps,
+        "model_kind": cfg.model_kind or run.cfg.model.kind,
+        "refit_steps": cfg.refit_steps,
+        "num_candidates": eval_cfg.num_candidates,
+        "num_iterations": eval_cfg.num_iterations,
+        "num_elites": eval_cfg.num_elites,
+        "objective": eval_cfg.objective,
+        "method": eval_cfg.method,
+    }
+
+
 def figure_title(rows: list[dict], detail: str) -> str:
     """``BOOTS-SAC on HalfCheetah: <detail>``: the algorithms and envs of ``rows``."""
     pairs = set()
@@ -336,6 +369,7 @@ def evaluate_run(
         eval_cfg.cem().validate()
     except ValueError as error:
         raise ConfigError(f"{error} (merged with {run_dir}'s eval settings)") from None
+    log_hparams(logger, ablation_hparams(cfg, run, run_dir, eval_cfg), ablation_metrics(cfg))
     env = make_mujoco_env(
         name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
     )
@@ -652,7 +686,9 @@ def log_summary(cfg: AblationConfig, summary: list[dict], errors: list[dict], fi
     import matplotlib.pyplot as plt
 
     logger = TensorboardLogger(exp_name="summary", log_dir=str(Path(cfg.out_dir) / "tb"))
-    log_config(logger, cfg, "boots_ablation", ())
+    # the config as text, no hparams: a run without metrics found first would set the
+    # HPARAMS dashboard's columns for the whole logdir
+    logger.experiment.add_text("config", config_markdown(cfg, "boots_ablation"), 0)
     logger.experiment.add_text("ablation/table", markdown_table(summary), 0)
     logger.experiment.add_text("ablation/model_errors", errors_table(errors), 0)
     logger.experiment.add_figure("figures/boots_ablation", figure, global_step=0)

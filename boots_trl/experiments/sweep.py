@@ -27,7 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from boots_trl.config import ConfigError, config_to_dict, log_config
+from boots_trl.config import ConfigError, config_markdown, config_to_dict
 from boots_trl.training.run_dir import write_atomic
 
 RECIPES = ("sac_boots", "mbsac_boots", "mbpo_boots")
@@ -330,7 +330,9 @@ def write_summary(cfg: SweepConfig, table: list[dict], train_results: list[dict]
     write_atomic(sweep_dir / "results.json", json.dumps(payload, indent=1))
     write_atomic(sweep_dir / "table.md", markdown_table(table))
     logger = TensorboardLogger(exp_name="summary", log_dir=str(sweep_dir / "tb"))
-    log_config(logger, cfg, "sweep", ())
+    # the config as text, no hparams: the trials' runs declare the metrics (a run without
+    # metrics found first would set the HPARAMS dashboard's columns for the whole logdir)
+    logger.experiment.add_text("config", config_markdown(cfg, "sweep"), 0)
     logger.experiment.add_text("sweep/table", markdown_table(table), 0)
     if table:
         figure = plot(table, sweep_dir / "sweep.png")
