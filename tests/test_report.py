@@ -85,6 +85,14 @@ def test_an_ablation_data_file_becomes_a_paired_table_and_a_figure(tmp_path):
         )
     )
     assert (figures / "results" / "boots_test.png").stat().st_size > 1000
+    # an ablation of Humanoid MBSAC runs belongs to the headline's section, not this one
+    for r in rows:
+        r["identity"] = "Humanoid-mbsac_boots-seed0"
+    (results / "boots_test.json").write_text(__import__("json").dumps(payload))
+    page = render(results)
+    headline = page.index("## BOOTS-MBSAC beats MBPO on Humanoid")
+    assert page.index("### Humanoid-mbsac_boots-seed0 at 30k env steps") > headline
+    assert "**Not measured at today's defaults yet.**" in page[:headline]
 
 
 def test_provenance_names_this_checkouts_commit_and_the_command():
