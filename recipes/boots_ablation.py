@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from boots_trl.config import compose_config, run_cli
-from boots_trl.experiments.ablation import AblationConfig, run, validate
+from boots_trl.experiments.ablation_config import AblationConfig, validate
 
 NAME = "boots_ablation"
 CONFIG_DIR = Path(__file__).resolve().parent / "configs" / NAME
@@ -29,6 +29,8 @@ def resolve_config(overrides: list[str]) -> AblationConfig:
 
 def main(cfg: AblationConfig) -> dict:
     """Evaluate, summarise, plot; return the summary (tables printed by the experiment)."""
+    from boots_trl.experiments.ablation import run  # torch: after the check
+
     result = run(cfg)
     print(
         f"{NAME}: {len(result['rows'])} rows in {result['seconds']:.0f} s; outputs in {cfg.out_dir}"

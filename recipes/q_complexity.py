@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from boots_trl.config import compose_config, run_cli
-from boots_trl.experiments.q_complexity import QComplexityConfig, run, validate
+from boots_trl.experiments.q_complexity_config import QComplexityConfig, validate
 
 NAME = "q_complexity"
 CONFIG_DIR = Path(__file__).resolve().parent / "configs" / NAME
@@ -27,6 +27,8 @@ def resolve_config(overrides: list[str]) -> QComplexityConfig:
 
 def main(cfg: QComplexityConfig) -> dict:
     """Solve, summarise, plot; return the summary (printed by the experiment)."""
+    from boots_trl.experiments.q_complexity import run  # torch: after the check
+
     summary = run(cfg)
     print(f"{NAME}: outputs in {cfg.output_dir}")
     return summary

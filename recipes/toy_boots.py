@@ -17,7 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from boots_trl.config import compose_config, run_cli
-from boots_trl.experiments.toy import ToyBootsConfig, run, validate
+from boots_trl.experiments.toy_config import ToyBootsConfig, validate
 
 NAME = "toy_boots"
 CONFIG_DIR = Path(__file__).resolve().parent / "configs" / NAME
@@ -30,6 +30,8 @@ def resolve_config(overrides: list[str]) -> ToyBootsConfig:
 
 def main(cfg: ToyBootsConfig) -> dict:
     """Train and evaluate every agent; the table is printed by the experiment."""
+    from boots_trl.experiments.toy import run  # torch: after the check
+
     summary = run(cfg)
     print(f"{NAME}: figure, table and summary.json in {cfg.output_dir}")
     return summary

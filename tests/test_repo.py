@@ -43,7 +43,8 @@ def test_the_library_uses_no_private_torch_inductor_omegaconf_or_torchrl_api():
 
 def test_a_recipe_checks_its_config_before_importing_torch():
     """``--help`` and a bad override answer before torch / TorchRL / gymnasium load (about a
-    second instead of ~8): the configs, their validation and the layouts are torch-free."""
+    second instead of ~8), for every recipe: the configs, their validation and the layouts are
+    torch-free."""
     import subprocess
     import sys
 
@@ -57,12 +58,21 @@ def test_a_recipe_checks_its_config_before_importing_torch():
         "    print('exit', stop.code)\n"
         f"print('loaded', sorted(m for m in {heavy!r} if m in sys.modules))\n"
     )
-    for recipe in ("sac_boots", "mbsac_boots", "mbpo_boots"):
-        for argv, code, message in (
-            ("'--help'", "0", "== Config =="),
-            ("'sac.lr=-1'", "2", "error: sac.lr must be > 0, got -1"),
-            ("'env=humanoid', 'agent_ignored_groups=[nope]'", "2", "no observation groups"),
-        ):
+    training = (
+        ("'--help'", "0", "== Config =="),
+        ("'sac.lr=-1'", "2", "error: sac.lr must be > 0, got -1"),
+        ("'env=humanoid', 'agent_ignored_groups=[nope]'", "2", "no observation groups"),
+    )
+    cases = {
+        **dict.fromkeys(("sac_boots", "mbsac_boots", "mbpo_boots"), training),
+        "toy_boots": (("'--help'", "0", "== Config =="), ("'boots_k=[0]'", "2", "boots_k")),
+        "q_complexity": (("'workers=0'", "2", "error: workers must be >= 1"),),
+        "boots_ablation": (("'episodes=0'", "2", "error: episodes must be >= 1"),),
+        "training_curves": (("'window=0'", "2", "error: runs=[...] must name at least one"),),
+        "report": (("'--help'", "0", "== Config =="),),
+    }
+    for recipe, checks in cases.items():
+        for argv, code, message in checks:
             run = subprocess.run(
                 [sys.executable, "-c", probe.format(recipe=recipe, argv=argv)],
                 cwd=ROOT,

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -29,52 +28,19 @@ import numpy as np  # noqa: E402
 from torchrl.record.loggers import TensorboardLogger  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from boots_trl.config import ConfigError, config_to_dict, log_config  # noqa: E402
+from boots_trl.config import config_to_dict, log_config  # noqa: E402
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.envs.generated import make_generated_mdp, solve_many  # noqa: E402
+from boots_trl.experiments.q_complexity_config import (  # noqa: E402, F401 (exported here too)
+    PAPER,
+    THRESHOLDS,
+    QComplexityConfig,
+    validate,
+)
 from boots_trl.piecewise import PiecewiseLinear, solve  # noqa: E402
 from boots_trl.provenance import provenance  # noqa: E402
 from boots_trl.training.loop import quiet_torchrl  # noqa: E402
 from boots_trl.training.run_dir import write_atomic  # noqa: E402
-
-PAPER = {
-    "rand_fraction_above_100": 0.086,
-    "semi_rand_fraction_above_1000": 0.687,
-    "listed_policy_pieces": 765,
-    "listed_q_pieces_approx": 4e4,
-}
-THRESHOLDS = {"rand": 100, "semi_rand": 1000}
-
-
-@dataclass(frozen=True)
-class QComplexityConfig:
-    """Defaults of the recipe (override with ``key=value``)."""
-
-    num_mdps: int = 1000
-    # 10: H = 10 decisions, as the paper states. 11: ten Bellman backups applied to Q = r
-    # (eleven reward terms), the convention that reproduces the paper's fractions (results.md).
-    horizons: tuple[int, ...] = (10, 11)
-    gamma: float = 1.0
-    seed: int = 0
-    workers: int = 2
-    output_dir: str = "outputs/q_complexity"
-    log_dir: str = ""  # TensorBoard; "" = <output_dir>/tb
-
-
-def validate(cfg: QComplexityConfig) -> QComplexityConfig:
-    """Reject bad settings before solving anything, naming the key."""
-    for name in ("num_mdps", "workers"):
-        if getattr(cfg, name) < 1:
-            raise ConfigError(f"{name} must be >= 1, got {getattr(cfg, name)}")
-    if not cfg.horizons or min(cfg.horizons) < 1:
-        raise ConfigError(
-            f"horizons must list horizons >= 1, e.g. horizons=[10,11]; got {cfg.horizons}"
-        )
-    if not 0.0 <= cfg.gamma <= 1.0:
-        raise ConfigError(f"gamma must be in [0, 1], got {cfg.gamma}")
-    if cfg.seed < 0:
-        raise ConfigError(f"seed must be >= 0, got {cfg.seed}")
-    return cfg
 
 
 def run_generator(kind: str, horizon: int, cfg: QComplexityConfig) -> list[dict]:

@@ -1,0 +1,134 @@
+"""Settings of the BOOTS ablation (``recipes/boots_ablation.py``) and their check, torch-free
+(the recipe answers ``--help`` and a bad setting before torch loads)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from boots_trl.config import ConfigError
+from boots_trl.models.config import MODEL_KINDS
+from boots_trl.planners.config import ACTION_INIT
+from boots_trl.training.config import ENSEMBLE_PLANNING, EVAL_METHODS
+
+DYNAMICS = ("model", "oracle")
+# one colour per method in every panel and figure (ablation, report, sweep)
+
+
+@dataclass(frozen=True)
+class AblationConfig:
+    """What to evaluate; planner settings default to each run's own ``eval`` section."""
+
+    runs: tuple[str, ...] = ("outputs/sac_boots",)
+    horizons: tuple[int, ...] = (1, 2, 4, 8, 16)
+    dynamics: tuple[str, ...] = DYNAMICS
+    episodes: int = 5  # per variant and run, from the same seeded start states (paired)
+    max_steps: int = 1000  # episode cap
+    seed: int = 0  # eval env and planner seed
+    # 0 = each run's newest intact checkpoint; N = its checkpoint at N env steps (BOOTS along
+    # training: one ablation per checkpoint, rows labelled <run>@<N>)
+    checkpoint_frames: int = 0
+    refit_steps: int = 0  # extra model fitting on the run's buffer first (0: the saved model)
+    # "" = plan with the run's own model; "mlp" / "fixup" / "ensemble" = a fresh model of that
+    # kind (the run's other model settings), fit refit_steps steps on the run's replay buffer
+    model_kind: str = ""
+    num_candidates: int = 0  # 0 = the run's eval.num_candidates
+    num_iterations: int = 0
+    num_elites: int = 0
+    objective: str = ""  # "" = the run's eval.objective
+    warm_start_std: str = ""  # "" = the run's eval.warm_start_std ("reset" or "carry")
+    method: str = ""  # "" = the run's eval.method ("cem_noise" or "cem_action")
+    action_init: str = ""  # "" = the run's eval.action_init ("centre" or "policy")
+    # "" = the run's eval.ensemble_planning; with an ensemble model: "mean", "trajectory",
+    # "min" or "lcb" (how BOOTS uses its members, docs/planner.md)
+    ensemble_planning: str = ""
+    autocast: str = ""  # "" = the run's eval.autocast; "float32" or "bfloat16" (docs/planner.md)
+    compile: bool | None = None  # None = the run's eval.compile; true / false
+    keep_elites: int | None = None  # None = the run's eval.keep_elites (CEMConfig.keep_elites)
+    out_dir: str = "outputs/boots_ablation"
+    threads: int = 1
+    device: str = ""  # "" = the device each run was trained on
+    # instead of evaluating: merge the rows of earlier results.json files (ablations of
+    # different runs done in parallel) and summarise / plot them together
+    merge: tuple[str, ...] = ()
+    # keep the finished cells of an earlier ablation in out_dir (same settings; new runs,
+    # horizons and dynamics may be added) and evaluate only the missing ones; false: start
+    # afresh, the earlier results.json kept as results.previous.json
+    resume: bool = True
+
+
+# settings a resumed ablation may change: which cells it asks for, not how each is evaluated
+RESUME_FREE_KEYS = frozenset({"runs", "horizons", "dynamics", "threads", "resume", "merge"})
+
+
+def validate(cfg: AblationConfig) -> AblationConfig:
+    """Reject bad settings early, naming the key."""
+    if cfg.merge:
+        missing = [m for m in cfg.merge if not Path(m).is_file()]
+        if missing:
+            raise ConfigError(f"merge: no such results.json: {missing}")
+        return cfg
+    if not cfg.runs:
+        raise ConfigError("runs must name at least one run directory")
+    names = [Path(r).name for r in cfg.runs]
+    shared = sorted({n for n in names if names.count(n) > 1})
+    if shared:  # rows and TensorBoard runs are labelled by the folder's name
+        raise ConfigError(f"runs must have different folder names; shared: {shared}")
+    if not cfg.horizons or min(cfg.horizons) < 1:
+        raise ConfigError(f"horizons must be >= 1, got {cfg.horizons}")
+    bad = [d for d in cfg.dynamics if d not in DYNAMICS]
+    if bad or not cfg.dynamics:
+        raise ConfigError(f"dynamics must be a non-empty subset of {DYNAMICS}, got {cfg.dynamics}")
+    for key in ("episodes", "max_steps", "threads"):
+        if getattr(cfg, key) < 1:
+            raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
+    if cfg.method and cfg.method not in EVAL_METHODS:
+        raise ConfigError(f"method must be '' or one of {EVAL_METHODS}, got {cfg.method!r}")
+    if cfg.action_init and cfg.action_init not in ACTION_INIT:
+        raise ConfigError(
+            f"action_init must be '' or one of {ACTION_INIT}, got {cfg.action_init!r}"
+        )
+    if cfg.ensemble_planning and cfg.ensemble_planning not in ENSEMBLE_PLANNING:
+        raise ConfigError(
+            f"ensemble_planning must be '' or one of {ENSEMBLE_PLANNING}, got "
+            f"{cfg.ensemble_planning!r}"
+        )
+    if cfg.autocast not in ("", "float32", "bfloat16", "float16"):
+        raise ConfigError(
+            f"autocast must be '', 'float32', 'bfloat16' or 'float16', got {cfg.autocast!r}"
+        )
+    if cfg.model_kind and cfg.model_kind not in MODEL_KINDS:
+        raise ConfigError(f"model_kind must be '' or one of {MODEL_KINDS}, got {cfg.model_kind!r}")
+    if cfg.model_kind and cfg.refit_steps < 1:
+        raise ConfigError("model_kind= fits a fresh model: give refit_steps >= 1")
+    keys = ("refit_steps", "num_candidates", "num_iterations", "num_elites", "seed")
+    for key in (*keys, "checkpoint_frames"):
+        if getattr(cfg, key) < 0:
+            raise ConfigError(f"{key} must be >= 0, got {getattr(cfg, key)}")
+    if cfg.keep_elites is not None and cfg.keep_elites < 0:
+        raise ConfigError(f"keep_elites must be >= 0 or None (the run's), got {cfg.keep_elites}")
+    # the run directories last: reading their checkpoints loads torch
+    missing = [r for r in cfg.runs if not (Path(r) / "config.json").is_file()]
+    if missing:
+        raise ConfigError(f"runs without config.json (not a training run dir?): {missing}")
+    if cfg.checkpoint_frames == 0:
+        from boots_trl.training.checkpoints import newest_intact_checkpoint
+
+        broken = [
+            r
+            for r in cfg.runs
+            if newest_intact_checkpoint(Path(r) / "checkpoints", report=lambda *_: None) is None
+        ]
+        if broken:
+            raise ConfigError(f"runs without an intact checkpoint (nothing to evaluate): {broken}")
+    if cfg.checkpoint_frames > 0:
+        from boots_trl.training.checkpoints import checkpoint_step, list_checkpoints
+
+        for run in cfg.runs:
+            steps = [checkpoint_step(p) for p in list_checkpoints(Path(run) / "checkpoints")]
+            if cfg.checkpoint_frames not in steps:
+                raise ConfigError(
+                    f"checkpoint_frames={cfg.checkpoint_frames}: {run} has checkpoints at "
+                    f"{sorted(steps) or 'none'}"
+                )
+    return cfg
