@@ -355,8 +355,7 @@ settings to 300k env steps (two seeds) and MBPO to 100k; BOOTS-MBSAC is evaluate
 checkpoints (below: the checkpoints reached so far):
 
     bash recipes/headline_humanoid.sh       # starts, or carries on, both runs in the background
-    python recipes/boots_ablation.py runs=[outputs/headline/mbsac_humanoid_s0,outputs/headline/mbsac_humanoid_s1] \\
-        horizons=[4] dynamics=[model] checkpoint_frames=N
+    bash recipes/headline_boots.sh          # BOOTS-MBSAC vs MBSAC at 100k / 200k / 300k, paired
 
 Public MBPO on Humanoid (Janner et al. 2019, `jannerm/mbpo`): 542 / 3323 / 4991 at 100k /
 200k / 300k env steps (5 seeds, gymnasium v4; the results files of the DHMBPO paper, TMLR
