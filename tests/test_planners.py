@@ -455,6 +455,32 @@ def test_cem_finds_lqr_optimum(method, k, tol):
     torch.testing.assert_close(action, lqr.optimal_action(LQR_STATES), atol=tol, rtol=0)
 
 
+@pytest.mark.parametrize("keep_elites", [0, 30])
+@pytest.mark.parametrize("method", ["cem_noise", "cem_action"])
+def test_the_recorded_plan_scores_as_the_planned_value(method, keep_elites):
+    """``record_plan``: ``last_plan`` is the executed candidate: scored again by
+    ``score_candidates`` it gives the value the planner wrote and its first action is the one
+    it took; for ``cem_noise`` zero noise scores the policy's own actions."""
+    lqr = LQR()
+    spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
+    planner = BootsPlanner(
+        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, gamma=lqr.gamma,
+        policy=tanh_actor(-3.0, 3.0) if method == "cem_noise" else None, method=method,
+        cem=dataclasses.replace(FAST_CEM, keep_elites=keep_elites), seed=0,
+    )  # fmt: skip
+    planner.record_plan = True
+    out = planner(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))
+    plan = planner.last_plan
+    assert plan.shape == (4, 3, 1)  # k + 1 (the terminal action optimised), d
+    scores = planner.score_candidates(LQR_STATES, plan[:, None])
+    torch.testing.assert_close(scores[:, 0], out["boots", "value"][:, 0])
+    if method == "cem_action":
+        torch.testing.assert_close(out[keys.ACTION], plan[:, 0].clamp(-3.0, 3.0))
+    else:  # zero noise: the policy's deterministic actions, scored through the same objective
+        policy_plan = planner.score_candidates(LQR_STATES, torch.zeros_like(plan)[:, None])
+        assert torch.all(scores[:, 0] >= policy_plan[:, 0] - 1e-9)  # CEM found no worse
+
+
 def test_a_cem_iteration_with_kept_elites_refits_to_the_union():
     """`functional.cem_iteration` with ``kept``: the kept candidates join the new ones with
     the scores they had (equal to scoring them afresh), the refit uses the elites of the

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -266,3 +267,59 @@ def test_headline_boots_script_writes_one_data_file_per_checkpoint(tmp_path):
         ("model", 4, 200),
     }
     assert all(len(r["episodes"]) == 2 for r in rows)
+
+
+def test_plan_errors_measure_what_the_model_promises_against_the_oracle(tmp_path):
+    """``plan_errors=true``: per k, the executed candidate and the policy's own actions scored
+    through the model and the oracle. With the oracle as the "model" nothing can flatter the
+    planner: promised = delivered gain exactly, and the plan is no worse than the policy."""
+    from boots_trl.envs import OracleDynamics, make_mujoco_env
+    from boots_trl.experiments.ablation import compare_plans, policy_states
+    from boots_trl.experiments.ablation_config import AblationConfig
+    from boots_trl.training import load_run
+    from boots_trl.training.boots_eval import make_boots_planner, oracle_next_observation
+
+    sac = load_recipe("sac_boots")
+    run_dir = tmp_path / "sac"
+    sac.main(sac.resolve_config(["preset=smoke", f"run_dir={run_dir}", "eval.boots=false"]))
+    ablation = load_recipe("boots_ablation")
+    out = tmp_path / "ablation"
+    args = [f"runs=[{run_dir}]", "horizons=[1,2]", "max_steps=10", "num_candidates=16"]
+    result = ablation.main(
+        ablation.resolve_config([*args, "num_elites=4", "episodes=1", "plan_errors=true",
+                                 "dynamics=[model]", f"out_dir={out}"])
+    )  # fmt: skip
+    plans = json.loads((out / "results.json").read_text())["plan_errors"]
+    assert [p["k"] for p in plans] == [1, 2] and all(p["states"] == 10 for p in plans)
+    for p in plans:  # the definitions hold in the data file
+        assert math.isclose(p["promised_gain"] - p["delivered_gain"], p["flattery"], abs_tol=1e-3)
+    assert "gain promised / delivered" in (out / "table.md").read_text()
+    assert result["rows"]
+    # a results.json written before plan_errors existed resumes (the key held its default)
+    older = tmp_path / "older"
+    run_ablation = ablation.main
+    run_ablation(ablation.resolve_config([*args, "num_elites=4", "episodes=1", f"out_dir={older}"]))
+    payload = json.loads((older / "results.json").read_text())
+    del payload["config"]["plan_errors"]
+    (older / "results.json").write_text(json.dumps(payload))
+    again = run_ablation(
+        ablation.resolve_config([*args, "num_elites=4", "episodes=1", f"out_dir={older}"])
+    )
+    assert again["rows"] == payload["rows"]
+    with pytest.raises(ValueError, match="plan_errors=true compares the learned model"):
+        ablation.resolve_config([*args, "plan_errors=true", "dynamics=[oracle]"])
+
+    run = load_run(run_dir)
+    env = make_mujoco_env("HalfCheetah", sim_state=False, max_episode_steps=10)
+    oracle = oracle_next_observation(OracleDynamics("HalfCheetah", sim_state_key=None))
+    settings = dataclasses.replace(
+        run.cfg.eval, horizon=2, num_candidates=16, num_elites=4, keep_elites=4, compile=False
+    )
+    planners = [
+        make_boots_planner("HalfCheetah", env, run.agent, oracle, settings, 0.99, 0)
+        for _ in range(2)
+    ]
+    states = policy_states(AblationConfig(max_steps=10), env, run.agent.actor)
+    exact = compare_plans(*planners, states)
+    assert exact["flattery"] == 0.0 and exact["promised_gain"] == exact["delivered_gain"]
+    assert exact["plan_error"] == 0.0 and exact["promised_gain"] >= 0.0

@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import torch
+from tensordict import TensorDict
 from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.record.loggers import TensorboardLogger
 
@@ -68,7 +69,7 @@ def earlier_results(cfg: AblationConfig) -> dict:
     """The rows, model errors and fits of the ablation already in ``out_dir`` that ``cfg``
     resumes (empty when there is none); ``ConfigError`` if it was run with other settings."""
     path = Path(cfg.out_dir) / "results.json"
-    empty: dict = {"rows": [], "model_errors": [], "model_fits": []}
+    empty: dict = {"rows": [], "model_errors": [], "model_fits": [], "plan_errors": []}
     if cfg.merge or not path.is_file():
         return empty
     if not cfg.resume:
@@ -77,7 +78,11 @@ def earlier_results(cfg: AblationConfig) -> dict:
     payload = json.loads(path.read_text())
     before = payload.get("config", {})
     now = json.loads(json.dumps(config_to_dict(cfg)))
-    changed = {k: (before.get(k), v) for k, v in now.items() if k not in RESUME_FREE_KEYS}
+    # a key an older results.json lacks held its default then
+    defaults = json.loads(json.dumps(config_to_dict(AblationConfig())))
+    changed = {
+        k: (before.get(k, defaults.get(k)), v) for k, v in now.items() if k not in RESUME_FREE_KEYS
+    }
     changed = {k: pair for k, pair in changed.items() if pair[0] != pair[1]}
     if changed:
         listed = ", ".join(f"{k}: {a!r} -> {b!r}" for k, (a, b) in sorted(changed.items()))
@@ -132,6 +137,65 @@ def trajectory_errors(cfg: AblationConfig, env, actor, models: dict, name: str) 
             )
         ]
     return errors
+
+
+def policy_states(cfg: AblationConfig, env, actor, count: int = 32) -> torch.Tensor:
+    """Up to ``count`` evenly spaced states of one deterministic-policy episode."""
+    env.set_seed(cfg.seed)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        obs = env.rollout(cfg.max_steps, actor, break_when_any_done=True).get(keys.OBSERVATION)
+    return obs[torch.linspace(0, len(obs) - 1, min(count, len(obs))).round().long().unique()]
+
+
+@torch.no_grad()
+def compare_plans(model_planner, oracle_planner, states: torch.Tensor) -> dict:
+    """Does BOOTS pick model errors that flatter it (`equ:boots-q`)? The model planner's
+    executed candidate and the policy's own (zero-noise) candidate from each of ``states``,
+    scored through the model and through the oracle: the planned gain the model promises
+    (plan - policy, model) against the one the true dynamics give (plan - policy, oracle);
+    their difference is the flattery. Means over the states."""
+    model_planner.record_plan = True
+    steps = torch.zeros(len(states), 1, dtype=torch.long, device=states.device)
+    model_planner(TensorDict({keys.OBSERVATION: states, keys.STEP_COUNT: steps}, [len(states)]))
+    plan = model_planner.last_plan
+    candidates = torch.stack([plan, torch.zeros_like(plan)], 1)  # the plan, the policy's own
+    model = model_planner.score_candidates(states, candidates)
+    oracle = oracle_planner.score_candidates(states, candidates)
+    promised, delivered = model[:, 0] - model[:, 1], oracle[:, 0] - oracle[:, 1]
+    return {
+        "states": len(states),
+        "model_plan": float(model[:, 0].mean()),
+        "model_policy": float(model[:, 1].mean()),
+        "oracle_plan": float(oracle[:, 0].mean()),
+        "oracle_policy": float(oracle[:, 1].mean()),
+        "promised_gain": float(promised.mean()),
+        "delivered_gain": float(delivered.mean()),
+        "flattery": float((promised - delivered).mean()),
+        "plan_error": float((model[:, 0] - oracle[:, 0]).mean()),
+        "policy_error": float((model[:, 1] - oracle[:, 1]).mean()),
+    }
+
+
+def plan_table(plans: list[dict]) -> str:
+    """The plan errors (mean over runs) as a markdown table."""
+    lines = [
+        "| k | runs x states | objective of the plan: model / oracle | of the policy's actions: "
+        "model / oracle | gain promised / delivered | flattery |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for k in sorted({p["k"] for p in plans}):
+        picked = [p for p in plans if p["k"] == k]
+        m = {
+            key: mean([p[key] for p in picked])
+            for key in picked[0]
+            if isinstance(picked[0][key], float)
+        }
+        lines.append(
+            f"| {k} | {len(picked)} x {picked[0]['states']} | {m['model_plan']:.1f} / "
+            f"{m['oracle_plan']:.1f} | {m['model_policy']:.1f} / {m['oracle_policy']:.1f} | "
+            f"{m['promised_gain']:+.1f} / {m['delivered_gain']:+.1f} | {m['flattery']:+.1f} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def planning_model(cfg: AblationConfig, run) -> tuple[torch.nn.Module, dict]:
@@ -211,9 +275,11 @@ def evaluate_run(
     errors: list[dict],
     fits: list[dict],
     save,
+    plans: list[dict] | None = None,
 ) -> None:
     """Policy, model errors, then BOOTS for every (dynamics, k) of one run (appends the rows
-    of the cells ``rows`` does not hold yet: those of a resumed ablation are kept)."""
+    of the cells ``rows`` does not hold yet: those of a resumed ablation are kept);
+    ``plans`` gets the plan errors (``plan_errors=true``)."""
     from boots_trl.envs import OracleDynamics, make_mujoco_env
 
     label = Path(run_dir).name
@@ -296,6 +362,27 @@ def evaluate_run(
     oracle = OracleDynamics(name, sim_state_key=None, num_threads=1)
     models = {d: model if d == "model" else oracle_next_observation(oracle) for d in cfg.dynamics}
     errors.extend({**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, name))
+    if cfg.plan_errors and plans is not None and not any(p["run"] == label for p in plans):
+        if eval_cfg.method != "cem_noise":
+            raise ConfigError(
+                f"plan_errors=true needs cem_noise; {run_dir} plans with {eval_cfg.method}"
+            )
+        states = policy_states(cfg, env, run.agent.actor)
+        for k in cfg.horizons:
+            planners = [
+                make_boots_planner(
+                    name,
+                    env,
+                    run.agent,
+                    dynamics,
+                    dataclasses.replace(eval_cfg, horizon=k, compile=False),
+                    run.cfg.sac.gamma,
+                    cfg.seed,
+                )  # fmt: skip
+                for dynamics in (model, oracle_next_observation(oracle))
+            ]
+            plans.append({**base, "k": k, **compare_plans(*planners, states)})
+        save()
     for dynamics_name, dynamics in models.items():
         variant = {**base, "variant": dynamics_name, "policy_episodes": policy_episodes}
         variant["compile"] = base["compile"] and dynamics_name == "model"  # the oracle: eager
@@ -510,6 +597,7 @@ def run(cfg: AblationConfig) -> dict:
     rows: list[dict] = earlier["rows"]
     errors: list[dict] = earlier["model_errors"]
     fits: list[dict] = earlier["model_fits"]
+    plans: list[dict] = earlier.get("plan_errors", [])
 
     start = time.perf_counter()
     sources: list[dict] = []
@@ -525,8 +613,12 @@ def run(cfg: AblationConfig) -> dict:
             payload["provenance"]["sources"] = sources
         payload["run_configs"] = run_configs  # how each evaluated agent was trained
         payload["model_errors"], payload["model_fits"] = errors, fits
+        payload["plan_errors"] = plans
         write_atomic(out_dir / "results.json", json.dumps(payload, indent=1))
-        write_atomic(out_dir / "table.md", markdown_table(summary) + "\n" + errors_table(errors))
+        tables = [markdown_table(summary), errors_table(errors)] + (
+            [plan_table(plans)] if plans else []
+        )
+        write_atomic(out_dir / "table.md", "\n".join(tables))
 
     episode_settings = {(cfg.episodes, cfg.max_steps)}
     if cfg.merge:
@@ -544,9 +636,10 @@ def run(cfg: AblationConfig) -> dict:
             rows.extend(payload["rows"])
             errors.extend(payload.get("model_errors", []))
             fits.extend(payload.get("model_fits", []))
+            plans.extend(payload.get("plan_errors", []))
     else:
         for run_dir in cfg.runs:
-            evaluate_run(cfg, run_dir, rows, errors, fits, save)
+            evaluate_run(cfg, run_dir, rows, errors, fits, save, plans)
     save()
     summary = summarise(rows)
     episodes = " / ".join(f"{n} x {m}-step episode(s)" for n, m in sorted(episode_settings))
@@ -555,6 +648,8 @@ def run(cfg: AblationConfig) -> dict:
     log_summary(cfg, summary, errors, figure)
     print(markdown_table(summary))
     print(errors_table(errors))
+    if plans:
+        print(plan_table(plans))
     return {
         "rows": rows,
         "summary": summary,

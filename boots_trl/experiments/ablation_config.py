@@ -45,6 +45,10 @@ class AblationConfig:
     autocast: str = ""  # "" = the run's eval.autocast; "float32" or "bfloat16" (docs/planner.md)
     compile: bool | None = None  # None = the run's eval.compile; true / false
     keep_elites: int | None = None  # None = the run's eval.keep_elites (CEMConfig.keep_elites)
+    # also measure whether BOOTS picks model errors that flatter it: at up to 32 states of a
+    # deterministic-policy episode, each k's executed candidate and the policy's own actions
+    # scored through the model and through the oracle (cem_noise; results.json "plan_errors")
+    plan_errors: bool = False
     out_dir: str = "outputs/boots_ablation"
     threads: int = 1
     device: str = ""  # "" = the device each run was trained on
@@ -79,6 +83,10 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     bad = [d for d in cfg.dynamics if d not in DYNAMICS]
     if bad or not cfg.dynamics:
         raise ConfigError(f"dynamics must be a non-empty subset of {DYNAMICS}, got {cfg.dynamics}")
+    if cfg.plan_errors and "model" not in cfg.dynamics:
+        raise ConfigError("plan_errors=true compares the learned model with the oracle: add model")
+    if cfg.plan_errors and cfg.method not in ("", "cem_noise"):
+        raise ConfigError(f"plan_errors=true needs method=cem_noise, got {cfg.method!r}")
     for key in ("episodes", "max_steps", "threads"):
         if getattr(cfg, key) < 1:
             raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")

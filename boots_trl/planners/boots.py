@@ -269,6 +269,10 @@ class BootsPlanner(TensorDictModuleBase):
         self._std: torch.Tensor | None = None
         self._warned_no_episode_keys = False
         self._root_steps: torch.Tensor | None = None  # [M, 1, 1] during a call
+        # record_plan=True keeps the executed candidate of each continuous call in last_plan
+        # ([M, K, d], in the search space: the policy's noise for cem_noise), for diagnostics
+        self.record_plan = False
+        self.last_plan: torch.Tensor | None = None
         # name -> "every output so far was finite" during a call: a dict of fixed keys, so a
         # compiled rollout sees the same structure on every call (no recompiles)
         self._finite: dict[str, torch.Tensor] = {}
@@ -663,12 +667,18 @@ class BootsPlanner(TensorDictModuleBase):
         for _ in range(iterations):
             num_new = cem.num_candidates - (0 if kept is None else cem.keep_elites)
             roots = obs.unsqueeze(1).expand(num_roots, num_new * self.model_members, -1)
+            last = (mean, std, self._noise(mean, num_new), kept)
             scores, first, mean, std, kept = iterate(
-                roots, self._noise(mean, num_new), mean, std, score_fn,
+                roots, last[2], mean, std, score_fn,
                 cem.num_elites, cem.smoothing, refit, kept, cem.keep_elites,
             )  # fmt: skip
         value, best = scores.max(-1)
         action = first[torch.arange(num_roots, device=obs.device), best]
+        if self.record_plan:  # the executed candidate, as cem_iteration built the population
+            samples = last[0].unsqueeze(1) + last[1].unsqueeze(1) * last[2]
+            if last[3] is not None:
+                samples = torch.cat([last[3][0], samples], 1)
+            self.last_plan = samples[torch.arange(num_roots, device=obs.device), best]
         if cem.execute == "mean":
             action = act_fn(obs, mean[:, 0], 0)
         if cem.warm_start and self.method != "random_shooting" and cem.action_init != "policy":
@@ -713,6 +723,23 @@ class BootsPlanner(TensorDictModuleBase):
             )
             first = first[:, ::members]
         return self._mask(returns.squeeze(-1)), first
+
+    @torch.no_grad()
+    def score_candidates(self, observation: torch.Tensor, samples: torch.Tensor) -> torch.Tensor:
+        """`equ:boots-q` of given candidates, as the planner scores its own: ``observation
+        [M, D]`` (episode step 0), ``samples [M, N, K, d]`` in the search space (the policy's
+        noise for ``cem_noise``: zeros are the policy's own actions; actions for
+        ``cem_action``) -> ``[M, N]`` (continuous planners)."""
+        if self.discrete:
+            raise ValueError("score_candidates scores continuous candidates (CEM planners)")
+        act_fn = self._policy_action if self.method == "cem_noise" else self._project_sample
+        roots = observation.unsqueeze(1).expand(-1, samples.shape[1] * self.model_members, -1)
+        self._root_steps = observation.new_zeros(observation.shape[0], 1, 1, dtype=torch.long)
+        try:
+            scores, _ = self._score_candidates(act_fn, roots, samples)
+        finally:
+            self._root_steps = None
+        return scores
 
     def _mask(self, values: torch.Tensor) -> torch.Tensor:
         """Non-finite candidate totals become ``-inf`` so they never win."""
