@@ -343,6 +343,26 @@ def curve_table(runs: list[dict], value: str) -> list[str]:
     return lines
 
 
+def curve_reading(runs: list[dict]) -> str:
+    """Per observation setting, from the data: the critic loss's first and largest window
+    median, and the best evaluation return, over its seeds."""
+    parts = []
+    for setting in sorted({r["setting"] for r in runs}, key=lambda s: s != "full observation"):
+        mine = [r for r in runs if r["setting"] == setting]
+        first = max(r["critic_loss"][0]["median"] for r in mine if r["critic_loss"])
+        peak, at = max(
+            (c["median"], c["frames"]) for r in mine for c in r["critic_loss"]
+        )  # fmt: skip
+        best, best_at = max((e["policy_return"], e["frames"]) for r in mine for e in r["evals"])
+        reached = min(r["frames"] for r in mine) // 1000
+        parts.append(
+            f"{setting} (to {reached}k): critic loss from {first:.3g} in the first window to "
+            f"at most {peak:.3g} (at {at // 1000}k), best evaluation {best:.0f} (at "
+            f"{best_at // 1000}k)"
+        )
+    return "; ".join(parts) + "."
+
+
 def section_headline(results: dict[str, dict], figures_dir: str) -> str:
     """`fig:comparison`: BOOTS-MBSAC vs MBPO on Humanoid, and the training runs behind it."""
     text = """## BOOTS-MBSAC beats MBPO on Humanoid (`fig:comparison`, `fig:humanoid_c`)
@@ -401,13 +421,10 @@ a diverging critic shows here first):
 
 ![Humanoid MBSAC training]({figures_dir.removeprefix("docs/")}/results/{name}.png)
 
-**Reading.** With the full observation the critic loss leaves its early range (~40-170) after
-40k-50k env steps and grows to 10^3-10^5, while the return stays where it was at 20k-30k
-(~300, the healthy bonus of a fall after ~60 steps). v5 reports the contact forces unclipped
-(entries up to ~5e3 in these runs' replay, against |x| < 50 for the rest); the authors' gym v2
-Humanoid reported them as zeros (mujoco-py >= 2.0, github.com/openai/gym/issues/1541), so their
-networks never saw them. Hiding them is the preset's default for that reason; whether it keeps
-the critic in range past 50k is what the runs above measure as they go on.
+**Reading.** {curve_reading(runs)} v5 reports the contact forces unclipped (entries up to ~5e3
+in these runs' replay, against |x| < 50 for the rest); the authors' gym v2 Humanoid reported
+them as zeros (mujoco-py >= 2.0, github.com/openai/gym/issues/1541), so their networks never
+saw them. Hiding them is the Humanoid preset's default for that reason.
 """
         )
     return text
