@@ -246,9 +246,9 @@ def ablation_section_rows(name: str, data: dict, figures_dir: str) -> str:
         first = next(iter(trained.values()))
         seeds = sorted(c.get("seed") for c in trained.values())
         agents = (
-            f" The agents: `{first.get('env')}`, {first.get('total_frames')} env steps, seeds "
-            f"{seeds}, trained with the recipe's defaults otherwise (their resolved configs are "
-            "in the data file)."
+            f" The agents: `{first.get('env')}`, seeds {seeds}, runs with a budget of "
+            f"{first.get('total_frames')} env steps evaluated at the checkpoint(s) above, trained "
+            "with the recipe's defaults otherwise (their resolved configs are in the data file)."
         )
     return f"""### {", ".join(identities)} at {", ".join(f"{f // 1000}k" for f in frames)} env steps
 
