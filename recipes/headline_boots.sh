@@ -23,8 +23,8 @@ for frames in $FRAMES; do
   results=()
   for seed in $SEEDS; do
     run="$OUT/mbsac_humanoid_s$seed"
-    checkpoint=$(printf "%s/checkpoints/checkpoint-%012d" "$run" "$frames")
-    if [ ! -f "$checkpoint/checksums.json" ]; then
+    name_of=$(printf "checkpoint-%012d" "$frames")
+    if [ ! -f "$run/checkpoints/$name_of/checksums.json" ] && [ ! -f "$run/kept/$name_of/checksums.json" ]; then
       echo "$name: $run has no checkpoint at $frames env steps yet"; continue
     fi
     out="$OUT/$name/s$seed"

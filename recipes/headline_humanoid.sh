@@ -24,6 +24,7 @@ for seed in $SEEDS; do
   resume=false; [ -f "$run/config.json" ] && resume=true
   setsid nohup nice -n 10 "$PYTHON" recipes/mbsac_boots.py env=humanoid "seed=$seed" \
     "total_frames=$FRAMES" eval.boots=false threads=1 "run_dir=$run" "resume=$resume" \
+    checkpoint_keep_every=50000 \
     >> "$run.log" 2>&1 < /dev/null &
   echo "$run: started (resume=$resume), log $run.log"
 done

@@ -393,3 +393,25 @@ def test_the_same_command_gives_the_same_bits_checkpoint_rng_included(tmp_path):
         checksums.append(files)
     assert checksums[0] == checksums[1]
     assert any("rng" in path for path in checksums[0]), sorted(checksums[0])
+
+
+def test_checkpoints_at_multiples_of_keep_every_outlive_the_rotation(tmp_path):
+    """``checkpoint_keep_every=200``: the rotation keeps the last two (300, 400); 200 and 400
+    stay in ``kept/`` (hard links: same inodes as long as the original exists), and a kept
+    checkpoint loads like any other (``load_run(frames=200)``, the ablation's
+    ``checkpoint_frames``)."""
+    from boots_trl.experiments.ablation_config import AblationConfig, validate
+    from boots_trl.training import load_run
+
+    run_dir = tmp_path / "run"
+    _train(run_dir, "total_frames=400", "checkpoint_keep_every=200")
+    rotated = [p.name for p in list_checkpoints(run_dir / "checkpoints")]
+    kept = [p.name for p in list_checkpoints(run_dir / "kept")]
+    assert rotated == ["checkpoint-000000000400", "checkpoint-000000000300"]
+    assert kept == ["checkpoint-000000000400", "checkpoint-000000000200"]
+    original = run_dir / "checkpoints" / kept[0] / CHECKSUMS
+    assert (run_dir / "kept" / kept[0] / CHECKSUMS).stat().st_ino == original.stat().st_ino
+    assert load_run(run_dir, frames=200).state["frames"] == 200
+    validate(AblationConfig(runs=(str(run_dir),), checkpoint_frames=200))
+    with pytest.raises(ConfigError, match="checkpoint_keep_every must be >= 0"):
+        _train(tmp_path / "other", "checkpoint_keep_every=-1")

@@ -62,7 +62,9 @@ class AblationConfig:
 
 
 # settings a resumed ablation may change: which cells it asks for, not how each is evaluated
-RESUME_FREE_KEYS = frozenset({"runs", "horizons", "dynamics", "threads", "resume", "merge"})
+RESUME_FREE_KEYS = frozenset(
+    {"runs", "horizons", "dynamics", "threads", "resume", "merge", "plan_errors"}
+)
 
 
 def validate(cfg: AblationConfig) -> AblationConfig:
@@ -133,7 +135,11 @@ def validate(cfg: AblationConfig) -> AblationConfig:
         from boots_trl.training.checkpoints import checkpoint_step, list_checkpoints
 
         for run in cfg.runs:
-            steps = [checkpoint_step(p) for p in list_checkpoints(Path(run) / "checkpoints")]
+            folders = [
+                *list_checkpoints(Path(run) / "checkpoints"),
+                *list_checkpoints(Path(run) / "kept"),
+            ]
+            steps = [checkpoint_step(p) for p in folders]
             if cfg.checkpoint_frames not in steps:
                 raise ConfigError(
                     f"checkpoint_frames={cfg.checkpoint_frames}: {run} has checkpoints at "

@@ -148,7 +148,8 @@ def newest_intact_checkpoint(
 
 def checkpoint_at(directory: Path, frames: int) -> Path:
     """The intact ``checkpoint-<frames>`` of ``directory``; errors name what exists instead."""
-    found = {checkpoint_step(p): p for p in list_checkpoints(directory)}
+    found = {checkpoint_step(p): p for p in list_checkpoints(directory.parent / KEPT)}
+    found.update({checkpoint_step(p): p for p in list_checkpoints(directory)})
     if frames not in found:
         raise FileNotFoundError(
             f"no checkpoint at {frames} env steps under {directory}; it holds "
@@ -179,8 +180,30 @@ class CheckpointSaveError(ConfigError):
     """A checkpoint could not be written (printed as one line by the CLI)."""
 
 
+KEPT = "kept"  # <run_dir>/kept/: checkpoints kept beyond the rotation (checkpoint_keep_every)
+
+
+def keep_checkpoint(checkpoint: Path) -> Path:
+    """Hard-link a written checkpoint into ``<run_dir>/kept/`` (no copy, no extra space while
+    the rotation keeps the original); the kept folder's path."""
+    target = checkpoint.parent.parent / KEPT / checkpoint.name
+    if target.exists():
+        return target
+    staging = target.with_name(f".{target.name}.stage")
+    shutil.rmtree(staging, ignore_errors=True)
+    shutil.copytree(checkpoint, staging, copy_function=os.link)
+    staging.rename(target)
+    return target
+
+
 class VerifiedRunCheckpointer(RunCheckpointer):
-    """``RunCheckpointer`` whose saves end with ``checksums.json`` (see module docstring)."""
+    """``RunCheckpointer`` whose saves end with ``checksums.json`` (see module docstring);
+    ``keep_every > 0`` also keeps the checkpoints at multiples of it (:func:`keep_checkpoint`).
+    """
+
+    def __init__(self, *args: Any, keep_every: int = 0, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.keep_every = keep_every
 
     def save(self, step: int, *, force: bool = False) -> Path | None:
         """Save as ``RunCheckpointer`` does, then write the checksums (last).
@@ -193,6 +216,8 @@ class VerifiedRunCheckpointer(RunCheckpointer):
             path = super().save(step, force=force)
             if path is not None:
                 write_checksums(Path(path))
+                if self.keep_every and step % self.keep_every == 0:
+                    keep_checkpoint(Path(path))
         except OSError as error:
             directory = getattr(self.rotation, "directory", None)
             if directory is not None:

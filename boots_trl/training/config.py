@@ -92,6 +92,9 @@ class SacBootsConfig:
     model: DynamicsConfig = field(default_factory=DynamicsConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     checkpoint_interval: int = 10_000  # env steps between checkpoints (and one at the end)
+    # > 0: checkpoints at multiples of this many env steps are also kept in <run_dir>/kept/
+    # (hard links), beyond the rotation's last two, for evaluations along training
+    checkpoint_keep_every: int = 0
     # actor and critics ignore absolute positions (gymnasium's default observation has none;
     # the x kept for the reward would otherwise be an unbounded, irrelevant input)
     position_blind_agent: bool = True
@@ -208,7 +211,7 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
         raise ConfigError("run_dir must name a directory, got '' (it would train into '.')")
     _at_least(cfg, 1, "total_frames", "frames_per_batch", "buffer_size", "checkpoint_interval")
     _at_least(cfg, 1, "max_episode_steps", "threads")
-    _at_least(cfg, 0, "init_random_frames", "seed")
+    _at_least(cfg, 0, "init_random_frames", "seed", "checkpoint_keep_every")
     if cfg.updates_per_frame <= 0:
         raise ConfigError(f"updates_per_frame must be > 0, got {cfg.updates_per_frame}")
     if cfg.if_run_dir_exists not in RUN_DIR_POLICIES:

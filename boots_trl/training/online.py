@@ -99,6 +99,7 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
         exclude=("replay_buffer",),
         optional=("replay", "replay_buffer"),
         resume_path=resume_from,
+        keep_every=cfg.checkpoint_keep_every,
     )
     resumed = bool(checkpointer.restore())
     return OnlineRun(
