@@ -93,6 +93,14 @@ def test_an_ablation_data_file_becomes_a_paired_table_and_a_figure(tmp_path):
     headline = page.index("## BOOTS-MBSAC beats MBPO on Humanoid")
     assert page.index("### Humanoid-mbsac_boots-seed0 at 30k env steps") > headline
     assert "**Not measured at today's defaults yet.**" in page[:headline]
+    plan = {
+        "run": "s0", "k": 4, "states": 32, "model_plan": 30.0, "model_policy": 20.0,
+        "oracle_plan": 24.0, "oracle_policy": 21.0, "promised_gain": 10.0,
+        "delivered_gain": 3.0, "flattery": 7.0, "plan_error": 6.0, "policy_error": -1.0,
+    }  # fmt: skip
+    payload["plan_errors"] = [plan]
+    (results / "boots_test.json").write_text(__import__("json").dumps(payload))
+    assert "| 4 | 1 x 32 | 30.0 / 24.0 | 20.0 / 21.0 | +10.0 / +3.0 | +7.0 |" in render(results)
 
 
 def test_provenance_names_this_checkouts_commit_and_the_command():

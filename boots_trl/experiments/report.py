@@ -228,7 +228,7 @@ env step, {len(lcfg["seeds"])} seeds; data `docs/results/toy_boots_long.json`):
 
 def ablation_section_rows(name: str, data: dict, figures_dir: str) -> str:
     """One BOOTS ablation data file: its settings, the paired table and its figure."""
-    from boots_trl.experiments.ablation import markdown_table, summarise
+    from boots_trl.experiments.ablation import markdown_table, plan_table, summarise
 
     rows, cfg = data["rows"], data["config"]
     frames = sorted({r["frames"] for r in rows})
@@ -263,9 +263,21 @@ states per run; CEM over the policy's noise ({planner["method"]}), kept elites
 
 {markdown_table(summary)}
 {verdict(summary)}
-
+{plan_errors_text(data.get("plan_errors"), plan_table)}
 ![{name}](figures/results/{name}.png)
 """
+
+
+def plan_errors_text(plans: list[dict] | None, plan_table) -> str:
+    """The plan-error table of an ablation run with ``plan_errors=true`` (else nothing)."""
+    if not plans:
+        return ""
+    return (
+        "\nDoes the planner pick model errors that flatter it? At the states of one "
+        "deterministic-policy episode per run, the executed candidate and the policy's own "
+        "actions scored through the learned model and through the oracle (`plan_errors=true`):"
+        "\n\n" + plan_table(plans)
+    )
 
 
 def verdict(summary: list[dict]) -> str:
