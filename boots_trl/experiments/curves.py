@@ -66,7 +66,9 @@ def read_run(run_dir: str, window: int) -> dict:
     """One run's record (see the module docstring)."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    stored = json.loads((Path(run_dir) / "config.json").read_text())
+    from boots_trl.training.run_dir import read_config_json
+
+    stored = read_config_json(Path(run_dir) / "config.json")
     config = stored["config"]
     events = EventAccumulator(str(Path(run_dir) / "tb"), size_guidance={"scalars": 0})
     events.Reload()
