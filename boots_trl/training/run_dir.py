@@ -54,8 +54,6 @@ FIXED_KEYS = (
     "model.ensemble_hidden",
     "model.ensemble_layers",
 )
-# keys added after runs were written: a config.json without one holds this value
-ADDED_KEY_DEFAULTS: dict[str, object] = {"agent_ignored_groups": []}
 LOCK_FILE = ".lock"
 RUN_MARKERS = (CONFIG_FILE, "checkpoints", "tb")
 
@@ -77,11 +75,14 @@ def next_free_run_dir(run_dir: Path) -> Path:
     return run_dir.with_name(f"{run_dir.name}_{index}")
 
 
+_MISSING = object()  # a key an older config.json lacks
+
+
 def _value(config: dict, dotted: str) -> object:
     node: object = config
     for part in dotted.split("."):
-        if isinstance(node, dict) and part not in node and dotted in ADDED_KEY_DEFAULTS:
-            return ADDED_KEY_DEFAULTS[dotted]
+        if isinstance(node, dict) and part not in node:
+            return _MISSING
         node = node.get(part) if isinstance(node, dict) else None
     return list(node) if isinstance(node, (list, tuple)) else node
 
@@ -108,10 +109,16 @@ def check_resume_compatible(cfg: object, recipe: str, run_dir: Path) -> None:
             f"resume=true: {run_dir} holds a {stored.get('recipe')!r} run, not {recipe!r}"
         )
     new = config_to_dict(cfg)
+    defaults = config_to_dict(type(cfg)())  # what a key an older config.json lacks held
+
+    def was(key: str) -> object:
+        value = _value(stored["config"], key)
+        return _value(defaults, key) if value is _MISSING else value
+
     changed = [
-        f"{key}: {_value(stored['config'], key)!r} -> {_value(new, key)!r}"
+        f"{key}: {was(key)!r} -> {_value(new, key)!r}"
         for key in FIXED_KEYS
-        if _value(stored["config"], key) != _value(new, key)
+        if was(key) != _value(new, key)
     ]
     if changed:
         raise RunDirError(
