@@ -46,7 +46,7 @@ step mbpo_boots_smoke "$PY" recipes/mbpo_boots.py preset=smoke device="$DEVICE" 
   run_dir="$runs/mbpo"
 # the recipes' compiled paths (the smoke preset turns both off): SAC loss and BOOTS rollouts
 step sac_boots_smoke_compiled "$PY" recipes/sac_boots.py preset=smoke device="$DEVICE" \
-  run_dir="$runs/sac_compiled" sac.compile=true eval.compile=true
+  run_dir="$runs/sac_compiled" sac.compile=true eval.planner.compile=true
 if [ -n "${QUICK:-}" ]; then
   step planner "$PY" bench/planner.py --quick --compile --keep-elites 50 --device "$DEVICE"
   step sac_update "$PY" bench/sac_throughput.py --device "$DEVICE" --updates 10 --rounds 1

@@ -1,4 +1,4 @@
-"""Plan quality of CEM with and without kept elites (`CEMConfig.keep_elites`, issue 15).
+"""Plan quality of CEM with and without kept elites (`CEMConfig.keep_elites`).
 
 Two paired checks, every variant from the same start states and planner seed:
 
@@ -11,7 +11,7 @@ Two paired checks, every variant from the same start states and planner seed:
 
 Usage: ``python bench/kept_elites.py pendulum [--keep 0 50]`` or
 ``python bench/kept_elites.py planned --run outputs/sac_boots [--keep 0 50] [--states 256]``.
-Returns on saved runs come from ``recipes/boots_ablation.py keep_elites=...`` instead.
+Returns on saved runs come from ``recipes/boots_ablation.py planner.cem.keep_elites=...`` instead.
 """
 
 from __future__ import annotations
@@ -59,7 +59,8 @@ def planned_values(run_dir: str, keeps: list[int], states: int) -> dict[int, tor
     steps = torch.zeros(states, 1, dtype=torch.long)  # each state starts its own plan
     values = {}
     for keep in keeps:
-        eval_cfg = dataclasses.replace(run.cfg.eval, keep_elites=keep)
+        planner = run.cfg.eval.planner.with_overrides(cem={"keep_elites": keep})
+        eval_cfg = dataclasses.replace(run.cfg.eval, planner=planner)
         planner = make_boots_planner(
             run.env_name, run.eval_env, run.agent, run.model, eval_cfg, run.cfg.sac.gamma, 0
         )

@@ -48,8 +48,9 @@ def main() -> None:
         horizon=4,
         gamma=0.99,
         method="cem_noise",
-        cem=CEMConfig(num_candidates=500, num_iterations=5, num_elites=50),
+        cem=CEMConfig(num_candidates=500, num_iterations=5, num_elites=50, keep_elites=0),
         seed=0,
+        compile=False,  # eager, so the two paths' own overheads show
     )
     direct = BootsPlanner.from_env(env, model, reward, agent.qvalues, **common)
     through_env = BootsPlanner.from_model_env(model_env, agent.qvalues, **common)

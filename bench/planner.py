@@ -13,7 +13,8 @@ are printed next to the machine's measured dense-matmul rate.
 Usage: ``python bench/planner.py [--quick] [--threads N] [--device cpu|cuda]
 [--autocast bfloat16] [--compile] [--keep-elites E] [--inductor-passes]
 [--one-state-repeats R] [--skip-exhaustive]`` (``--compile``: BOOTS
-with ``compile=True`` timed beside the eager one and ``CEMPlanner``; ``--inductor-passes``:
+with ``compile=True`` timed beside the eager one and ``CEMPlanner``, and ``BOOTS defaults``,
+a planner built with no settings, as a user gets it; ``--inductor-passes``:
 also compiled with the graph passes of ``bench/inductor_passes.py``; ``--keep-elites``: also
 compiled ``cem_noise`` with ``CEMConfig(keep_elites=E)``, ``N - E`` new rollouts in the
 iterations after the first; ``--autocast``: both
@@ -344,6 +345,15 @@ def bench_continuous(
         kept_flops = (noise_flops - root_flops) * rolled_out / population + root_flops
         label = f"BOOTS cem_noise keep {keep_elites}"
         planners[label] = (boots_planner("cem_noise", True, keep_elites), kept_flops)
+    if compile:  # what a user gets with no settings: PlannerConfig's defaults (they compile)
+        default = BootsPlanner(
+            dynamics, forward_reward, twin_q, action_spec=Bounded(-1.0, 1.0, (act_dim,)),
+            policy=policy, seed=0,
+        )  # fmt: skip
+        kept = default.cem.keep_elites
+        rolled_out = CEM.num_candidates + (CEM.num_iterations - 1) * (CEM.num_candidates - kept)
+        default_flops = (noise_flops - root_flops) * rolled_out / population + root_flops
+        planners["BOOTS defaults"] = (default, default_flops)
     planners["BOOTS cem_action"] = (boots_planner("cem_action", False), action_flops)
     if compile:
         planners["BOOTS cem_action compiled"] = (boots_planner("cem_action", True), action_flops)

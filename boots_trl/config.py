@@ -115,6 +115,31 @@ def field_type(cls: type, path: Sequence[str]) -> Any:
     return node
 
 
+def dotlist_overrides(cls: type, entries: Sequence[str], name: str) -> dict:
+    """``["a.b=1", "c=x"]`` checked against dataclass ``cls`` -> ``{"a": {"b": 1}, "c": "x"}``
+    (values typed as YAML, as on the command line); ``ConfigError`` naming ``name`` and the
+    entry on a malformed entry, an unknown key or a value of the wrong type."""
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    for entry in entries:
+        key, sep, _ = str(entry).partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(
+                f"{name}: {entry!r} is not key=value (e.g. {name}=[cem.keep_elites=0])"
+            )
+        try:
+            field_type(cls, key.strip().split("."))
+        except ConfigError as error:
+            raise ConfigError(f"{name}: {error}") from None
+    try:
+        given = OmegaConf.from_dotlist([str(e) for e in entries])
+        OmegaConf.merge(writable_schema(cls), given)  # type-checks every value
+    except OmegaConfBaseException as error:
+        raise ConfigError(f"{name}: {_format_omegaconf_error(error)}") from None
+    return OmegaConf.to_container(given)
+
+
 def log_config(
     logger: Any,
     cfg: object,
@@ -209,6 +234,41 @@ def _search_path(config_dir: Path) -> list[str]:
 
 
 # ---------------------------------------------------------------- overrides
+_MOVED_KEYS: dict[type, dict[str, str]] = {}
+
+
+def register_moved_keys(cls: type, moved: dict[str, str]) -> None:
+    """Keys of ``cls`` (and its subclasses) that moved: ``{old dotted key: how to give it
+    now}`` (``"eval.planner.horizon=..."``); an override of an old key fails with one line
+    saying so."""
+    _MOVED_KEYS[cls] = dict(moved)
+
+
+_DOTLIST_FIELDS: dict[type, dict[str, type]] = {}
+
+
+def register_dotlist_field(cls: type, name: str, schema: type) -> None:
+    """``cls.name`` (a tuple of ``"key=value"`` strings) holds overrides of dataclass
+    ``schema``: on the command line ``name.a.b=1`` adds ``"a.b=1"`` to it."""
+    _DOTLIST_FIELDS.setdefault(cls, {})[name] = schema
+
+
+def _dotlist_field(cls: type, key: str) -> str | None:
+    head = key.split(".", 1)[0]
+    for klass in cls.__mro__:
+        if head in _DOTLIST_FIELDS.get(klass, {}) and "." in key:
+            return head
+    return None
+
+
+def moved_key(cls: type, key: str) -> str | None:
+    """Where ``key`` of ``cls`` moved to (:func:`register_moved_keys`), or ``None``."""
+    for klass in cls.__mro__:
+        if key in _MOVED_KEYS.get(klass, {}):
+            return _MOVED_KEYS[klass][key]
+    return None
+
+
 def _parse(overrides: Sequence[str]) -> list:
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import OverrideParseException
@@ -228,16 +288,32 @@ def normalize_overrides(
     Refuses (``ConfigError``, one line): a key given twice, an unknown key (listing the valid
     ones), an unknown group option (listing the options). Outside multirun, a sequence key
     given the pre-Hydra way (``horizons=1,2,4``, ``baselines=``) becomes ``horizons=[1,2,4]``
-    / ``baselines=[]`` (in multirun ``a,b`` is a sweep, as in Hydra).
+    / ``baselines=[]`` (in multirun ``a,b`` is a sweep, as in Hydra). Keys below a dotlist
+    field (:func:`register_dotlist_field`: ``planner.cem.keep_elites=0``) are gathered into
+    it, and a moved key (:func:`register_moved_keys`) fails naming where it went.
     """
     out, seen = [], {}
+    dotlists: dict[str, list[str]] = {}
     for text, override in zip(overrides, _parse(overrides), strict=True):
         key = override.key_or_group.removeprefix("+").removeprefix("~")
         if key.startswith("hydra.") or key == "hydra":
             out.append(text)
             continue
+        section = _dotlist_field(cls, key)
+        if section is not None:  # planner.cem.keep_elites=0 -> planner=['cem.keep_elites=0']
+            if section in seen:
+                raise ConfigError(f"{section!r} given as a list and by key; give one form")
+            if key in seen:
+                raise ConfigError(f"{key!r} given twice ({seen[key]!r} and {text!r}); give it once")
+            seen[key] = text
+            dotlists.setdefault(section, []).append(
+                f"{key.split('.', 1)[1]}={text.split('=', 1)[1]}"
+            )
+            continue
         if key in seen:
             raise ConfigError(f"{key!r} given twice ({seen[key]!r} and {text!r}); give it once")
+        if key in dotlists:
+            raise ConfigError(f"{key!r} given as a list and by key; give one form")
         seen[key] = text
         if key in groups:
             values = override.value()
@@ -249,6 +325,9 @@ def normalize_overrides(
                 raise ConfigError(f"{key} must be one of {groups[key]}, got {bad[0]!r}")
             out.append(f"{key}={','.join(choices)}")
             continue
+        moved = moved_key(cls, key)
+        if moved is not None:
+            raise ConfigError(f"{key!r} has moved: give {moved} instead")
         kind = field_type(cls, key.split("."))
         value_text = text.split("=", 1)[1] if "=" in text else ""
         sequence = _sequence_type(kind)
@@ -258,6 +337,9 @@ def normalize_overrides(
         if override.is_sweep_override() and not multirun:
             raise ConfigError(f"{text!r} is a sweep; run with -m (multirun) or give one value")
         out.append(text)
+    for section, entries in dotlists.items():
+        quoted = ",".join("'" + e.replace("\\", "\\\\").replace("'", "\\'") + "'" for e in entries)
+        out.append(f"{section}=[{quoted}]")
     return out
 
 

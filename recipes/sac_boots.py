@@ -7,7 +7,7 @@ space, ``min(Q1, Q2)`` at the leaves, through a delta-MLP model trained alongsid
 refit on the replay buffer before the evaluation, with the known reward / termination;
 optionally also through the oracle dynamics (``eval.oracle=true``).
 
-    python recipes/sac_boots.py env=hopper eval.horizon=8 seed=1 run_dir=outputs/hopper_s1
+    python recipes/sac_boots.py env=hopper eval.planner.horizon=8 seed=1 run_dir=outputs/hopper_s1
     python recipes/sac_boots.py preset=smoke run_dir=/tmp/smoke
     python recipes/sac_boots.py run_dir=outputs/hc_s0 resume=true
     python recipes/sac_boots.py -m seed=0,1          # one process per seed

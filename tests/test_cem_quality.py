@@ -80,6 +80,7 @@ def pendulum_return(
         method="cem_action",
         cem=cem,
         seed=0,
+        compile=False,
     )
     total = 0.0
     for t in range(steps):

@@ -99,8 +99,15 @@ def _cli(*argv: str, cwd: Path, timeout: float = 240) -> subprocess.CompletedPro
     ("argv", "message"),
     [
         (["no_such_key=1"], "unknown config key 'no_such_key'"),
-        (["preset=smoke", "eval.num_elites=100"], "eval.num_elites must be in [1, num_candidates"),
-        (["eval.num_elites=20"], "eval.keep_elites must be in [0, min(num_elites, num_candidates"),
+        (
+            ["preset=smoke", "eval.planner.cem.num_elites=100"],
+            "eval.planner.cem.num_elites must be in [1, num_candidates",
+        ),
+        (
+            ["eval.planner.cem.keep_elites=60"],
+            "eval.planner.cem.keep_elites must be None or in [0, min(num_elites, num_candidates",
+        ),
+        (["eval.num_elites=20"], "'eval.num_elites' has moved: give eval.planner.cem.num_elites="),
         (["env=cartpole"], "env must be one of ['ant', 'halfcheetah'"),
         (["threads=0"], "threads must be >= 1, got 0"),
     ],
@@ -118,7 +125,9 @@ def test_cli_help_and_resolved_config(tmp_path):
     assert "env: ant, halfcheetah, hopper, humanoid, walker2d" in help_text
     assert "preset: default, halfcheetah, hopper, smoke" in help_text
     assert "num_candidates: 500" in help_text  # the keys with their defaults
-    resolved = _cli("env=hopper", "eval.horizon=8", "--cfg", "job", cwd=tmp_path, timeout=120)
+    resolved = _cli(
+        "env=hopper", "eval.planner.horizon=8", "--cfg", "job", cwd=tmp_path, timeout=120
+    )
     assert resolved.returncode == 0, resolved.stderr
     assert "env: Hopper" in resolved.stdout and "horizon: 8" in resolved.stdout
 
@@ -153,20 +162,22 @@ def test_sac_run_loads_back_from_its_directory(tmp_path):
 
 
 def test_eval_planner_method_and_action_init_are_checked():
-    """``eval.method`` / ``eval.action_init`` mistakes are refused by name before training,
-    and ``action_init`` reaches the planner's ``CEMConfig``."""
+    """``eval.planner.method`` / ``cem.action_init`` mistakes are refused by name before
+    training, checked for a SAC agent (continuous actions with a policy)."""
     from boots_trl.config import ConfigError
+    from boots_trl.planners import CEMConfig, PlannerConfig
     from boots_trl.training.config import EvalConfig, validate_eval
 
-    with pytest.raises(ConfigError, match="eval.method must be one of"):
-        validate_eval(EvalConfig(method="cem"))
-    with pytest.raises(ConfigError, match="eval.action_init=policy needs eval.method=cem_action"):
-        validate_eval(EvalConfig(action_init="policy"))
-    with pytest.raises(ConfigError, match="eval.action_init must be one of"):
-        validate_eval(EvalConfig(method="cem_action", action_init="zero"))
-    cfg = EvalConfig(method="cem_action", action_init="policy")
-    validate_eval(cfg)
-    assert cfg.cem().action_init == "policy"
+    def with_planner(**settings):
+        return EvalConfig(planner=PlannerConfig(**settings))
+
+    with pytest.raises(ConfigError, match="eval.planner.method must be one of"):
+        validate_eval(with_planner(method="exhaustive"))
+    with pytest.raises(ConfigError, match="eval.planner.cem.action_init='policy' needs"):
+        validate_eval(with_planner(cem=CEMConfig(action_init="policy")))
+    with pytest.raises(ConfigError, match="eval.planner.cem.action_init must be one of"):
+        validate_eval(with_planner(method="cem_action", cem=CEMConfig(action_init="zero")))
+    validate_eval(with_planner(method="cem_action", cem=CEMConfig(action_init="policy")))
 
 
 @pytest.mark.parametrize(

@@ -149,6 +149,7 @@ def test_ensemble_is_a_world_model_and_plans_through_boots():
         horizon=2,
         method="cem_action",
         seed=0,
+        compile=False,
     )
     out = planner(TensorDict({"observation": obs}, [5]))
     assert out["action"].shape == (5, 2) and out["action"].abs().max() <= 1
@@ -164,7 +165,8 @@ def test_the_ablation_plans_with_a_fresh_ensemble_fit_on_a_run(tmp_path):
     sac.main(sac.resolve_config(["preset=smoke", f"run_dir={run}", "eval.boots=false"]))
     ablation = load_recipe("boots_ablation")
     args = [f"runs=[{run}]", "horizons=[1]", "dynamics=[model]", "max_steps=5"]
-    args += ["num_candidates=8", "num_elites=2", "model_kind=ensemble", "refit_steps=5"]
+    args += ["planner.cem.num_candidates=8", "planner.cem.num_elites=2", "model_kind=ensemble"]
+    args += ["refit_steps=5"]
     result = ablation.main(ablation.resolve_config([*args, f"out_dir={tmp_path / 'abl'}"]))
     policy, boots = result["rows"]
     assert boots["model_kind"] == "ensemble" and math.isfinite(boots["return"])

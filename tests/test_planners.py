@@ -28,7 +28,7 @@ from boots_trl.piecewise import optimal_q_module, solve
 from boots_trl.planners import (
     BootsPlanner,
     CEMConfig,
-    PlannerSettings,
+    PlannerConfig,
     functional,
     reparametrise,
 )
@@ -292,6 +292,7 @@ def test_env_rollout_and_collector(semi_rand):
         horizon=2,
         gamma=mdp.gamma,
         max_episode_steps=mdp.horizon,
+        compile=False,
     )
     rollout = env.rollout(mdp.horizon, policy=planner)
     assert rollout.batch_size == (64, mdp.horizon)
@@ -426,19 +427,20 @@ FAST_CEM = CEMConfig(num_candidates=300, num_iterations=12, num_elites=30)
         ("cem_noise", 2, 0.03),
         ("cem_action_policy_init", 2, 0.03),
         ("cem_noise_keep_elites", 2, 0.03),
-        ("random_shooting", 1, 0.15),
+        ("cem_noise_authors_cem", 2, 0.03),
     ],
 )
 def test_cem_finds_lqr_optimum(method, k, tol):
     lqr = LQR()
     spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
     policy = tanh_actor(-3.0, 3.0) if method.startswith(("cem_noise", "cem_action_")) else None
-    shooting = CEMConfig(num_candidates=2000, num_iterations=1)
-    cem = shooting if method == "random_shooting" else FAST_CEM
+    cem = FAST_CEM
     if method == "cem_action_policy_init":  # action-space CEM started at the policy's plan
         method, cem = "cem_action", dataclasses.replace(FAST_CEM, action_init="policy")
     if method == "cem_noise_keep_elites":  # iCEM's elite memory: 270 new rollouts + 30 kept
         method, cem = "cem_noise", dataclasses.replace(FAST_CEM, keep_elites=30)
+    if method == "cem_noise_authors_cem":  # every iteration fully resampled
+        method, cem = "cem_noise", dataclasses.replace(FAST_CEM, keep_elites=0)
     planner = BootsPlanner(
         lqr.dynamics,
         lqr.reward,
@@ -450,6 +452,7 @@ def test_cem_finds_lqr_optimum(method, k, tol):
         method=method,
         cem=cem,
         seed=0,
+        compile=False,
     )
     action = planner(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))[keys.ACTION]
     torch.testing.assert_close(action, lqr.optimal_action(LQR_STATES), atol=tol, rtol=0)
@@ -466,7 +469,7 @@ def test_the_recorded_plan_scores_as_the_planned_value(method, keep_elites):
     planner = BootsPlanner(
         lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, gamma=lqr.gamma,
         policy=tanh_actor(-3.0, 3.0) if method == "cem_noise" else None, method=method,
-        cem=dataclasses.replace(FAST_CEM, keep_elites=keep_elites), seed=0,
+        cem=dataclasses.replace(FAST_CEM, keep_elites=keep_elites), seed=0, compile=False,
     )  # fmt: skip
     planner.record_plan = True
     out = planner(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))
@@ -529,7 +532,7 @@ def test_kept_elites_roll_out_fewer_candidates_and_execute_the_best_seen():
     cem = CEMConfig(num_candidates=40, num_iterations=4, num_elites=8, keep_elites=5)
     planner = BootsPlanner(
         lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, method="cem_action",
-        cem=cem, seed=0,
+        cem=cem, seed=0, compile=False,
     )  # fmt: skip
     rolled_out, best_new = [], []
     score = planner._score_candidates
@@ -545,9 +548,9 @@ def test_kept_elites_roll_out_fewer_candidates_and_execute_the_best_seen():
     assert rolled_out == [40, 35, 35, 35]
     best_seen = torch.stack(best_new).max(0).values
     torch.testing.assert_close(out["boots", "value"].squeeze(-1), best_seen)
-    with pytest.raises(ValueError, match="keep_elites must be in"):
+    with pytest.raises(ValueError, match="keep_elites must be None or in"):
         CEMConfig(num_elites=8, keep_elites=9).validate()
-    with pytest.raises(ValueError, match="keep_elites must be in"):
+    with pytest.raises(ValueError, match="keep_elites must be None or in"):
         CEMConfig(num_candidates=8, num_elites=8, keep_elites=8).validate()
 
 
@@ -561,7 +564,7 @@ def test_policy_initialised_action_cem_starts_at_the_policy_plan():
     cem = CEMConfig(num_candidates=8, num_iterations=2, num_elites=2, init_std=1e-9)
     planner = BootsPlanner(
         lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, policy=policy,
-        method="cem_action", cem=dataclasses.replace(cem, action_init="policy"),
+        method="cem_action", cem=dataclasses.replace(cem, action_init="policy"), compile=False,
     )  # fmt: skip
     plan, spread = planner._policy_plan(LQR_STATES, 3)
     state = LQR_STATES
@@ -578,7 +581,7 @@ def test_policy_initialised_action_cem_starts_at_the_policy_plan():
     with pytest.raises(ValueError, match="action_init='policy' needs method='cem_action'"):
         BootsPlanner(
             lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, policy=policy,
-            method="cem_noise", cem=dataclasses.replace(cem, action_init="policy"),
+            method="cem_noise", cem=dataclasses.replace(cem, action_init="policy"), compile=False,
         )  # fmt: skip
 
 
@@ -587,7 +590,13 @@ def test_policy_prior_at_the_shared_root_equals_per_candidate_evaluation():
     lqr = LQR()
     spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
     planner = BootsPlanner(
-        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, policy=tanh_actor(-3, 3)
+        lqr.dynamics,
+        lqr.reward,
+        lqr.q,
+        action_spec=spec,
+        horizon=2,
+        policy=tanh_actor(-3, 3),
+        compile=False,
     )
     noise = torch.randn(4, 50, 1, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
     expanded = LQR_STATES.unsqueeze(1).expand(4, 50, 2)
@@ -622,6 +631,7 @@ def test_cem_twin_q_sac_critics_bounds_and_seed():
         policy=policy,
         cem=FAST_CEM,
         seed=3,
+        compile=False,
     )
     td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
     action = planner(td.clone())[keys.ACTION]
@@ -643,6 +653,7 @@ def test_cem_twin_q_sac_critics_bounds_and_seed():
         policy=policy,
         cem=FAST_CEM,
         seed=3,
+        compile=False,
     )
     out = stacked(td.clone())
     torch.testing.assert_close(out[keys.ACTION], action, atol=0, rtol=0)
@@ -661,6 +672,7 @@ def test_warm_start_shifts_and_resets():
         method="cem_action",
         cem=FAST_CEM,
         seed=0,
+        compile=False,
     )
     td = TensorDict(
         {keys.OBSERVATION: LQR_STATES, "is_init": torch.ones(4, 1, dtype=torch.bool)}, [4]
@@ -696,26 +708,34 @@ def test_bad_input_errors():
     lqr = LQR()
     spec = Bounded(low=-1.0, high=1.0, shape=(1,), dtype=torch.float64)
     args = (lqr.dynamics, lqr.reward, lqr.q)
-    with pytest.raises(ValueError, match="horizon k must be"):
-        BootsPlanner(*args, action_spec=spec, horizon=-1)
+    with pytest.raises(ValueError, match="horizon must be an int >= 0"):
+        BootsPlanner(*args, action_spec=spec, horizon=-1, compile=False)
     with pytest.raises(ValueError, match="does not fit a continuous"):
         BootsPlanner(*args, action_spec=spec, method="exhaustive")
     with pytest.raises(ValueError, match="needs a policy"):
-        BootsPlanner(*args, action_spec=spec, method="cem_noise")
+        BootsPlanner(*args, action_spec=spec, method="cem_noise", compile=False)
     with pytest.raises(ValueError, match="method must be one of"):
-        BootsPlanner(*args, action_spec=spec, method="mcts")
+        BootsPlanner(*args, action_spec=spec, method="mcts", compile=False)
     wrong_q = TensorDictModule(nn.Linear(2, 2), in_keys=[keys.OBSERVATION], out_keys=["foo"])
     with pytest.raises(KeyError, match="action_value"):
         BootsPlanner(lqr.dynamics, lqr.reward, wrong_q, action_spec=Categorical(2))
-    planner = BootsPlanner(*args, action_spec=spec, horizon=1, cem=FAST_CEM)
+    planner = BootsPlanner(*args, action_spec=spec, horizon=1, cem=FAST_CEM, compile=False)
     with pytest.raises(KeyError, match="keys present"):
         planner(TensorDict({"obs": LQR_STATES}, [4]))
     bad_shape = BootsPlanner(
-        lambda s, a: s[..., :1], lqr.reward, lqr.q, action_spec=spec, horizon=1, cem=FAST_CEM
+        lambda s, a: s[..., :1],
+        lqr.reward,
+        lqr.q,
+        action_spec=spec,
+        horizon=1,
+        cem=FAST_CEM,
+        compile=False,
     )
     with pytest.raises(ValueError, match="must match"):
         bad_shape(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))
-    needs_steps = BootsPlanner(*args, action_spec=spec, horizon=1, max_episode_steps=5)
+    needs_steps = BootsPlanner(
+        *args, action_spec=spec, horizon=1, max_episode_steps=5, compile=False
+    )
     with pytest.raises(KeyError, match="step_count"):
         needs_steps(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))
 
@@ -729,7 +749,14 @@ def test_nonfinite_raise_or_mask():
         return torch.where(action > 0, torch.full_like(nxt, float("nan")), nxt)
 
     raising = BootsPlanner(
-        exploding, lqr.reward, lqr.q, action_spec=spec, horizon=1, cem=FAST_CEM, seed=0
+        exploding,
+        lqr.reward,
+        lqr.q,
+        action_spec=spec,
+        horizon=1,
+        cem=FAST_CEM,
+        seed=0,
+        compile=False,
     )
     td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
     with pytest.raises(ValueError, match="dynamics produced non-finite"):
@@ -743,6 +770,7 @@ def test_nonfinite_raise_or_mask():
         cem=FAST_CEM,
         nonfinite="mask",
         seed=0,
+        compile=False,
     )
     action = masking(td.clone())[keys.ACTION]
     assert (action <= 0).all()
@@ -754,13 +782,20 @@ def test_nonfinite_raise_or_mask():
         horizon=1,
         cem=FAST_CEM,
         nonfinite="mask",
+        compile=False,
     )
     with pytest.raises(ValueError, match="every candidate"):
         all_nan(td.clone())
     nan_start = TensorDict({keys.OBSERVATION: LQR_STATES * float("nan")}, [4])
     for horizon in (0, 1):  # the input is named, not the Q-function (k = 0) or the model
         planner = BootsPlanner(
-            lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=horizon, cem=FAST_CEM
+            lqr.dynamics,
+            lqr.reward,
+            lqr.q,
+            action_spec=spec,
+            horizon=horizon,
+            cem=FAST_CEM,
+            compile=False,
         )
         with pytest.raises(ValueError, match="the observation to plan from holds NaN/inf"):
             planner(nan_start.clone())
@@ -812,7 +847,7 @@ def lqr_model_env(lqr: LQR, termination=lqr_done) -> LearnedModelEnv:
     return LearnedModelEnv(lqr.dynamics, lqr.reward, termination, spec, 2, dtype=torch.float64)
 
 
-@pytest.mark.parametrize("method", ["cem_action", "cem_noise", "random_shooting"])
+@pytest.mark.parametrize("method", ["cem_action", "cem_noise"])
 def test_from_model_env_equals_from_env(method):
     """Planning through the model env gives exactly the actions and values of the callables."""
     lqr = LQR()
@@ -824,6 +859,7 @@ def test_from_model_env_equals_from_env(method):
         cem=FAST_CEM,
         seed=0,
         policy=tanh_actor(-3.0, 3.0) if method == "cem_noise" else None,
+        compile=False,
     )
     through_env = BootsPlanner.from_model_env(model_env, lqr.q, **common)
     direct = BootsPlanner.from_env(
@@ -860,7 +896,7 @@ def test_from_model_env_exhaustive_matches_brute_force():
         2,
         dtype=torch.float64,
     )
-    planner = BootsPlanner.from_model_env(model_env, problem.q, horizon=3, gamma=0.8)
+    planner = BootsPlanner.from_model_env(model_env, problem.q, horizon=3, gamma=0.8, compile=False)
     out = planner(TensorDict({keys.OBSERVATION: obs}, [4]))
     expected = brute_force(problem, obs, 3, 3, 0.8)
     torch.testing.assert_close(out["boots", "value"][:, 0], expected.amax(-1))
@@ -874,7 +910,14 @@ def test_from_model_env_plans_real_env_rollouts_without_reset():
 
     def make_planner():
         return BootsPlanner.from_model_env(
-            model_env, lqr.q, horizon=2, gamma=lqr.gamma, method="cem_action", cem=FAST_CEM, seed=0
+            model_env,
+            lqr.q,
+            horizon=2,
+            gamma=lqr.gamma,
+            method="cem_action",
+            cem=FAST_CEM,
+            seed=0,
+            compile=False,
         )
 
     for tracker in (StepCounter, InitTracker):
@@ -900,7 +943,13 @@ def test_from_model_env_plans_real_env_rollouts_without_reset():
 def test_warm_start_without_episode_keys_warns_once():
     lqr = LQR()
     planner = BootsPlanner.from_model_env(
-        lqr_model_env(lqr), lqr.q, horizon=1, method="cem_action", cem=FAST_CEM, seed=0
+        lqr_model_env(lqr),
+        lqr.q,
+        horizon=1,
+        method="cem_action",
+        cem=FAST_CEM,
+        seed=0,
+        compile=False,
     )
     td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
     planner(td.clone())
@@ -915,15 +964,17 @@ def test_from_model_env_errors():
     lqr = LQR()
     real_env = LQREnv(lqr)
     with pytest.raises(TypeError, match="ModelBasedEnvBase.*LQREnv.*from_env"):
-        BootsPlanner.from_model_env(real_env, lqr.q)
+        BootsPlanner.from_model_env(real_env, lqr.q, compile=False)
     with pytest.raises(TypeError, match="from_model_env"):
-        BootsPlanner(lqr_model_env(lqr), lqr.reward, lqr.q, action_spec=real_env.action_spec)
+        BootsPlanner(
+            lqr_model_env(lqr), lqr.reward, lqr.q, action_spec=real_env.action_spec, compile=False
+        )
     with pytest.raises(TypeError, match=r"do not pass \['done'\]"):
-        BootsPlanner.from_model_env(lqr_model_env(lqr), lqr.q, done=lqr_done)
+        BootsPlanner.from_model_env(lqr_model_env(lqr), lqr.q, done=lqr_done, compile=False)
     with pytest.raises(KeyError, match="no observation 'obs'"):
-        BootsPlanner.from_model_env(lqr_model_env(lqr), lqr.q, observation_key="obs")
+        BootsPlanner.from_model_env(lqr_model_env(lqr), lqr.q, observation_key="obs", compile=False)
     with pytest.raises(TypeError, match="needs dynamics and reward"):
-        BootsPlanner(None, None, lqr.q, action_spec=real_env.action_spec)
+        BootsPlanner(None, None, lqr.q, action_spec=real_env.action_spec, compile=False)
 
 
 def test_world_model_dynamics_use_the_tensor_path():
@@ -932,25 +983,40 @@ def test_world_model_dynamics_use_the_tensor_path():
     lqr = LQR()
     spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
     common = dict(action_spec=spec, horizon=2, method="cem_action", cem=FAST_CEM, seed=0)
+    common["compile"] = False
     td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
     as_module = BootsPlanner(model, lqr.reward, lqr.q, **common)(td.clone())
     as_lambda = BootsPlanner(lambda s, a: model(s, a), lqr.reward, lqr.q, **common)(td.clone())
     torch.testing.assert_close(as_module[keys.ACTION], as_lambda[keys.ACTION], rtol=0, atol=0)
 
 
-def test_planner_settings_are_frozen_and_validated():
+def test_planner_config_is_the_one_home_of_the_settings():
+    """``PlannerConfig``: frozen, its ``"auto"`` choices resolved for the action space in
+    ``planner.config``, keyword settings override a given config, and bad settings raise
+    naming the field (unknown ones listing the valid names)."""
     lqr = LQR()
     spec = Bounded(low=-1.0, high=1.0, shape=(1,), dtype=torch.float64)
     planner = BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2)
-    assert (
-        planner.settings.method == "cem_action" and planner.settings.terminal_action == "optimise"
-    )
+    assert planner.config.method == "cem_action" and planner.config.terminal_action == "optimise"
+    assert planner.config.cem.keep_elites == 50 and planner.config.compile  # measured best
     with pytest.raises(dataclasses.FrozenInstanceError):
-        planner.settings.horizon = 3
-    with pytest.raises(ValueError, match="max_episode_steps must be >= 1"):
-        PlannerSettings.resolve(
-            discrete=True, has_policy=False, horizon=1, gamma=0.9, max_episode_steps=0
-        )
+        planner.config.horizon = 3
+    given = PlannerConfig(horizon=3, cem=CEMConfig(num_candidates=8, num_elites=4))
+    planner = BootsPlanner(
+        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, config=given, horizon=1,
+        cem={"num_iterations": 2},
+    )  # fmt: skip
+    assert planner.horizon == 1 and planner.cem.num_iterations == 2
+    assert planner.cem.num_candidates == 8 and planner.cem.keep_elites == 4  # min(E, N - 1)
+    assert CEMConfig(num_candidates=4, num_elites=4).kept_elites == 3
+    with pytest.raises(ValueError, match="max_episode_steps must be an int >= 1"):
+        PlannerConfig(max_episode_steps=0).validate()
+    with pytest.raises(ValueError, match="cem.keep_elites must be None or in"):
+        PlannerConfig(cem=CEMConfig(num_elites=4, keep_elites=5)).validate()
+    with pytest.raises(TypeError, match=r"unknown planner setting\(s\) \['horizn'\]; valid"):
+        BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizn=2)
+    with pytest.raises(ValueError, match="does not fit a continuous action spec"):
+        BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, method="exhaustive")
 
 
 # ------------------------------------------------------------- model members (ensembles)
@@ -996,6 +1062,7 @@ def test_member_reductions_pick_the_action_their_objective_prefers(reduction):
         model_members=2,
         member_reduction=reduction,
         seed=0,
+        compile=False,
     )
     out = planner(TensorDict({keys.OBSERVATION: torch.zeros(3, 1)}, [3]))
     value = out[planner.planner_key, "value"]
@@ -1014,6 +1081,7 @@ def test_one_member_equals_the_plain_planner():
         method="cem_action",
         cem=CEMConfig(num_candidates=64, num_iterations=3, num_elites=8),
         seed=0,
+        compile=False,
     )
     dynamics = lambda s, a: 0.9 * s + a  # noqa: E731
     reward = lambda s, a, s2: -s2.pow(2)  # noqa: E731
@@ -1049,7 +1117,7 @@ def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
         seen.clear()
         planner = BootsPlanner(
             dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, gamma=lqr.gamma,
-            method="cem_action", cem=FAST_CEM, seed=0, autocast=autocast,
+            method="cem_action", cem=FAST_CEM, seed=0, autocast=autocast, compile=False,
         )  # fmt: skip
         out = planner(TensorDict({keys.OBSERVATION: states}, [4]))
         assert out["boots", "value"].dtype == torch.float32
@@ -1066,7 +1134,7 @@ def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
     torch.testing.assert_close(plans[None], optimum, atol=0.03, rtol=0)
     torch.testing.assert_close(plans["bfloat16"], optimum, atol=0.06, rtol=0)
     with pytest.raises(ValueError, match="autocast"):
-        BootsPlanner(dynamics, lqr.reward, lqr.q, action_spec=spec, autocast="int8")
+        BootsPlanner(dynamics, lqr.reward, lqr.q, action_spec=spec, autocast="int8", compile=False)
 
 
 def test_compiled_or_eager_keeps_more_graphs_than_dynamos_default_during_its_calls():
@@ -1125,7 +1193,7 @@ def test_compiled_rollouts_plan_as_eager_in_one_graph():
     critics = [ValueOperator(Critic(), in_keys=[keys.OBSERVATION, keys.ACTION]) for _ in range(2)]
     spec = Bounded(low=-1.0, high=1.0, shape=(1,))
     policy = tanh_actor(-1.0, 1.0).float()
-    cem = CEMConfig(num_candidates=64, num_iterations=3, num_elites=8)
+    cem = CEMConfig(num_candidates=64, num_iterations=3, num_elites=8, keep_elites=0)
 
     def make(compile):
         return BootsPlanner(

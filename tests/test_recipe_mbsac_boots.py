@@ -64,8 +64,8 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     def run_ablation(overrides):
         return ablation.main(ablation.resolve_config(overrides))
 
-    args = [f"runs=[{run}]", "horizons=[1,2]", "max_steps=10", "num_candidates=16"]
-    args += ["num_elites=4", "episodes=2"]
+    args = [f"runs=[{run}]", "horizons=[1,2]", "max_steps=10", "planner.cem.num_candidates=16"]
+    args += ["planner.cem.num_elites=4", "episodes=2"]
     out = tmp_path / "ablation"
     result = run_ablation([*args, f"out_dir={out}"])
     rows = result["rows"]
@@ -153,20 +153,24 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     # BOOTS along training: the checkpoint written at 100 env steps, not the newest (200)
     early_args = [f"runs=[{run}]", "horizons=[1]", "dynamics=[model]", "max_steps=10"]
     # (and BOOTS planning compiled, under bf16 autocast, with kept elites, all recorded per row)
-    early_args += [f"out_dir={out}4", "checkpoint_frames=100", "autocast=bfloat16", "compile=true"]
-    early = run_ablation([*early_args, "keep_elites=3"])
+    early_args += [f"out_dir={out}4", "checkpoint_frames=100", "planner.autocast=bfloat16"]
+    early = run_ablation([*early_args, "planner.compile=true", "planner.cem.keep_elites=3"])
     assert {
         (r["run"], r["frames"], r["autocast"], r["compile"], r["keep_elites"])
         for r in early["rows"]
     } == {("sac@100", 100, "bfloat16", True, 3)}
-    assert rows[0]["keep_elites"] == 2  # the run's eval.keep_elites (the smoke preset's)
+    assert rows[0]["keep_elites"] == 2  # the run's (the smoke preset's eval.planner.cem)
     with pytest.raises(
-        ValueError, match=r"keep_elites must be in .* = \[0, 4\], got 5 \(merged with"
+        ValueError, match=r"merged with .*keep_elites must be None or in .* = \[0, 4\], got 5"
     ):
-        run_ablation([*args, f"out_dir={out}6", "keep_elites=5"])
+        ablation.resolve_config([*args, f"out_dir={out}6", "planner.cem.keep_elites=5"])
+    with pytest.raises(ValueError, match=r"'keep_elites' has moved: give planner.cem.keep_elites="):
+        ablation.resolve_config([*args, "keep_elites=5"])
+    with pytest.raises(ValueError, match=r"planner: unknown config key 'cem.keep'"):
+        ablation.resolve_config([*args, "planner.cem.keep=5"])
     assert math.isfinite(early["rows"][-1]["return"])
     assert rows[0]["frames"] == 200 and rows[0]["autocast"] == "float32"
-    assert rows[0]["compile"] is False  # the smoke preset's eval.compile
+    assert rows[0]["compile"] is False  # the smoke preset's eval.planner.compile
     with pytest.raises(ValueError, match=r"checkpoint_frames=150: .* \[100, 200\]"):
         run_ablation([*args, "checkpoint_frames=150"])
 
@@ -276,6 +280,7 @@ def test_plan_errors_measure_what_the_model_promises_against_the_oracle(tmp_path
     from boots_trl.envs import OracleDynamics, make_mujoco_env
     from boots_trl.experiments.ablation import compare_plans, policy_states
     from boots_trl.experiments.ablation_config import AblationConfig
+    from boots_trl.planners import CEMConfig, PlannerConfig
     from boots_trl.training import load_run
     from boots_trl.training.boots_eval import make_boots_planner, oracle_next_observation
 
@@ -284,11 +289,11 @@ def test_plan_errors_measure_what_the_model_promises_against_the_oracle(tmp_path
     sac.main(sac.resolve_config(["preset=smoke", f"run_dir={run_dir}", "eval.boots=false"]))
     ablation = load_recipe("boots_ablation")
     out = tmp_path / "ablation"
-    args = [f"runs=[{run_dir}]", "horizons=[1,2]", "max_steps=10", "num_candidates=16"]
+    args = [f"runs=[{run_dir}]", "horizons=[1,2]", "max_steps=10", "planner.cem.num_candidates=16"]
+    args += ["planner.cem.num_elites=4", "episodes=1"]
     result = ablation.main(
-        ablation.resolve_config([*args, "num_elites=4", "episodes=1", "plan_errors=true",
-                                 "dynamics=[model]", f"out_dir={out}"])
-    )  # fmt: skip
+        ablation.resolve_config([*args, "plan_errors=true", "dynamics=[model]", f"out_dir={out}"])
+    )
     plans = json.loads((out / "results.json").read_text())["plan_errors"]
     assert [p["k"] for p in plans] == [1, 2] and all(p["states"] == 10 for p in plans)
     for p in plans:  # the definitions hold in the data file
@@ -298,13 +303,15 @@ def test_plan_errors_measure_what_the_model_promises_against_the_oracle(tmp_path
     # a results.json written before plan_errors existed resumes (the key held its default)
     older = tmp_path / "older"
     run_ablation = ablation.main
-    run_ablation(ablation.resolve_config([*args, "num_elites=4", "episodes=1", f"out_dir={older}"]))
+    run_ablation(ablation.resolve_config([*args, f"out_dir={older}"]))
     payload = json.loads((older / "results.json").read_text())
     del payload["config"]["plan_errors"]
+    # ... and so does one whose planner settings were keys of their own ("" / 0: the run's)
+    del payload["config"]["planner"]
+    payload["config"].update(num_candidates=16, num_elites=4, num_iterations=0, method="")
+    payload["config"].update(keep_elites=None, compile=None, autocast="")
     (older / "results.json").write_text(json.dumps(payload))
-    again = run_ablation(
-        ablation.resolve_config([*args, "num_elites=4", "episodes=1", f"out_dir={older}"])
-    )
+    again = run_ablation(ablation.resolve_config([*args, f"out_dir={older}"]))
     assert again["rows"] == payload["rows"]
     with pytest.raises(ValueError, match="plan_errors=true compares the learned model"):
         ablation.resolve_config([*args, "plan_errors=true", "dynamics=[oracle]"])
@@ -312,8 +319,9 @@ def test_plan_errors_measure_what_the_model_promises_against_the_oracle(tmp_path
     run = load_run(run_dir)
     env = make_mujoco_env("HalfCheetah", sim_state=False, max_episode_steps=10)
     oracle = oracle_next_observation(OracleDynamics("HalfCheetah", sim_state_key=None))
+    cem = CEMConfig(num_candidates=16, num_elites=4, keep_elites=4)
     settings = dataclasses.replace(
-        run.cfg.eval, horizon=2, num_candidates=16, num_elites=4, keep_elites=4, compile=False
+        run.cfg.eval, planner=PlannerConfig(horizon=2, cem=cem, compile=False)
     )
     planners = [
         make_boots_planner("HalfCheetah", env, run.agent, oracle, settings, 0.99, 0)

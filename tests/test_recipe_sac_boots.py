@@ -103,7 +103,7 @@ def test_sac_boots_smoke_checkpoint_and_resume(tmp_path):
         assert scalars[metric] == ([200] if "oracle" in metric else [200, 400]), metric
     assert params["recipe"] == "sac_boots" and params["env"] == "HalfCheetah"
     assert params["seed"] == 0 and params["total_frames"] == 200 and params["eval.oracle"]
-    assert params["model.kind"] == "mlp" and params["eval.horizon"] == 4
+    assert params["model.kind"] == "mlp" and params["eval.planner.horizon"] == 4
     assert {"sac.lr", "sac.alpha_init", "updates_per_frame", "model.cells"} <= set(params)
     not_applying = [p for p in params if p.startswith(("model.ensemble", "model.fixup", "mbsac"))]
     assert not not_applying and "run_dir" not in params and "resume" not in params
@@ -213,18 +213,20 @@ def test_sac_boots_config_errors():
         with pytest.raises(ValueError, match="cuda.is_available"):
             recipe.resolve_config(["device=cuda"])
     with pytest.raises(ValueError, match="objective must be one of"):
-        recipe.resolve_config(["eval.objective=greedy"])
+        recipe.resolve_config(["eval.planner.objective=greedy"])
     cfg = recipe.resolve_config(["preset=hopper", "seed=3"])
     assert cfg.env == "Hopper" and cfg.seed == 3 and cfg.sac.batch_size == 256
-    assert recipe.resolve_config(["env=hopper", "eval.horizon=8"]).eval.horizon == 8
+    cfg = recipe.resolve_config(["env=hopper", "eval.planner.horizon=8"])
+    assert cfg.eval.planner.horizon == 8
     assert recipe.resolve_config(["env=Walker2d-v5"]).env == "Walker2d"  # old spelling
     bad = {
         "init_random_frames=-10": "init_random_frames must be >= 0",
         "sac.actor_cells=[0]": "sac.actor_cells needs at least one hidden layer",
         "threads=0": "threads must be >= 1",
         "max_episode_steps=-1": "max_episode_steps must be >= 1",
-        "eval.num_elites=600": "eval.num_elites must be in",
-        "eval.horizon=-1": "eval.horizon must be >= 0",
+        "eval.planner.cem.num_elites=600": "eval.planner.cem.num_elites must be in",
+        "eval.planner.horizon=-1": "eval.planner.horizon must be an int >= 0",
+        "eval.horizon=8": "'eval.horizon' has moved: give eval.planner.horizon=...",
         "seed=abc": "seed: Value 'abc'",
         "sac.ignored_observation_indices=[3,18]": r"\[18\] out of range for HalfCheetah's",
     }

@@ -69,6 +69,7 @@ def build(seed: int):
         gamma=0.99,
         cem=CEMConfig(num_candidates=32, num_iterations=2, num_elites=4),
         seed=seed,
+        compile=False,
     )
     return env, planner, action_spec
 

@@ -32,11 +32,20 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.record.loggers import TensorboardLogger
 
 from boots_trl import keys, stats
-from boots_trl.config import ConfigError, config_markdown, config_to_dict, log_hparams
+from boots_trl.config import (
+    ConfigError,
+    config_markdown,
+    config_to_dict,
+    dotlist_overrides,
+    log_hparams,
+)
 from boots_trl.experiments.ablation_config import (  # noqa: F401 (exported here too)
     DYNAMICS,
     RESUME_FREE_KEYS,
     AblationConfig,
+    merged_planner,
+    migrate_ablation_config,
+    planner_overrides,
     validate,
 )
 from boots_trl.models import (
@@ -45,10 +54,12 @@ from boots_trl.models import (
     make_model_optimizer,
     open_loop_errors,
 )
+from boots_trl.planners.config import PlannerConfig
 from boots_trl.provenance import provenance
 from boots_trl.seeding import seed_globals
 from boots_trl.training.algorithms import load_run
 from boots_trl.training.boots_eval import make_boots_planner, oracle_next_observation
+from boots_trl.training.config import EvalConfig
 from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.paired import (
     Variant,
@@ -76,8 +87,10 @@ def earlier_results(cfg: AblationConfig) -> dict:
         path.replace(path.with_name("results.previous.json"))
         return empty
     payload = json.loads(path.read_text())
-    before = payload.get("config", {})
+    before = migrate_ablation_config(payload.get("config", {}))
     now = json.loads(json.dumps(config_to_dict(cfg)))
+    before["planner"] = dotlist_overrides(PlannerConfig, before.get("planner", []), "planner")
+    now["planner"] = planner_overrides(cfg)
     # a key an older results.json lacks held its default then
     defaults = json.loads(json.dumps(config_to_dict(AblationConfig())))
     changed = {
@@ -249,12 +262,32 @@ def ablation_hparams(
         "max_steps": cfg.max_steps,
         "model_kind": cfg.model_kind or run.cfg.model.kind,
         "refit_steps": cfg.refit_steps,
-        "num_candidates": eval_cfg.num_candidates,
-        "num_iterations": eval_cfg.num_iterations,
-        "num_elites": eval_cfg.num_elites,
-        "objective": eval_cfg.objective,
-        "method": eval_cfg.method,
+        "num_candidates": eval_cfg.planner.cem.num_candidates,
+        "num_iterations": eval_cfg.planner.cem.num_iterations,
+        "num_elites": eval_cfg.planner.cem.num_elites,
+        "objective": eval_cfg.planner.objective,
+        "method": eval_cfg.planner.method,
     }
+
+
+def ablation_eval_config(cfg: AblationConfig, run_eval: EvalConfig, run_dir: str) -> EvalConfig:
+    """The run's evaluation settings with the ablation's: its episode cap, ensemble use and
+    ``planner`` overrides merged onto the run's planner, resolved for a SAC agent (so its
+    ``"auto"`` choices are the values the rows record)."""
+    planner = merged_planner(cfg, run_eval.planner, run_dir)
+    return dataclasses.replace(
+        run_eval,
+        max_steps=cfg.max_steps,
+        ensemble_planning=cfg.ensemble_planning or run_eval.ensemble_planning,
+        planner=planner.resolve(discrete=False, has_policy=True),
+    )
+
+
+def at_horizon(eval_cfg: EvalConfig, k: int, **planner: object) -> EvalConfig:
+    """``eval_cfg`` with the planner's horizon ``k`` (and any other ``planner`` settings)."""
+    return dataclasses.replace(
+        eval_cfg, planner=eval_cfg.planner.with_overrides(horizon=k, **planner)
+    )
 
 
 def figure_title(rows: list[dict], detail: str) -> str:
@@ -298,25 +331,7 @@ def evaluate_run(
     logger = TensorboardLogger(
         exp_name=tensorboard_run(run, run_dir), log_dir=str(Path(cfg.out_dir) / "tb")
     )
-    eval_cfg = dataclasses.replace(
-        run.cfg.eval,
-        max_steps=cfg.max_steps,
-        num_candidates=cfg.num_candidates or run.cfg.eval.num_candidates,
-        num_iterations=cfg.num_iterations or run.cfg.eval.num_iterations,
-        num_elites=cfg.num_elites or run.cfg.eval.num_elites,
-        objective=cfg.objective or run.cfg.eval.objective,
-        warm_start_std=cfg.warm_start_std or run.cfg.eval.warm_start_std,
-        method=cfg.method or run.cfg.eval.method,
-        action_init=cfg.action_init or run.cfg.eval.action_init,
-        ensemble_planning=cfg.ensemble_planning or run.cfg.eval.ensemble_planning,
-        autocast=run.cfg.eval.autocast if not cfg.autocast else cfg.autocast.replace("float32", ""),
-        compile=run.cfg.eval.compile if cfg.compile is None else cfg.compile,
-        keep_elites=run.cfg.eval.keep_elites if cfg.keep_elites is None else cfg.keep_elites,
-    )
-    try:  # the merged settings (e.g. keep_elites against the run's num_elites)
-        eval_cfg.cem().validate()
-    except ValueError as error:
-        raise ConfigError(f"{error} (merged with {run_dir}'s eval settings)") from None
+    eval_cfg = ablation_eval_config(cfg, run.cfg.eval, run_dir)
     log_hparams(logger, ablation_hparams(cfg, run, run_dir, eval_cfg), ablation_metrics(cfg))
     env = make_mujoco_env(
         name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
@@ -327,11 +342,10 @@ def evaluate_run(
     model, fit = planning_model(cfg, run)
     base["model_kind"] = cfg.model_kind or run.cfg.model.kind
     base["ensemble_planning"] = eval_cfg.ensemble_planning
-    base["method"] = eval_cfg.method
-    base["action_init"] = eval_cfg.action_init
-    base["autocast"] = eval_cfg.autocast or "float32"
-    base["compile"] = eval_cfg.compile
-    base["keep_elites"] = eval_cfg.keep_elites
+    planner = eval_cfg.planner
+    base["method"], base["action_init"] = planner.method, planner.cem.action_init
+    base["autocast"] = planner.autocast or "float32"
+    base["compile"], base["keep_elites"] = planner.compile, planner.cem.keep_elites
     base["num_episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps
     if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
         raise ConfigError(
@@ -363,9 +377,9 @@ def evaluate_run(
     models = {d: model if d == "model" else oracle_next_observation(oracle) for d in cfg.dynamics}
     errors.extend({**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, name))
     if cfg.plan_errors and plans is not None and not any(p["run"] == label for p in plans):
-        if eval_cfg.method != "cem_noise":
+        if eval_cfg.planner.method != "cem_noise":
             raise ConfigError(
-                f"plan_errors=true needs cem_noise; {run_dir} plans with {eval_cfg.method}"
+                f"plan_errors=true needs cem_noise; {run_dir} plans with {eval_cfg.planner.method}"
             )
         states = policy_states(cfg, env, run.agent.actor)
         for k in cfg.horizons:
@@ -375,7 +389,7 @@ def evaluate_run(
                     env,
                     run.agent,
                     dynamics,
-                    dataclasses.replace(eval_cfg, horizon=k, compile=False),
+                    at_horizon(eval_cfg, k, compile=False),
                     run.cfg.sac.gamma,
                     cfg.seed,
                 )  # fmt: skip
@@ -411,7 +425,7 @@ def sweep_horizons(
     policy_return = mean_return(policy_episodes)
     for k in horizons:
         planner = make_boots_planner(
-            run.env_name, env, run.agent, dynamics, dataclasses.replace(eval_cfg, horizon=k),
+            run.env_name, env, run.agent, dynamics, at_horizon(eval_cfg, k),
             run.cfg.sac.gamma, cfg.seed,
         )  # fmt: skip
         episodes = paired_episodes(

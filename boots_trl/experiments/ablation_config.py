@@ -6,10 +6,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from boots_trl.config import ConfigError
+from boots_trl.config import (
+    ConfigError,
+    config_from_dict,
+    dotlist_overrides,
+    register_dotlist_field,
+    register_moved_keys,
+)
 from boots_trl.models.config import MODEL_KINDS
-from boots_trl.planners.config import ACTION_INIT
-from boots_trl.training.config import ENSEMBLE_PLANNING, EVAL_METHODS
+from boots_trl.planners.config import PlannerConfig
+from boots_trl.training.config import ENSEMBLE_PLANNING, EvalConfig, validate_planner
 
 DYNAMICS = ("model", "oracle")
 # one colour per method in every panel and figure (ablation, report, sweep)
@@ -32,19 +38,13 @@ class AblationConfig:
     # "" = plan with the run's own model; "mlp" / "fixup" / "ensemble" = a fresh model of that
     # kind (the run's other model settings), fit refit_steps steps on the run's replay buffer
     model_kind: str = ""
-    num_candidates: int = 0  # 0 = the run's eval.num_candidates
-    num_iterations: int = 0
-    num_elites: int = 0
-    objective: str = ""  # "" = the run's eval.objective
-    warm_start_std: str = ""  # "" = the run's eval.warm_start_std ("reset" or "carry")
-    method: str = ""  # "" = the run's eval.method ("cem_noise" or "cem_action")
-    action_init: str = ""  # "" = the run's eval.action_init ("centre" or "policy")
+    # the planner: each run's own eval.planner with these PlannerConfig overrides merged on
+    # (docs/planner.md); on the command line planner.cem.keep_elites=0 planner.compile=false
+    # (or planner='["cem.keep_elites=0"]'); the horizon is set per cell from horizons
+    planner: tuple[str, ...] = ()
     # "" = the run's eval.ensemble_planning; with an ensemble model: "mean", "trajectory",
     # "min" or "lcb" (how BOOTS uses its members, docs/planner.md)
     ensemble_planning: str = ""
-    autocast: str = ""  # "" = the run's eval.autocast; "float32" or "bfloat16" (docs/planner.md)
-    compile: bool | None = None  # None = the run's eval.compile; true / false
-    keep_elites: int | None = None  # None = the run's eval.keep_elites (CEMConfig.keep_elites)
     # also measure whether BOOTS picks model errors that flatter it: at up to 32 states of a
     # deterministic-policy episode, each k's executed candidate and the policy's own actions
     # scored through the model and through the oracle (cem_noise; results.json "plan_errors")
@@ -65,6 +65,65 @@ class AblationConfig:
 RESUME_FREE_KEYS = frozenset(
     {"runs", "horizons", "dynamics", "threads", "resume", "merge", "plan_errors"}
 )
+# the planner settings the ablation took as keys of its own before `planner` (a dotlist of
+# PlannerConfig overrides): old key -> the PlannerConfig field
+OLD_PLANNER_KEYS = {
+    "num_candidates": "cem.num_candidates",
+    "num_iterations": "cem.num_iterations",
+    "num_elites": "cem.num_elites",
+    "objective": "objective",
+    "warm_start_std": "cem.warm_start_std",
+    "method": "method",
+    "action_init": "cem.action_init",
+    "autocast": "autocast",
+    "compile": "compile",
+    "keep_elites": "cem.keep_elites",
+}
+register_moved_keys(
+    AblationConfig, {old: f"planner.{new}=..." for old, new in OLD_PLANNER_KEYS.items()}
+)
+register_dotlist_field(AblationConfig, "planner", PlannerConfig)
+
+
+def planner_overrides(cfg: AblationConfig) -> dict:
+    """``cfg.planner`` as a nested dict of typed values (``ConfigError`` on a bad entry)."""
+    return dotlist_overrides(PlannerConfig, cfg.planner, "planner")
+
+
+def run_planner(run_dir: str | Path) -> PlannerConfig:
+    """The planner settings a training run in ``run_dir`` evaluated BOOTS with (torch-free)."""
+    from boots_trl.training.config import migrate_eval_section
+    from boots_trl.training.run_dir import read_config_json
+
+    stored = migrate_eval_section(read_config_json(Path(run_dir) / "config.json")["config"])
+    return config_from_dict(EvalConfig, stored.get("eval", {})).planner
+
+
+def merged_planner(cfg: AblationConfig, planner: PlannerConfig, run_dir: str | Path):
+    """A run's ``planner`` with the ablation's overrides, checked for a SAC agent."""
+    try:
+        merged = planner.with_overrides(**planner_overrides(cfg))
+    except TypeError as error:
+        raise ConfigError(f"planner: {error}") from None
+    validate_planner(merged, f"planner (merged with {run_dir}'s eval.planner): ")
+    return merged
+
+
+def migrate_ablation_config(config: dict) -> dict:
+    """An older results.json's config (planner settings as keys of their own, "" / 0 / None
+    meaning the run's) with those keys folded into ``planner`` overrides."""
+    old = {k: config[k] for k in OLD_PLANNER_KEYS if k in config}
+    if not old:
+        return config
+    entries = list(config.get("planner", []))
+    for key, value in old.items():
+        if value in ("", 0, None):
+            continue
+        value = None if key == "autocast" and value == "float32" else value
+        text = "null" if value is None else str(value).lower() if isinstance(value, bool) else value
+        entries.append(f"{OLD_PLANNER_KEYS[key]}={text}")
+    rest = {k: v for k, v in config.items() if k not in OLD_PLANNER_KEYS}
+    return {**rest, "planner": entries}
 
 
 def validate(cfg: AblationConfig) -> AblationConfig:
@@ -87,40 +146,33 @@ def validate(cfg: AblationConfig) -> AblationConfig:
         raise ConfigError(f"dynamics must be a non-empty subset of {DYNAMICS}, got {cfg.dynamics}")
     if cfg.plan_errors and "model" not in cfg.dynamics:
         raise ConfigError("plan_errors=true compares the learned model with the oracle: add model")
-    if cfg.plan_errors and cfg.method not in ("", "cem_noise"):
-        raise ConfigError(f"plan_errors=true needs method=cem_noise, got {cfg.method!r}")
+    overrides = planner_overrides(cfg)
+    if "horizon" in overrides:
+        raise ConfigError("planner=[horizon=...]: the ablation sets k per cell, give horizons=")
+    method = overrides.get("method", "")
+    if cfg.plan_errors and method not in ("", "auto", "cem_noise"):
+        raise ConfigError(f"plan_errors=true needs method=cem_noise, got planner.method={method!r}")
     for key in ("episodes", "max_steps", "threads"):
         if getattr(cfg, key) < 1:
             raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
-    if cfg.method and cfg.method not in EVAL_METHODS:
-        raise ConfigError(f"method must be '' or one of {EVAL_METHODS}, got {cfg.method!r}")
-    if cfg.action_init and cfg.action_init not in ACTION_INIT:
-        raise ConfigError(
-            f"action_init must be '' or one of {ACTION_INIT}, got {cfg.action_init!r}"
-        )
     if cfg.ensemble_planning and cfg.ensemble_planning not in ENSEMBLE_PLANNING:
         raise ConfigError(
             f"ensemble_planning must be '' or one of {ENSEMBLE_PLANNING}, got "
             f"{cfg.ensemble_planning!r}"
         )
-    if cfg.autocast not in ("", "float32", "bfloat16", "float16"):
-        raise ConfigError(
-            f"autocast must be '', 'float32', 'bfloat16' or 'float16', got {cfg.autocast!r}"
-        )
     if cfg.model_kind and cfg.model_kind not in MODEL_KINDS:
         raise ConfigError(f"model_kind must be '' or one of {MODEL_KINDS}, got {cfg.model_kind!r}")
     if cfg.model_kind and cfg.refit_steps < 1:
         raise ConfigError("model_kind= fits a fresh model: give refit_steps >= 1")
-    keys = ("refit_steps", "num_candidates", "num_iterations", "num_elites", "seed")
-    for key in (*keys, "checkpoint_frames"):
+    for key in ("refit_steps", "seed", "checkpoint_frames"):
         if getattr(cfg, key) < 0:
             raise ConfigError(f"{key} must be >= 0, got {getattr(cfg, key)}")
-    if cfg.keep_elites is not None and cfg.keep_elites < 0:
-        raise ConfigError(f"keep_elites must be >= 0 or None (the run's), got {cfg.keep_elites}")
     # the run directories last: reading their checkpoints loads torch
     missing = [r for r in cfg.runs if not (Path(r) / "config.json").is_file()]
     if missing:
         raise ConfigError(f"runs without config.json (not a training run dir?): {missing}")
+    for run in cfg.runs:  # the overrides merged with each run's planner, before any evaluation
+        merged_planner(cfg, run_planner(run), run)
     if cfg.checkpoint_frames == 0:
         from boots_trl.training.checkpoints import newest_intact_checkpoint
 

@@ -9,7 +9,7 @@ _EXPORTS = {
     "CEMConfig": "config",
     "functional": "functional",
     "ModelEnvTransition": "transition",
-    "PlannerSettings": "config",
+    "PlannerConfig": "config",
     "reparametrise": "boots",
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

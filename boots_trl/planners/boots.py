@@ -26,14 +26,13 @@ from boots_trl.models.base import WorldModel
 from boots_trl.planners.config import (
     CONTINUOUS_METHODS,
     DISCRETE_METHODS,
-    EXECUTE,
     IS_INIT,
     METHODS,
     NONFINITE,
     PLANNER,
     TERMINAL_ACTIONS,
     CEMConfig,
-    PlannerSettings,
+    PlannerConfig,
 )
 from boots_trl.planners.functional import (
     beam_search,
@@ -51,7 +50,6 @@ from boots_trl.planners.transition import ModelEnvTransition
 __all__ = [  # the option names stay importable from here, where they used to live
     "CONTINUOUS_METHODS",
     "DISCRETE_METHODS",
-    "EXECUTE",
     "IS_INIT",
     "METHODS",
     "NONFINITE",
@@ -59,7 +57,7 @@ __all__ = [  # the option names stay importable from here, where they used to li
     "TERMINAL_ACTIONS",
     "BootsPlanner",
     "CEMConfig",
-    "PlannerSettings",
+    "PlannerConfig",
     "reparametrise",
 ]
 
@@ -149,51 +147,22 @@ class BootsPlanner(TensorDictModuleBase):
             also receive ``step_count`` (root step count + depth) when the input has it,
             which is how a time-dependent (finite-horizon) Q is used.
         action_spec: the spec of one action, without batch dims (see `from_env`).
-        horizon: planning depth ``k >= 0``.
-        gamma: discount of the objective.
+        gamma: discount of the objective (the Q function's).
+        config: the planner's settings (:class:`~boots_trl.planners.PlannerConfig`: horizon,
+            method, objective, CEM, ...); its defaults when ``None``.
         done: optional ``(obs, action, next_obs) -> bool [..., 1]`` termination.
-        policy: optional `ProbabilisticActor` (continuous): sampling prior for
-            ``"cem_noise"`` / ``"random_shooting"``, and terminal action for
-            ``terminal_action="policy_mode"``.
-        method: ``"exhaustive"``, ``"beam"`` (discrete), ``"cem_noise"``, ``"cem_action"``,
-            ``"random_shooting"`` (continuous) or ``"auto"``.
-        objective: ``"paper"`` or ``"authors"`` (see `functional.objective_weights`).
-        terminal_action: how ``a_k`` is chosen; continuous default ``"optimise"`` (searched
-            with the other actions, the paper's max); ``"policy_mode"`` (policy's
-            deterministic action); ``"previous"`` (``a_{k-1}``, the authors'). Discrete uses
-            the exact max (or ``"previous"`` with the authors' objective).
-        cem: continuous optimiser settings.
-        beam_width: partial sequences kept per depth for ``"beam"``.
-        q_heuristic: rank beams by partial return plus discounted ``max_a Q``.
-        max_memory_bytes: refuse exhaustive searches estimated above this size.
-        ensemble_reduction: ``"min"``, ``"mean"`` or ``"max"`` over Q ensemble members.
-        nonfinite: ``"raise"`` on non-finite model / reward / Q outputs, or ``"mask"``
-            (candidates with non-finite returns never win; all-bad roots raise).
-        max_episode_steps: if set, imagined steps at time ``>= max_episode_steps`` count
-            nothing (time-limit masking; reads ``step_count``).
-        model_members: continuous planners only: roll every candidate out ``E`` times, the
-            copies of candidate ``n`` at rows ``n E .. n E + E - 1`` of each model call, and
-            reduce its ``E`` returns by ``member_reduction``. Meant for an ensemble that
-            predicts row ``r`` with member ``r mod E`` (``GaussianEnsembleDynamics`` with
-            ``prediction="trajectory"`` and ``E`` elites): member-wise returns per candidate.
-        member_reduction: ``"mean"`` (expected return over members), ``"min"`` (worst
-            member) or ``"lcb"`` (``mean - member_lcb_coef * std``), see
-            :func:`~boots_trl.planners.functional.reduce_member_returns`.
+        policy: optional `ProbabilisticActor` (continuous): the sampling prior of
+            ``"cem_noise"`` (and of ``cem.action_init="policy"``).
         transition: ``(obs, action) -> (next_obs, reward [..., 1], done [..., 1])`` in one
             call (e.g. a :class:`~boots_trl.planners.ModelEnvTransition`), replacing
             ``dynamics``, ``reward`` and ``done`` (pass ``None`` for them).
-        autocast: plan under ``torch.autocast`` in this dtype (``"bfloat16"``: a CPU's AMX or a
-            GPU's tensor cores; the returned value is cast back to the observation's dtype).
-        compile: ``torch.compile`` each CEM iteration (sampling, the rollouts of model,
-            reward, policy and Q over every candidate and step, the elite refit) into one
-            graph, on CPU with `boots_trl.compile.inference_options`; the first call per input
-            shape compiles (seconds). Callables that torch cannot trace (e.g. the MuJoCo
-            oracle) run eagerly.
         seed: seed of the planner's own generator (see `set_seed`).
+        **settings: fields of ``PlannerConfig`` overriding ``config``'s (``horizon=2``,
+            ``cem=CEMConfig(...)`` or a dict of CEM fields); an unknown name raises
+            ``TypeError`` listing the valid ones.
 
-    The validated settings are in ``planner.settings`` (a frozen
-    :class:`~boots_trl.planners.PlannerSettings`); the planner's attributes of the same
-    names (``horizon``, ``method``, ...) start as copies of them.
+    The resolved settings (every ``"auto"`` made concrete) are in ``planner.config``; the
+    planner's attributes of the same names (``horizon``, ``method``, ...) are copies of them.
     """
 
     def __init__(
@@ -203,59 +172,31 @@ class BootsPlanner(TensorDictModuleBase):
         qvalue: Callable | Sequence[Callable],
         *,
         action_spec: TensorSpec,
-        horizon: int = 4,
         gamma: float = 0.99,
+        config: PlannerConfig | None = None,
         done: Callable | None = None,
         policy: TensorDictModuleBase | None = None,
-        method: str = "auto",
-        objective: str = "paper",
-        terminal_action: str | None = None,
-        cem: CEMConfig | None = None,
-        beam_width: int | None = None,
-        q_heuristic: bool = True,
-        max_memory_bytes: int = 2 * 1024**3,
-        ensemble_reduction: str = "min",
-        nonfinite: str = "raise",
-        max_episode_steps: int | None = None,
-        model_members: int = 1,
-        member_reduction: str = "mean",
-        member_lcb_coef: float = 1.0,
-        autocast: str | None = None,
-        compile: bool = False,
+        transition: Callable | None = None,
+        seed: int | None = None,
         observation_key: str = keys.OBSERVATION,
         action_key: str = keys.ACTION,
         next_observation_key: object = (keys.NEXT, keys.OBSERVATION),
         step_count_key: str = keys.STEP_COUNT,
         is_init_key: str = IS_INIT,
         planner_key: str = PLANNER,
-        transition: Callable | None = None,
-        seed: int | None = None,
+        **settings: object,
     ) -> None:
         super().__init__()
         if not isinstance(action_spec, TensorSpec):
             raise TypeError(f"action_spec must be a TensorSpec, got {type(action_spec).__name__}")
-        settings = PlannerSettings.resolve(
-            discrete=isinstance(action_spec, (Categorical, OneHot)),
-            has_policy=policy is not None,
-            horizon=horizon,
-            gamma=gamma,
-            method=method,
-            objective=objective,
-            terminal_action=terminal_action,
-            cem=cem,
-            beam_width=beam_width,
-            q_heuristic=q_heuristic,
-            max_memory_bytes=max_memory_bytes,
-            ensemble_reduction=ensemble_reduction,
-            nonfinite=nonfinite,
-            max_episode_steps=max_episode_steps,
-            model_members=model_members,
-            member_reduction=member_reduction,
-            member_lcb_coef=member_lcb_coef,
-            autocast=autocast,
-            compile=compile,
-        )
-        self._apply_settings(settings)
+        if config is not None and not isinstance(config, PlannerConfig):
+            raise TypeError(f"config must be a PlannerConfig, got {type(config).__name__}")
+        if not 0.0 <= gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1], got {gamma}")
+        self.gamma = float(gamma)
+        settings = (config or PlannerConfig()).with_overrides(**settings)
+        discrete = isinstance(action_spec, (Categorical, OneHot))
+        self._apply_settings(settings.resolve(discrete=discrete, has_policy=policy is not None))
         self._set_action_spec(action_spec)
         self._set_models(dynamics, reward, done, transition, qvalue, policy)
         self.observation_key, self.action_key = observation_key, action_key
@@ -278,13 +219,15 @@ class BootsPlanner(TensorDictModuleBase):
         self._finite: dict[str, torch.Tensor] = {}
 
     # ---------------------------------------------------------------- construction helpers
-    def _apply_settings(self, settings: PlannerSettings) -> None:
-        """Keep the validated settings and copy them to attributes (read while planning)."""
-        self.settings = settings
-        for f in fields(settings):
-            if f.name != "has_policy":
-                setattr(self, f.name, getattr(settings, f.name))
-        self.reward_weights, self.terminal_weight = settings.objective_weights
+    def _apply_settings(self, config: PlannerConfig) -> None:
+        """Keep the resolved settings and copy them to attributes (read while planning)."""
+        self.config = config
+        for f in fields(config):
+            setattr(self, f.name, getattr(config, f.name))
+        self.discrete = config.method in DISCRETE_METHODS
+        self.reward_weights, self.terminal_weight = objective_weights(
+            config.horizon, self.gamma, config.objective
+        )
         # device type -> the compiled `cem_iteration` (compile=True; built at first use)
         self._compiled_iteration: dict[str, CompiledOrEager] = {}
 
@@ -353,8 +296,8 @@ class BootsPlanner(TensorDictModuleBase):
         One imagined step is one ``model_env._step`` on a ``[M, N]`` tensordict (see
         :class:`~boots_trl.planners.ModelEnvTransition` for the keys read); the action spec is
         ``model_env.full_action_spec_unbatched``. ``planner_kwargs`` are the constructor's
-        (``horizon``, ``gamma``, ``method``, ``cem``, ``seed``, ...). The planner is a policy
-        for the real env: ``real_env.rollout(n, planner)``.
+        (``config``, ``gamma``, ``seed``, or ``PlannerConfig`` fields such as ``horizon``).
+        The planner is a policy for the real env: ``real_env.rollout(n, planner)``.
         """
         if not isinstance(model_env, ModelBasedEnvBase):
             raise TypeError(
@@ -563,7 +506,7 @@ class BootsPlanner(TensorDictModuleBase):
         shape = (num_roots, width, self.action_dim)
         init_mean, init_std = self._init_distribution(like)
         fresh = self._mean is None or self._mean.shape != shape or self._mean.device != like.device
-        fresh = fresh or not self.cem.warm_start or self.method == "random_shooting"
+        fresh = fresh or not self.cem.warm_start
         if fresh:
             return init_mean.expand(shape).clone(), init_std.expand(shape).clone()
         reset = self._episode_starts(td, num_roots)
@@ -594,21 +537,11 @@ class BootsPlanner(TensorDictModuleBase):
         high = self.action_spec.space.high.to(like)
         return (low + high) / 2, self.cem.init_std * (high - low) / 2
 
-    def _uniform_shooting(self) -> bool:
-        """Random shooting without a policy in a bounded box: candidates uniform in the box."""
-        return (
-            self.method == "random_shooting"
-            and self.policy is None
-            and isinstance(self.action_spec, Bounded)
-        )
-
     def _noise(self, like: torch.Tensor, num: int) -> torch.Tensor:
-        """One CEM iteration's noise ``[M, num, K, d]`` for `functional.cem_iteration`:
-        standard normal, or uniform in ``[0, 1)`` for `_uniform_shooting`."""
+        """One CEM iteration's standard normal noise ``[M, num, K, d]``."""
         shape = (like.shape[0], num, *like.shape[1:])
-        draw = torch.rand if self._uniform_shooting() else torch.randn
         generator = self._generator(like.device)
-        return draw(shape, generator=generator, device=like.device, dtype=like.dtype)
+        return torch.randn(shape, generator=generator, device=like.device, dtype=like.dtype)
 
     def _plan_discrete(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``obs [M, D]`` -> ``(action index [M], value [M])``."""
@@ -633,9 +566,7 @@ class BootsPlanner(TensorDictModuleBase):
                 )
             values = exhaustive_search(obs, *args, *weights, self.terminal_action)
         else:
-            values = beam_search(
-                obs, *args, *weights, self.beam_width, self.terminal_action, self.q_heuristic
-            )
+            values = beam_search(obs, *args, *weights, self.beam_width, self.terminal_action)
         values = self._mask(values)
         value, index = values.max(-1)
         return index, value
@@ -644,33 +575,22 @@ class BootsPlanner(TensorDictModuleBase):
         """``obs [M, D]`` -> ``(action [M, d], value [M])`` by CEM / random shooting."""
         cem = self.cem
         num_roots = obs.shape[0]
-        if self.method == "cem_noise" or (
-            self.method == "random_shooting" and self.policy is not None
-        ):
-            act_fn = self._policy_action
-        else:
-            act_fn = self._project_sample
+        act_fn = self._policy_action if self.method == "cem_noise" else self._project_sample
         width = self.horizon + (1 if self.terminal_action == "optimise" else 0)
         if cem.action_init == "policy":  # a fresh start every call: no warm start to keep
             mean, std = self._policy_plan(obs, width)
         else:
             mean, std = self._warm_start(td, num_roots, width, obs)
-        iterations = 1 if self.method == "random_shooting" else cem.num_iterations
-        if self._uniform_shooting():  # samples low + (high - low) * U[0, 1)
-            low = self.action_spec.space.low.to(obs)
-            high = self.action_spec.space.high.to(obs)
-            mean, std = low.expand_as(mean), (high - low).expand_as(std)
         iterate = self._iteration_fn(obs.device)
         score_fn = partial(self._score_candidates, act_fn)
-        refit = self.method != "random_shooting"
         kept = None
-        for _ in range(iterations):
+        for _ in range(cem.num_iterations):
             num_new = cem.num_candidates - (0 if kept is None else cem.keep_elites)
             roots = obs.unsqueeze(1).expand(num_roots, num_new * self.model_members, -1)
             last = (mean, std, self._noise(mean, num_new), kept)
             scores, first, mean, std, kept = iterate(
                 roots, last[2], mean, std, score_fn,
-                cem.num_elites, cem.smoothing, refit, kept, cem.keep_elites,
+                cem.num_elites, cem.smoothing, kept, cem.keep_elites,
             )  # fmt: skip
         value, best = scores.max(-1)
         action = first[torch.arange(num_roots, device=obs.device), best]
@@ -679,17 +599,15 @@ class BootsPlanner(TensorDictModuleBase):
             if last[3] is not None:
                 samples = torch.cat([last[3][0], samples], 1)
             self.last_plan = samples[torch.arange(num_roots, device=obs.device), best]
-        if cem.execute == "mean":
-            action = act_fn(obs, mean[:, 0], 0)
-        if cem.warm_start and self.method != "random_shooting" and cem.action_init != "policy":
+        if cem.warm_start and cem.action_init != "policy":
             self._mean, self._std = shift_warm_start(
                 mean, std, *self._init_distribution(obs), reset_std=cem.warm_start_std == "reset"
             )
         return action, value
 
     def _iteration_fn(self, device: torch.device) -> Callable:
-        """`functional.cem_iteration`, compiled for ``device`` when ``compile=True``."""
-        if not self.settings.compile:
+        """`functional.cem_iteration`, compiled for ``device`` when ``config.compile``."""
+        if not self.config.compile:
             return cem_iteration
         if device.type not in self._compiled_iteration:
             self._compiled_iteration[device.type] = CompiledOrEager(
@@ -718,9 +636,7 @@ class BootsPlanner(TensorDictModuleBase):
             self.terminal_action,
         )
         if members > 1:  # candidate n's member rollouts are rows n E .. n E + E - 1
-            returns = reduce_member_returns(
-                returns, members, self.member_reduction, self.member_lcb_coef
-            )
+            returns = reduce_member_returns(returns, members, self.member_reduction)
             first = first[:, ::members]
         return self._mask(returns.squeeze(-1)), first
 
@@ -789,7 +705,7 @@ class BootsPlanner(TensorDictModuleBase):
             name: torch.ones((), dtype=torch.bool, device=obs.device) for name in CHECKED_OUTPUTS
         }
         self._check("observation", obs)
-        autocast = self.settings.autocast
+        autocast = self.config.autocast
         # autocast=None leaves the caller's autocast state as it is (on or off)
         precision = (
             torch.autocast(obs.device.type, dtype=getattr(torch, autocast))

@@ -1,13 +1,15 @@
-"""Settings of the BOOTS planner (`alg:boots`): the option names, CEM and the planner's own.
+"""Settings of the BOOTS planner (`alg:boots`): :class:`PlannerConfig` and its CEM section.
 
-Both dataclasses are frozen and validated when built, so a planner never meets a setting it
-has not checked. This module imports no planner code, so `boots.py` and the package
-``__init__`` both import from it without a cycle.
+The one place a planner setting and its default are written: `BootsPlanner` takes a
+``PlannerConfig`` (or overrides of it as keywords), the MuJoCo recipes nest it as
+``eval.planner``, and the ablation merges dotlist overrides onto a run's. The defaults are
+the best measured (`docs/planner.md`): compiled CEM iterations and kept elites. Torch-free,
+so a recipe checks its config before torch loads.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 
 OBJECTIVES = ("paper", "authors")
 REDUCTIONS = ("min", "mean", "max")
@@ -37,24 +39,34 @@ def objective_weights(k: int, gamma: float, objective: str = "paper") -> tuple[l
 
 
 DISCRETE_METHODS = ("exhaustive", "beam")
-CONTINUOUS_METHODS = ("cem_noise", "cem_action", "random_shooting")
+CONTINUOUS_METHODS = ("cem_noise", "cem_action")
 METHODS = ("auto", *DISCRETE_METHODS, *CONTINUOUS_METHODS)
-TERMINAL_ACTIONS = ("optimise", "policy_mode", "previous")
+TERMINAL_ACTIONS = ("optimise", "previous")
 DISCRETE_TERMINAL_ACTIONS = ("max", "previous")
 NONFINITE = ("raise", "mask")
 WARM_START_STD = ("reset", "carry")
-EXECUTE = ("best", "mean")
 ACTION_INIT = ("centre", "policy")
 MEMBER_REDUCTIONS = ("mean", "min", "lcb")
 AUTOCAST = (None, "bfloat16", "float16")
+AUTO = "auto"
 IS_INIT = "is_init"
 PLANNER = "boots"
 
 
-@dataclass
+def _check_choice(name: str, value: object, allowed: tuple) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+
+
+def _check_int(name: str, value: object, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
+
+
+@dataclass(frozen=True)
 class CEMConfig:
-    """Continuous optimiser settings: the authors' 500 / 5 / 50 / 0.5, and a warm start that
-    shifts the mean but restarts the std (``warm_start_std="carry"``: the authors')."""
+    """The continuous optimiser: the authors' 500 candidates x 5 iterations, 50 elites,
+    smoothing 0.5, a warm start that shifts the mean across real steps; and kept elites."""
 
     num_candidates: int = 500
     num_iterations: int = 5
@@ -66,177 +78,164 @@ class CEMConfig:
     # "carry" keeps the collapsed std of the last call, as the authors' planner does, which
     # stalls a pendulum swing-up (docs/planner.md)
     warm_start_std: str = "reset"
-    execute: str = "best"  # "best": step-0 action of the best last candidate; "mean": of mu
-    # method="cem_action"'s initial mean: "centre" of the action box (then the warm start), or
+    # cem_action's initial mean: "centre" of the action box (then the warm start), or
     # "policy": every call, the policy's noise-free actions along its own imagined rollout,
     # the std init_std times its action spread there (cem_noise's first distribution, open loop)
     action_init: str = "centre"
     # iterations after the first carry the previous population's best keep_elites candidates,
-    # with their scores, and roll out only num_candidates - keep_elites new ones (iCEM's
-    # elite memory): the same population, fewer rollouts, and the executed candidate is the
-    # best seen in any iteration; 0: the authors' CEM (every iteration fully resampled)
-    keep_elites: int = 0
+    # with their scores, and roll out num_candidates - keep_elites new ones (iCEM's elite
+    # memory): fewer rollouts, and the executed candidate is the best seen in any iteration.
+    # None: as many as allowed, min(num_elites, num_candidates - 1) (measured at least as good
+    # as 0 in every paired cell, docs/planner.md); 0: the authors' CEM (fully resampled)
+    keep_elites: int | None = None
+
+    @property
+    def kept_elites(self) -> int:
+        """``keep_elites`` with ``None`` resolved: ``min(num_elites, num_candidates - 1)``."""
+        if self.keep_elites is None:
+            return min(self.num_elites, self.num_candidates - 1)
+        return self.keep_elites
 
     def validate(self) -> None:
-        """Raise ValueError on impossible settings."""
-        if self.num_candidates < 1 or self.num_iterations < 1:
-            raise ValueError(
-                "num_candidates and num_iterations must be >= 1, got "
-                f"{self.num_candidates} and {self.num_iterations}"
-            )
+        """Raise ValueError, naming the field, on impossible settings."""
+        _check_int("num_candidates", self.num_candidates, 1)
+        _check_int("num_iterations", self.num_iterations, 1)
         if not 1 <= self.num_elites <= self.num_candidates:
             raise ValueError(
                 f"num_elites must be in [1, num_candidates={self.num_candidates}], "
                 f"got {self.num_elites}"
             )
-        if not 0 <= self.keep_elites <= min(self.num_elites, self.num_candidates - 1):
+        most = min(self.num_elites, self.num_candidates - 1)
+        if self.keep_elites is not None and not 0 <= self.keep_elites <= most:
             raise ValueError(
-                f"keep_elites must be in [0, min(num_elites, num_candidates - 1)] = "
-                f"[0, {min(self.num_elites, self.num_candidates - 1)}], got {self.keep_elites}"
+                f"keep_elites must be None or in [0, min(num_elites, num_candidates - 1)] = "
+                f"[0, {most}], got {self.keep_elites}"
             )
         if not 0.0 <= self.smoothing < 1.0:
             raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing}")
-        if self.execute not in EXECUTE:
-            raise ValueError(f"execute must be one of {EXECUTE}, got {self.execute!r}")
-        if self.action_init not in ACTION_INIT:
-            raise ValueError(f"action_init must be one of {ACTION_INIT}, got {self.action_init!r}")
-        if self.warm_start_std not in WARM_START_STD:
-            raise ValueError(
-                f"warm_start_std must be one of {WARM_START_STD}, got {self.warm_start_std!r}"
-            )
+        _check_choice("action_init", self.action_init, ACTION_INIT)
+        _check_choice("warm_start_std", self.warm_start_std, WARM_START_STD)
         if self.init_std <= 0:
             raise ValueError(f"init_std must be > 0, got {self.init_std}")
 
 
-def _check_choice(name: str, value: object, allowed: tuple) -> None:
-    if value not in allowed:
-        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
-
-
 @dataclass(frozen=True)
-class PlannerSettings:
-    """What a :class:`~boots_trl.planners.BootsPlanner` plans with, checked once when built.
+class PlannerConfig:
+    """Every setting of a :class:`~boots_trl.planners.BootsPlanner` and its default.
 
-    Build it with :meth:`resolve`, which fills ``method="auto"`` and ``terminal_action=None``
-    from the action space and the objective; see `BootsPlanner` for each field's meaning.
-    ``discrete`` and ``has_policy`` describe the action spec and the policy prior.
+    ``method`` and ``terminal_action`` may be ``"auto"``; :meth:`resolve` makes them concrete
+    for an action space and policy (what ``planner.config`` holds). See `docs/planner.md`.
     """
 
-    discrete: bool
-    has_policy: bool
-    horizon: int
-    gamma: float
-    method: str
-    objective: str
-    terminal_action: str
-    beam_width: int | None = None
-    q_heuristic: bool = True
-    max_memory_bytes: int = 2 * 1024**3
-    ensemble_reduction: str = "min"
-    nonfinite: str = "raise"
-    max_episode_steps: int | None = None
+    horizon: int = 4  # k of `equ:boots-q`; 0 is the greedy policy of Q
+    # "auto": discrete "exhaustive" ("beam" if beam_width is set); continuous "cem_noise"
+    # (CEM over the policy's noise, the authors') with a policy, else "cem_action"
+    method: str = AUTO
+    objective: str = "paper"  # or "authors" (their coded variant, `objective_weights`)
+    # a_k: "auto" is the paper's max ("max" discrete, "optimise" continuous: searched with the
+    # other actions), or "previous" (a_{k-1}) with objective="authors"
+    terminal_action: str = AUTO
     cem: CEMConfig = field(default_factory=CEMConfig)
-    model_members: int = 1  # > 1: every candidate through this many model members (CEM)
-    member_reduction: str = "mean"  # over members: "mean", "min", "lcb" (mean - c * std)
-    member_lcb_coef: float = 1.0  # c of "lcb"
-    # plan under torch.autocast in this dtype (matmuls of model, policy and Q; sums stay
-    # float32): "bfloat16" runs on a CPU's AMX / a GPU's tensor cores; None = the caller's
-    # autocast state (float32 unless the caller turned autocast on)
+    beam_width: int | None = None  # "beam": partial sequences kept per depth
+    max_memory_bytes: int = 2 * 1024**3  # exhaustive searches estimated above this raise
+    ensemble_reduction: str = "min"  # over Q ensemble members: "min", "mean" or "max"
+    # non-finite model / reward / Q outputs: "raise", or "mask" (such candidates never win)
+    nonfinite: str = "raise"
+    # imagined steps at time >= max_episode_steps count nothing (reads step_count)
+    max_episode_steps: int | None = None
+    # continuous: every candidate through this many model members (rows n E .. n E + E - 1
+    # of each model call), its E returns reduced by member_reduction ("lcb": mean - std)
+    model_members: int = 1
+    member_reduction: str = "mean"
+    # plan under torch.autocast in this dtype ("bfloat16": a CPU's AMX / a GPU's tensor
+    # cores); None: the caller's autocast state
     autocast: str | None = None
-    # torch.compile each CEM iteration (`functional.cem_iteration`: sampling, the rollouts of
-    # model, reward, policy and Q over every candidate and step, the elite refit) into one
-    # graph; compiled once per input shape (seconds), shared by planners (docs/planner.md)
-    compile: bool = False
+    # torch.compile each CEM iteration (sampling, the rollouts of model, reward, policy and Q
+    # over every candidate and step, the elite refit) into one graph: 1.5-1.9x per action at
+    # one state on CPU (docs/planner.md); the first call per input shape compiles (seconds);
+    # callables torch cannot trace (the MuJoCo oracle) run eagerly
+    compile: bool = True
 
-    @classmethod
-    def resolve(
-        cls,
-        *,
-        discrete: bool,
-        has_policy: bool,
-        horizon: int,
-        gamma: float,
-        method: str = "auto",
-        objective: str = "paper",
-        terminal_action: str | None = None,
-        cem: CEMConfig | None = None,
-        **rest: object,
-    ) -> PlannerSettings:
-        """Settings with ``"auto"`` / ``None`` choices made (``rest``: the other fields)."""
-        _check_choice("method", method, METHODS)
-        if method == "auto":
-            if discrete:
-                method = "beam" if rest.get("beam_width") is not None else "exhaustive"
-            else:
-                method = "cem_noise" if has_policy else "cem_action"
-        if terminal_action is None:
-            default = "max" if discrete else "optimise"
-            terminal_action = "previous" if objective == "authors" else default
-        return cls(
-            discrete=discrete,
-            has_policy=has_policy,
-            horizon=horizon,
-            gamma=gamma,
-            method=method,
-            objective=objective,
-            terminal_action=terminal_action,
-            cem=cem if cem is not None else CEMConfig(),
-            **rest,
-        )
-
-    def __post_init__(self) -> None:
-        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 0:
-            raise ValueError(f"horizon k must be an int >= 0, got {self.horizon!r}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
+    def validate(self) -> None:
+        """Raise ValueError, naming the field, on settings wrong for any action space."""
+        _check_int("horizon", self.horizon, 0)
         _check_choice("method", self.method, METHODS)
         _check_choice("objective", self.objective, OBJECTIVES)
+        allowed = (AUTO, *TERMINAL_ACTIONS, *DISCRETE_TERMINAL_ACTIONS)
+        _check_choice("terminal_action", self.terminal_action, allowed)
         _check_choice("ensemble_reduction", self.ensemble_reduction, REDUCTIONS)
         _check_choice("nonfinite", self.nonfinite, NONFINITE)
-        kind = "discrete" if self.discrete else "continuous"
-        allowed = DISCRETE_METHODS if self.discrete else CONTINUOUS_METHODS
-        if self.method not in allowed:
-            raise ValueError(
-                f"method {self.method!r} does not fit a {kind} action spec; valid: {allowed}"
-            )
-        if self.method == "beam" and (self.beam_width is None or self.beam_width < 1):
-            raise ValueError(f"method='beam' needs beam_width >= 1, got {self.beam_width}")
-        if self.method == "cem_noise" and not self.has_policy:
-            raise ValueError("method='cem_noise' needs a policy (a ProbabilisticActor)")
-        if self.cem.action_init == "policy" and not (
-            self.method == "cem_action" and self.has_policy
-        ):
-            raise ValueError(
-                "cem.action_init='policy' needs method='cem_action' and a policy, got "
-                f"method={self.method!r}{'' if self.has_policy else ' and no policy'}"
-            )
-        valid_terminal = DISCRETE_TERMINAL_ACTIONS if self.discrete else TERMINAL_ACTIONS
-        if self.terminal_action not in valid_terminal:
-            raise ValueError(
-                f"terminal_action must be one of {valid_terminal}, got {self.terminal_action!r}"
-            )
-        if self.terminal_action == "policy_mode" and not self.has_policy:
-            raise ValueError("terminal_action='policy_mode' needs a policy")
-        if self.terminal_action == "previous" and self.horizon < 1:
-            raise ValueError("terminal_action='previous' (Q(s_k, a_{k-1})) needs horizon >= 1")
-        if self.max_episode_steps is not None and self.max_episode_steps < 1:
-            raise ValueError(
-                f"max_episode_steps must be >= 1 or None, got {self.max_episode_steps}"
-            )
         _check_choice("member_reduction", self.member_reduction, MEMBER_REDUCTIONS)
         _check_choice("autocast", self.autocast, AUTOCAST)
+        if self.beam_width is not None:
+            _check_int("beam_width", self.beam_width, 1)
+        if self.method == "beam" and self.beam_width is None:
+            raise ValueError("method='beam' needs beam_width >= 1, got None")
+        if self.max_episode_steps is not None:
+            _check_int("max_episode_steps", self.max_episode_steps, 1)
+        _check_int("model_members", self.model_members, 1)
         if not isinstance(self.compile, bool):
             raise ValueError(f"compile must be a bool, got {self.compile!r}")
-        if self.model_members < 1:
-            raise ValueError(f"model_members must be >= 1, got {self.model_members}")
-        if self.model_members > 1 and self.discrete:
-            raise ValueError("model_members > 1 (member-wise returns) needs a continuous planner")
-        if self.member_lcb_coef < 0:
-            raise ValueError(f"member_lcb_coef must be >= 0, got {self.member_lcb_coef}")
-        objective_weights(self.horizon, self.gamma, self.objective)  # raises on a bad pair
-        self.cem.validate()
+        if self.terminal_action == "previous" and self.horizon < 1:
+            raise ValueError("terminal_action='previous' (Q(s_k, a_{k-1})) needs horizon >= 1")
+        objective_weights(self.horizon, 0.5, self.objective)  # raises on a bad pair
+        try:
+            self.cem.validate()
+        except ValueError as error:
+            raise ValueError(f"cem.{error}") from None
 
-    @property
-    def objective_weights(self) -> tuple[list[float], float]:
-        """``(reward_weights, terminal_weight)`` of `equ:boots-q` for these settings."""
-        return objective_weights(self.horizon, self.gamma, self.objective)
+    def resolve(self, *, discrete: bool, has_policy: bool) -> PlannerConfig:
+        """This config, checked for the action space, with every ``"auto"`` made concrete
+        (``keep_elites=None`` too)."""
+        self.validate()
+        method, terminal = self.method, self.terminal_action
+        if method == AUTO:
+            if discrete:
+                method = "beam" if self.beam_width is not None else "exhaustive"
+            else:
+                method = "cem_noise" if has_policy else "cem_action"
+        if terminal == AUTO:
+            terminal = (
+                "previous" if self.objective == "authors" else "max" if discrete else "optimise"
+            )
+        kind = "discrete" if discrete else "continuous"
+        methods = DISCRETE_METHODS if discrete else CONTINUOUS_METHODS
+        if method not in methods:
+            raise ValueError(
+                f"method {method!r} does not fit a {kind} action spec; valid: {methods}"
+            )
+        terminals = DISCRETE_TERMINAL_ACTIONS if discrete else TERMINAL_ACTIONS
+        if terminal not in terminals:
+            raise ValueError(
+                f"terminal_action {terminal!r} does not fit a {kind} action spec; valid: "
+                f"{terminals}"
+            )
+        if method == "cem_noise" and not has_policy:
+            raise ValueError("method='cem_noise' needs a policy (a ProbabilisticActor)")
+        if self.cem.action_init == "policy" and not (method == "cem_action" and has_policy):
+            raise ValueError(
+                "cem.action_init='policy' needs method='cem_action' and a policy, got "
+                f"method={method!r}{'' if has_policy else ' and no policy'}"
+            )
+        if self.model_members > 1 and discrete:
+            raise ValueError("model_members > 1 (member-wise returns) needs a continuous planner")
+        cem = replace(self.cem, keep_elites=self.cem.kept_elites)
+        return replace(self, method=method, terminal_action=terminal, cem=cem)
+
+    def with_overrides(self, **overrides: object) -> PlannerConfig:
+        """A copy with ``overrides`` (field names; ``cem`` a :class:`CEMConfig` or a dict of
+        its fields); an unknown name raises ``TypeError`` listing the valid ones."""
+        names = {f.name for f in fields(self)}
+        unknown = sorted(set(overrides) - names)
+        if unknown:
+            raise TypeError(f"unknown planner setting(s) {unknown}; valid: {sorted(names)}")
+        cem = overrides.get("cem")
+        if isinstance(cem, dict):
+            cem_names = {f.name for f in fields(CEMConfig)}
+            bad = sorted(set(cem) - cem_names)
+            if bad:
+                raise TypeError(f"unknown cem setting(s) {bad}; valid: {sorted(cem_names)}")
+            overrides = {**overrides, "cem": replace(self.cem, **cem)}
+        elif cem is not None and not isinstance(cem, CEMConfig):
+            raise TypeError(f"cem must be a CEMConfig or a dict, got {type(cem).__name__}")
+        return replace(self, **overrides)

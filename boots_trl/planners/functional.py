@@ -158,13 +158,12 @@ def beam_search(
     terminal_weight: float,
     beam_width: int,
     terminal_action: str = "max",
-    q_heuristic: bool = True,
 ) -> torch.Tensor:
     """Beam approximation of `exhaustive_search` for large ``A^k``; returns ``[M, A]``.
 
     At each depth every kept partial sequence is expanded by all ``A`` actions and the top
-    ``beam_width`` by ``partial return + gamma_h * alive * max_a Q(s_h, a)`` (the heuristic
-    term only when ``q_heuristic``; ``gamma_h`` is the next reward weight) survive. First
+    ``beam_width`` by ``partial return + gamma_h * alive * max_a Q(s_h, a)`` (``gamma_h`` the
+    next reward weight) survive. First
     actions without a surviving sequence get ``-inf``. Exact when ``beam_width >= A^(k-1)``.
     """
     if k == 0:
@@ -186,10 +185,8 @@ def beam_search(
         frontier, reward, done = step_fn(frontier, last, h)
         returns, alive = accumulate_reward(returns, alive, reward, done, reward_weights[h])
         if h < k - 1 and width > beam_width:
-            score = returns
-            if q_heuristic:
-                heuristic = q_fn(frontier, h + 1).amax(-1, keepdim=True)
-                score = add_terminal_value(returns, alive, heuristic, reward_weights[h + 1])
+            heuristic = q_fn(frontier, h + 1).amax(-1, keepdim=True)
+            score = add_terminal_value(returns, alive, heuristic, reward_weights[h + 1])
             keep = score.squeeze(-1).topk(beam_width, dim=1).indices  # [M, W]
             frontier = frontier.gather(1, keep.unsqueeze(-1).expand(-1, -1, frontier.shape[-1]))
             returns = returns.gather(1, keep.unsqueeze(-1))
@@ -214,14 +211,13 @@ def shooting_returns(
     terminal_weight: float,
     terminal_action: str = "optimise",
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """`equ:boots-q` for ``N`` continuous candidates per root (CEM / random shooting).
+    """`equ:boots-q` for ``N`` continuous candidates per root (CEM).
 
     ``a_h = act_fn(s_h, samples[..., h, :], h)``: the policy reparametrisation
     ``tanh(loc(s_h) + scale(s_h) xi_h)`` (noise space) or a projection (action space), so the
     policy is evaluated at the *imagined* state. The terminal action is ``a_k`` from
     ``samples[..., k, :]`` (``"optimise"``: the max over ``a_k`` of the paper is searched by
-    the optimiser, ``K = k + 1``), from ``act_fn(s_k, 0, k)`` (``"policy_mode"``, ``K = k``)
-    or ``a_{k-1}`` (``"previous"``, the authors' code, ``K = k``).
+    the optimiser, ``K = k + 1``) or ``a_{k-1}`` (``"previous"``, the authors' code, ``K = k``).
     Args: ``obs: [M, N, D]``, ``samples: [M, N, K, d]``.
     Returns: ``(returns [M, N, 1], first_action [M, N, d])``.
     """
@@ -235,12 +231,9 @@ def shooting_returns(
         returns, alive = accumulate_reward(returns, alive, reward, done, reward_weights[h])
     if terminal_action == "optimise":
         action = act_fn(obs, samples[..., k, :], k)
-    elif terminal_action == "policy_mode":
-        action = act_fn(obs, torch.zeros_like(samples[..., 0, :]), k)
     elif terminal_action != "previous":
         raise ValueError(
-            "terminal_action must be one of ('optimise', 'policy_mode', 'previous'), "
-            f"got {terminal_action!r}"
+            f"terminal_action must be 'optimise' or 'previous', got {terminal_action!r}"
         )
     first = action if first is None else first
     returns = add_terminal_value(returns, alive, q_fn(obs, action, k), terminal_weight)
@@ -307,7 +300,6 @@ def cem_iteration(
     score_fn: Callable,
     num_elites: int,
     smoothing: float,
-    refit: bool = True,
     kept: Kept | None = None,
     num_kept: int = 0,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, Kept | None]:
@@ -316,12 +308,12 @@ def cem_iteration(
 
     Stateless (tensors in, tensors out, the model reached only through ``score_fn``), so
     ``torch.compile`` makes a whole iteration (sampling, every rollout, the refit) one
-    graph. ``refit=False``: random shooting (no refit). ``kept``: the previous iteration's
+    graph. ``kept``: the previous iteration's
     ``num_kept`` best candidates (`keep_best`), which join the population with the scores
     they had (not rolled out again): the population is ``kept`` plus the new candidates, so
     its best is the best seen in any iteration.
-    Args: ``roots: [M, N', D]``, ``noise: [M, N, K, d]`` (standard normal, or uniform with
-    ``mean = low``, ``std = high - low``), ``mean, std: [M, K, d]``; ``score_fn`` returns
+    Args: ``roots: [M, N', D]``, ``noise: [M, N, K, d]`` (standard normal),
+    ``mean, std: [M, K, d]``; ``score_fn`` returns
     ``(scores [M, N], first_action [M, N, d])``.
     Returns: ``(scores, first_action)`` of this iteration's population (``kept`` first), the
     refit ``(mean, std)`` and its ``num_kept`` best for the next iteration (``None`` if 0).
@@ -333,9 +325,8 @@ def cem_iteration(
         scores = torch.cat([kept[1], scores], 1)
         first = torch.cat([kept[2], first], 1)
     # one ranking for the refit and the kept (topk is best first; num_kept <= num_elites)
-    ranked = scores.topk(num_elites, dim=1).indices if refit else None
-    if refit:
-        mean, std = cem_update(mean, std, samples, scores, num_elites, smoothing, ranked)
+    ranked = scores.topk(num_elites, dim=1).indices
+    mean, std = cem_update(mean, std, samples, scores, num_elites, smoothing, ranked)
     best = keep_best(samples, scores, first, num_kept, ranked) if num_kept else None
     return scores, first, mean, std, best
 

@@ -31,6 +31,7 @@ from boots_trl.training.config import (
     MbpoBootsConfig,
     MbsacBootsConfig,
     SacBootsConfig,
+    migrate_eval_section,
     validate_mbpo_boots,
     validate_mbsac_boots,
     validate_sac_boots,
@@ -222,7 +223,7 @@ def read_config(run_dir: str | Path) -> tuple[str, object]:
     recipe = payload.get("recipe")
     config_class = algorithm(recipe).config_class
     data = {k: v for k, v in payload["config"].items() if k not in RETIRED_KEYS}
-    return recipe, config_from_dict(config_class, data)
+    return recipe, config_from_dict(config_class, migrate_eval_section(data))
 
 
 def load_run(run_dir: str | Path, device: str | None = None, frames: int | None = None):

@@ -59,7 +59,7 @@ def make_boots_planner(
     gamma: float,
     seed: int,
 ) -> BootsPlanner:
-    """BOOTS over a SAC agent: CEM over the policy's noise (``eval_cfg.method``: or over
+    """BOOTS over a SAC agent with ``eval_cfg.planner``: CEM over the policy's noise (or over
     actions), ``min(Q1, Q2)`` at the leaves (`equ:boots-q`).
 
     With an ensemble model, ``eval_cfg.ensemble_planning`` picks how its members enter
@@ -68,6 +68,8 @@ def make_boots_planner(
 
     done = termination_fn(env_name)
     dynamics, members = ensemble_planning(dynamics, eval_cfg.ensemble_planning)
+    # a torch model compiles; the MuJoCo oracle (numpy) would only graph-break
+    compiled = eval_cfg.planner.compile and isinstance(dynamics, torch.nn.Module)
     return BootsPlanner.from_env(
         env,
         dynamics,
@@ -75,15 +77,10 @@ def make_boots_planner(
         agent.qvalues,
         policy=agent.actor,
         done=lambda obs, action, next_obs: done(next_obs),
-        horizon=eval_cfg.horizon,
         gamma=gamma,
-        method=eval_cfg.method,
-        objective=eval_cfg.objective,
-        cem=eval_cfg.cem(),
+        config=eval_cfg.planner,
         seed=seed,
-        autocast=eval_cfg.autocast or None,
-        # a torch model compiles; the MuJoCo oracle (numpy) would only graph-break
-        compile=eval_cfg.compile and isinstance(dynamics, torch.nn.Module),
+        compile=compiled,
         **members,
     )
 

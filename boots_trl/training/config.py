@@ -11,16 +11,17 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from boots_trl.agents.config import BranchedRolloutConfig, MBSACConfig, SACConfig
-from boots_trl.config import ConfigError, check_finite, config_to_hparams
+from boots_trl.config import ConfigError, check_finite, config_to_hparams, register_moved_keys
 from boots_trl.models.config import DynamicsConfig
-from boots_trl.planners.config import OBJECTIVES, CEMConfig
+from boots_trl.planners.config import AUTO, PlannerConfig
 
 RUN_DIR_POLICIES = ("refuse", "new")
 
 
 @dataclass(frozen=True)
 class EvalConfig:
-    """Evaluation schedule and the BOOTS planner (the authors' CEM: 500 x 5, 50 elites, k 4)."""
+    """Evaluation schedule, and the BOOTS planner's settings (``planner``: `PlannerConfig`,
+    CEM over the policy's noise with ``min(Q1, Q2)`` at the leaves, k = 4)."""
 
     interval: int = 10_000  # env steps between evaluations
     episodes: int = 5  # per policy (deterministic, stochastic)
@@ -28,48 +29,54 @@ class EvalConfig:
     boots: bool = True
     boots_episodes: int = 1  # planning costs ~0.1 s per action on 2 cores (docs/planner.md)
     oracle: bool = False  # also BOOTS with the true dynamics (OracleDynamics)
-    horizon: int = 4
-    num_candidates: int = 500
-    num_iterations: int = 5
-    num_elites: int = 50
-    objective: str = "paper"  # or "authors" (their coded off-by-one variant, docs/planner.md)
-    # CEM's std across real steps: "reset" (default) or "carry" (the authors', which results
-    # in docs/results.md before issue 15 were measured with)
-    warm_start_std: str = "reset"
     # with an ensemble model (model.kind=ensemble): how BOOTS uses its members: "mean" of the
     # elites' predictions; "trajectory": each candidate through one elite (PETS's TS-inf);
     # "min" / "lcb": each candidate through every elite, the worst / mean - std return
     ensemble_planning: str = "mean"
-    # "" = plan in float32; "bfloat16" = BOOTS's matmuls under torch.autocast (AMX / tensor
-    # cores; plan quality measured in docs/planner.md)
-    autocast: str = ""
-    # "cem_noise": CEM over the policy's noise (the authors'; the policy evaluated at every
-    # imagined state); "cem_action": CEM over actions (TorchRL CEMPlanner's search) with the
-    # same Q leaf: 0.9-1.2x CEMPlanner's speed at one state compiled against cem_noise's
-    # 0.8-1.06x, but with action_init=policy it kept about half the oracle gain
-    # (docs/planner.md)
-    method: str = "cem_noise"
-    action_init: str = "centre"  # cem_action's initial mean: "centre" or "policy" (CEMConfig)
-    # torch.compile each CEM iteration through the learned model (not the oracle): ~1.5x per
-    # action at one state on CPU (docs/planner.md); the first planned action of a process
-    # compiles (~15 s), later evaluations reuse the graph
-    compile: bool = True
-    # CEMConfig.keep_elites: iterations after the first carry the best keep_elites candidates
-    # (scored once) and roll out num_candidates - keep_elites new ones: 8% fewer rollouts and
-    # plans at least as good in every paired cell measured (docs/planner.md); 0 = the
-    # authors' CEM, which the MuJoCo BOOTS results measured before issue 15 used
-    keep_elites: int = 50
+    # the planner (docs/planner.md); its gamma is the agent's (sac.gamma), and compile applies
+    # to the learned model only (the MuJoCo oracle plans eagerly)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
 
-    def cem(self) -> CEMConfig:
-        """The planner's optimiser settings."""
-        return CEMConfig(
-            num_candidates=self.num_candidates,
-            num_iterations=self.num_iterations,
-            num_elites=self.num_elites,
-            warm_start_std=self.warm_start_std,
-            action_init=self.action_init,
-            keep_elites=self.keep_elites,
-        )
+
+# the keys EvalConfig held before the planner's settings moved to eval.planner
+EVAL_PLANNER_KEYS = {
+    "horizon": "horizon",
+    "objective": "objective",
+    "method": "method",
+    "autocast": "autocast",
+    "compile": "compile",
+    "num_candidates": "cem.num_candidates",
+    "num_iterations": "cem.num_iterations",
+    "num_elites": "cem.num_elites",
+    "warm_start_std": "cem.warm_start_std",
+    "action_init": "cem.action_init",
+    "keep_elites": "cem.keep_elites",
+}
+MOVED_EVAL_KEYS = {
+    f"eval.{old}": f"eval.planner.{new}=..." for old, new in EVAL_PLANNER_KEYS.items()
+}
+
+
+def migrate_eval_section(config: dict) -> dict:
+    """A stored config's dict with an older flat ``eval`` section (``eval.horizon``, ...)
+    rewritten to ``eval.planner`` (``autocast: ""`` becomes ``None``); others as they are."""
+    section = config.get("eval")
+    if not isinstance(section, dict) or not set(section) & set(EVAL_PLANNER_KEYS):
+        return config
+    section = dict(section)
+    planner = dict(section.get("planner", {}))
+    for old, new in EVAL_PLANNER_KEYS.items():
+        if old not in section:
+            continue
+        value = section.pop(old)
+        if old == "autocast":
+            value = value or None
+        if new.startswith("cem."):
+            planner.setdefault("cem", {})[new.removeprefix("cem.")] = value
+        else:
+            planner[new] = value
+    section["planner"] = planner
+    return {**config, "eval": section}
 
 
 @dataclass(frozen=True)
@@ -111,6 +118,9 @@ class SacBootsConfig:
     device: str = "cpu"  # networks, model, replay and env tensors ("cuda": simulator stays on CPU)
 
 
+register_moved_keys(SacBootsConfig, MOVED_EVAL_KEYS)
+
+
 @dataclass(frozen=True)
 class MbsacBootsConfig(SacBootsConfig):
     """``recipes/mbsac_boots.py``: sac_boots' config with MBSAC's defaults and section."""
@@ -150,7 +160,7 @@ class MbpoBootsConfig(SacBootsConfig):
 
 
 ENSEMBLE_PLANNING = ("mean", "trajectory", "min", "lcb")
-EVAL_METHODS = ("cem_noise", "cem_action")  # the planner's CEM searches the recipes offer
+EVAL_METHODS = (AUTO, "cem_noise", "cem_action")  # the planner's CEM searches (auto: cem_noise)
 
 
 def _at_least(cfg: object, minimum: int, *names: str, prefix: str = "") -> None:
@@ -163,26 +173,24 @@ def _at_least(cfg: object, minimum: int, *names: str, prefix: str = "") -> None:
 def validate_eval(cfg: EvalConfig) -> None:
     """The evaluation schedule and the planner's settings (checked once, before training)."""
     _at_least(cfg, 1, "interval", "max_steps", prefix="eval.")
-    _at_least(cfg, 0, "episodes", "boots_episodes", "horizon", prefix="eval.")
-    if cfg.objective not in OBJECTIVES:
-        raise ConfigError(f"eval.objective must be one of {OBJECTIVES}, got {cfg.objective!r}")
-    if cfg.method not in EVAL_METHODS:
-        raise ConfigError(f"eval.method must be one of {EVAL_METHODS}, got {cfg.method!r}")
-    if cfg.action_init == "policy" and cfg.method != "cem_action":
-        raise ConfigError("eval.action_init=policy needs eval.method=cem_action")
+    _at_least(cfg, 0, "episodes", "boots_episodes", prefix="eval.")
     if cfg.ensemble_planning not in ENSEMBLE_PLANNING:
         raise ConfigError(
             f"eval.ensemble_planning must be one of {ENSEMBLE_PLANNING}, got "
             f"{cfg.ensemble_planning!r}"
         )
-    if cfg.autocast not in ("", "bfloat16", "float16"):
-        raise ConfigError(
-            f"eval.autocast must be '', 'bfloat16' or 'float16', got {cfg.autocast!r}"
-        )
+    validate_planner(cfg.planner, "eval.planner.")
+
+
+def validate_planner(planner: PlannerConfig, prefix: str) -> None:
+    """A SAC agent's planner settings (continuous actions, a policy), keys named with
+    ``prefix``."""
+    if planner.method not in EVAL_METHODS:
+        raise ConfigError(f"{prefix}method must be one of {EVAL_METHODS}, got {planner.method!r}")
     try:
-        cfg.cem().validate()
+        planner.resolve(discrete=False, has_policy=True)
     except ValueError as error:
-        raise ConfigError(f"eval.{error}") from None
+        raise ConfigError(f"{prefix}{error}") from None
 
 
 def check_device(name: str) -> None:
@@ -298,8 +306,15 @@ MODEL_KIND_HPARAMS = {
         "ensemble_prediction",
     ),
 }
-BOOTS_HPARAMS = ("horizon", "num_candidates", "num_iterations", "num_elites", "objective")
-BOOTS_METHOD_HPARAMS = ("method", "oracle")
+BOOTS_HPARAMS = (
+    "planner.horizon",
+    "planner.cem.num_candidates",
+    "planner.cem.num_iterations",
+    "planner.cem.num_elites",
+    "planner.objective",
+    "planner.method",
+    "oracle",
+)
 ALGORITHM_SECTIONS = ("mbsac", "mbpo")  # a model-based agent's own section, logged whole
 
 
@@ -325,7 +340,7 @@ def run_hparams(cfg: SacBootsConfig, recipe: str) -> dict[str, int | float | str
         kind_keys = MODEL_KIND_HPARAMS.get(cfg.model.kind, ())
         names += [f"model.{k}" for k in MODEL_HPARAMS + kind_keys]
     if cfg.eval.boots:
-        names += [f"eval.{k}" for k in BOOTS_HPARAMS + BOOTS_METHOD_HPARAMS]
+        names += [f"eval.{k}" for k in BOOTS_HPARAMS]
         names.append("model.steps_per_fit")
         if cfg.model.kind == "ensemble":
             names.append("eval.ensemble_planning")

@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 
 from boots_trl.config import ConfigError, config_to_dict, report_to_stderr
+from boots_trl.training.config import migrate_eval_section
 
 CONFIG_FILE = "config.json"
 # keys older runs stored that the config no longer has (dropped on load, nothing else changes)
@@ -111,8 +112,10 @@ def check_resume_compatible(cfg: object, recipe: str, run_dir: Path) -> None:
     new = config_to_dict(cfg)
     defaults = config_to_dict(type(cfg)())  # what a key an older config.json lacks held
 
+    old = migrate_eval_section(stored["config"])
+
     def was(key: str) -> object:
-        value = _value(stored["config"], key)
+        value = _value(old, key)
         return _value(defaults, key) if value is _MISSING else value
 
     changed = [

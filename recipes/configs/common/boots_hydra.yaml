@@ -20,6 +20,6 @@ hydra:
     n_jobs: -1
   help:
     footer: |
-      Overrides are section.key=value (e.g. eval.horizon=8); groups are group=option.
+      Overrides are section.key=value (e.g. eval.planner.horizon=8); groups are group=option.
       --cfg job prints the resolved config; -m runs a sweep (seed=0,1), one process per job,
       each job in <run dir>/<its overrides>. Docs: docs/usage.md.

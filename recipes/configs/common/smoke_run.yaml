@@ -16,8 +16,10 @@ eval:
   episodes: 1
   max_steps: 50
   boots_episodes: 1
-  num_candidates: 16
-  num_iterations: 2
-  num_elites: 4
-  keep_elites: 2  # of the 4 elites (the default 50 needs num_elites >= 50)
-  compile: false  # seconds of compiling for a 50-step episode (tests/test_planners.py covers it)
+  planner:
+    cem:
+      num_candidates: 16
+      num_iterations: 2
+      num_elites: 4
+      keep_elites: 2  # of the 4 elites
+    compile: false  # seconds of compiling for a 50-step episode (tests/test_planners.py covers it)

@@ -12,4 +12,4 @@ hydra:
     app_name: sac_boots
     header: |
       sac_boots: train SAC on a MuJoCo task, evaluate SAC and BOOTS-SAC (alg:boots).
-      python recipes/sac_boots.py env=hopper eval.horizon=8 seed=1 run_dir=outputs/hopper_s1
+      python recipes/sac_boots.py env=hopper eval.planner.horizon=8 seed=1 run_dir=outputs/hopper_s1
