@@ -301,6 +301,68 @@ def figure_title(rows: list[dict], detail: str) -> str:
     return f"{what or 'BOOTS on saved runs'}: {detail}"
 
 
+def run_label(cfg: AblationConfig, run_dir: str) -> str:
+    """The rows' ``run``: the folder's name, ``@<frames>`` for a chosen checkpoint."""
+    label = Path(run_dir).name
+    return f"{label}@{cfg.checkpoint_frames}" if cfg.checkpoint_frames else label
+
+
+def row_base(cfg: AblationConfig, run, label: str, eval_cfg: EvalConfig) -> dict:
+    """The fields every row of one evaluated run shares: which run, and how BOOTS plans."""
+    planner = eval_cfg.planner
+    base = {"run": label, "identity": run_identity(run), "recipe": run.recipe}
+    base["frames"] = int(run.state["frames"])
+    base["model_kind"] = cfg.model_kind or run.cfg.model.kind
+    base["ensemble_planning"] = eval_cfg.ensemble_planning
+    base["method"], base["action_init"] = planner.method, planner.cem.action_init
+    base["autocast"] = planner.autocast or "float32"
+    base["compile"], base["keep_elites"] = planner.compile, planner.cem.keep_elites
+    base["num_episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps
+    if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
+        raise ConfigError(
+            f"ensemble_planning={eval_cfg.ensemble_planning!r} needs an ensemble: the run's "
+            f"model is {base['model_kind']!r} (model_kind=ensemble fits one, with refit_steps)"
+        )
+    return base
+
+
+def policy_cell(cfg, run, env, base: dict, done: dict, rows: list[dict], logger) -> list[dict]:
+    """The deterministic policy's episodes from the seeded starts (a resumed cell's, or new,
+    appended to ``rows``)."""
+    if (base["run"], "policy", 0) in done:
+        return done[base["run"], "policy", 0]["episodes"]
+    seeds = start_seeds(cfg.seed, cfg.episodes)
+    episodes = paired_episodes(env, {"policy": Variant(run.agent.actor)}, seeds, cfg.max_steps)
+    episodes = episodes["policy"]
+    rows.append(
+        {**base, "variant": "policy", "k": 0, "episodes": episodes,
+         "return": mean_return(episodes)}
+    )  # fmt: skip
+    logger.log_scalar("ablation/policy_return", mean_return(episodes), base["frames"])
+    return episodes
+
+
+def plan_error_rows(cfg, run, env, eval_cfg: EvalConfig, model, oracle, base: dict) -> list[dict]:
+    """Per k: the executed candidate and the policy's own actions through model and oracle
+    (:func:`compare_plans`, ``plan_errors=true``)."""
+    if eval_cfg.planner.method != "cem_noise":
+        raise ConfigError(
+            f"plan_errors=true needs cem_noise; {base['run']} plans with {eval_cfg.planner.method}"
+        )
+    states = policy_states(cfg, env, run.agent.actor)
+    out = []
+    for k in cfg.horizons:
+        settings = at_horizon(eval_cfg, k, compile=False)
+        planners = [
+            make_boots_planner(
+                run.env_name, env, run.agent, dynamics, settings, run.cfg.sac.gamma, cfg.seed
+            )
+            for dynamics in (model, oracle)
+        ]
+        out.append({**base, "k": k, **compare_plans(*planners, states)})
+    return out
+
+
 def evaluate_run(
     cfg: AblationConfig,
     run_dir: str,
@@ -315,9 +377,7 @@ def evaluate_run(
     ``plans`` gets the plan errors (``plan_errors=true``)."""
     from boots_trl.envs import OracleDynamics, make_mujoco_env
 
-    label = Path(run_dir).name
-    if cfg.checkpoint_frames:
-        label = f"{label}@{cfg.checkpoint_frames}"
+    label = run_label(cfg, run_dir)
     done = {cell_key(row): row for row in rows if row["run"] == label}
     wanted = [(label, "policy", 0)] + [(label, d, k) for d in cfg.dynamics for k in cfg.horizons]
     missing = [cell for cell in wanted if cell not in done]
@@ -327,75 +387,32 @@ def evaluate_run(
     if done:
         print(f"[{label}] resuming: {len(done)} cell(s) done earlier, {len(missing)} to go")
     run = load_run(run_dir, cfg.device or None, cfg.checkpoint_frames or None)
-    name = run.env_name
     logger = TensorboardLogger(
         exp_name=tensorboard_run(run, run_dir), log_dir=str(Path(cfg.out_dir) / "tb")
     )
     eval_cfg = ablation_eval_config(cfg, run.cfg.eval, run_dir)
     log_hparams(logger, ablation_hparams(cfg, run, run_dir, eval_cfg), ablation_metrics(cfg))
     env = make_mujoco_env(
-        name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
+        run.env_name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
     )
-    base = {"run": label, "identity": run_identity(run), "recipe": run.recipe}
-    base["frames"] = int(run.state["frames"])
+    base = row_base(cfg, run, label, eval_cfg)
     seed_globals(cfg.seed)  # the refit, so a resumed ablation plans with the same model
     model, fit = planning_model(cfg, run)
-    base["model_kind"] = cfg.model_kind or run.cfg.model.kind
-    base["ensemble_planning"] = eval_cfg.ensemble_planning
-    planner = eval_cfg.planner
-    base["method"], base["action_init"] = planner.method, planner.cem.action_init
-    base["autocast"] = planner.autocast or "float32"
-    base["compile"], base["keep_elites"] = planner.compile, planner.cem.keep_elites
-    base["num_episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps
-    if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
-        raise ConfigError(
-            f"ensemble_planning={eval_cfg.ensemble_planning!r} needs an ensemble: the run's "
-            f"model is {base['model_kind']!r} (model_kind=ensemble fits one, with refit_steps)"
-        )
     errors[:] = [e for e in errors if e["run"] != label]  # recomputed below
     fits[:] = [f for f in fits if f["run"] != label]
     fits.append({**base, "refit_steps": cfg.refit_steps, **fit})
-    print(
-        f"[{label}] {base['model_kind']} model after {cfg.refit_steps} refit steps: val MSE "
-        f"{fit['val_mse']:.4g}"
+    print(f"[{label}] {base['model_kind']} model after {cfg.refit_steps} refit steps: val MSE "
+          f"{fit['val_mse']:.4g}")  # fmt: skip
+    policy_episodes = policy_cell(cfg, run, env, base, done, rows, logger)
+    print(f"[{label}] policy {mean_return(policy_episodes):.1f}", flush=True)
+    oracle = OracleDynamics(run.env_name, sim_state_key=None, num_threads=1)
+    oracle = oracle_next_observation(oracle)
+    models = {d: model if d == "model" else oracle for d in cfg.dynamics}
+    errors.extend(
+        {**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, run.env_name)
     )
-    seeds = start_seeds(cfg.seed, cfg.episodes)
-    if (label, "policy", 0) in done:
-        policy_episodes = done[label, "policy", 0]["episodes"]
-    else:
-        policy_episodes = paired_episodes(
-            env, {"policy": Variant(run.agent.actor)}, seeds, cfg.max_steps
-        )["policy"]
-        rows.append(
-            {**base, "variant": "policy", "k": 0, "episodes": policy_episodes,
-             "return": mean_return(policy_episodes)}
-        )  # fmt: skip
-        logger.log_scalar("ablation/policy_return", mean_return(policy_episodes), base["frames"])
-    policy_return = mean_return(policy_episodes)
-    print(f"[{label}] policy {policy_return:.1f}", flush=True)
-    oracle = OracleDynamics(name, sim_state_key=None, num_threads=1)
-    models = {d: model if d == "model" else oracle_next_observation(oracle) for d in cfg.dynamics}
-    errors.extend({**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, name))
     if cfg.plan_errors and plans is not None and not any(p["run"] == label for p in plans):
-        if eval_cfg.planner.method != "cem_noise":
-            raise ConfigError(
-                f"plan_errors=true needs cem_noise; {run_dir} plans with {eval_cfg.planner.method}"
-            )
-        states = policy_states(cfg, env, run.agent.actor)
-        for k in cfg.horizons:
-            planners = [
-                make_boots_planner(
-                    name,
-                    env,
-                    run.agent,
-                    dynamics,
-                    at_horizon(eval_cfg, k, compile=False),
-                    run.cfg.sac.gamma,
-                    cfg.seed,
-                )  # fmt: skip
-                for dynamics in (model, oracle_next_observation(oracle))
-            ]
-            plans.append({**base, "k": k, **compare_plans(*planners, states)})
+        plans.extend(plan_error_rows(cfg, run, env, eval_cfg, model, oracle, base))
         save()
     for dynamics_name, dynamics in models.items():
         variant = {**base, "variant": dynamics_name, "policy_episodes": policy_episodes}

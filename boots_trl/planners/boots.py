@@ -17,12 +17,10 @@ import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Bounded, Categorical, OneHot, TensorSpec
-from torchrl.envs import EnvBase
 from torchrl.envs.model_based import ModelBasedEnvBase
 
 from boots_trl import keys
 from boots_trl.compile import CompiledOrEager, inference_options
-from boots_trl.models.base import WorldModel
 from boots_trl.planners.config import (
     CONTINUOUS_METHODS,
     DISCRETE_METHODS,
@@ -45,7 +43,7 @@ from boots_trl.planners.functional import (
     shift_warm_start,
     shooting_returns,
 )
-from boots_trl.planners.transition import ModelEnvTransition
+from boots_trl.planners.transition import CallableTransition, ModelEnvTransition, call_module
 
 __all__ = [  # the option names stay importable from here, where they used to live
     "CONTINUOUS_METHODS",
@@ -68,14 +66,6 @@ def _has_out_key(module: object, key: object) -> bool | None:
     if out_keys is None:
         return None
     return key in list(out_keys)
-
-
-def _read(td: TensorDictBase, key: object, who: str) -> torch.Tensor:
-    """``td[key]``, or a KeyError naming the module and listing the keys present."""
-    if key not in td.keys(include_nested=True):
-        present = sorted(map(str, td.keys(include_nested=True, leaves_only=True)))
-        raise KeyError(f"{who} did not write {key!r}; keys present: {present}")
-    return td.get(key)
 
 
 def reparametrise(dist: torch.distributions.Distribution, noise: torch.Tensor) -> torch.Tensor:
@@ -198,9 +188,9 @@ class BootsPlanner(TensorDictModuleBase):
         discrete = isinstance(action_spec, (Categorical, OneHot))
         self._apply_settings(settings.resolve(discrete=discrete, has_policy=policy is not None))
         self._set_action_spec(action_spec)
-        self._set_models(dynamics, reward, done, transition, qvalue, policy)
         self.observation_key, self.action_key = observation_key, action_key
         self.next_observation_key, self.step_count_key = next_observation_key, step_count_key
+        self._set_models(dynamics, reward, done, transition, qvalue, policy)
         self.is_init_key, self.planner_key = is_init_key, planner_key
         self.in_keys = [observation_key]
         self.out_keys = [action_key, (planner_key, "value")]
@@ -244,24 +234,18 @@ class BootsPlanner(TensorDictModuleBase):
             self.action_dim = int(action_spec.shape[-1])
 
     def _set_models(self, dynamics, reward, done, transition, qvalue, policy) -> None:
-        if isinstance(dynamics, EnvBase):
-            raise TypeError(
-                f"dynamics is a TorchRL env ({type(dynamics).__name__}); to plan through a "
-                "model env use BootsPlanner.from_model_env(model_env, qvalue, ...)"
-            )
-        if transition is None and (dynamics is None or reward is None):
-            raise TypeError(
-                "BootsPlanner needs dynamics and reward callables, or transition=..., got "
-                f"dynamics={type(dynamics).__name__}, reward={type(reward).__name__}"
-            )
-        if transition is not None and not (dynamics is None and reward is None and done is None):
+        if transition is None:
+            transition = CallableTransition(
+                dynamics, reward, done, observation_key=self.observation_key,
+                action_key=self.action_key, next_observation_key=self.next_observation_key,
+            )  # fmt: skip
+        elif not (dynamics is None and reward is None and done is None):
             raise TypeError("transition replaces dynamics, reward and done: pass None for them")
         if policy is not None and not hasattr(policy, "get_dist"):
             raise TypeError(
                 f"policy must be a ProbabilisticActor (with get_dist), got {type(policy).__name__}"
             )
-        self.dynamics, self.reward_fn, self.done_fn, self.policy = dynamics, reward, done, policy
-        self.transition = transition
+        self.transition, self.policy = transition, policy
         members = list(qvalue) if isinstance(qvalue, (list, tuple)) else [qvalue]
         if not members:
             raise ValueError("qvalue must be a Q module or a non-empty list of them")
@@ -362,15 +346,6 @@ class BootsPlanner(TensorDictModuleBase):
             return one_hot.to(self.action_spec.dtype)
         return action.unsqueeze(-1) if self.action_spec.ndim == 1 else action
 
-    def _call_model(self, module: Callable, inputs: dict, out_key: object, who: str):
-        if isinstance(module, WorldModel):  # the tensor form: no tensordict to build
-            return module.next_observation(*inputs.values())
-        if isinstance(module, TensorDictModuleBase):
-            batch = next(iter(inputs.values())).shape[:-1]
-            td = TensorDict(inputs, batch_size=batch)
-            return _read(module(td), out_key, who)
-        return module(*inputs.values())
-
     def _check(self, name: str, value: torch.Tensor) -> None:
         if self.nonfinite == "raise":
             self._finite[name] = self._finite.get(name, True) & torch.isfinite(value).all()
@@ -384,18 +359,12 @@ class BootsPlanner(TensorDictModuleBase):
 
     def _step(self, obs: torch.Tensor, action: torch.Tensor, depth: int):
         """One imagined transition for ``obs [M, F, D]``; see `functional` (step_fn)."""
-        act = self._format_action(action)
-        if self.transition is not None:
-            next_obs, reward, done = self.transition(obs, act)
-            self._check_next_obs(next_obs, obs)
-        else:
-            inputs = {self.observation_key: obs, self.action_key: act}
-            next_obs = self._call_model(
-                self.dynamics, inputs, self.next_observation_key, "dynamics"
+        next_obs, reward, done = self.transition(obs, self._format_action(action))
+        if next_obs.shape != obs.shape:
+            raise ValueError(
+                f"dynamics returned shape {tuple(next_obs.shape)} for observations of shape "
+                f"{tuple(obs.shape)}; they must match"
             )
-            self._check_next_obs(next_obs, obs)
-            reward = self.reward_fn(obs, act, next_obs)
-            done = None if self.done_fn is None else self.done_fn(obs, act, next_obs)
         reward = self._as_column(reward, obs.shape[:-1], "reward")
         if done is None:
             done = torch.zeros_like(reward, dtype=torch.bool)
@@ -406,14 +375,6 @@ class BootsPlanner(TensorDictModuleBase):
         self._check("dynamics", next_obs)
         self._check("reward", reward)
         return next_obs, reward.to(obs.dtype), done
-
-    @staticmethod
-    def _check_next_obs(next_obs: torch.Tensor, obs: torch.Tensor) -> None:
-        if next_obs.shape != obs.shape:
-            raise ValueError(
-                f"dynamics returned shape {tuple(next_obs.shape)} for observations of shape "
-                f"{tuple(obs.shape)}; they must match"
-            )
 
     def _q(self, obs: torch.Tensor, action: torch.Tensor | None, depth: int) -> torch.Tensor:
         """Ensemble-reduced Q: ``[M, F, A]`` (discrete) or ``[M, F, 1]`` (continuous)."""
@@ -426,7 +387,7 @@ class BootsPlanner(TensorDictModuleBase):
                 if self._root_steps is not None:
                     steps = (self._root_steps + depth).expand(*obs.shape[:-1], 1)
                     inputs[self.step_count_key] = steps
-                value = self._call_model(member, inputs, self.q_key, "qvalue")
+                value = call_module(member, inputs, self.q_key, "qvalue")
             else:
                 value = member(*inputs.values())
             if value.ndim == obs.ndim + 1:  # leading ensemble dim

@@ -1,19 +1,95 @@
-"""One imagined transition through a TorchRL model env, as the BOOTS planner's step function.
+"""One imagined transition, the BOOTS planner's only view of a model.
 
-TorchRL's ``CEMPlanner(env)`` plans through any ``ModelBasedEnvBase``: the env's world model
-gives the next state, the reward and the done flag. :class:`ModelEnvTransition` offers the
-same to :class:`~boots_trl.planners.BootsPlanner` (see ``BootsPlanner.from_model_env``) as a
-tensor function ``(obs [*S, D], action [*S, *A]) -> (next_obs, reward [*S, 1], done [*S, 1])``
-over any batch ``S`` of imagined states: one tensordict per call, one ``env._step``.
+:class:`~boots_trl.planners.BootsPlanner` plans through one tensor function
+``(obs [*S, D], action [*S, *A]) -> (next_obs, reward [*S, 1], done [*S, 1] or None)`` over
+any batch ``S`` of imagined states. The adapters here build it:
+
+- :class:`CallableTransition`: separate dynamics, reward and done callables (``from_env``);
+  the dynamics may be a plain callable, a :class:`~boots_trl.models.WorldModel` or a
+  TensorDict module.
+- :class:`ModelEnvTransition`: one step of a TorchRL ``ModelBasedEnvBase`` (``from_model_env``),
+  as TorchRL's ``CEMPlanner(env)`` plans: the env's world model gives the next state, the
+  reward and the done flag.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import EnvBase
 from torchrl.envs.model_based import ModelBasedEnvBase
 
 from boots_trl import keys
+from boots_trl.models.base import WorldModel
+
+
+def read_key(td: TensorDictBase, key: object, who: str) -> torch.Tensor:
+    """``td[key]``, or a KeyError naming the module and listing the keys present."""
+    if key not in td.keys(include_nested=True):
+        present = sorted(map(str, td.keys(include_nested=True, leaves_only=True)))
+        raise KeyError(f"{who} did not write {key!r}; keys present: {present}")
+    return td.get(key)
+
+
+def call_module(module: Callable, inputs: dict, out_key: object, who: str) -> torch.Tensor:
+    """``module`` on the tensors of ``inputs``: a WorldModel's ``next_observation``, a
+    TensorDict module (its ``out_key``), or a plain callable of the tensors in order."""
+    if isinstance(module, WorldModel):  # the tensor form: no tensordict to build
+        return module.next_observation(*inputs.values())
+    if isinstance(module, TensorDictModuleBase):
+        batch = next(iter(inputs.values())).shape[:-1]
+        return read_key(module(TensorDict(inputs, batch_size=batch)), out_key, who)
+    return module(*inputs.values())
+
+
+class CallableTransition:
+    """``(obs, action) -> (next_obs, reward, done)`` from a dynamics model, a reward function
+    ``(obs, action, next_obs) -> [..., 1]`` and an optional done function of the same
+    arguments (``None``: never terminates, ``done`` is returned as ``None``).
+
+    ``observation_key`` / ``action_key`` / ``next_observation_key``: what a TensorDict-module
+    dynamics reads and writes."""
+
+    def __init__(
+        self,
+        dynamics: Callable,
+        reward: Callable,
+        done: Callable | None = None,
+        *,
+        observation_key: NestedKey = keys.OBSERVATION,
+        action_key: NestedKey = keys.ACTION,
+        next_observation_key: NestedKey = (keys.NEXT, keys.OBSERVATION),
+    ) -> None:
+        if isinstance(dynamics, EnvBase):
+            raise TypeError(
+                f"dynamics is a TorchRL env ({type(dynamics).__name__}); to plan through a "
+                "model env use BootsPlanner.from_model_env(model_env, qvalue, ...)"
+            )
+        if dynamics is None or reward is None:
+            raise TypeError(
+                "BootsPlanner needs dynamics and reward callables, or transition=..., got "
+                f"dynamics={type(dynamics).__name__}, reward={type(reward).__name__}"
+            )
+        self.dynamics, self.reward, self.done = dynamics, reward, done
+        self.observation_key, self.action_key = observation_key, action_key
+        self.next_observation_key = next_observation_key
+
+    def __call__(
+        self, observation: torch.Tensor, action: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        inputs = {self.observation_key: observation, self.action_key: action}
+        next_obs = call_module(self.dynamics, inputs, self.next_observation_key, "dynamics")
+        if next_obs.shape != observation.shape:  # before the reward reads it
+            raise ValueError(
+                f"dynamics returned shape {tuple(next_obs.shape)} for observations of shape "
+                f"{tuple(observation.shape)}; they must match"
+            )
+        reward = self.reward(observation, action, next_obs)
+        done = None if self.done is None else self.done(observation, action, next_obs)
+        return next_obs, reward, done
 
 
 def _key_list(keys_: object) -> list[str]:
@@ -73,7 +149,7 @@ class ModelEnvTransition:
         self.observation_key, self.action_key = observation_key, action_key
         self.reward_key, self.done_key = reward_key, done_key
 
-    def _read(self, out: TensorDictBase, key: NestedKey, what: str) -> torch.Tensor:
+    def _read(self, out: TensorDictBase, key: NestedKey, what: str) -> torch.Tensor:  # noqa: D102
         value = out.get(key, None)
         if value is None:
             present = _key_list(out.keys(True, True))
