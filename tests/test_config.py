@@ -146,9 +146,8 @@ def test_multirun_runs_each_job_in_its_own_process_and_directory(tmp_path):
 
 
 def test_sac_run_loads_back_from_its_directory(tmp_path):
-    from conftest import load_recipe
-
     from boots_trl.training import load_run
+    from tests.conftest import load_recipe
 
     recipe = load_recipe("sac_boots")
     run_dir = tmp_path / "run"

@@ -158,7 +158,7 @@ def test_ensemble_is_a_world_model_and_plans_through_boots():
 
 
 def test_the_ablation_plans_with_a_fresh_ensemble_fit_on_a_run(tmp_path):
-    from conftest import load_recipe
+    from tests.conftest import load_recipe
 
     sac = load_recipe("sac_boots")
     run = tmp_path / "sac"
@@ -231,7 +231,7 @@ def test_ensemble_planning_modes_build_the_planner_they_name():
 
 
 def test_ensemble_planning_config_is_checked():
-    from conftest import load_recipe
+    from tests.conftest import load_recipe
 
     sac = load_recipe("sac_boots")
     with pytest.raises(ValueError, match="needs an ensemble model"):

@@ -7,9 +7,7 @@ import math
 
 import pytest
 import torch
-from conftest import load_recipe, transition_buffer
 from tensordict import TensorDict
-from test_recipe_sac_boots import _scalars
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 
 from boots_trl.agents.branched import (
@@ -19,6 +17,8 @@ from boots_trl.agents.branched import (
     resize_model_buffer,
     rollout_length,
 )
+from tests.conftest import load_recipe, transition_buffer
+from tests.recipes.test_sac_boots import _scalars
 
 
 def _mbpo_length(schedule, epoch):

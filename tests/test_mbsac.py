@@ -6,9 +6,7 @@ import math
 
 import pytest
 import torch
-from conftest import transition_buffer
 from tensordict import TensorDict
-from test_dynamics_model import _linear_buffer
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.envs.utils import step_mdp
@@ -24,6 +22,8 @@ from boots_trl.models import (
     make_dynamics_model,
     normalized_delta_loss,
 )
+from tests.conftest import transition_buffer
+from tests.test_dynamics_model import _linear_buffer
 
 
 def test_fixup_starts_as_identity_blocks_and_mean_delta():

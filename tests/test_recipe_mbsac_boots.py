@@ -9,9 +9,10 @@ import shutil
 import sys
 
 import pytest
-from conftest import load_recipe
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-from test_recipe_sac_boots import _hparams, _scalars
+
+from tests.conftest import load_recipe
+from tests.recipes.test_sac_boots import _hparams, _scalars
 
 
 def test_mbsac_boots_smoke_checkpoint_and_resume(tmp_path):

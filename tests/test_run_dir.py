@@ -14,12 +14,12 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import load_recipe
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from boots_trl.config import ConfigError
 from boots_trl.training.checkpoints import CHECKSUMS, list_checkpoints
 from boots_trl.training.run_dir import RunLock
+from tests.conftest import load_recipe
 
 REPO = Path(__file__).resolve().parents[1]
 SMOKE = ["preset=smoke", "eval.boots=false"]

@@ -11,9 +11,9 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import load_recipe
 
 from boots_trl.experiments import sweep
+from tests.conftest import load_recipe
 
 ray = pytest.importorskip(
     "ray", reason='the sweep needs the optional extra: pip install -e ".[ray]"'
@@ -48,8 +48,8 @@ def killing_trainable(config: dict) -> None:
 @pytest.fixture
 def local_ray():
     """A local Ray instance whose workers can import this test module (for its trainable)."""
-    tests_dir = str(Path(__file__).resolve().parent)
-    path = os.pathsep.join([tests_dir, *sys.path])
+    root = str(Path(__file__).resolve().parents[1])  # where the package `tests` imports from
+    path = os.pathsep.join([root, *sys.path])
     ray.init(num_cpus=2, include_dashboard=False, runtime_env={"env_vars": {"PYTHONPATH": path}})
     yield
     ray.shutdown()

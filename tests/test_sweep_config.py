@@ -4,9 +4,9 @@ into the authors' per-env settings, and bad overrides fail before anything start
 from __future__ import annotations
 
 import pytest
-from conftest import load_recipe
 
 from boots_trl.config import ConfigError
+from tests.conftest import load_recipe
 
 
 def test_mbpo_paper_sweep_dry_run_checks_every_trial(tmp_path):

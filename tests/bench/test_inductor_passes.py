@@ -10,7 +10,7 @@ import pytest
 import torch
 from torch import nn
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
 inductor_passes = pytest.importorskip("inductor_passes")  # a torch without the pass API
 cpu_inference_passes = inductor_passes.cpu_inference_passes
 share_broadcast_rows = inductor_passes.share_broadcast_rows

@@ -8,12 +8,12 @@ import math
 
 import pytest
 import torch
-from conftest import load_recipe
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensordict import TensorDict
 
 from boots_trl.agents.sac import SACConfig, make_sac
 from boots_trl.envs import make_mujoco_env, position_indices
+from tests.conftest import load_recipe
 
 
 def _scalars(log_dir) -> dict[str, list[int]]:

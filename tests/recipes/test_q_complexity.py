@@ -5,9 +5,10 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import load_recipe
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-from test_recipe_sac_boots import _hparams
+
+from tests.conftest import load_recipe
+from tests.recipes.test_sac_boots import _hparams
 
 
 def test_q_complexity_recipe_writes_figures_json_and_tensorboard(tmp_path):

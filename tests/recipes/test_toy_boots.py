@@ -6,9 +6,10 @@ import json
 
 import numpy as np
 import pytest
-from conftest import load_recipe
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-from test_recipe_sac_boots import _hparams, _scalars
+
+from tests.conftest import load_recipe
+from tests.recipes.test_sac_boots import _hparams, _scalars
 
 
 def test_toy_boots_recipe_tiny_budget(tmp_path):
