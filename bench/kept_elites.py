@@ -3,8 +3,9 @@
 Two paired checks, every variant from the same start states and planner seed:
 
 - ``pendulum``: the true ``Pendulum-v1`` dynamics (the torch pendulum of
-  ``tests/test_cem_quality.py``, checked there against gymnasium), ``method="cem_action"``,
-  k = 25, 500 x 10, Q = 0, 200 real steps from five start states: the return of each.
+  ``tests/planners/pendulum.py``, checked against gymnasium in ``tests/planners/test_boots.py``),
+  ``method="cem_action"``, k = 25, 500 x 10, Q = 0, 200 real steps from five start states: the
+  return of each.
 - ``planned --run <run_dir>``: BOOTS as the run's recipe configures it (its learned model,
   its SAC critics at the leaves) planning from ``--states`` states of the run's replay
   buffer: `equ:boots-q`'s planned value, the objective CEM maximises, paired per state.
@@ -28,7 +29,7 @@ from tensordict import TensorDict
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT))  # the test helpers: tests.planners.pendulum
 
 from machine import describe_machine  # noqa: E402
 
@@ -41,7 +42,7 @@ PENDULUM_STARTS = [(math.pi, 0.0), (math.pi - 0.3, 0.5), (-2.5, -1.0), (2.0, 4.0
 
 def kept_elites_pendulum_return(keep: int, start: tuple[float, float]) -> float:
     """The pendulum return from ``start`` with ``keep_elites=keep`` (500 x 10, 50 elites)."""
-    from test_cem_quality import pendulum_return
+    from tests.planners.pendulum import pendulum_return
 
     cem = CEMConfig(num_candidates=500, num_iterations=10, num_elites=50, keep_elites=keep)
     return pendulum_return(cem, start)

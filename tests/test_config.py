@@ -1,8 +1,8 @@
-"""Configs: Hydra composition over dataclass schemas, clear one-line errors, the CLI."""
+"""Configs (`boots_trl/config.py`): Hydra composition over dataclass schemas, clear
+one-line errors, the CLI (through `recipes/sac_boots.py`)."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import subprocess
@@ -143,58 +143,3 @@ def test_multirun_runs_each_job_in_its_own_process_and_directory(tmp_path):
         assert stored["config"]["run_dir"] == str(base / f"seed={seed}")
         assert (base / f"seed={seed}" / "checkpoints").is_dir()
     assert not list(tmp_path.glob("multirun*")) and not (tmp_path / ".hydra").exists()
-
-
-def test_sac_run_loads_back_from_its_directory(tmp_path):
-    from boots_trl.training import load_run
-    from tests.conftest import load_recipe
-
-    recipe = load_recipe("sac_boots")
-    run_dir = tmp_path / "run"
-    cfg = recipe.resolve_config(["preset=smoke", f"run_dir={run_dir}", "eval.boots=false"])
-    recipe.main(cfg)
-    run = load_run(run_dir)
-    assert run.resumed and run.state["frames"] == 200 and len(run.buffer) == 200
-    assert run.cfg == dataclasses.replace(cfg, resume=True) and run.recipe == "sac_boots"
-    with pytest.raises(FileNotFoundError, match="config.json"):
-        load_run(tmp_path)
-
-
-def test_eval_planner_method_and_action_init_are_checked():
-    """``eval.planner.method`` / ``cem.action_init`` mistakes are refused by name before
-    training, checked for a SAC agent (continuous actions with a policy)."""
-    from boots_trl.config import ConfigError
-    from boots_trl.planners import CEMConfig, PlannerConfig
-    from boots_trl.training.config import EvalConfig, validate_eval
-
-    def with_planner(**settings):
-        return EvalConfig(planner=PlannerConfig(**settings))
-
-    with pytest.raises(ConfigError, match="eval.planner.method must be one of"):
-        validate_eval(with_planner(method="exhaustive"))
-    with pytest.raises(ConfigError, match="eval.planner.cem.action_init='policy' needs"):
-        validate_eval(with_planner(cem=CEMConfig(action_init="policy")))
-    with pytest.raises(ConfigError, match="eval.planner.cem.action_init must be one of"):
-        validate_eval(with_planner(method="cem_action", cem=CEMConfig(action_init="zero")))
-    validate_eval(with_planner(method="cem_action", cem=CEMConfig(action_init="policy")))
-
-
-@pytest.mark.parametrize(
-    ("override", "message"),
-    [
-        ("sac.lr=nan", r"sac.lr must be a finite number, got nan"),
-        ("updates_per_frame=inf", r"updates_per_frame must be a finite number, got inf"),
-        ("model.lr=-inf", r"model.lr must be a finite number, got -inf"),
-        ("run_dir=''", r"run_dir must name a directory, got ''"),
-    ],
-)
-def test_non_finite_numbers_are_refused_before_anything_is_built(override, message):
-    """NaN and inf pass checks like ``lr <= 0``; the whole config is checked for them first
-    (and an empty run_dir, which would train into the working directory)."""
-    from boots_trl.config import ConfigError
-    from boots_trl.training.config import SacBootsConfig, validate_sac_boots
-
-    recipe_dir = Path(__file__).resolve().parents[1] / "recipes" / "configs" / "sac_boots"
-    cfg = compose_config(SacBootsConfig, "sac_boots", recipe_dir, [override])
-    with pytest.raises(ConfigError, match=message):
-        validate_sac_boots(cfg)

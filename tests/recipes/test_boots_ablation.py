@@ -1,4 +1,5 @@
-"""Smoke tests of recipes/mbsac_boots.py and recipes/boots_ablation.py on tiny budgets."""
+"""Smoke tests of recipes/boots_ablation.py on tiny SAC runs: paired variants,
+TensorBoard, merge and resume, plan errors, a freshly fit ensemble."""
 
 from __future__ import annotations
 
@@ -6,54 +7,12 @@ import dataclasses
 import json
 import math
 import shutil
-import sys
 
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from tests.conftest import load_recipe
 from tests.recipes.test_sac_boots import _hparams, _scalars
-
-
-def test_mbsac_boots_smoke_checkpoint_and_resume(tmp_path):
-    recipe = load_recipe("mbsac_boots")
-    run = tmp_path / "run"
-    first = recipe.main(recipe.resolve_config(["preset=smoke", f"run_dir={run}"]))
-    # 100 frames after the 100 random ones at 0.5 MBSAC updates per frame
-    assert first["frames"] == 200 and first["updates"] == 50 and first["finite_losses"]
-    (row,) = first["history"]
-    assert math.isfinite(row["boots_return"]) and math.isfinite(row["model_val_mse"])
-    config = json.loads((run / "config.json").read_text())
-    assert config["recipe"] == "mbsac_boots" and config["config"]["model"]["kind"] == "fixup"
-    assert config["config"]["sac"]["fixed_alpha"] and config["config"]["model"]["loss"] == "rms"
-
-    second = recipe.main(
-        recipe.resolve_config(["preset=smoke", f"run_dir={run}", "total_frames=300", "resume=true"])
-    )
-    assert second["resumed"] and second["start_frames"] == 200 and second["frames"] == 300
-    assert second["updates"] == 100 and second["replay_size"] == 300
-    scalars = _scalars(next((run / "tb").rglob("events.out.tfevents.*")).parent)
-    assert scalars["model/train_loss"] == [100]  # pretraining ran once, not again on resume
-    assert scalars["model/val_mse"] == [100, 200]  # pretraining, then the evaluation
-    expected = {"eval/policy_return", "eval/boots_return", "loss/qvalue", "planner/ms_per_action"}
-    assert expected | {"train/q_value", "train/q_target"} <= set(scalars)
-    params, metrics = _hparams(run / "tb")
-    assert params["recipe"] == "mbsac_boots" and params["model.kind"] == "fixup"
-    assert params["mbsac.policy_updates_per_step"] == 0.5 and "model.fixup_units" in params
-    assert not [p for p in params if p.startswith("model.ensemble") or p == "updates_per_frame"]
-    assert "final/boots_oracle_return" not in metrics and "final/boots_gain" in metrics
-
-
-def test_mbsac_presets_follow_the_authors():
-    recipe = load_recipe("mbsac_boots")
-    humanoid = recipe.resolve_config(["preset=humanoid"])
-    assert humanoid.total_frames == 400_000 and humanoid.sac.alpha_init == 0.05
-    assert humanoid.mbsac.policy_updates_per_step == 1 and humanoid.model.fixup_units == 500
-    cheetah = recipe.resolve_config(["preset=halfcheetah"])
-    assert cheetah.mbsac.policy_updates_per_step == 8 and cheetah.model.fixup_blocks == 2
-    assert cheetah.sac.fixed_alpha and cheetah.sac.alpha_init == 0.2
-    with pytest.raises(ValueError, match="policy_updates_per_step"):
-        recipe.resolve_config(["mbsac.policy_updates_per_step=0"])
 
 
 def test_boots_ablation_on_a_smoke_run(tmp_path):
@@ -196,84 +155,6 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     assert kept == extended["rows"]  # the earlier results are kept aside, not lost
 
 
-def test_paper_scale_script_commands_resolve():
-    """The GPU script's training commands name real presets and keys (checked by the recipe)."""
-    import os
-    import subprocess
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "recipes" / "paper_scale_mbsac.sh"
-    env = {**os.environ, "DRY_RUN": "1", "DEVICE": "cpu"}
-    out = subprocess.run(["bash", str(script)], env=env, capture_output=True, text=True, check=True)
-    commands = out.stdout.strip().splitlines()
-    assert len(commands) == 10  # 2 envs x 5 seeds
-    recipe = load_recipe("mbsac_boots")
-    for line in commands:
-        argv = line.split()[2:]
-        cfg = recipe.resolve_config(argv)
-        assert cfg.total_frames == 400_000 and cfg.env in ("Humanoid", "Ant")
-
-
-def test_paper_scale_script_end_to_end_on_a_tiny_budget(tmp_path):
-    """The whole GPU script (train, per-run ablations, merge) with smoke-sized runs on CPU."""
-    import os
-    import subprocess
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "recipes" / "paper_scale_mbsac.sh"
-    env = {
-        **os.environ,
-        "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
-        "DEVICE": "cpu",
-        "SEEDS": "0 1",
-        "ENVS": "ant",
-        "OUT": str(tmp_path),
-        "TRAIN_EXTRA": "preset=smoke total_frames=150 eval.boots=false",
-        "HORIZONS": "1,2",
-        "MODEL_STEPS": "4",
-        "ORACLE_STEPS": "3",
-    }
-    subprocess.run(["bash", str(script)], env=env, check=True, capture_output=True, timeout=600)
-    expected = {"model": {"policy", "model"}, "oracle": {"policy", "model", "oracle"}}
-    for kind, variants in expected.items():
-        merged = json.loads((tmp_path / f"ablation_ant_{kind}" / "results.json").read_text())
-        assert {r["run"] for r in merged["rows"]} == {"mbsac_ant_s0", "mbsac_ant_s1"}
-        assert {r["variant"] for r in merged["rows"]} == variants
-
-
-@pytest.mark.slow
-def test_headline_boots_script_writes_one_data_file_per_checkpoint(tmp_path):
-    """``recipes/headline_boots.sh`` on a smoke MBSAC run named like the headline's: a data file
-    for each checkpoint that exists (100, 200), none for one not written yet (300)."""
-    import os
-    import subprocess
-    from pathlib import Path
-
-    repo = Path(__file__).resolve().parents[1]
-    run = tmp_path / "mbsac_humanoid_s0"
-    recipe = load_recipe("mbsac_boots")
-    recipe.main(recipe.resolve_config(["preset=smoke", f"run_dir={run}", "eval.boots=false"]))
-    results = tmp_path / "results"
-    results.mkdir()
-    env = {
-        **os.environ, "OUT": str(tmp_path), "SEEDS": "0", "FRAMES": "100 200 300",
-        "PYTHON": sys.executable, "RESULTS": str(results), "EPISODES": "2", "MAX_STEPS": "10",
-    }  # fmt: skip
-    done = subprocess.run(
-        ["bash", "recipes/headline_boots.sh"], cwd=repo, env=env, capture_output=True, text=True
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert "has no checkpoint at 300 env steps yet" in done.stdout
-    files = sorted(p.name for p in results.iterdir())
-    assert files == ["boots_mbsac_humanoid_100.json", "boots_mbsac_humanoid_200.json"]
-    rows = json.loads((results / files[1]).read_text())["rows"]
-    assert {(r["variant"], r["k"], r["frames"]) for r in rows} == {
-        ("policy", 0, 200),
-        ("model", 4, 200),
-    }
-    assert all(len(r["episodes"]) == 2 for r in rows)
-
-
 def test_plan_errors_measure_what_the_model_promises_against_the_oracle(tmp_path):
     """``plan_errors=true``: per k, the executed candidate and the policy's own actions scored
     through the model and the oracle. With the oracle as the "model" nothing can flatter the
@@ -332,3 +213,20 @@ def test_plan_errors_measure_what_the_model_promises_against_the_oracle(tmp_path
     exact = compare_plans(*planners, states)
     assert exact["flattery"] == 0.0 and exact["promised_gain"] == exact["delivered_gain"]
     assert exact["plan_error"] == 0.0 and exact["promised_gain"] >= 0.0
+
+
+def test_the_ablation_plans_with_a_fresh_ensemble_fit_on_a_run(tmp_path):
+    from tests.conftest import load_recipe
+
+    sac = load_recipe("sac_boots")
+    run = tmp_path / "sac"
+    sac.main(sac.resolve_config(["preset=smoke", f"run_dir={run}", "eval.boots=false"]))
+    ablation = load_recipe("boots_ablation")
+    args = [f"runs=[{run}]", "horizons=[1]", "dynamics=[model]", "max_steps=5"]
+    args += ["planner.cem.num_candidates=8", "planner.cem.num_elites=2", "model_kind=ensemble"]
+    args += ["refit_steps=5"]
+    result = ablation.main(ablation.resolve_config([*args, f"out_dir={tmp_path / 'abl'}"]))
+    policy, boots = result["rows"]
+    assert boots["model_kind"] == "ensemble" and math.isfinite(boots["return"])
+    with pytest.raises(ValueError, match="refit_steps >= 1"):
+        ablation.resolve_config([f"runs=[{run}]", "model_kind=ensemble"])

@@ -1,11 +1,6 @@
-"""Continuous CEM that does not stall: a pendulum swing-up with the true dynamics.
-
-The pendulum of gymnasium's ``Pendulum-v1`` written as batched torch functions (checked
-against the simulator), planned with ``method="cem_action"`` at k = 25, 500 x 10, Q = 0: the
-default warm start (shifted mean, std restarted each real step) swings the pendulum up from
-hanging at rest; the authors' warm start (``warm_start_std="carry"``: the collapsed std goes
-on) never does.
-"""
+"""``Pendulum-v1`` as batched torch functions (checked against gymnasium in
+``tests/planners/test_boots.py``) and the return of a ``cem_action`` planner on it;
+``bench/kept_elites.py`` uses it too."""
 
 from __future__ import annotations
 
@@ -13,7 +8,6 @@ import math
 
 import gymnasium as gym
 import numpy as np
-import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.data import Bounded
@@ -46,23 +40,6 @@ def _gym_at(th: float, thdot: float):
     return env, np.array([math.cos(th), math.sin(th), thdot], dtype=np.float32)
 
 
-def test_the_torch_pendulum_is_the_simulator():
-    rng = np.random.default_rng(0)
-    for _ in range(50):
-        th, thdot, u = rng.uniform(-math.pi, math.pi), rng.uniform(-8, 8), rng.uniform(-3, 3)
-        env, obs = _gym_at(th, thdot)
-        next_obs, reward, *_ = env.step(np.array([u], dtype=np.float32))
-        obs_t, action = (
-            torch.tensor(obs, dtype=torch.float64),
-            torch.tensor([u], dtype=torch.float64),
-        )
-        torch.testing.assert_close(
-            pendulum_dynamics(obs_t, action), torch.tensor(next_obs, dtype=torch.float64),
-            atol=1e-5, rtol=0,
-        )  # fmt: skip
-        assert float(pendulum_reward(obs_t, action, None)) == pytest.approx(reward, abs=1e-5)
-
-
 def pendulum_return(
     cem: CEMConfig, start: tuple[float, float] = (math.pi, 0.0), steps: int = 200
 ) -> float:
@@ -90,13 +67,3 @@ def pendulum_return(
         obs, reward, *_ = env.step(planner(td)["action"][0].numpy())
         total += float(reward)
     return total
-
-
-def test_default_cem_swings_the_pendulum_up_where_the_carried_std_stalls():
-    default = pendulum_return(CEMConfig(num_candidates=500, num_iterations=10, num_elites=50))
-    carried = pendulum_return(
-        CEMConfig(num_candidates=500, num_iterations=10, num_elites=50, warm_start_std="carry")
-    )
-    # upright after the swing-up costs ~0 per step; hanging down costs ~-pi^2 = -9.9 per step
-    assert default > -500, default
-    assert carried < -1000, carried

@@ -1,9 +1,7 @@
-"""MBPO on MuJoCo (`recipes/mbpo_boots.py`): its schedule, model buffer, mixed batches, and a
-smoke run with resume on the package trainer."""
+"""MBPO's branched rollouts (`boots_trl/agents/branched.py`): the rollout-length
+schedule, the model buffer, mixed batches."""
 
 from __future__ import annotations
-
-import math
 
 import pytest
 import torch
@@ -17,8 +15,7 @@ from boots_trl.agents.branched import (
     resize_model_buffer,
     rollout_length,
 )
-from tests.conftest import load_recipe, transition_buffer
-from tests.recipes.test_sac_boots import _scalars
+from tests.conftest import transition_buffer
 
 
 def _mbpo_length(schedule, epoch):
@@ -58,31 +55,3 @@ def test_mixed_batches_take_the_real_ratio_from_real_data():
     assert batch.shape == (256,) and int((batch["observation"][:, 0] > 0).sum()) == 13
     only_real = mixed_batch(real, ReplayBuffer(storage=LazyTensorStorage(10)), 64, 0.05)
     assert bool((only_real["observation"] > 0).all())  # no model data yet: real only
-
-
-def test_mbpo_boots_smoke_run_and_resume(tmp_path, capsys):
-    recipe = load_recipe("mbpo_boots")
-    run = tmp_path / "run"
-    first = recipe.main(recipe.resolve_config(["preset=smoke", f"run_dir={run}"]))
-    # 100 frames after the 100 random ones, 0.5 SAC updates per frame
-    assert first["frames"] == 200 and first["updates"] == 50 and first["finite_losses"]
-    (row,) = first["history"]
-    assert math.isfinite(row["boots_return"]) and math.isfinite(row["model_val_mse"])
-    assert "model_train_loss" not in row  # BOOTS plans with the round's model: no fit, no loss
-    assert "nan" not in capsys.readouterr().out
-    scalars = _scalars(run / "tb")
-    assert scalars["mbpo/rollout_length"] == [150, 200]  # a round per 50-step interval
-    assert {"model/val_mse", "mbpo/model_buffer_size", "eval/boots_return"} <= set(scalars)
-    # the round's fit, once per round: the evaluation at 200 measured that same model
-    assert scalars["model/val_mse"] == scalars["model/train_loss"] == [150, 200]
-    assert {"train/q_value", "train/q_target"} <= set(scalars)
-    second = recipe.main(
-        recipe.resolve_config(["preset=smoke", f"run_dir={run}", "resume=true", "total_frames=300"])
-    )
-    assert second["start_frames"] == 200 and second["frames"] == 300 and second["updates"] == 100
-    with pytest.raises(ValueError, match="model.kind must be 'ensemble'"):
-        recipe.resolve_config(["model.kind=mlp"])
-    with pytest.raises(ValueError, match="rollout_schedule is"):
-        recipe.resolve_config(["mbpo.rollout_schedule=[1,2]"])
-    humanoid = recipe.resolve_config(["env=humanoid"])
-    assert humanoid.mbpo.model_train_interval == 1000 and humanoid.model.ensemble_hidden == 400

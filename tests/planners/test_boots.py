@@ -1,37 +1,36 @@
-"""Tests of `boots_trl.planners`: exact answers first (brute force, exact Q*, LQR)."""
+"""`BootsPlanner` (`boots_trl/planners/boots.py`): exact answers first (brute force,
+exact Q*, LQR), continuous CEM that does not stall (a pendulum swing-up with the true
+dynamics), bad input, model members, autocast and compiling."""
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
+import math
 import warnings
 
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
-from tensordict.nn import NormalParamExtractor, TensorDictModule
+from tensordict.nn import TensorDictModule
 from torch import nn
-from torchrl.data import Bounded, Categorical, Composite, OneHot, Unbounded
-from torchrl.envs import EnvBase, InitTracker, StepCounter, TransformedEnv
-from torchrl.envs.utils import check_env_specs
-from torchrl.modules import MLP, ProbabilisticActor, QValueActor, TanhNormal, ValueOperator
+from torchrl.data import Bounded, Categorical, OneHot, Unbounded
+from torchrl.modules import MLP, QValueActor, ValueOperator
 
 from boots_trl import keys
-from boots_trl.envs import (
-    LearnedModelEnv,
-    PiecewiseLinearMDPEnv,
-    expressivity_mdp,
-    paper_semi_rand_mdp,
-)
-from boots_trl.models import DeltaMLPDynamics
+from boots_trl.envs import PiecewiseLinearMDPEnv, expressivity_mdp, paper_semi_rand_mdp
 from boots_trl.piecewise import optimal_q_module, solve
-from boots_trl.planners import (
-    BootsPlanner,
-    CEMConfig,
-    PlannerConfig,
-    functional,
-    reparametrise,
+from boots_trl.planners import BootsPlanner, CEMConfig, functional, reparametrise
+from tests.planners.helpers import (
+    FAST_CEM,
+    LQR,
+    LQR_STATES,
+    RandomProblem,
+    brute_force,
+    lqr_model_env,
+    tanh_actor,
 )
+from tests.planners.pendulum import _gym_at, pendulum_dynamics, pendulum_return, pendulum_reward
 
 # ------------------------------------------------------------------------------ helpers
 
@@ -76,115 +75,7 @@ def indicator_q(H: int, k: int, gamma: float):
     return q
 
 
-class RandomProblem:
-    """A small random problem: ``s' = tanh(W_a s + b_a)``, reward and done of (s, a, s')."""
-
-    def __init__(self, num_actions: int, obs_dim: int = 2, seed: int = 0) -> None:
-        g = torch.Generator().manual_seed(seed)
-        self.w = torch.randn(num_actions, obs_dim, obs_dim, generator=g, dtype=torch.float64)
-        self.b = torch.randn(num_actions, obs_dim, generator=g, dtype=torch.float64)
-        self.c = torch.randn(obs_dim, generator=g, dtype=torch.float64)
-        self.v = torch.randn(obs_dim, num_actions, generator=g, dtype=torch.float64)
-        self.cost = torch.randn(num_actions, generator=g, dtype=torch.float64)
-
-    def dynamics(self, obs, action):
-        w, b = self.w[action], self.b[action]
-        return torch.tanh((w @ obs.unsqueeze(-1)).squeeze(-1) + b)
-
-    def reward(self, obs, action, next_obs):
-        return (next_obs @ self.c + obs[..., 0] + self.cost[action]).unsqueeze(-1)
-
-    def done(self, obs, action, next_obs):
-        return next_obs[..., :1] > 0.6
-
-    def q(self, obs):
-        return torch.sin(3 * obs @ self.v)
-
-
-def brute_force(problem, obs, num_actions, k, gamma, objective="paper", with_done=True):
-    """``[M, A]`` value of each first action by enumerating every sequence (plain loops)."""
-    if k == 0:  # greedy: Q(s, a) itself
-        return torch.stack([problem.q(obs[m]) for m in range(obs.shape[0])])
-    values = torch.full((obs.shape[0], num_actions), -float("inf"), dtype=torch.float64)
-    for m in range(obs.shape[0]):
-        for seq in itertools.product(range(num_actions), repeat=k):
-            s, total, alive = obs[m], 0.0, 1.0
-            for h in range(k):
-                a = torch.tensor(seq[h])
-                s_next = problem.dynamics(s, a)
-                weight = gamma**h if objective == "paper" else float(h < k - 1)
-                total += weight * alive * float(problem.reward(s, a, s_next))
-                if with_done and bool(problem.done(s, a, s_next)):
-                    alive = 0.0
-                s = s_next
-            q = problem.q(s)
-            if objective == "paper":
-                total += gamma**k * alive * float(q.max())
-            else:
-                total += alive * float(q[seq[k - 1]])
-            values[m, seq[0]] = max(values[m, seq[0]], total)
-    return values
-
-
-# ------------------------------------------------------------------------------ functional
-
-
-def test_objective_weights():
-    assert functional.objective_weights(3, 0.5) == ([1.0, 0.5, 0.25], 0.125)
-    assert functional.objective_weights(3, 0.5, "authors") == ([1.0, 1.0, 0.0], 1.0)
-    assert functional.objective_weights(0, 0.9) == ([], 1.0)
-    with pytest.raises(ValueError, match="k must be >= 0"):
-        functional.objective_weights(-1, 0.9)
-    with pytest.raises(ValueError, match="needs horizon k >= 1"):
-        functional.objective_weights(0, 0.9, "authors")
-    with pytest.raises(ValueError, match="objective must be one of"):
-        functional.objective_weights(1, 0.9, "bogus")
-
-
-def test_action_sequences_and_cem_update():
-    seqs = functional.action_sequences(3, 2)
-    assert seqs.tolist() == [[i, j] for i in range(3) for j in range(3)]
-    samples = torch.arange(12.0).reshape(1, 4, 3, 1)  # [M, N, K, d]
-    scores = torch.tensor([[0.0, 3.0, 2.0, 1.0]])
-    mean, std = functional.cem_update(
-        torch.zeros(1, 3, 1), torch.ones(1, 3, 1), samples, scores, 2, 0.5
-    )
-    elites = samples[0, [1, 2]]
-    torch.testing.assert_close(mean[0], 0.5 * elites.mean(0))
-    torch.testing.assert_close(std[0], 0.5 + 0.5 * elites.std(0, correction=0))
-    shifted, _ = functional.shift_warm_start(mean, std, torch.zeros(1), torch.ones(1))
-    torch.testing.assert_close(shifted[0, :2], mean[0, 1:])
-    assert shifted[0, 2].item() == 0.0
-
-
-@pytest.mark.parametrize(
-    ("num_actions", "k", "objective"),
-    [(2, 0, "paper"), (2, 1, "paper"), (3, 2, "paper"), (2, 4, "paper"), (3, 3, "authors")],
-)
-def test_exhaustive_matches_brute_force(num_actions, k, objective):
-    problem = RandomProblem(num_actions, seed=k + 10 * num_actions)
-    obs = torch.rand(4, 2, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
-    gamma = 0.8
-    planner = BootsPlanner(
-        problem.dynamics,
-        problem.reward,
-        problem.q,
-        done=problem.done,
-        action_spec=Categorical(num_actions),
-        horizon=k,
-        gamma=gamma,
-        objective=objective,
-    )
-    expected = brute_force(problem, obs, num_actions, k, gamma, objective)
-    weights = functional.objective_weights(k, gamma, objective)
-    terminal = "previous" if objective == "authors" else "max"
-    got = functional.exhaustive_search(
-        obs, planner._step, lambda s, h: planner._q(s, None, h), num_actions, k, *weights, terminal
-    )
-    torch.testing.assert_close(got, expected, rtol=1e-10, atol=1e-10)
-    out = planner(TensorDict({keys.OBSERVATION: obs}, [4]))
-    torch.testing.assert_close(out[keys.ACTION], expected.argmax(-1))
-    torch.testing.assert_close(out[planner.planner_key, "value"][:, 0], expected.amax(-1))
+# ------------------------------------------------------------------------------ discrete search
 
 
 def test_beam_search_exact_when_wide_and_bounded_when_narrow():
@@ -362,63 +253,6 @@ def test_thm_planning_indicator_q(H):
 # ------------------------------------------------------------------------------ continuous
 
 
-class LQR:
-    """``s' = A s + B a``, ``r = -(s'Ms + a'Ra)``; exact discounted Q* from the Riccati fixpoint."""
-
-    def __init__(self, gamma: float = 0.9) -> None:
-        self.a = torch.tensor([[1.0, 0.2], [0.0, 0.9]], dtype=torch.float64)
-        self.b = torch.tensor([[0.0], [0.5]], dtype=torch.float64)
-        self.m = torch.eye(2, dtype=torch.float64)
-        self.r = torch.tensor([[0.5]], dtype=torch.float64)
-        self.gamma = gamma
-        p = torch.eye(2, dtype=torch.float64)
-        for _ in range(2000):  # value iteration on P converges geometrically
-            gain = torch.linalg.solve(
-                self.r + gamma * self.b.T @ p @ self.b, gamma * self.b.T @ p @ self.a
-            )
-            p = (
-                self.m
-                + gain.T @ self.r @ gain
-                + gamma * (self.a - self.b @ gain).T @ p @ (self.a - self.b @ gain)
-            )
-        self.p, self.gain = p, gain
-
-    def dynamics(self, obs, action):
-        return obs @ self.a.T.to(obs) + action @ self.b.T.to(obs)
-
-    def reward(self, obs, action, next_obs):
-        cost = ((obs @ self.m.to(obs)) * obs).sum(-1) + ((action @ self.r.to(obs)) * action).sum(-1)
-        return -cost.unsqueeze(-1)
-
-    def q(self, obs, action):
-        next_obs = self.dynamics(obs, action)
-        value = -((next_obs @ self.p.to(obs)) * next_obs).sum(-1, keepdim=True)
-        return self.reward(obs, action, next_obs) + self.gamma * value
-
-    def optimal_action(self, obs):
-        return -obs @ self.gain.T.to(obs)
-
-
-def tanh_actor(low: float, high: float, seed: int = 0) -> ProbabilisticActor:
-    torch.manual_seed(seed)
-    net = nn.Sequential(
-        MLP(in_features=2, out_features=2, num_cells=[32], activation_class=nn.ReLU),
-        NormalParamExtractor(),
-    )
-    module = TensorDictModule(net, in_keys=[keys.OBSERVATION], out_keys=["loc", "scale"])
-    return ProbabilisticActor(
-        module,
-        in_keys=["loc", "scale"],
-        distribution_class=TanhNormal,
-        distribution_kwargs={"low": low, "high": high},
-        spec=Bounded(low=low, high=high, shape=(1,), dtype=torch.float64),
-    ).double()
-
-
-LQR_STATES = torch.tensor([[1.0, -0.5], [-0.3, 0.8], [0.5, 0.5], [0.0, -1.0]], dtype=torch.float64)
-FAST_CEM = CEMConfig(num_candidates=300, num_iterations=12, num_elites=30)
-
-
 @pytest.mark.parametrize(
     ("method", "k", "tol"),
     [
@@ -482,45 +316,6 @@ def test_the_recorded_plan_scores_as_the_planned_value(method, keep_elites):
     else:  # zero noise: the policy's deterministic actions, scored through the same objective
         policy_plan = planner.score_candidates(LQR_STATES, torch.zeros_like(plan)[:, None])
         assert torch.all(scores[:, 0] >= policy_plan[:, 0] - 1e-9)  # CEM found no worse
-
-
-def test_a_cem_iteration_with_kept_elites_refits_to_the_union():
-    """`functional.cem_iteration` with ``kept``: the kept candidates join the new ones with
-    the scores they had (equal to scoring them afresh), the refit uses the elites of the
-    union (checked by sorting), and the next kept set is the union's best."""
-    target = torch.tensor([0.3, -0.7])
-
-    def score_fn(roots, samples):  # [M, N, K, d] -> scores [M, N], first action [M, N, d]
-        return -(samples - target).pow(2).sum((-1, -2)), samples[..., 0, :]
-
-    gen = torch.Generator().manual_seed(0)
-    mean, std = torch.zeros(2, 1, 2), torch.ones(2, 1, 2)
-    roots = torch.zeros(2, 1, 1)
-    noise = torch.randn(2, 30, 1, 2, generator=gen)
-    *_, mean1, std1, kept = functional.cem_iteration(
-        roots, noise, mean, std, score_fn, 6, 0.5, num_kept=4
-    )
-    kept_samples, kept_scores, kept_first = kept
-    assert kept_samples.shape == (2, 4, 1, 2)
-    torch.testing.assert_close(kept_scores, score_fn(roots, kept_samples)[0])
-    torch.testing.assert_close(kept_first, kept_samples[:, :, 0])
-    first_scores = score_fn(roots, mean.unsqueeze(1) + std.unsqueeze(1) * noise)[0]
-    torch.testing.assert_close(kept_scores, first_scores.sort(1, descending=True).values[:, :4])
-
-    noise2 = torch.randn(2, 26, 1, 2, generator=gen)
-    scores, first, mean2, std2, kept2 = functional.cem_iteration(
-        roots, noise2, mean1, std1, score_fn, 6, 0.5, kept=kept, num_kept=4
-    )
-    union = torch.cat([kept_samples, mean1.unsqueeze(1) + std1.unsqueeze(1) * noise2], 1)
-    assert scores.shape == (2, 30)
-    torch.testing.assert_close(scores, score_fn(roots, union)[0])
-    torch.testing.assert_close(first, union[:, :, 0])
-    order = scores.argsort(1, descending=True)
-    elites = torch.stack([union[m, order[m, :6]] for m in range(2)])
-    torch.testing.assert_close(mean2, 0.5 * mean1 + 0.5 * elites.mean(1))
-    torch.testing.assert_close(std2, 0.5 * std1 + 0.5 * elites.std(1, correction=0))
-    torch.testing.assert_close(kept2[1], scores.sort(1, descending=True).values[:, :4])
-    assert (kept2[1][:, 0] >= kept_scores[:, 0]).all()  # the best seen is never lost
 
 
 def test_kept_elites_roll_out_fewer_candidates_and_execute_the_best_seen():
@@ -688,6 +483,26 @@ def test_warm_start_shifts_and_resets():
     assert (warm[0] == 0).all()
 
 
+def test_warm_start_without_episode_keys_warns_once():
+    lqr = LQR()
+    planner = BootsPlanner.from_model_env(
+        lqr_model_env(lqr),
+        lqr.q,
+        horizon=1,
+        method="cem_action",
+        cem=FAST_CEM,
+        seed=0,
+        compile=False,
+    )
+    td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
+    planner(td.clone())
+    with pytest.warns(UserWarning, match="InitTracker"):
+        planner(td.clone())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        planner(td.clone())  # once only
+
+
 def test_reparametrise_matches_tanh_normal():
     policy = tanh_actor(-2.0, 2.0)
     td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
@@ -699,6 +514,36 @@ def test_reparametrise_matches_tanh_normal():
     root = dist.root_dist
     expected = 2.0 * torch.tanh(root.loc + root.scale * noise)
     torch.testing.assert_close(reparametrise(dist, noise), expected)
+
+
+# ------------------------------------------------------------------------------ pendulum
+
+
+def test_the_torch_pendulum_is_the_simulator():
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        th, thdot, u = rng.uniform(-math.pi, math.pi), rng.uniform(-8, 8), rng.uniform(-3, 3)
+        env, obs = _gym_at(th, thdot)
+        next_obs, reward, *_ = env.step(np.array([u], dtype=np.float32))
+        obs_t, action = (
+            torch.tensor(obs, dtype=torch.float64),
+            torch.tensor([u], dtype=torch.float64),
+        )
+        torch.testing.assert_close(
+            pendulum_dynamics(obs_t, action), torch.tensor(next_obs, dtype=torch.float64),
+            atol=1e-5, rtol=0,
+        )  # fmt: skip
+        assert float(pendulum_reward(obs_t, action, None)) == pytest.approx(reward, abs=1e-5)
+
+
+def test_default_cem_swings_the_pendulum_up_where_the_carried_std_stalls():
+    default = pendulum_return(CEMConfig(num_candidates=500, num_iterations=10, num_elites=50))
+    carried = pendulum_return(
+        CEMConfig(num_candidates=500, num_iterations=10, num_elites=50, warm_start_std="carry")
+    )
+    # upright after the swing-up costs ~0 per step; hanging down costs ~-pi^2 = -9.9 per step
+    assert default > -500, default
+    assert carried < -1000, carried
 
 
 # ------------------------------------------------------------------------------ bad input
@@ -801,237 +646,7 @@ def test_nonfinite_raise_or_mask():
             planner(nan_start.clone())
 
 
-# ------------------------------------------------------------------------------ model envs
-
-
-class LQREnv(EnvBase):
-    """The LQR as a real TorchRL env; it counts no steps itself (add StepCounter/InitTracker)."""
-
-    def __init__(self, lqr: LQR, seed: int = 0) -> None:
-        super().__init__(batch_size=torch.Size([]))
-        self.lqr = lqr
-        self.observation_spec = Composite(observation=Unbounded((2,), dtype=torch.float64))
-        self.action_spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
-        self.reward_spec = Unbounded((1,), dtype=torch.float64)
-        flag = Categorical(2, (1,), dtype=torch.bool)
-        self.full_done_spec = Composite(done=flag.clone(), terminated=flag.clone())
-        self._set_seed(seed)
-
-    def _flags(self) -> dict:
-        return {
-            "done": torch.zeros(1, dtype=torch.bool),
-            "terminated": torch.zeros(1, dtype=torch.bool),
-        }
-
-    def _reset(self, tensordict=None, **kwargs):
-        obs = torch.rand(2, generator=self._generator, dtype=torch.float64) * 2 - 1
-        return TensorDict({keys.OBSERVATION: obs, **self._flags()}, [])
-
-    def _step(self, tensordict):
-        obs, action = tensordict[keys.OBSERVATION], tensordict[keys.ACTION]
-        next_obs = self.lqr.dynamics(obs, action)
-        reward = self.lqr.reward(obs, action, next_obs)
-        return TensorDict({keys.OBSERVATION: next_obs, keys.REWARD: reward, **self._flags()}, [])
-
-    def _set_seed(self, seed):
-        self._generator = torch.Generator().manual_seed(int(seed))
-
-
-def lqr_done(next_obs: torch.Tensor) -> torch.Tensor:
-    """An arbitrary termination, so that done masking is exercised too."""
-    return next_obs[..., :1] > 0.4
-
-
-def lqr_model_env(lqr: LQR, termination=lqr_done) -> LearnedModelEnv:
-    spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
-    return LearnedModelEnv(lqr.dynamics, lqr.reward, termination, spec, 2, dtype=torch.float64)
-
-
-@pytest.mark.parametrize("method", ["cem_action", "cem_noise"])
-def test_from_model_env_equals_from_env(method):
-    """Planning through the model env gives exactly the actions and values of the callables."""
-    lqr = LQR()
-    model_env = lqr_model_env(lqr)
-    common = dict(
-        horizon=2,
-        gamma=lqr.gamma,
-        method=method,
-        cem=FAST_CEM,
-        seed=0,
-        policy=tanh_actor(-3.0, 3.0) if method == "cem_noise" else None,
-        compile=False,
-    )
-    through_env = BootsPlanner.from_model_env(model_env, lqr.q, **common)
-    direct = BootsPlanner.from_env(
-        model_env,
-        lqr.dynamics,
-        lqr.reward,
-        lqr.q,
-        done=lambda obs, action, next_obs: lqr_done(next_obs),
-        **common,
-    )
-    assert through_env.action_spec == direct.action_spec
-    for step in range(3):  # the warm start carries over identically
-        td = TensorDict(
-            {
-                keys.OBSERVATION: LQR_STATES + 0.1 * step,
-                keys.STEP_COUNT: torch.full((4, 1), step, dtype=torch.long),
-            },
-            [4],
-        )
-        a, b = through_env(td.clone()), direct(td.clone())
-        torch.testing.assert_close(a[keys.ACTION], b[keys.ACTION], rtol=0, atol=0)
-        torch.testing.assert_close(a["boots", "value"], b["boots", "value"], rtol=0, atol=0)
-
-
-def test_from_model_env_exhaustive_matches_brute_force():
-    """A discrete model env: exhaustive planning through it equals enumeration (plain loops)."""
-    problem = RandomProblem(3, seed=5)
-    obs = torch.rand(4, 2, generator=torch.Generator().manual_seed(3), dtype=torch.float64)
-    model_env = LearnedModelEnv(
-        problem.dynamics,
-        problem.reward,
-        lambda next_obs: next_obs[..., :1] > 0.6,  # problem.done reads next_obs only
-        Categorical(3),
-        2,
-        dtype=torch.float64,
-    )
-    planner = BootsPlanner.from_model_env(model_env, problem.q, horizon=3, gamma=0.8, compile=False)
-    out = planner(TensorDict({keys.OBSERVATION: obs}, [4]))
-    expected = brute_force(problem, obs, 3, 3, 0.8)
-    torch.testing.assert_close(out["boots", "value"][:, 0], expected.amax(-1))
-    torch.testing.assert_close(out[keys.ACTION], expected.argmax(-1))
-
-
-def test_from_model_env_plans_real_env_rollouts_without_reset():
-    """`real_env.rollout(n, planner)` twice: episode 2 starts as a fresh planner would."""
-    lqr = LQR()
-    model_env = lqr_model_env(lqr, termination=None)
-
-    def make_planner():
-        return BootsPlanner.from_model_env(
-            model_env,
-            lqr.q,
-            horizon=2,
-            gamma=lqr.gamma,
-            method="cem_action",
-            cem=FAST_CEM,
-            seed=0,
-            compile=False,
-        )
-
-    for tracker in (StepCounter, InitTracker):
-        env = TransformedEnv(LQREnv(lqr, seed=1), tracker())
-        check_env_specs(env)
-        planner = make_planner()
-        first = env.rollout(6, planner)
-        second = env.rollout(6, planner)
-        assert first.batch_size == second.batch_size == (6,)
-        assert not torch.equal(first[keys.OBSERVATION][0], second[keys.OBSERVATION][0])
-        fresh = make_planner()(second[0].exclude(keys.ACTION, "boots", keys.NEXT))
-        torch.testing.assert_close(second[keys.ACTION][0], fresh[keys.ACTION], rtol=0, atol=0)
-        # and the rest of the episode as well: the fresh planner replays episode 2 exactly
-        replay = make_planner()
-        for t in range(6):
-            action = replay(second[t].exclude(keys.ACTION, "boots", keys.NEXT))[keys.ACTION]
-            torch.testing.assert_close(second[keys.ACTION][t], action, rtol=0, atol=0)
-        # near the LQR optimum from every state on the way
-        expected = lqr.optimal_action(second[keys.OBSERVATION])
-        torch.testing.assert_close(second[keys.ACTION], expected, atol=0.05, rtol=0)
-
-
-def test_warm_start_without_episode_keys_warns_once():
-    lqr = LQR()
-    planner = BootsPlanner.from_model_env(
-        lqr_model_env(lqr),
-        lqr.q,
-        horizon=1,
-        method="cem_action",
-        cem=FAST_CEM,
-        seed=0,
-        compile=False,
-    )
-    td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
-    planner(td.clone())
-    with pytest.warns(UserWarning, match="InitTracker"):
-        planner(td.clone())
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        planner(td.clone())  # once only
-
-
-def test_from_model_env_errors():
-    lqr = LQR()
-    real_env = LQREnv(lqr)
-    with pytest.raises(TypeError, match="ModelBasedEnvBase.*LQREnv.*from_env"):
-        BootsPlanner.from_model_env(real_env, lqr.q, compile=False)
-    with pytest.raises(TypeError, match="from_model_env"):
-        BootsPlanner(
-            lqr_model_env(lqr), lqr.reward, lqr.q, action_spec=real_env.action_spec, compile=False
-        )
-    with pytest.raises(TypeError, match=r"do not pass \['done'\]"):
-        BootsPlanner.from_model_env(lqr_model_env(lqr), lqr.q, done=lqr_done, compile=False)
-    with pytest.raises(KeyError, match="no observation 'obs'"):
-        BootsPlanner.from_model_env(lqr_model_env(lqr), lqr.q, observation_key="obs", compile=False)
-    with pytest.raises(TypeError, match="needs dynamics and reward"):
-        BootsPlanner(None, None, lqr.q, action_spec=real_env.action_spec, compile=False)
-
-
-def test_world_model_dynamics_use_the_tensor_path():
-    """A WorldModel as dynamics: same plan as its plain callable, no tensordict per step."""
-    model = DeltaMLPDynamics(2, 1, cells=(16,)).double()
-    lqr = LQR()
-    spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
-    common = dict(action_spec=spec, horizon=2, method="cem_action", cem=FAST_CEM, seed=0)
-    common["compile"] = False
-    td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
-    as_module = BootsPlanner(model, lqr.reward, lqr.q, **common)(td.clone())
-    as_lambda = BootsPlanner(lambda s, a: model(s, a), lqr.reward, lqr.q, **common)(td.clone())
-    torch.testing.assert_close(as_module[keys.ACTION], as_lambda[keys.ACTION], rtol=0, atol=0)
-
-
-def test_planner_config_is_the_one_home_of_the_settings():
-    """``PlannerConfig``: frozen, its ``"auto"`` choices resolved for the action space in
-    ``planner.config``, keyword settings override a given config, and bad settings raise
-    naming the field (unknown ones listing the valid names)."""
-    lqr = LQR()
-    spec = Bounded(low=-1.0, high=1.0, shape=(1,), dtype=torch.float64)
-    planner = BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2)
-    assert planner.config.method == "cem_action" and planner.config.terminal_action == "optimise"
-    assert planner.config.cem.keep_elites == 50 and planner.config.compile  # measured best
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        planner.config.horizon = 3
-    given = PlannerConfig(horizon=3, cem=CEMConfig(num_candidates=8, num_elites=4))
-    planner = BootsPlanner(
-        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, config=given, horizon=1,
-        cem={"num_iterations": 2},
-    )  # fmt: skip
-    assert planner.horizon == 1 and planner.cem.num_iterations == 2
-    assert planner.cem.num_candidates == 8 and planner.cem.keep_elites == 4  # min(E, N - 1)
-    assert CEMConfig(num_candidates=4, num_elites=4).kept_elites == 3
-    with pytest.raises(ValueError, match="max_episode_steps must be an int >= 1"):
-        PlannerConfig(max_episode_steps=0).validate()
-    with pytest.raises(ValueError, match="cem.keep_elites must be None or in"):
-        PlannerConfig(cem=CEMConfig(num_elites=4, keep_elites=5)).validate()
-    with pytest.raises(TypeError, match=r"unknown planner setting\(s\) \['horizn'\]; valid"):
-        BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizn=2)
-    with pytest.raises(ValueError, match="does not fit a continuous action spec"):
-        BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, method="exhaustive")
-
-
 # ------------------------------------------------------------- model members (ensembles)
-
-
-def test_reduce_member_returns_exact():
-    returns = torch.tensor([[[1.0], [3.0], [-2.0], [4.0]]])  # candidates (1, 3) and (-2, 4)
-    mean = functional.reduce_member_returns(returns, 2, "mean")
-    worst = functional.reduce_member_returns(returns, 2, "min")
-    lcb = functional.reduce_member_returns(returns, 2, "lcb", lcb_coef=0.5)
-    torch.testing.assert_close(mean, torch.tensor([[[2.0], [1.0]]]))
-    torch.testing.assert_close(worst, torch.tensor([[[1.0], [-2.0]]]))
-    torch.testing.assert_close(lcb, torch.tensor([[[1.5], [-0.5]]]))  # std 1 and 3
-    with pytest.raises(ValueError, match="member reduction"):
-        functional.reduce_member_returns(returns, 2, "max")
 
 
 class DisagreeingMembers:
@@ -1099,6 +714,9 @@ def test_one_member_equals_the_plain_planner():
         BootsPlanner(dynamics, reward, q, member_reduction="max", **common)
 
 
+# ------------------------------------------------------------------ precision, compiling
+
+
 def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
     """``autocast="bfloat16"``: the model's matmuls run in bf16 (seen inside the dynamics),
     the value comes back float32, and CEM still finds the LQR optimum to bf16 precision;
@@ -1135,39 +753,6 @@ def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
     torch.testing.assert_close(plans["bfloat16"], optimum, atol=0.06, rtol=0)
     with pytest.raises(ValueError, match="autocast"):
         BootsPlanner(dynamics, lqr.reward, lqr.q, action_spec=spec, autocast="int8", compile=False)
-
-
-def test_compiled_or_eager_keeps_more_graphs_than_dynamos_default_during_its_calls():
-    """``CompiledOrEager(recompile_limit=N)``: up to ``N`` graphs of one function (the planner
-    asks 64: one per shape, horizon, method and first / later iteration), where dynamo's
-    default of 8 would run the 9th shape eagerly; its global limit is restored after."""
-    import torch._dynamo.config as dynamo_config
-    from torch._dynamo.utils import counters
-
-    from boots_trl.compile import CompiledOrEager
-
-    def graphs_for_ten_shapes(double, limit):  # each call its own function: its own graphs
-        fn = CompiledOrEager(double, "t", "off", limit, backend="eager", dynamic=False)
-        counters.clear()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # dynamo's warning at its limit
-            for n in range(1, 11):
-                torch.testing.assert_close(fn(torch.ones(n)), torch.full((n,), 2.0))
-        return counters["stats"]["unique_graphs"]
-
-    default = dynamo_config.recompile_limit
-    assert graphs_for_ten_shapes(lambda x: x * 2, None) == default == 8
-    assert graphs_for_ten_shapes(lambda x: x + x, 16) == 10
-    assert dynamo_config.recompile_limit == default
-
-
-def test_library_inductor_options_are_public_ones():
-    """The library compiles the CEM iteration with public inductor options only (the graph
-    passes through inductor's private API are a bench experiment, bench/inductor_passes.py)."""
-    from boots_trl.compile import inference_options
-
-    assert inference_options("cpu") == {"cpp_wrapper": True}
-    assert inference_options("cuda") == {}
 
 
 def test_compiled_rollouts_plan_as_eager_in_one_graph():

@@ -1,5 +1,6 @@
-"""MBPO's probabilistic ensemble (`GaussianEnsembleDynamics`): batched members, its loss,
-learned heteroscedastic noise, elites, and the shared world-model interface."""
+"""MBPO's probabilistic ensemble (`GaussianEnsembleDynamics`,
+`boots_trl/models/ensemble.py`): batched members, its loss, learned heteroscedastic
+noise, elites, and the shared world-model interface."""
 
 from __future__ import annotations
 
@@ -10,15 +11,9 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import Bounded, LazyTensorStorage, ReplayBuffer
 
-from boots_trl.models import DynamicsConfig, GaussianEnsembleDynamics, make_dynamics_model
+from boots_trl.models import DynamicsConfig, make_dynamics_model
 from boots_trl.models.ensemble import fit_gaussian_ensemble, soft_bound_logvar
-
-
-def _model(**kwargs) -> GaussianEnsembleDynamics:
-    torch.manual_seed(0)
-    defaults = {"num_members": 4, "num_elites": 2, "hidden": 16, "layers": 2}
-    defaults["weight_decays"] = (1e-4, 2e-4, 3e-4)
-    return GaussianEnsembleDynamics(3, 2, **{**defaults, **kwargs})
+from tests.models.helpers import _model
 
 
 def test_batched_members_equal_a_loop_over_members():
@@ -157,23 +152,6 @@ def test_ensemble_is_a_world_model_and_plans_through_boots():
         DynamicsConfig(kind="ensemble", ensemble_members=3, ensemble_elites=4).validate()
 
 
-def test_the_ablation_plans_with_a_fresh_ensemble_fit_on_a_run(tmp_path):
-    from tests.conftest import load_recipe
-
-    sac = load_recipe("sac_boots")
-    run = tmp_path / "sac"
-    sac.main(sac.resolve_config(["preset=smoke", f"run_dir={run}", "eval.boots=false"]))
-    ablation = load_recipe("boots_ablation")
-    args = [f"runs=[{run}]", "horizons=[1]", "dynamics=[model]", "max_steps=5"]
-    args += ["planner.cem.num_candidates=8", "planner.cem.num_elites=2", "model_kind=ensemble"]
-    args += ["refit_steps=5"]
-    result = ablation.main(ablation.resolve_config([*args, f"out_dir={tmp_path / 'abl'}"]))
-    policy, boots = result["rows"]
-    assert boots["model_kind"] == "ensemble" and math.isfinite(boots["return"])
-    with pytest.raises(ValueError, match="refit_steps >= 1"):
-        ablation.resolve_config([f"runs=[{run}]", "model_kind=ensemble"])
-
-
 def test_picked_members_equal_computing_every_member_and_gathering():
     """``"sample"`` runs each row through its own elite only; the same as every member on
     every row, then the pick (and the ``"mean"`` prediction is the elites' mean)."""
@@ -215,31 +193,6 @@ def test_trajectory_prediction_takes_row_r_through_elite_r_mod_e():
     torch.testing.assert_close(view(obs, action), model(obs, action))
     with pytest.raises(ValueError, match="prediction must be one of"):
         EnsemblePredictionView(model, "median")
-
-
-def test_ensemble_planning_modes_build_the_planner_they_name():
-    from boots_trl.training.boots_eval import ensemble_planning
-
-    model = _model(num_members=5, num_elites=3)
-    assert ensemble_planning(model, "mean") == (model, {})
-    view, kwargs = ensemble_planning(model, "trajectory")
-    assert view.prediction == "trajectory" and kwargs == {}
-    view, kwargs = ensemble_planning(model, "lcb")
-    assert kwargs == {"model_members": 3, "member_reduction": "lcb"}
-    single = lambda obs, action: obs  # noqa: E731  (the oracle, a single model)
-    assert ensemble_planning(single, "min") == (single, {})
-
-
-def test_ensemble_planning_config_is_checked():
-    from tests.conftest import load_recipe
-
-    sac = load_recipe("sac_boots")
-    with pytest.raises(ValueError, match="needs an ensemble model"):
-        sac.resolve_config(["eval.ensemble_planning=min"])
-    with pytest.raises(ValueError, match="eval.ensemble_planning must be one of"):
-        sac.resolve_config(["eval.ensemble_planning=median", "model.kind=ensemble"])
-    cfg = sac.resolve_config(["eval.ensemble_planning=lcb", "model.kind=ensemble"])
-    assert cfg.eval.ensemble_planning == "lcb"
 
 
 def test_early_stopping_on_the_held_out_likelihood_trains_the_variance_head():

@@ -1,4 +1,5 @@
-"""The results page is what its data files give: no hand-typed number survives."""
+"""The results page (`boots_trl/experiments/report.py`) is what its data files give:
+no hand-typed number survives."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import pytest
 from boots_trl.config import ConfigError
 from boots_trl.experiments.report import ReportConfig, first_difference, render, run
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_committed_results_page_is_what_the_data_files_give():
@@ -101,79 +102,3 @@ def test_an_ablation_data_file_becomes_a_paired_table_and_a_figure(tmp_path):
     payload["plan_errors"] = [plan]
     (results / "boots_test.json").write_text(__import__("json").dumps(payload))
     assert "| 4 | 1 x 32 | 30.0 / 24.0 | 20.0 / 21.0 | +10.0 / +3.0 | +7.0 |" in render(results)
-
-
-def test_provenance_names_this_checkouts_commit_and_the_command():
-    import subprocess
-    import sys
-
-    from boots_trl.provenance import provenance
-
-    head = subprocess.run(
-        ["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True
-    ).stdout.strip()
-    record = provenance(12.34, command=None)
-    assert record["commit"].split("+")[0] == head and record["wall_seconds"] == 12.3
-    assert "cores=" in record["machine"] and record["command"].startswith("python")
-    argv = sys.argv
-    try:
-        sys.argv = ["recipes/x.py", "a=1", "hydra.searchpath=[file:///x]"]
-        assert provenance(0.0)["command"] == "python recipes/x.py a=1"
-    finally:
-        sys.argv = argv
-
-
-def _fake_run(run_dir: Path, seed: int, hidden: list[str], returns: dict, losses: dict) -> None:
-    """A trainer run directory: config.json and TensorBoard events with the trainer's tags."""
-    import json
-
-    from torch.utils.tensorboard import SummaryWriter
-
-    run_dir.mkdir(parents=True)
-    config = {"env": "Humanoid", "seed": seed, "total_frames": 300_000}
-    if hidden is not None:
-        config["agent_ignored_groups"] = hidden
-    (run_dir / "config.json").write_text(json.dumps({"recipe": "mbsac_boots", "config": config}))
-    writer = SummaryWriter(str(run_dir / "tb"))
-    for step, value in returns.items():
-        writer.add_scalar("eval/policy_return", value, step)
-        writer.add_scalar("eval/episode_length", value / 5, step)
-    for step, value in losses.items():
-        writer.add_scalar("loss/qvalue", value, step)
-    writer.close()
-
-
-def test_training_curves_become_tables_and_a_figure(tmp_path):
-    """``recipes/training_curves.py``: evaluations and window medians of the critic loss (only
-    complete windows) per run, labelled by the observation setting, rendered on the page."""
-    from boots_trl.experiments.curves import CurvesConfig, collect, validate
-
-    runs = tmp_path / "runs"
-    _fake_run(
-        runs / "full_s0", 0, None, {10_000: 100.0, 20_000: 320.0},
-        {10_050: 40.0, 15_000: 50.0, 19_000: 60.0, 20_000: 1e4, 24_000: 2e4},
-    )  # fmt: skip
-    _fake_run(runs / "hidden_s1", 1, ["cfrc_ext"], {10_000: 300.0}, {12_000: 30.0, 21_000: 35.0})
-    with pytest.raises(ConfigError, match="has no config.json"):
-        validate(CurvesConfig(runs=(str(runs / "nothing"),)))
-    results = tmp_path / "results"
-    out = results / "humanoid_training.json"
-    cfg = validate(
-        CurvesConfig(runs=(str(runs / "full_s0"), str(runs / "hidden_s1")), out=str(out))
-    )
-    payload = collect(cfg)
-    full, hidden = payload["runs"]
-    assert (full["setting"], hidden["setting"]) == ("full observation", "cfrc_ext hidden")
-    assert full["frames"] == 24_000 and full["evals"][1] == {
-        "frames": 20_000, "policy_return": 320.0, "episode_length": 64.0,
-    }  # fmt: skip
-    # 10k-step windows (0, 10k], (10k, 20k]; (20k, 30k] is incomplete at 24k steps
-    assert [(c["frames"], c["median"]) for c in full["critic_loss"]] == [(20_000, 55.0)]
-    assert payload["provenance"]["command"]
-    text = render(results)
-    assert "| 10k | 100 | 300 |" in text and "| 20k | 320 |  |" in text
-    assert "| 20k | 55 | 30 |" in text
-    assert "full observation seed 0: 24k steps" in text
-    run(ReportConfig(results_dir=str(results), page=str(tmp_path / "page.md"),
-                     figures_dir=str(tmp_path / "figures")))  # fmt: skip
-    assert (tmp_path / "figures" / "results" / "humanoid_training.png").stat().st_size > 10_000

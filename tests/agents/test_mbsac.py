@@ -1,4 +1,5 @@
-"""MBSAC pieces (`alg:mbsac`): Fixup model, RMS loss, the learned-model env, imagined batches."""
+"""MBSAC pieces (`boots_trl/agents/mbsac.py`, `alg:mbsac`): imagined rollouts through
+the learned-model env, imagined batches, the update."""
 
 from __future__ import annotations
 
@@ -14,107 +15,9 @@ from torchrl.envs.utils import step_mdp
 from boots_trl.agents import MBSACConfig, SACConfig, imagine, make_sac, mbsac_batch, mbsac_update
 from boots_trl.agents.mbsac import SAC_KEYS
 from boots_trl.envs import LearnedModelEnv, make_mujoco_env, reward_fn, termination_fn
-from boots_trl.models import (
-    DynamicsConfig,
-    FixupBlock,
-    FixupDynamics,
-    fit_dynamics_model,
-    make_dynamics_model,
-    normalized_delta_loss,
-)
+from boots_trl.models import DynamicsConfig, make_dynamics_model
 from tests.conftest import transition_buffer
-from tests.test_dynamics_model import _linear_buffer
-
-
-def test_fixup_starts_as_identity_blocks_and_mean_delta():
-    torch.manual_seed(0)
-    block = FixupBlock(16, 2)
-    x = torch.rand(5, 16)  # post-ReLU inputs are >= 0
-    torch.testing.assert_close(block(x), x)  # zero second layer, zero biases: identity
-    model = FixupDynamics(3, 2, units=16, num_blocks=2)
-    model.update_normalizers(torch.randn(100, 3), torch.rand(100, 2), torch.randn(100, 3) + 4.0)
-    obs, action = torch.randn(7, 3), torch.rand(7, 2)
-    with torch.no_grad():
-        predicted = model(obs, action)
-    mean_delta = model.delta_norm.mean.float()
-    torch.testing.assert_close(predicted, obs + mean_delta, atol=1e-3, rtol=0)
-
-
-def test_fixup_uses_clipped_unnormalized_actions_when_asked():
-    model = FixupDynamics(2, 1, units=8, num_blocks=1, normalize_action=False)
-    torch.nn.init.normal_(model.net.output.weight)  # make the output depend on the input
-    obs = torch.zeros(2, 2)
-    with torch.no_grad():
-        inside = model.predict_normalized_delta(obs, torch.full((2, 1), 1.0))
-        outside = model.predict_normalized_delta(obs, torch.full((2, 1), 7.0))
-    torch.testing.assert_close(inside, outside)  # clip(a, -1, 1) as the authors' model
-
-
-def test_rms_loss_is_the_mean_of_per_sample_root_mean_squares():
-    model = FixupDynamics(2, 1, units=4, num_blocks=1)
-    obs, action = torch.zeros(3, 2), torch.zeros(3, 1)
-    with torch.no_grad():
-        base = model(obs, action)  # ~ zero delta (unfit normalizers: mean 0, std 1)
-    errors = torch.tensor([[3.0, 4.0], [0.0, 0.0], [1.0, 1.0]])
-    next_obs = base + errors
-    with torch.no_grad():
-        rms = normalized_delta_loss(model, obs, action, next_obs, "rms")
-        mse = normalized_delta_loss(model, obs, action, next_obs, "mse")
-    expected_rms = (math.sqrt(12.5) + 0.0 + 1.0) / 3
-    assert float(rms) == pytest.approx(expected_rms, abs=1e-4)
-    assert float(mse) == pytest.approx((12.5 + 0 + 1) / 3, abs=1e-4)
-    with pytest.raises(ValueError, match="loss must be one of"):
-        normalized_delta_loss(model, obs, action, next_obs, "huber")
-
-
-def test_fixup_model_learns_a_linear_system_with_the_rms_loss():
-    torch.manual_seed(0)
-    buffer, _, _ = _linear_buffer(2000)
-    model = make_dynamics_model(
-        DynamicsConfig(kind="fixup", fixup_units=64, fixup_blocks=2, loss="rms"), 4, 2
-    )
-    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3, weight_decay=1e-5)
-    before = fit_dynamics_model(model, buffer, 0, optimizer=optimizer, loss="rms")
-    after = fit_dynamics_model(model, buffer, 1500, 64, optimizer=optimizer, loss="rms")
-    assert after["val_mse"] < 0.02 * before["val_mse"] and after["val_rms"] < before["val_rms"]
-    with pytest.raises(ValueError, match="model.kind must be one of"):
-        make_dynamics_model(DynamicsConfig(kind="gru"), 4, 2)
-
-
-def _hopper_model_env(fall: bool):
-    env = make_mujoco_env("Hopper", sim_state=False)
-    obs_dim = env.observation_spec["observation"].shape[-1]
-
-    def model(obs, action):  # moves forward; optionally drops the torso to the floor
-        nxt = obs.clone()
-        nxt[..., 0] += 0.01 * action.sum(-1)
-        if fall:
-            nxt[..., 1] = 0.1  # z below the healthy range
-        return nxt
-
-    model_env = LearnedModelEnv(
-        model,
-        reward_fn("Hopper"),
-        termination_fn("Hopper"),
-        env.full_action_spec["action"],
-        obs_dim,
-    )
-    starts = env.rollout(5, break_when_any_done=False)["observation"]
-    return env, model_env, model, starts
-
-
-def test_learned_model_env_step_matches_model_and_known_functions():
-    env, model_env, model, starts = _hopper_model_env(fall=False)
-    td = model_env.reset(TensorDict({"observation": starts}, [5]))
-    td["action"] = torch.rand(5, 3) * 2 - 1
-    out = model_env.step(td)["next"]
-    expected = model(starts, td["action"])
-    torch.testing.assert_close(out["observation"], expected)
-    torch.testing.assert_close(out["reward"], reward_fn("Hopper")(starts, td["action"], expected))
-    assert torch.equal(out["terminated"], termination_fn("Hopper")(expected))
-    assert not model_env.batch_locked
-    with pytest.raises(ValueError, match="no start-state distribution"):
-        model_env.reset()
+from tests.envs.helpers import _hopper_model_env
 
 
 def test_imagine_drops_transitions_after_a_termination():
