@@ -10,7 +10,7 @@
 # Interrupted runs continue with RESUME=true (checkpoints every 10k steps). DRY_RUN=1 prints
 # the training commands instead of running them. TRAIN_EXTRA (more training overrides),
 # HORIZONS, MODEL_STEPS and ORACLE_STEPS exist so that CI can run the whole script on a tiny
-# budget (tests/test_recipe_mbsac_boots.py).
+# budget (tests/recipes/test_paper_scale_mbsac.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DEVICE=${DEVICE:-cuda}

@@ -133,7 +133,7 @@ the paper's and the listed MDP's Q\\* pieces match "about 4e4"; the SEMI-RAND sh
 {semi_gap:.1f} standard errors below the paper's. Read as T = 10 both shares are lower. The listed
 MDP's policy pieces match the paper's {paper["listed_policy_pieces"]} under neither reading; a
 brute-force enumeration of all 2^10 action sequences on a fine grid gives the same optimal
-action at every grid point as the exact solver (`tests/test_piecewise_solver.py`), so we believe
+action at every grid point as the exact solver (`tests/piecewise/test_solver.py`), so we believe
 the paper counted another step or with another convention. Our RAND generator's draw order is
 our choice (the paper does not fix it), so single MDPs differ from the authors'.
 
@@ -154,7 +154,7 @@ def section_construction() -> str:
 **Claim.** For the MDP of `def:MDP` with horizon parameter H, pi\\* has 2^(H+1) pieces, and V\\*
 has the closed form of `equ:optimal_v`.
 
-**Checked exactly**, not sampled: `python -m pytest tests/test_piecewise_solver.py -k thm`. The
+**Checked exactly**, not sampled: `python -m pytest tests/piecewise/test_solver.py -k thm`. The
 exact solver's optimal policy is `1[s^(H+1) = 0]` with exactly 2^(H+1) pieces for H = 4, 5, 6,
 and the closed-form V\\* satisfies the Bellman equation to 1e-12. For the Lipschitz variant the
 two cases of `thm:ext-optimal_pi` are swapped as printed: the printed policy is optimal on no

@@ -10,7 +10,7 @@ checkpoint_interval: 100
 sac:
   actor_cells: [32, 32]
   qvalue_cells: [32, 32]
-  compile: false  # ~10 s of compiling for 100 updates (tests/test_recipe_sac_boots.py covers it)
+  compile: false  # ~10 s of compiling for 100 updates (tests/recipes/test_sac_boots.py covers it)
 eval:
   interval: 200
   episodes: 1
@@ -22,4 +22,4 @@ eval:
       num_iterations: 2
       num_elites: 4
       keep_elites: 2  # of the 4 elites
-    compile: false  # seconds of compiling for a 50-step episode (tests/test_planners.py covers it)
+    compile: false  # seconds of compiling for a 50-step episode (tests/planners/test_boots.py covers it)
