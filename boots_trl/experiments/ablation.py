@@ -617,65 +617,84 @@ def plot_bars(summary: list[dict], path: Path, title: str):
     return fig
 
 
-def run(cfg: AblationConfig) -> dict:
-    """Evaluate every run (or merge earlier results), summarise, write the outputs."""
-    cfg = validate(cfg)
-    torch.set_num_threads(cfg.threads)
-    quiet_torchrl()
-    out_dir = Path(cfg.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    earlier = earlier_results(cfg)
-    rows: list[dict] = earlier["rows"]
-    errors: list[dict] = earlier["model_errors"]
-    fits: list[dict] = earlier["model_fits"]
-    plans: list[dict] = earlier.get("plan_errors", [])
+@dataclasses.dataclass
+class AblationResults:
+    """What an ablation writes to ``results.json``: its rows, model errors and fits, plan
+    errors, the evaluated runs' training configs and, for a merge, the merged provenances."""
 
-    start = time.perf_counter()
-    sources: list[dict] = []
-    run_configs = {
-        Path(r).name: read_config_json(Path(r) / "config.json") for r in cfg.runs
-    } if not cfg.merge else {}  # fmt: skip
+    rows: list[dict]
+    model_errors: list[dict]
+    model_fits: list[dict]
+    plan_errors: list[dict]
+    run_configs: dict = dataclasses.field(default_factory=dict)
+    sources: list[dict] = dataclasses.field(default_factory=list)
 
-    def save() -> None:
-        summary = summarise(rows)
-        payload = {"config": config_to_dict(cfg), "rows": rows, "summary": summary}
-        payload["provenance"] = provenance(time.perf_counter() - start)
-        if sources:  # a merge: the evaluations it merged, each with its own provenance
-            payload["provenance"]["sources"] = sources
-        payload["run_configs"] = run_configs  # how each evaluated agent was trained
-        payload["model_errors"], payload["model_fits"] = errors, fits
-        payload["plan_errors"] = plans
+    def save(self, cfg: AblationConfig, seconds: float) -> None:
+        """``results.json`` and ``table.md`` in ``cfg.out_dir``, written atomically."""
+        summary = summarise(self.rows)
+        payload = {"config": config_to_dict(cfg), "rows": self.rows, "summary": summary}
+        payload["provenance"] = provenance(seconds)
+        if self.sources:  # a merge: the evaluations it merged, each with its own provenance
+            payload["provenance"]["sources"] = self.sources
+        payload["run_configs"] = self.run_configs  # how each evaluated agent was trained
+        payload["model_errors"], payload["model_fits"] = self.model_errors, self.model_fits
+        payload["plan_errors"] = self.plan_errors
+        out_dir = Path(cfg.out_dir)
         write_atomic(out_dir / "results.json", json.dumps(payload, indent=1))
-        tables = [markdown_table(summary), errors_table(errors)] + (
-            [plan_table(plans)] if plans else []
-        )
+        tables = [markdown_table(summary), errors_table(self.model_errors)]
+        tables += [plan_table(self.plan_errors)] if self.plan_errors else []
         write_atomic(out_dir / "table.md", "\n".join(tables))
 
-    episode_settings = {(cfg.episodes, cfg.max_steps)}
-    if cfg.merge:
+    def merge(self, paths: tuple[str, ...]) -> set[tuple[int, int]]:
+        """Add the results of earlier ``results.json`` files; returns their (episodes, cap)."""
         episode_settings = set()
-        for path in cfg.merge:
+        for path in paths:
             payload = json.loads(Path(path).read_text())
-            sources.append(payload.get("provenance", {"command": f"(no provenance in {path})"}))
-            run_configs.update(payload.get("run_configs", {}))
+            self.sources.append(
+                payload.get("provenance", {"command": f"(no provenance in {path})"})
+            )
+            self.run_configs.update(payload.get("run_configs", {}))
             merged_cfg = payload.get("config", {})  # rows written before they carried these
             default = (merged_cfg.get("episodes"), merged_cfg.get("max_steps"))
             for row in payload["rows"]:
                 count = row.get("num_episodes", row.get("episodes"))  # older rows: "episodes"
                 count = len(count) if isinstance(count, list) else count
                 episode_settings.add((count, row["max_steps"]) if "max_steps" in row else default)
-            rows.extend(payload["rows"])
-            errors.extend(payload.get("model_errors", []))
-            fits.extend(payload.get("model_fits", []))
-            plans.extend(payload.get("plan_errors", []))
+            self.rows.extend(payload["rows"])
+            self.model_errors.extend(payload.get("model_errors", []))
+            self.model_fits.extend(payload.get("model_fits", []))
+            self.plan_errors.extend(payload.get("plan_errors", []))
+        return episode_settings
+
+
+def run(cfg: AblationConfig) -> dict:
+    """Evaluate every run (or merge earlier results), summarise, write the outputs."""
+    cfg = validate(cfg)
+    torch.set_num_threads(cfg.threads)
+    quiet_torchrl()
+    Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)
+    results = AblationResults(**earlier_results(cfg))
+    start = time.perf_counter()
+
+    def save() -> None:
+        results.save(cfg, time.perf_counter() - start)
+
+    if cfg.merge:
+        episode_settings = results.merge(cfg.merge)
     else:
+        results.run_configs = {
+            Path(r).name: read_config_json(Path(r) / "config.json") for r in cfg.runs
+        }
         for run_dir in cfg.runs:
-            evaluate_run(cfg, run_dir, rows, errors, fits, save, plans)
+            evaluate_run(cfg, run_dir, results.rows, results.model_errors, results.model_fits,
+                         save, results.plan_errors)  # fmt: skip
+        episode_settings = {(cfg.episodes, cfg.max_steps)}
     save()
+    rows, errors, plans = results.rows, results.model_errors, results.plan_errors
     summary = summarise(rows)
     episodes = " / ".join(f"{n} x {m}-step episode(s)" for n, m in sorted(episode_settings))
     title = figure_title(rows, f"{len({r['run'] for r in rows})} run(s), {episodes}")
-    figure = plot(summary, out_dir / "boots_ablation.png", title)
+    figure = plot(summary, Path(cfg.out_dir) / "boots_ablation.png", title)
     log_summary(cfg, summary, errors, figure)
     print(markdown_table(summary))
     print(errors_table(errors))
