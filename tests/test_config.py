@@ -199,3 +199,33 @@ def test_non_finite_numbers_are_refused_before_anything_is_built(override, messa
     cfg = compose_config(SacBootsConfig, "sac_boots", recipe_dir, [override])
     with pytest.raises(ConfigError, match=message):
         validate_sac_boots(cfg)
+
+
+def test_a_config_json_with_the_older_flat_eval_section_loads_into_eval_planner():
+    """Run directories written while the planner's settings were ``eval.horizon``,
+    ``eval.num_candidates``, ... load with them under ``eval.planner`` (``autocast: ""`` as
+    ``None``), and resume against today's config of the same settings."""
+    from boots_trl.config import config_to_dict
+    from boots_trl.planners import CEMConfig, PlannerConfig
+    from boots_trl.training.algorithms import read_config
+    from boots_trl.training.config import MbsacBootsConfig, migrate_eval_section
+    from boots_trl.training.run_dir import check_resume_compatible
+
+    cfg = MbsacBootsConfig(env="Humanoid")
+    stored = config_to_dict(cfg)
+    stored["eval"] = {
+        **{k: v for k, v in stored["eval"].items() if k != "planner"},
+        "horizon": 2, "num_candidates": 64, "num_iterations": 3, "num_elites": 8,
+        "objective": "paper", "warm_start_std": "carry", "method": "cem_noise",
+        "action_init": "centre", "autocast": "", "compile": False, "keep_elites": 0,
+    }  # fmt: skip
+    run_dir = Path("run")
+    run_dir.mkdir()
+    (run_dir / "config.json").write_text(json.dumps({"recipe": "mbsac_boots", "config": stored}))
+    recipe, loaded = read_config(run_dir)
+    cem = CEMConfig(num_candidates=64, num_iterations=3, num_elites=8, warm_start_std="carry",
+                    keep_elites=0)  # fmt: skip
+    want = PlannerConfig(horizon=2, method="cem_noise", cem=cem, autocast=None, compile=False)
+    assert recipe == "mbsac_boots" and loaded.eval.planner == want
+    check_resume_compatible(cfg, recipe, run_dir)  # no planner key is fixed for a resume
+    assert migrate_eval_section(config_to_dict(cfg)) == config_to_dict(cfg)  # today's: as is
