@@ -12,5 +12,6 @@ _EXPORTS = {
     "PlannerConfig": "config",
     "reparametrise": "boots",
 }
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+_REPLACED = {"PlannerSettings": "PlannerConfig (planner.config holds the resolved settings)"}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, _REPLACED)
 __all__ = sorted(_EXPORTS)
