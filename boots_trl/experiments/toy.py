@@ -26,8 +26,11 @@ Q-networks and of their greedy policies (``from_relu_mlp``) next to those of Q* 
 
 from __future__ import annotations
 
+import functools
 import json
 import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,7 +41,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from tensordict.nn import TensorDictSequential  # noqa: E402
+from tensordict import TensorDictBase  # noqa: E402
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential  # noqa: E402
 from torchrl.modules import EGreedyModule  # noqa: E402
 from torchrl.record.loggers import TensorboardLogger  # noqa: E402
 from tqdm import tqdm  # noqa: E402
@@ -78,6 +82,7 @@ from boots_trl.planners import BootsPlanner  # noqa: E402
 from boots_trl.provenance import provenance  # noqa: E402
 from boots_trl.seeding import toy_eval_seed  # noqa: E402
 from boots_trl.training import (  # noqa: E402
+    CollectionStats,
     collect_and_train,
     evaluate_return,
     gradient_step,
@@ -203,270 +208,333 @@ def model_error(model, mdp, num_states: int = 4000) -> list[float]:
     return errors
 
 
+def zero_q(obs: torch.Tensor, num_actions: int) -> torch.Tensor:
+    """``Q = 0`` for every action: model-based planning's leaves (it plans to the end)."""
+    return torch.zeros(*obs.shape[:-1], num_actions, dtype=obs.dtype, device=obs.device)
+
+
 def eval_points(num_batches: int, num_evals: int) -> set[int]:
     """Batch indices (1-based) after which to evaluate; always includes the last."""
     return {int(round(x)) for x in np.linspace(0, num_batches, num_evals + 1)[1:]}
 
 
-def evaluate(cfg, mdp, policy, optimum, seed, chunk: int | None = None) -> float:
-    """Normalized return of ``policy`` from ``cfg.eval_states`` U(0, 1) starts, `fig:random-MDP`."""
-    return evaluate_return(
-        mdp,
-        policy,
-        optimum,
-        cfg.eval_states,
-        chunk,
-        seed=10_000 + seed,
-        time_feature=cfg.time_feature,
-    ).normalized
+def make_model(mdp, horizon: int | None = None) -> tuple[ToyDynamicsModel, torch.optim.Adam]:
+    """A fresh ``f_hat`` (``ToyDynamicsModel``) and its Adam (lr 1e-3, `app:implement_toy`)."""
+    model = ToyDynamicsModel(mdp.num_actions, horizon=horizon)
+    return model, torch.optim.Adam(model.parameters(), lr=1e-3)
 
 
-def run_dqn(cfg, mdp, solution, width, seed, logs: ToyLogs, bar) -> dict:
-    """DQN (and, at ``boots_width``, BOOTS-DQN with a model fit on the run's samples)."""
-    optimum = solution.optimal_return
-    torch.manual_seed(seed)
-    env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
-    agent = make_dqn(
-        env.action_spec_unbatched,
-        env.observation_dim,
-        DQNConfig(width=width, gamma=cfg.gamma),
-    )
-    buffer = make_replay_buffer(10_000, 128)
-    with_boots = width == cfg.boots_width
-    # alg:boots: "store all the samples in the set R ... learn f_hat from the data in R"
-    all_samples = cfg.boots_model_data == "all" and with_boots
-    model_buffer = (
-        make_replay_buffer(cfg.num_trajectories * mdp.horizon, 128) if all_samples else buffer
-    )
-    model = ToyDynamicsModel(mdp.num_actions, horizon=mdp.horizon)
-    model_optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
-    qstar = optimal_q_module(solution) if with_boots and cfg.diagnose else None
-    points = eval_points(cfg.num_trajectories // cfg.num_envs, cfg.num_evals)
-    logger = logs.open(run_name("dqn", width), seed)
-    boots_loggers = (
-        {k: logs.open(run_name("boots", width, k), seed) for k in cfg.boots_k} if with_boots else {}
-    )
-    history: list[dict] = []
-    losses: list[float] = []
+def first_step(cfg: ToyBootsConfig) -> tuple[float, ...]:
+    """The extra inputs at which linear pieces are counted: ``t / H = 0`` with a time feature."""
+    return (0.0,) if cfg.time_feature else ()
 
-    def before_batch(stats):
-        agent.exploration.eps.fill_(toy_epsilon(stats.trajectories))
 
-    def boots_returns(dynamics, qvalue) -> dict[int, float]:
-        """Normalized return of BOOTS-k for every k in ``boots_k`` (`alg:boots`)."""
-        returns = {}
-        for k in cfg.boots_k:
-            planner = BootsPlanner.from_env(
-                env,
-                dynamics,
-                known_reward(mdp),
-                qvalue,
-                horizon=k,
-                gamma=cfg.gamma,
-                max_episode_steps=mdp.horizon,
-            )
-            returns[k] = evaluate(cfg, mdp, planner, optimum, seed, cfg.planning_chunk)
-        return returns
+class ToyTrial(ABC):
+    """One agent trained on one seed: its env, exploration schedule and evaluation rows.
 
-    def on_batch(data, stats):
-        buffer.extend(data.reshape(-1))
-        if all_samples:
-            model_buffer.extend(data.reshape(-1))
-        for _ in range(cfg.updates_per_batch):
-            loss = gradient_step(agent.loss, agent.optimizer, buffer.sample())["loss"]
-            agent.target_updater.step()
-        losses.append(float(loss))
+    A subclass builds its agent after this constructor (which seeds torch and builds the env)
+    and sets ``policy``, ``exploration`` and ``epsilon``. :meth:`run` collects
+    ``num_trajectories`` episodes with ``policy``, sets the epsilon of ``exploration`` to
+    ``epsilon(episodes so far)`` before each batch, hands each batch to ``on_batch`` and
+    returns ``result()``.
+    """
+
+    policy: TensorDictModuleBase
+    exploration: EGreedyModule
+    epsilon: Callable[[int], float]
+    logger: TensorboardLogger
+
+    def __init__(self, cfg: ToyBootsConfig, mdp, optimum: float, seed: int, num_trajectories):
+        torch.manual_seed(seed)
+        self.cfg, self.mdp, self.optimum, self.seed = cfg, mdp, optimum, seed
+        self.env = PiecewiseLinearMDPEnv(
+            mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed
+        )
+        self.num_trajectories = num_trajectories
+        self.num_batches = num_trajectories // cfg.num_envs
+        self.points = eval_points(self.num_batches, cfg.num_evals)
+        self.history: list[dict] = []
+
+    @abstractmethod
+    def on_batch(self, data: TensorDictBase, stats: CollectionStats) -> None:
+        """Store a collected ``[N, H]`` batch, update the agent, evaluate at ``points``."""
+
+    def before_batch(self, stats: CollectionStats) -> None:
+        self.exploration.eps.fill_(self.epsilon(stats.trajectories))
+
+    def run(self, bar: tqdm) -> dict:
+        """Train (advancing ``bar``); what the summary keeps of this run."""
+        collect_and_train(
+            self.env,
+            self.policy,
+            self.num_trajectories,
+            self.on_batch,
+            before_batch=self.before_batch,
+            progress=bar.update,
+        )
+        return self.result()
+
+    @abstractmethod
+    def result(self) -> dict:
+        """Log the ``final/*`` scalars, close the runs; the history and what else is kept."""
+
+    def evaluate(self, policy, num_states: int | None = None, chunk: int | None = None) -> float:
+        """Normalized return of ``policy`` from ``num_states`` (default ``cfg.eval_states``)
+        U(0, 1) starts of this seed's stream, `fig:random-MDP`."""
+        cfg = self.cfg
+        return evaluate_return(
+            self.mdp,
+            policy,
+            self.optimum,
+            num_states or cfg.eval_states,
+            chunk,
+            seed=10_000 + self.seed,
+            time_feature=cfg.time_feature,
+        ).normalized
+
+    def log_final_return(self, key: str) -> None:
+        """``final/return``: the last evaluation's ``key``, at its step."""
+        final = self.history[-1]
+        self.logger.log_scalar("final/return", final[key], final["trajectories"])
+
+
+class DQNTrial(ToyTrial):
+    """DQN of one width; at ``cfg.boots_width`` also BOOTS-DQN on it (`alg:boots`), through a
+    model fit on the run's samples, and (``diagnose``) through the true model and on Q*."""
+
+    def __init__(self, cfg: ToyBootsConfig, mdp, solution, width: int, seed: int, logs: ToyLogs):
+        super().__init__(cfg, mdp, solution.optimal_return, seed, cfg.num_trajectories)
+        spec, dim = self.env.action_spec_unbatched, self.env.observation_dim
+        self.agent = make_dqn(spec, dim, DQNConfig(width=width, gamma=cfg.gamma))
+        self.policy, self.exploration = self.agent.policy, self.agent.exploration
+        self.epsilon = toy_epsilon
+        self.buffer = make_replay_buffer(10_000, 128)
+        self.with_boots = width == cfg.boots_width
+        # alg:boots: "store all the samples in the set R ... learn f_hat from the data in R"
+        self.all_samples = cfg.boots_model_data == "all" and self.with_boots
+        self.model_buffer = (
+            make_replay_buffer(cfg.num_trajectories * mdp.horizon, 128)
+            if self.all_samples
+            else self.buffer
+        )
+        self.model, self.model_optimizer = make_model(mdp, horizon=mdp.horizon)
+        self.qstar = optimal_q_module(solution) if self.with_boots and cfg.diagnose else None
+        self.logger = logs.open(run_name("dqn", width), seed)
+        ks = cfg.boots_k if self.with_boots else ()
+        self.boots_loggers = {k: logs.open(run_name("boots", width, k), seed) for k in ks}
+        self.losses: list[float] = []
+
+    def on_batch(self, data: TensorDictBase, stats: CollectionStats) -> None:
+        self.buffer.extend(data.reshape(-1))
+        if self.all_samples:
+            self.model_buffer.extend(data.reshape(-1))
+        self.losses.append(self.update())
         step = stats.trajectories
-        logger.log_scalar("loss/qvalue", losses[-1], step)
-        logger.log_scalar("train/return", stats.train_return, step)
-        if stats.batches not in points:
-            return
+        self.logger.log_scalar("loss/qvalue", self.losses[-1], step)
+        self.logger.log_scalar("train/return", stats.train_return, step)
+        if stats.batches in self.points:
+            self.history.append(self.evaluation(step, last=stats.batches == max(self.points)))
+
+    def update(self) -> float:
+        """``updates_per_batch`` DQN steps on replay samples; the last one's loss (NaN: none)."""
+        loss = float("nan")
+        for _ in range(self.cfg.updates_per_batch):
+            batch = self.buffer.sample()
+            loss = gradient_step(self.agent.loss, self.agent.optimizer, batch)["loss"]
+            self.agent.target_updater.step()
+        return float(loss)
+
+    def evaluation(self, step: int, last: bool) -> dict:
+        """The row of the evaluation at ``step`` trajectories: DQN, BOOTS, the diagnosis."""
         # evaluation (and BOOTS's model fitting) draws on its own RNG stream, so the DQN's
         # training is the same whether or not BOOTS is evaluated on it (tested)
         with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(toy_eval_seed(seed, step))
-            row = {"trajectories": step, "loss": losses[-1]}
-            row["dqn"] = evaluate(cfg, mdp, agent.actor, optimum, seed)
-            logger.log_scalar("eval/return", row["dqn"], step)
-            if with_boots:
-                row["model_loss"] = fit_dynamics(
-                    model, model_optimizer, model_buffer, cfg.model_steps_per_eval
-                )
-                row["model_samples"] = len(model_buffer)
-                row["boots"] = boots_returns(model, agent.actor)
-                for k, value in row["boots"].items():
-                    boots_loggers[k].log_scalar("loss/model", row["model_loss"], step)
-                    boots_loggers[k].log_scalar("eval/return", value, step)
-                if cfg.diagnose and stats.batches == max(points):
-                    # which part limits BOOTS: swap in the true model, then the exact Q*
-                    row["model_error"] = model_error(model, mdp)
-                    row["boots_true_model"] = boots_returns(
-                        true_dynamics(mdp, cfg.time_feature), agent.actor
-                    )
-                    row["boots_optimal_q"] = boots_returns(model, qstar)
-        history.append(row)
+            torch.manual_seed(toy_eval_seed(self.seed, step))
+            row = {"trajectories": step, "loss": self.losses[-1]}
+            row["dqn"] = self.evaluate(self.agent.actor)
+            self.logger.log_scalar("eval/return", row["dqn"], step)
+            if self.with_boots:
+                row.update(self.boots_evaluation(step))
+                if self.cfg.diagnose and last:
+                    row.update(self.diagnosis())
+        return row
 
-    collect_and_train(
-        env,
-        agent.policy,
-        cfg.num_trajectories,
-        on_batch,
-        before_batch=before_batch,
-        progress=bar.update,
-    )
-    final = history[-1]
-    logger.log_scalar("final/return", final["dqn"], final["trajectories"])
-    for k, boots_logger in boots_loggers.items():
-        boots_logger.log_scalar("final/return", final["boots"][k], final["trajectories"])
-        if cfg.diagnose:
-            for key, tag in (("boots_true_model", "true_model"), ("boots_optimal_q", "optimal_q")):
-                boots_logger.log_scalar(f"final/return_{tag}", final[key][k], final["trajectories"])
-    close(logger, *boots_loggers.values())
-    extra = (0.0,) if cfg.time_feature else ()  # pieces at the first step
-    q, _, policy = greedy_policy_pieces(agent.qnet, extra)
-    return {
-        "history": history,
-        "q_pieces": [f.num_pieces for f in q],
-        "policy_pieces": policy.num_pieces,
-        "finite_losses": bool(np.all(np.isfinite(losses))),
-    }
+    def boots_evaluation(self, step: int) -> dict:
+        """Fit ``f_hat`` on ``model_buffer`` (warm-started), then BOOTS-k's return per k."""
+        cfg = self.cfg
+        loss = fit_dynamics(
+            self.model, self.model_optimizer, self.model_buffer, cfg.model_steps_per_eval
+        )
+        returns = self.boots_returns(self.model, self.agent.actor)
+        for k, value in returns.items():
+            self.boots_loggers[k].log_scalar("loss/model", loss, step)
+            self.boots_loggers[k].log_scalar("eval/return", value, step)
+        return {"model_loss": loss, "model_samples": len(self.model_buffer), "boots": returns}
+
+    def diagnosis(self) -> dict:
+        """Which part limits BOOTS: the model's error, BOOTS through the true model, then
+        BOOTS through the learned model on the exact Q*."""
+        truth = true_dynamics(self.mdp, self.cfg.time_feature)
+        return {
+            "model_error": model_error(self.model, self.mdp),
+            "boots_true_model": self.boots_returns(truth, self.agent.actor),
+            "boots_optimal_q": self.boots_returns(self.model, self.qstar),
+        }
+
+    def boots_returns(self, dynamics, qvalue) -> dict[int, float]:
+        """Normalized return of BOOTS-k for every k in ``boots_k`` (`alg:boots`)."""
+        returns = {}
+        for k in self.cfg.boots_k:
+            planner = BootsPlanner.from_env(
+                self.env,
+                dynamics,
+                known_reward(self.mdp),
+                qvalue,
+                horizon=k,
+                gamma=self.cfg.gamma,
+                max_episode_steps=self.mdp.horizon,
+            )
+            returns[k] = self.evaluate(planner, chunk=self.cfg.planning_chunk)
+        return returns
+
+    def result(self) -> dict:
+        """Log the ``final/*`` scalars and close the runs; the history and piece counts."""
+        self.log_final_return("dqn")
+        final = self.history[-1]
+        diagnoses = (("boots_true_model", "true_model"), ("boots_optimal_q", "optimal_q"))
+        for k, logger in self.boots_loggers.items():
+            logger.log_scalar("final/return", final["boots"][k], final["trajectories"])
+            for key, tag in diagnoses if self.cfg.diagnose else ():
+                logger.log_scalar(f"final/return_{tag}", final[key][k], final["trajectories"])
+        close(self.logger, *self.boots_loggers.values())
+        q, _, policy = greedy_policy_pieces(self.agent.qnet, first_step(self.cfg))
+        return {
+            "history": self.history,
+            "q_pieces": [f.num_pieces for f in q],
+            "policy_pieces": policy.num_pieces,
+            "finite_losses": bool(np.all(np.isfinite(self.losses))),
+        }
 
 
-def run_model_based_planning(cfg, mdp, optimum, seed, logs: ToyLogs, bar) -> dict:
-    """Model-based planning (`app:implement_toy`): learn f_hat, plan exhaustively to the end."""
-    torch.manual_seed(seed)
-    env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
-    model = ToyDynamicsModel(mdp.num_actions, horizon=mdp.horizon)
-    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
-    model.eval()
+class PlanningTrial(ToyTrial):
+    """Model-based planning (`app:implement_toy`): learn f_hat on its own data, plan
+    exhaustively over the whole remaining horizon with Q = 0."""
 
-    def zero_q(obs):
-        return torch.zeros(*obs.shape[:-1], mdp.num_actions, dtype=obs.dtype, device=obs.device)
+    def __init__(self, cfg: ToyBootsConfig, mdp, optimum: float, seed: int, logs: ToyLogs):
+        super().__init__(cfg, mdp, optimum, seed, cfg.mb_trajectories)
+        self.model, self.model_optimizer = make_model(mdp, horizon=mdp.horizon)
+        self.model.eval()
+        self.planner = BootsPlanner.from_env(
+            self.env,
+            self.model,
+            known_reward(mdp),
+            functools.partial(zero_q, num_actions=mdp.num_actions),
+            horizon=mdp.horizon,
+            gamma=cfg.gamma,
+            max_episode_steps=mdp.horizon,
+        )
+        eps = toy_epsilon(0)
+        self.exploration = EGreedyModule(self.env.action_spec_unbatched, eps, eps)
+        self.policy = TensorDictSequential(self.planner, self.exploration)
+        self.epsilon = toy_epsilon
+        self.buffer = make_replay_buffer(10_000, 128)
+        self.logger = logs.open("planning", seed)
 
-    planner = BootsPlanner.from_env(
-        env,
-        model,
-        known_reward(mdp),
-        zero_q,
-        horizon=mdp.horizon,
-        gamma=cfg.gamma,
-        max_episode_steps=mdp.horizon,
-    )
-    exploration = EGreedyModule(env.action_spec_unbatched, toy_epsilon(0), toy_epsilon(0))
-    policy = TensorDictSequential(planner, exploration)
-    buffer = make_replay_buffer(10_000, 128)
-    num_batches = cfg.mb_trajectories // cfg.num_envs
-    points = eval_points(num_batches, cfg.num_evals)
-    logger = logs.open("planning", seed)
-    history: list[dict] = []
-
-    def before_batch(stats):
-        exploration.eps.fill_(toy_epsilon(stats.trajectories))
-
-    def on_batch(data, stats):
-        buffer.extend(data.reshape(-1))
-        loss = fit_dynamics(model, optimizer, buffer, cfg.mb_model_steps_per_batch)
+    def on_batch(self, data: TensorDictBase, stats: CollectionStats) -> None:
+        cfg = self.cfg
+        self.buffer.extend(data.reshape(-1))
+        loss = fit_dynamics(
+            self.model, self.model_optimizer, self.buffer, cfg.mb_model_steps_per_batch
+        )
         step = stats.trajectories
-        logger.log_scalar("loss/model", loss, step)
-        if stats.batches in points:
-            final = stats.batches == num_batches
-            states = cfg.eval_states if final else cfg.planning_curve_states
-            value = evaluate_return(
-                mdp,
-                planner,
-                optimum,
-                states,
-                cfg.planning_chunk,
-                seed=10_000 + seed,
-                time_feature=cfg.time_feature,
-            ).normalized
-            logger.log_scalar("eval/return", value, step)
-            history.append({"trajectories": step, "planning": value, "model_loss": loss})
+        self.logger.log_scalar("loss/model", loss, step)
+        if stats.batches in self.points:
+            # exhaustive planning is costly: fewer starts along training than at the end
+            last = stats.batches == self.num_batches
+            states = cfg.eval_states if last else cfg.planning_curve_states
+            value = self.evaluate(self.planner, states, cfg.planning_chunk)
+            self.logger.log_scalar("eval/return", value, step)
+            self.history.append({"trajectories": step, "planning": value, "model_loss": loss})
 
-    collect_and_train(
-        env,
-        policy,
-        cfg.mb_trajectories,
-        on_batch,
-        before_batch=before_batch,
-        progress=bar.update,
-    )
-    logger.log_scalar("final/return", history[-1]["planning"], history[-1]["trajectories"])
-    close(logger)
-    return {"history": history}
+    def result(self) -> dict:
+        """Log ``final/return`` and close the run; the history."""
+        self.log_final_return("planning")
+        close(self.logger)
+        return {"history": self.history}
 
 
-def run_policy_optimisation(cfg, mdp, optimum, method, seed, logs: ToyLogs, bar) -> dict:
+class PolicyOptimisationTrial(ToyTrial):
     """MBPO or SLBO (`sec:random_mdp`): real data -> f_hat -> policy optimisation in f_hat."""
-    torch.manual_seed(seed)
-    env = PiecewiseLinearMDPEnv(mdp, [cfg.num_envs], time_feature=cfg.time_feature, seed=seed)
-    spec, dim = env.action_spec_unbatched, env.observation_dim
-    if method == "mbpo":
-        agent = make_mbpo(spec, dim, MBPOConfig(gamma=cfg.gamma))
-        iterations = cfg.baseline_iterations_per_batch
-        update = mbpo_iteration
-    else:
-        agent = make_slbo(
-            spec, dim, SLBOConfig(gamma=cfg.gamma, virtual_episodes=cfg.slbo_virtual_episodes)
-        )
-        iterations = 1  # one SLBO outer iteration (5 PPO iterations) per real batch
-        update = slbo_iteration
-    buffer = make_replay_buffer(10_000, 128)
-    model = ToyDynamicsModel(mdp.num_actions)
-    model_optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
-    points = eval_points(cfg.baseline_trajectories // cfg.num_envs, cfg.num_evals)
-    logger = logs.open(method, seed)
-    history: list[dict] = []
-    finite = True
 
-    def before_batch(stats):
-        agent.exploration.eps.fill_(agent.epsilon(stats.trajectories))
+    def __init__(
+        self, cfg: ToyBootsConfig, mdp, optimum: float, method: str, seed: int, logs: ToyLogs
+    ):
+        super().__init__(cfg, mdp, optimum, seed, cfg.baseline_trajectories)
+        self.method = method
+        spec, dim = self.env.action_spec_unbatched, self.env.observation_dim
+        if method == "mbpo":
+            self.agent = make_mbpo(spec, dim, MBPOConfig(gamma=cfg.gamma))
+            self.iterations, self.iteration = cfg.baseline_iterations_per_batch, mbpo_iteration
+        else:
+            slbo = SLBOConfig(gamma=cfg.gamma, virtual_episodes=cfg.slbo_virtual_episodes)
+            self.agent = make_slbo(spec, dim, slbo)
+            # one SLBO outer iteration (5 PPO iterations) per real batch
+            self.iterations, self.iteration = 1, slbo_iteration
+        self.policy, self.exploration = self.agent.policy, self.agent.exploration
+        self.epsilon = self.agent.epsilon
+        self.buffer = make_replay_buffer(10_000, 128)
+        self.model, self.model_optimizer = make_model(mdp)  # imagine_rollouts adds the time
+        self.logger = logs.open(method, seed)
+        self.finite = True
 
-    def on_batch(data, stats):
-        nonlocal finite
-        buffer.extend(data.reshape(-1))
+    def on_batch(self, data: TensorDictBase, stats: CollectionStats) -> None:
+        cfg = self.cfg
+        self.buffer.extend(data.reshape(-1))
         model_loss = fit_dynamics(
-            model, model_optimizer, buffer, cfg.baseline_model_steps_per_batch
+            self.model, self.model_optimizer, self.buffer, cfg.baseline_model_steps_per_batch
         )
-        for _ in range(iterations):
-            losses = update(
-                agent,
-                model,
-                mdp.reward,  # known r(s, a) = s
-                buffer,
-                mdp.horizon,
-                time_feature=cfg.time_feature,
-            )
+        losses = self.update()
+        self.finite = self.finite and bool(np.all(np.isfinite([*losses.values(), model_loss])))
         step = stats.trajectories
-        values = {name: float(value) for name, value in losses.items()}
-        finite = finite and bool(np.all(np.isfinite(list(values.values()) + [model_loss])))
-        for name, value in values.items():
-            logger.log_scalar(f"loss/{name.removeprefix('loss_')}", value, step)
-        logger.log_scalar("loss/model", model_loss, step)
-        logger.log_scalar("train/return", stats.train_return, step)
-        if stats.batches in points:
-            value = evaluate(cfg, mdp, agent.greedy, optimum, seed)
-            logger.log_scalar("eval/return", value, step)
-            history.append(
-                {"trajectories": step, method: value, "model_loss": model_loss, **values}
-            )
+        for name, value in losses.items():
+            self.logger.log_scalar(f"loss/{name.removeprefix('loss_')}", value, step)
+        self.logger.log_scalar("loss/model", model_loss, step)
+        self.logger.log_scalar("train/return", stats.train_return, step)
+        if stats.batches in self.points:
+            value = self.evaluate(self.agent.greedy)
+            self.logger.log_scalar("eval/return", value, step)
+            row = {"trajectories": step, self.method: value, "model_loss": model_loss}
+            self.history.append({**row, **losses})
 
-    collect_and_train(
-        env,
-        agent.policy,
-        cfg.baseline_trajectories,
-        on_batch,
-        before_batch=before_batch,
-        progress=bar.update,
-    )
-    logger.log_scalar("final/return", history[-1][method], history[-1]["trajectories"])
-    close(logger)
-    extra = (0.0,) if cfg.time_feature else ()
-    _, _, policy = greedy_policy_pieces(agent.logits_net, extra)
-    result = {"history": history, "policy_pieces": policy.num_pieces, "finite_losses": finite}
-    if method == "mbpo":
-        result["q_pieces"] = [f.num_pieces for f in from_relu_mlp(agent.critic_net(), extra)]
-    return result
+    def update(self) -> dict[str, float]:
+        """The method's iterations on the model (known r(s, a) = s); the last one's losses."""
+        for _ in range(self.iterations):
+            losses = self.iteration(
+                self.agent,
+                self.model,
+                self.mdp.reward,
+                self.buffer,
+                self.mdp.horizon,
+                time_feature=self.cfg.time_feature,
+            )
+        return {name: float(value) for name, value in losses.items()}
+
+    def result(self) -> dict:
+        """Log ``final/return`` and close the run; the history, piece counts and loss check."""
+        self.log_final_return(self.method)
+        close(self.logger)
+        extra = first_step(self.cfg)
+        _, _, policy = greedy_policy_pieces(self.agent.logits_net, extra)
+        result = {
+            "history": self.history,
+            "policy_pieces": policy.num_pieces,
+            "finite_losses": self.finite,
+        }
+        if self.method == "mbpo":
+            result["q_pieces"] = [
+                f.num_pieces for f in from_relu_mlp(self.agent.critic_net(), extra)
+            ]
+        return result
 
 
 def _curves(runs: list[dict], key, sub=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -523,22 +591,23 @@ def budget_line(cfg: ToyBootsConfig) -> str:
     )
 
 
+def _int_keys(runs: list[dict]) -> list[dict]:
+    """A DQN run's BOOTS entries read back from JSON, keyed by the int k again."""
+    for run in runs:
+        for row in run["history"]:
+            for key in ("boots", "boots_true_model", "boots_optimal_q"):
+                if key in row:
+                    row[key] = {int(k): v for k, v in row[key].items()}
+    return runs
+
+
 def replot(summary_path: str | Path, figure_path: str | Path | None = None) -> Path:
     """Redraw ``random_mdp.png`` from a run's ``summary.json`` (no retraining)."""
     summary_path = Path(summary_path)
     summary = json.loads(summary_path.read_text())
     cfg = config_from_dict(ToyBootsConfig, summary["config"])
-
-    def int_keys(runs: list[dict]) -> list[dict]:
-        for run in runs:
-            for row in run["history"]:
-                for key in ("boots", "boots_true_model", "boots_optimal_q"):
-                    if key in row:
-                        row[key] = {int(k): v for k, v in row[key].items()}
-        return runs
-
     results = {
-        "dqn": {int(w): int_keys(runs) for w, runs in summary["runs"]["dqn"].items()},
+        "dqn": {int(w): _int_keys(runs) for w, runs in summary["runs"]["dqn"].items()},
         "planning": summary["runs"]["planning"],
     }
     results.update({method: summary["runs"][method] for method in cfg.baselines})
@@ -547,78 +616,78 @@ def replot(summary_path: str | Path, figure_path: str | Path | None = None) -> P
     return figure_path
 
 
-def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
-    """One row per method: final normalized return (mean, std over seeds) and piece counts."""
+def table_row(method: str, setting: str, values, seeds, **extra) -> dict:
+    """One row of the table: the final normalized return per seed, its mean and sample std."""
+    values = np.asarray(values, dtype=float)
+    return {
+        "method": method,
+        "setting": setting,
+        "final_normalized_return": float(values.mean()),
+        "std": float(values.std(ddof=1)) if values.size > 1 else float("nan"),  # sample std
+        "std_ddof": 1,
+        "values": values.tolist(),  # per seed
+        "seeds": list(seeds),
+        **extra,
+    }
 
-    def row(method, setting, values, **extra):
-        values = np.asarray(values, dtype=float)
-        return {
-            "method": method,
-            "setting": setting,
-            "final_normalized_return": float(values.mean()),
-            "std": float(values.std(ddof=1)) if values.size > 1 else float("nan"),  # sample std
-            "std_ddof": 1,
-            "values": values.tolist(),  # per seed
-            "seeds": list(cfg.seeds),
-            **extra,
-        }
 
-    rows = [row("optimal (exact solve)", "-", [1.0] * len(cfg.seeds), **exact)]
+BASELINE_SETTINGS = {
+    "mbpo": "SAC, policy/Q 512, M = k = G = 5",
+    "slbo": "PPO, policy/V 512, 5 PPO iterations",
+}
+DIAGNOSES = {
+    "boots_true_model": "BOOTS-DQN, true model (diagnosis)",
+    "boots_optimal_q": "BOOTS, learned model + exact Q* (diagnosis)",
+}
+
+
+def dqn_rows(results: dict, cfg: ToyBootsConfig) -> list[dict]:
+    """DQN per width (with piece counts), BOOTS-DQN per k, the diagnoses per k."""
+    rows = []
     for width in cfg.widths:
         runs = results["dqn"][width]
+        finals = [r["history"][-1]["dqn"] for r in runs]
+        q_pieces, policy_pieces = [r["q_pieces"] for r in runs], [r["policy_pieces"] for r in runs]
         rows.append(
-            row(
+            table_row(
                 "DQN",
                 f"width {width}",
-                [r["history"][-1]["dqn"] for r in runs],
-                q_pieces=[r["q_pieces"] for r in runs],
-                policy_pieces=[r["policy_pieces"] for r in runs],
-            )
+                finals,
+                cfg.seeds,
+                q_pieces=q_pieces,
+                policy_pieces=policy_pieces,
+            )  # fmt: skip
         )
-    for k in cfg.boots_k:
-        runs = results["dqn"][cfg.boots_width]
-        rows.append(
-            row(
-                "BOOTS-DQN",
-                f"width {cfg.boots_width}, k = {k}",
-                [r["history"][-1]["boots"][k] for r in runs],
-            )
-        )
-    if cfg.diagnose:
-        final = [r["history"][-1] for r in results["dqn"][cfg.boots_width]]
-        for key, method in (
-            ("boots_true_model", "BOOTS-DQN, true model (diagnosis)"),
-            ("boots_optimal_q", "BOOTS, learned model + exact Q* (diagnosis)"),
-        ):
-            for k in cfg.boots_k:
-                rows.append(
-                    row(method, f"width {cfg.boots_width}, k = {k}", [f[key][k] for f in final])
-                )
-    settings = {
-        "mbpo": "SAC, policy/Q 512, M = k = G = 5",
-        "slbo": "PPO, policy/V 512, 5 PPO iterations",
-    }
+    final = [r["history"][-1] for r in results["dqn"][cfg.boots_width]]
+    methods = {"boots": "BOOTS-DQN", **(DIAGNOSES if cfg.diagnose else {})}
+    for key, method in methods.items():
+        for k in cfg.boots_k:
+            setting = f"width {cfg.boots_width}, k = {k}"
+            rows.append(table_row(method, setting, [f[key][k] for f in final], cfg.seeds))
+    return rows
+
+
+def baseline_rows(results: dict, cfg: ToyBootsConfig) -> list[dict]:
+    """MBPO / SLBO (with piece counts), then model-based planning."""
+    rows = []
     for method in cfg.baselines:
         runs = results[method]
         extra = {"policy_pieces": [r["policy_pieces"] for r in runs]}
         if method == "mbpo":
             extra["q_pieces"] = [r["q_pieces"] for r in runs]
-        rows.append(
-            row(
-                method.upper(),
-                f"{settings[method]} ({cfg.baseline_trajectories} traj.)",
-                [r["history"][-1][method] for r in runs],
-                **extra,
-            )
-        )
-    rows.append(
-        row(
-            "model-based planning",
-            f"k = remaining horizon ({cfg.mb_trajectories} traj.)",
-            [r["history"][-1]["planning"] for r in results["planning"]],
-        )
-    )
+        setting = f"{BASELINE_SETTINGS[method]} ({cfg.baseline_trajectories} traj.)"
+        finals = [r["history"][-1][method] for r in runs]
+        rows.append(table_row(method.upper(), setting, finals, cfg.seeds, **extra))
+    setting = f"k = remaining horizon ({cfg.mb_trajectories} traj.)"
+    finals = [r["history"][-1]["planning"] for r in results["planning"]]
+    rows.append(table_row("model-based planning", setting, finals, cfg.seeds))
     return rows
+
+
+def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
+    """One row per method: final normalized return (mean, std over seeds) and piece counts."""
+    optimal = table_row("optimal (exact solve)", "-", [1.0] * len(cfg.seeds), cfg.seeds, **exact)
+    return [optimal, *dqn_rows(results, cfg), *baseline_rows(results, cfg)]
 
 
 def table_markdown(rows: list[dict]) -> str:
@@ -644,6 +713,38 @@ def table_markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def train_all(cfg: ToyBootsConfig, mdp, solution, logs: ToyLogs) -> dict:
+    """Every agent on every seed: ``{"dqn": {width: runs}, "planning": runs, method: runs}``
+    (one result per seed in each list)."""
+    optimum = solution.optimal_return
+    per_seed = len(cfg.widths) * cfg.num_trajectories + cfg.mb_trajectories
+    per_seed += len(cfg.baselines) * cfg.baseline_trajectories
+    results: dict = {"dqn": {w: [] for w in cfg.widths}, "planning": []}
+    results.update({method: [] for method in cfg.baselines})
+    with tqdm(total=len(cfg.seeds) * per_seed, desc="trajectories", mininterval=2.0) as bar:
+        for seed in cfg.seeds:
+            for width in cfg.widths:
+                bar.set_postfix_str(f"seed {seed} DQN-{width}")
+                trial = DQNTrial(cfg, mdp, solution, width, seed, logs)
+                results["dqn"][width].append(trial.run(bar))
+            bar.set_postfix_str(f"seed {seed} planning")
+            results["planning"].append(PlanningTrial(cfg, mdp, optimum, seed, logs).run(bar))
+            for method in cfg.baselines:
+                bar.set_postfix_str(f"seed {seed} {method.upper()}")
+                trial = PolicyOptimisationTrial(cfg, mdp, optimum, method, seed, logs)
+                results[method].append(trial.run(bar))
+    return results
+
+
+def log_summary(logs: ToyLogs, cfg: ToyBootsConfig, table: str, figure: plt.Figure) -> None:
+    """The ``summary`` TensorBoard run: the config and the table as text, the figure."""
+    logger = TensorboardLogger(exp_name="summary", log_dir=str(logs.root))
+    logger.experiment.add_text("config", config_markdown(cfg, "toy_boots"), 0)
+    logger.experiment.add_text("table", table, 0)
+    logger.experiment.add_figure("figures/random_mdp", figure, global_step=0)
+    close(logger)
+
+
 def run(cfg: ToyBootsConfig) -> dict:
     """Run every agent for every seed; write PNG, JSON and markdown; return the summary."""
     cfg = validate(cfg)
@@ -655,40 +756,19 @@ def run(cfg: ToyBootsConfig) -> dict:
     mdp = paper_semi_rand_mdp(gamma=cfg.gamma)
     logs = ToyLogs.for_config(cfg, output_dir, mdp.horizon)
     solution = solve(mdp)
-    optimum = solution.optimal_return
     exact = {
         "q_pieces": list(solution.stage(0).num_q_pieces),
         "policy_pieces": solution.num_policy_pieces,
     }
-    per_seed = len(cfg.widths) * cfg.num_trajectories + cfg.mb_trajectories
-    per_seed += len(cfg.baselines) * cfg.baseline_trajectories
-    total = len(cfg.seeds) * per_seed
-    results: dict = {"dqn": {w: [] for w in cfg.widths}, "planning": []}
-    results.update({method: [] for method in cfg.baselines})
-    with tqdm(total=total, desc="trajectories", mininterval=2.0) as bar:
-        for seed in cfg.seeds:
-            for width in cfg.widths:
-                bar.set_postfix_str(f"seed {seed} DQN-{width}")
-                results["dqn"][width].append(run_dqn(cfg, mdp, solution, width, seed, logs, bar))
-            bar.set_postfix_str(f"seed {seed} planning")
-            results["planning"].append(run_model_based_planning(cfg, mdp, optimum, seed, logs, bar))
-            for method in cfg.baselines:
-                bar.set_postfix_str(f"seed {seed} {method.upper()}")
-                results[method].append(
-                    run_policy_optimisation(cfg, mdp, optimum, method, seed, logs, bar)
-                )
+    results = train_all(cfg, mdp, solution, logs)
     rows = build_table(results, cfg, exact)
     figure = plot_panels(results, cfg, output_dir / "random_mdp.png")
     table = f"{budget_line(cfg)}\n\n{table_markdown(rows)}"
-    summary_logger = TensorboardLogger(exp_name="summary", log_dir=str(logs.root))
-    summary_logger.experiment.add_text("config", config_markdown(cfg, "toy_boots"), 0)
-    summary_logger.experiment.add_text("table", table, 0)
-    summary_logger.experiment.add_figure("figures/random_mdp", figure, global_step=0)
+    log_summary(logs, cfg, table, figure)
     plt.close(figure)
-    close(summary_logger)
     summary = {
         "config": config_to_dict(cfg),
-        "optimal_return": optimum,
+        "optimal_return": solution.optimal_return,
         "exact_pieces": exact,
         "table": rows,
         "runs": {
