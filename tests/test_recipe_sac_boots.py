@@ -109,6 +109,44 @@ def test_sac_boots_smoke_checkpoint_and_resume(tmp_path):
     assert not not_applying and "run_dir" not in params and "resume" not in params
 
 
+# SAC's learning check: Hopper, 1000 uniform-random steps, then 2000 updates (UTD 1) of small
+# nets at lr 1e-3 (at the default 3e-4 the return after 2000 updates swings between seeds)
+LEARNING_RUN = [
+    "preset=smoke",
+    "env=hopper",
+    "total_frames=3000",
+    "init_random_frames=1000",
+    "max_episode_steps=200",
+    "sac.actor_cells=[64,64]",
+    "sac.qvalue_cells=[64,64]",
+    "sac.batch_size=64",
+    "sac.lr=1e-3",
+    "eval.boots=false",
+    "eval.interval=1000",
+    "eval.episodes=2",
+    "eval.max_steps=200",
+    "checkpoint_interval=3000",
+]
+
+
+def test_sac_learns_to_hop(tmp_path):
+    """SAC learns, not only runs: 2000 updates lift the deterministic policy's return on Hopper
+    well above the untrained policy's, from the same start states (~25 s on a free core).
+
+    Seeds 0-3 go from 9-29 to 114-187; with ``sac.lr=1e-9`` the return stays where it was."""
+    recipe = load_recipe("sac_boots")
+    summary = recipe.main(recipe.resolve_config([*LEARNING_RUN, f"run_dir={tmp_path / 'run'}"]))
+    assert summary["updates"] == 2000 and summary["finite_losses"]
+    first, *_, last = summary["history"]
+    assert first["frames"] == 1000 and last["frames"] == 3000  # first: before any update
+    starts = [[e["start_seed"] for e in row["episodes"]["policy"]] for row in (first, last)]
+    assert starts[0] == starts[1]
+    assert last["policy_return"] > first["policy_return"] + 50, (
+        first["policy_return"],
+        last["policy_return"],
+    )
+
+
 def test_sac_boots_dashboard_without_boots(tmp_path):
     """Two evaluations in one process: ``eval/*`` has both, ``final/*`` only the last; without
     BOOTS neither the model's nor the planner's settings and metrics are declared."""
