@@ -10,20 +10,20 @@ from tensordict import TensorDict
 from torchrl.objectives import ClipPPOLoss, DiscreteSACLoss
 
 from boots_trl.agents import (
-    MBPOConfig,
     SLBOConfig,
-    make_mbpo,
+    ToyMBPOConfig,
     make_slbo,
-    mbpo_iteration,
+    make_toy_mbpo,
     slbo_iteration,
     toy_epsilon,
+    toy_mbpo_iteration,
 )
 from boots_trl.envs import PiecewiseLinearMDPEnv, paper_semi_rand_mdp
 from boots_trl.models import ToyDynamicsModel
 from boots_trl.piecewise import greedy_policy_pieces
 from boots_trl.training import imagine_rollouts, make_replay_buffer
 
-SMALL_MBPO = MBPOConfig(policy_width=16, value_width=16)
+SMALL_MBPO = ToyMBPOConfig(policy_width=16, value_width=16)
 SMALL_SLBO = SLBOConfig(policy_width=16, value_width=16, virtual_episodes=16, batch_size=40)
 
 
@@ -37,7 +37,7 @@ def _env_and_replay(seed: int = 0):
 
 def test_factories_use_the_listed_hyperparameters():
     env = PiecewiseLinearMDPEnv(paper_semi_rand_mdp(), [4], seed=0)
-    mbpo, slbo = make_mbpo(env.action_spec_unbatched), make_slbo(env.action_spec_unbatched)
+    mbpo, slbo = make_toy_mbpo(env.action_spec_unbatched), make_slbo(env.action_spec_unbatched)
     assert isinstance(mbpo.loss, DiscreteSACLoss) and isinstance(slbo.loss, ClipPPOLoss)
     assert mbpo.loss.fixed_alpha and float(mbpo.loss._alpha) == pytest.approx(0.01)
     assert (mbpo.cfg.model_rollouts, mbpo.cfg.rollout_length, mbpo.cfg.policy_steps) == (5, 5, 5)
@@ -52,7 +52,7 @@ def test_factories_use_the_listed_hyperparameters():
     assert mbpo.epsilon(200) == pytest.approx(toy_epsilon(200))
     assert slbo.epsilon(20_000) == pytest.approx(0.01 + 0.89 / math.e)
     with pytest.raises(ValueError, match="rollout_length"):
-        make_mbpo(env.action_spec_unbatched, cfg=MBPOConfig(rollout_length=0))
+        make_toy_mbpo(env.action_spec_unbatched, cfg=ToyMBPOConfig(rollout_length=0))
     with pytest.raises(ValueError, match="width"):
         make_slbo(env.action_spec_unbatched, cfg=SLBOConfig(policy_width=0))
     with pytest.raises(ValueError, match="decay"):
@@ -63,7 +63,7 @@ def test_imagined_rollouts_respect_horizon_and_use_known_reward():
     torch.manual_seed(0)
     mdp = paper_semi_rand_mdp()
     env = PiecewiseLinearMDPEnv(mdp, [4], seed=0)
-    agent = make_mbpo(env.action_spec_unbatched, cfg=SMALL_MBPO)
+    agent = make_toy_mbpo(env.action_spec_unbatched, cfg=SMALL_MBPO)
     model = ToyDynamicsModel(mdp.num_actions)
     start = TensorDict(
         observation=torch.tensor([[0.1], [0.5], [0.7], [0.9]]),
@@ -99,7 +99,10 @@ def test_updates_finite_change_parameters_and_seeded(method):
         mdp, env, buffer = _env_and_replay()
         model = ToyDynamicsModel(mdp.num_actions)
         if method == "mbpo":
-            agent, update = make_mbpo(env.action_spec_unbatched, cfg=SMALL_MBPO), mbpo_iteration
+            agent, update = (
+                make_toy_mbpo(env.action_spec_unbatched, cfg=SMALL_MBPO),
+                toy_mbpo_iteration,
+            )
         else:
             agent, update = make_slbo(env.action_spec_unbatched, cfg=SMALL_SLBO), slbo_iteration
         before = [p.detach().clone() for p in agent.logits_net.parameters()]

@@ -1,4 +1,8 @@
-"""Agent factories built from TorchRL parts (actor, loss, target updater, optimiser)."""
+"""Agent factories built from TorchRL parts (actor, loss, target updater, optimiser).
+
+Two MBPOs, named for where they run: the toy experiments' (``make_toy_mbpo``: discrete SAC
+on imagined rollouts of the 1-D MDP, `app:implement_toy`) and the MuJoCo one (``branched``:
+Janner et al.'s branched rollouts and mixed batches, run by ``recipes/mbpo_boots.py``)."""
 
 from __future__ import annotations
 
@@ -11,12 +15,12 @@ _EXPORTS = {
     "imagine": "mbsac",
     "make_categorical_actor": "categorical",
     "make_dqn": "dqn",
-    "make_mbpo": "mbpo",
+    "make_toy_mbpo": "toy_mbpo",
     "make_sac": "sac",
     "make_slbo": "slbo",
-    "mbpo_iteration": "mbpo",
-    "MBPOAgent": "mbpo",
-    "MBPOConfig": "mbpo",
+    "toy_mbpo_iteration": "toy_mbpo",
+    "ToyMBPOAgent": "toy_mbpo",
+    "ToyMBPOConfig": "toy_mbpo",
     "mbsac_batch": "mbsac",
     "mbsac_update": "mbsac",
     "MBSACConfig": "config",
@@ -27,5 +31,14 @@ _EXPORTS = {
     "SLBOConfig": "slbo",
     "toy_epsilon": "dqn",
 }
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+_REPLACED = {
+    name: f"{new} (the toy experiments' MBPO; the MuJoCo MBPO is agents.branched)"
+    for name, new in (
+        ("MBPOConfig", "ToyMBPOConfig"),
+        ("MBPOAgent", "ToyMBPOAgent"),
+        ("make_mbpo", "make_toy_mbpo"),
+        ("mbpo_iteration", "toy_mbpo_iteration"),
+    )
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, _REPLACED)
 __all__ = sorted(_EXPORTS)

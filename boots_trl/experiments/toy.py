@@ -49,14 +49,14 @@ from tqdm import tqdm  # noqa: E402
 
 from boots_trl.agents import (  # noqa: E402
     DQNConfig,
-    MBPOConfig,
     SLBOConfig,
+    ToyMBPOConfig,
     make_dqn,
-    make_mbpo,
     make_slbo,
-    mbpo_iteration,
+    make_toy_mbpo,
     slbo_iteration,
     toy_epsilon,
+    toy_mbpo_iteration,
 )
 from boots_trl.config import (  # noqa: E402
     config_from_dict,
@@ -473,8 +473,8 @@ class PolicyOptimisationTrial(ToyTrial):
         self.method = method
         spec, dim = self.env.action_spec_unbatched, self.env.observation_dim
         if method == "mbpo":
-            self.agent = make_mbpo(spec, dim, MBPOConfig(gamma=cfg.gamma))
-            self.iterations, self.iteration = cfg.baseline_iterations_per_batch, mbpo_iteration
+            self.agent = make_toy_mbpo(spec, dim, ToyMBPOConfig(gamma=cfg.gamma))
+            self.iterations, self.iteration = cfg.baseline_iterations_per_batch, toy_mbpo_iteration
         else:
             slbo = SLBOConfig(gamma=cfg.gamma, virtual_episodes=cfg.slbo_virtual_episodes)
             self.agent = make_slbo(spec, dim, slbo)

@@ -21,7 +21,7 @@ from boots_trl.agents.updates import gradient_step, make_replay_buffer
 
 
 @dataclass(frozen=True)
-class MBPOConfig:
+class ToyMBPOConfig:
     """`app:implement_toy` MBPO list; "other hyper-parameters are kept the same as DQN"."""
 
     policy_width: int = 512  # not listed: the value-net's width (and SLBO's policy-net)
@@ -39,10 +39,10 @@ class MBPOConfig:
 
 
 @dataclass
-class MBPOAgent:
-    """What :func:`make_mbpo` returns: the TorchRL pieces of discrete MBPO."""
+class ToyMBPOAgent:
+    """What :func:`make_toy_mbpo` returns: the TorchRL pieces of discrete MBPO."""
 
-    cfg: MBPOConfig
+    cfg: ToyMBPOConfig
     logits_net: torch.nn.Module  # bare policy MLP [*B, d] -> [*B, A] (piece counting)
     qvalue: TensorDictModule  # Q template; the loss trains two functional copies of it
     actor: ProbabilisticActor  # samples "action" from softmax(logits)
@@ -65,16 +65,16 @@ class MBPOAgent:
         return toy_epsilon(episode, self.cfg.epsilon_decay)
 
 
-def make_mbpo(
+def make_toy_mbpo(
     action_spec: TensorSpec,
     observation_dim: int = 1,
-    cfg: MBPOConfig | None = None,
+    cfg: ToyMBPOConfig | None = None,
     *,
     observation_key: str = keys.OBSERVATION,
     dtype: torch.dtype = torch.float32,
-) -> MBPOAgent:
+) -> ToyMBPOAgent:
     """Discrete SAC (``DiscreteSACLoss``, fixed alpha = tau), 512 units (`app:implement_toy`)."""
-    cfg = cfg or MBPOConfig()
+    cfg = cfg or ToyMBPOConfig()
     for name in ("model_rollouts", "rollout_length", "policy_steps"):
         if getattr(cfg, name) < 1:
             raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
@@ -102,7 +102,7 @@ def make_mbpo(
     policy = TensorDictSequential(actor, exploration)
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
     model_buffer = make_replay_buffer(cfg.buffer_size, cfg.batch_size)
-    return MBPOAgent(
+    return ToyMBPOAgent(
         cfg,
         logits_net,
         qvalue,
@@ -117,8 +117,8 @@ def make_mbpo(
     )
 
 
-def mbpo_iteration(
-    agent: MBPOAgent,
+def toy_mbpo_iteration(
+    agent: ToyMBPOAgent,
     model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
     reward_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
     real_buffer: ReplayBuffer,
