@@ -229,3 +229,21 @@ def test_a_config_json_with_the_older_flat_eval_section_loads_into_eval_planner(
     assert recipe == "mbsac_boots" and loaded.eval.planner == want
     check_resume_compatible(cfg, recipe, run_dir)  # no planner key is fixed for a resume
     assert migrate_eval_section(config_to_dict(cfg)) == config_to_dict(cfg)  # today's: as is
+
+
+def test_the_planner_defaults_are_written_once():
+    """The recipes' planner is the library's ``PlannerConfig()`` (no default repeated in
+    ``EvalConfig``), and no other config class declares a planner setting of its own."""
+    import dataclasses as dc
+
+    from boots_trl.experiments.ablation_config import AblationConfig
+    from boots_trl.planners import CEMConfig, PlannerConfig
+    from boots_trl.training.config import EvalConfig
+
+    assert EvalConfig().planner == PlannerConfig()
+    planner_names = {f.name for f in dc.fields(PlannerConfig)} | {
+        f.name for f in dc.fields(CEMConfig)
+    }
+    for cls in (EvalConfig, AblationConfig):
+        repeated = planner_names & {f.name for f in dc.fields(cls)} - {"planner"}
+        assert not repeated, (cls.__name__, repeated)
