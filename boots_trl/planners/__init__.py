@@ -10,7 +10,7 @@ _EXPORTS = {
     "functional": "functional",
     "ModelEnvTransition": "transition",
     "PlannerConfig": "config",
-    "reparametrise": "boots",
+    "reparametrise": "functional",
 }
 _REPLACED = {"PlannerSettings": "PlannerConfig (planner.config holds the resolved settings)"}
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, _REPLACED)

@@ -40,6 +40,7 @@ from boots_trl.planners.functional import (
     objective_weights,
     reduce_ensemble,
     reduce_member_returns,
+    reparametrise,
     shift_warm_start,
     shooting_returns,
 )
@@ -66,27 +67,6 @@ def _has_out_key(module: object, key: object) -> bool | None:
     if out_keys is None:
         return None
     return key in list(out_keys)
-
-
-def reparametrise(dist: torch.distributions.Distribution, noise: torch.Tensor) -> torch.Tensor:
-    """Policy action for noise ``xi``: ``T(loc + scale * xi)``, ``T`` the dist's transforms.
-
-    For TorchRL's `TanhNormal` this is ``tanh(loc + scale * xi)`` mapped affinely to the
-    distribution's ``[low, high]`` (exactly what ``rsample`` does with that ``xi``).
-    """
-    root = getattr(dist, "root_dist", None) or getattr(dist, "base_dist", dist)
-    while isinstance(root, torch.distributions.Independent):
-        root = root.base_dist
-    loc, scale = getattr(root, "loc", None), getattr(root, "scale", None)
-    if loc is None or scale is None:
-        raise TypeError(
-            f"policy distribution {type(dist).__name__} has no Gaussian loc/scale to "
-            "reparametrise; use method='cem_action'"
-        )
-    action = loc + scale * noise
-    for transform in getattr(dist, "transforms", ()):
-        action = transform(action)
-    return action
 
 
 # what nonfinite="raise" checks, by name, in this order: the input first, then the outputs

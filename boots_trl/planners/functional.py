@@ -351,3 +351,24 @@ def shift_warm_start(
         return shifted_mean, init_std.expand_as(std).clone()
     tail_std = init_std.expand_as(std[:, :1])
     return shifted_mean, torch.cat([std[:, 1:], tail_std], dim=1)
+
+
+def reparametrise(dist: torch.distributions.Distribution, noise: torch.Tensor) -> torch.Tensor:
+    """Policy action for noise ``xi``: ``T(loc + scale * xi)``, ``T`` the dist's transforms.
+
+    For TorchRL's `TanhNormal` this is ``tanh(loc + scale * xi)`` mapped affinely to the
+    distribution's ``[low, high]`` (exactly what ``rsample`` does with that ``xi``).
+    """
+    root = getattr(dist, "root_dist", None) or getattr(dist, "base_dist", dist)
+    while isinstance(root, torch.distributions.Independent):
+        root = root.base_dist
+    loc, scale = getattr(root, "loc", None), getattr(root, "scale", None)
+    if loc is None or scale is None:
+        raise TypeError(
+            f"policy distribution {type(dist).__name__} has no Gaussian loc/scale to "
+            "reparametrise; use method='cem_action'"
+        )
+    action = loc + scale * noise
+    for transform in getattr(dist, "transforms", ()):
+        action = transform(action)
+    return action
