@@ -20,7 +20,7 @@ from torchrl.modules import MLP, QValueActor, ValueOperator
 from boots_trl import keys
 from boots_trl.envs import PiecewiseLinearMDPEnv, expressivity_mdp, paper_semi_rand_mdp
 from boots_trl.piecewise import optimal_q_module, solve
-from boots_trl.planners import BootsPlanner, CEMConfig, functional, reparametrise
+from boots_trl.planners import BootsPlanner, CEMConfig, functional
 from tests.planners.helpers import (
     FAST_CEM,
     LQR,
@@ -501,19 +501,6 @@ def test_warm_start_without_episode_keys_warns_once():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         planner(td.clone())  # once only
-
-
-def test_reparametrise_matches_tanh_normal():
-    policy = tanh_actor(-2.0, 2.0)
-    td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
-    dist = policy.get_dist(td)
-    torch.testing.assert_close(
-        reparametrise(dist, torch.zeros(4, 1, dtype=torch.float64)), dist.deterministic_sample
-    )
-    noise = torch.randn(4, 1, dtype=torch.float64)
-    root = dist.root_dist
-    expected = 2.0 * torch.tanh(root.loc + root.scale * noise)
-    torch.testing.assert_close(reparametrise(dist, noise), expected)
 
 
 # ------------------------------------------------------------------------------ pendulum

@@ -1,5 +1,6 @@
 """The planner's pure tensor maths (`boots_trl/planners/functional.py`, with
-`objective_weights` from the settings module) against brute force and hand computation."""
+`objective_weights` from the settings module) against brute force, hand computation and
+TorchRL's ``TanhNormal``."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ from tensordict import TensorDict
 from torchrl.data import Categorical
 
 from boots_trl import keys
-from boots_trl.planners import BootsPlanner, functional
-from tests.planners.helpers import RandomProblem, brute_force
+from boots_trl.planners import BootsPlanner, functional, reparametrise
+from tests.planners.helpers import LQR_STATES, RandomProblem, brute_force, tanh_actor
 
 
 def test_objective_weights():
@@ -120,3 +121,16 @@ def test_reduce_member_returns_exact():
     torch.testing.assert_close(lcb, torch.tensor([[[1.5], [-0.5]]]))  # std 1 and 3
     with pytest.raises(ValueError, match="member reduction"):
         functional.reduce_member_returns(returns, 2, "max")
+
+
+def test_reparametrise_matches_tanh_normal():
+    policy = tanh_actor(-2.0, 2.0)
+    td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
+    dist = policy.get_dist(td)
+    torch.testing.assert_close(
+        reparametrise(dist, torch.zeros(4, 1, dtype=torch.float64)), dist.deterministic_sample
+    )
+    noise = torch.randn(4, 1, dtype=torch.float64)
+    root = dist.root_dist
+    expected = 2.0 * torch.tanh(root.loc + root.scale * noise)
+    torch.testing.assert_close(reparametrise(dist, noise), expected)
