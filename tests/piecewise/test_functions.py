@@ -14,6 +14,7 @@ from boots_trl.piecewise import (
     pointwise_max,
     select_by_policy,
 )
+from boots_trl.piecewise.functions import MIN_PIECE_LENGTH
 
 TOL = 1e-9
 GRID = (np.arange(4001) + 0.5) / 4001  # cell midpoints: away from most breaks
@@ -142,6 +143,9 @@ def test_piece_count_merges_only_equal_lines(f, data):
     slopes = f.slopes + np.arange(f.num_raw_pieces) * 0.5  # distinct neighbouring slopes
     distinct = PiecewiseLinear(f.breaks, f.left_values, slopes)
     cuts = data.draw(st.lists(st.floats(0.001, 0.999), max_size=10))
+    # a cut closer than MIN_PIECE_LENGTH to a break makes a piece canonical() drops by design
+    # (a rounding artefact, absorbed into its left neighbour)
+    cuts = [c for c in cuts if np.abs(distinct.breaks - c).min() >= MIN_PIECE_LENGTH]
     refined_breaks = np.union1d(distinct.breaks, cuts)
     refined = PiecewiseLinear(refined_breaks, *distinct._values_on(refined_breaks))
     assert refined.num_raw_pieces >= distinct.num_raw_pieces
