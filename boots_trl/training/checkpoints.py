@@ -197,9 +197,11 @@ def keep_checkpoint(checkpoint: Path) -> Path:
 
 
 class VerifiedRunCheckpointer(RunCheckpointer):
-    """``RunCheckpointer`` whose saves end with ``checksums.json`` (see module docstring);
-    ``keep_every > 0`` also keeps the checkpoints at multiples of it (:func:`keep_checkpoint`).
-    """
+    """``RunCheckpointer`` whose saves end with ``checksums.json`` (see module docstring),
+    written when ``step`` reaches a multiple of ``interval`` (not ``interval`` after the last
+    save, so a run resumed from a checkpoint written off the schedule, e.g. at a SIGTERM, is
+    back on it at once); ``keep_every > 0`` also saves at, and keeps, the multiples of
+    ``keep_every`` (:func:`keep_checkpoint`)."""
 
     def __init__(self, *args: Any, keep_every: int = 0, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -212,11 +214,16 @@ class VerifiedRunCheckpointer(RunCheckpointer):
         one line, after removing the half-written staging folder; the earlier checkpoints are
         untouched, so ``resume=true`` continues from the newest of them.
         """
+        previous = self._last_step
+        due = force or step // self.interval > previous // self.interval
+        keep = bool(self.keep_every) and step % self.keep_every == 0
+        if not (due or keep and step != previous):
+            return None
         try:
-            path = super().save(step, force=force)
+            path = super().save(step, force=True)
             if path is not None:
                 write_checksums(Path(path))
-                if self.keep_every and step % self.keep_every == 0:
+                if keep:
                     keep_checkpoint(Path(path))
         except OSError as error:
             directory = getattr(self.rotation, "directory", None)

@@ -222,6 +222,11 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     _at_least(cfg, 0, "init_random_frames", "seed", "checkpoint_keep_every")
     if cfg.updates_per_frame <= 0:
         raise ConfigError(f"updates_per_frame must be > 0, got {cfg.updates_per_frame}")
+    if cfg.checkpoint_keep_every % cfg.frames_per_batch:  # the steps a checkpoint can be at
+        raise ConfigError(
+            f"checkpoint_keep_every={cfg.checkpoint_keep_every} must be a multiple of "
+            f"frames_per_batch={cfg.frames_per_batch}"
+        )
     if cfg.if_run_dir_exists not in RUN_DIR_POLICIES:
         raise ConfigError(
             f"if_run_dir_exists must be one of {RUN_DIR_POLICIES}, got {cfg.if_run_dir_exists!r}"

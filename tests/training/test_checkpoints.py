@@ -135,3 +135,20 @@ def test_checkpoints_at_multiples_of_keep_every_outlive_the_rotation(tmp_path):
     validate(AblationConfig(runs=(str(run_dir),), checkpoint_frames=200))
     with pytest.raises(ConfigError, match="checkpoint_keep_every must be >= 0"):
         _train(tmp_path / "other", "checkpoint_keep_every=-1")
+    with pytest.raises(ConfigError, match="must be a multiple of frames_per_batch=50"):
+        _train(tmp_path / "other", "checkpoint_keep_every=120")
+
+
+def test_a_run_resumed_off_the_checkpoint_schedule_is_back_on_it(tmp_path):
+    """A run stopped at 250 env steps (its final checkpoint off the 100-step schedule) and
+    resumed to 400 checkpoints at 300 and 400, not 350, and keeps 400 as a multiple of 200."""
+    run_dir = tmp_path / "run"
+    _train(run_dir, "total_frames=250", "checkpoint_keep_every=200", "eval.interval=1000")
+    steps = [p.name for p in list_checkpoints(run_dir / "checkpoints")]
+    assert steps == ["checkpoint-000000000250", "checkpoint-000000000200"]
+    _train(run_dir, "total_frames=400", "checkpoint_keep_every=200", "eval.interval=1000",
+           "resume=true")  # fmt: skip
+    steps = [p.name for p in list_checkpoints(run_dir / "checkpoints")]
+    assert steps == ["checkpoint-000000000400", "checkpoint-000000000300"]
+    kept = [p.name for p in list_checkpoints(run_dir / "kept")]
+    assert kept == ["checkpoint-000000000400", "checkpoint-000000000200"]
