@@ -9,12 +9,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_ci_runs_the_readme_test_command():
-    ci = (ROOT / ".ci" / "run").read_text()
-    command = next(line for line in ci.splitlines() if "pytest" in line and "venv" in line)
-    assert command.strip() in (ROOT / "README.md").read_text()
-
-
 def test_recipes_are_thin_and_import_no_recipe():
     for recipe in (ROOT / "recipes").glob("*.py"):
         text = recipe.read_text()

@@ -542,8 +542,6 @@ def test_bad_input_errors():
     args = (lqr.dynamics, lqr.reward, lqr.q)
     with pytest.raises(ValueError, match="horizon must be an int >= 0"):
         BootsPlanner(*args, action_spec=spec, horizon=-1, compile=False)
-    with pytest.raises(ValueError, match="does not fit a continuous"):
-        BootsPlanner(*args, action_spec=spec, method="exhaustive")
     with pytest.raises(ValueError, match="needs a policy"):
         BootsPlanner(*args, action_spec=spec, method="cem_noise", compile=False)
     with pytest.raises(ValueError, match="method must be one of"):

@@ -9,6 +9,7 @@ import pytest
 import torch
 from torchrl.data import Bounded
 
+from boots_trl import planners
 from boots_trl.planners import BootsPlanner, CEMConfig, PlannerConfig
 from tests.planners.helpers import LQR
 
@@ -38,5 +39,7 @@ def test_planner_config_is_the_one_home_of_the_settings():
         PlannerConfig(cem=CEMConfig(num_elites=4, keep_elites=5)).validate()
     with pytest.raises(TypeError, match=r"unknown planner setting\(s\) \['horizn'\]; valid"):
         BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizn=2)
+    with pytest.raises(AttributeError, match="PlannerSettings is gone: use PlannerConfig"):
+        _ = planners.PlannerSettings  # the class PlannerConfig replaced says so
     with pytest.raises(ValueError, match="does not fit a continuous action spec"):
         BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, method="exhaustive")
