@@ -375,6 +375,40 @@ def curve_reading(runs: list[dict]) -> str:
     return "; ".join(parts) + "."
 
 
+PUBLIC_MBPO_HUMANOID = {100_000: 542, 200_000: 3323, 300_000: 4991}  # jannerm/mbpo, 5 seeds
+
+
+def headline_table(results: dict[str, dict]) -> str:
+    """One row per headline data file, in env-step order: MBSAC's deterministic policy,
+    BOOTS-MBSAC (k = 4, the run's model) and their paired gain, beside public MBPO."""
+    lines = [
+        "| env steps | n (runs x starts) | MBSAC | BOOTS-MBSAC | BOOTS - MBSAC | relative gain "
+        "| P(BOOTS > MBSAC) | public MBPO |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    files = [(n, d) for n, d in results.items() if is_headline(d)]
+    files.sort(key=lambda item: min(r["frames"] for r in item[1]["rows"]))
+    for name, data in files:
+        frames = sorted({r["frames"] for r in data["rows"]})
+        policy = next(r for r in data["summary"] if r["variant"] == "policy")
+        boots = next((r for r in data["summary"] if r["variant"] == "model" and r["k"] == 4), None)
+        if boots is None:
+            continue
+        steps = " / ".join(f"{f / 1000:g}k" for f in frames)
+        public = PUBLIC_MBPO_HUMANOID.get(frames[0]) if len(frames) == 1 else None
+        lines.append(
+            f"| {steps} (`{name}`) | {boots['runs']} x {boots['episodes'] // boots['runs']} "
+            f"| {policy['return_mean']:.0f} [{policy['return_low']:.0f}, "
+            f"{policy['return_high']:.0f}] | {boots['return_mean']:.0f} "
+            f"[{boots['return_low']:.0f}, {boots['return_high']:.0f}] "
+            f"| {boots['difference']:+.0f} [{boots['difference_low']:+.0f}, "
+            f"{boots['difference_high']:+.0f}] | {percent(boots['gain'], 0)} "
+            f"[{percent(boots['gain_low'], 0)}, {percent(boots['gain_high'], 0)}] "
+            f"| {boots['p_improvement']:.2f} | {public if public is not None else '-'} |"
+        )
+    return "\n".join(lines)
+
+
 def section_headline(results: dict[str, dict], figures_dir: str) -> str:
     """`fig:comparison`: BOOTS-MBSAC vs MBPO on Humanoid, and the training runs behind it."""
     text = """## BOOTS-MBSAC beats MBPO on Humanoid (`fig:comparison`, `fig:humanoid_c`)
@@ -392,7 +426,12 @@ checkpoints (below: the checkpoints reached so far):
 Public MBPO on Humanoid (Janner et al. 2019, `jannerm/mbpo`): 542 / 3323 / 4991 at 100k /
 200k / 300k env steps (5 seeds, gymnasium v4; the results files of the DHMBPO paper, TMLR
 2025). MBPO's Humanoid uses a truncated 45-d observation.
+
+BOOTS-MBSAC (k = 4, CEM over the policy's noise, the run's own model) against MBSAC's
+deterministic policy at each checkpoint evaluated, paired by start state (mean [95% CI]):
+
 """
+    text += headline_table(results) + "\n"
     for name, data in results.items():
         if is_headline(data):
             text += "\n" + ablation_section_rows(name, data, figures_dir)

@@ -102,3 +102,36 @@ def test_an_ablation_data_file_becomes_a_paired_table_and_a_figure(tmp_path):
     payload["plan_errors"] = [plan]
     (results / "boots_test.json").write_text(__import__("json").dumps(payload))
     assert "| 4 | 1 x 32 | 30.0 / 24.0 | 20.0 / 21.0 | +10.0 / +3.0 | +7.0 |" in render(results)
+
+
+def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo():
+    """One row per headline data file, sorted by env steps (not by file name: 100k after
+    50k), with public MBPO where it was published at that step."""
+    from boots_trl.experiments.report import headline_table
+
+    def data(frames: list[int], policy: float, boots: float) -> dict:
+        rows = [{"identity": f"Humanoid-mbsac_boots-seed{i}", "frames": f, "variant": "policy",
+                 "k": 0} for i, f in enumerate(frames)]  # fmt: skip
+        arm = {"runs": len(frames), "episodes": 5 * len(frames)}
+        summary = [
+            {"variant": "policy", "k": 0, **arm, "return_mean": policy, "return_low": policy - 1,
+             "return_high": policy + 1},
+            {"variant": "model", "k": 4, **arm, "return_mean": boots, "return_low": boots - 1,
+             "return_high": boots + 1, "difference": boots - policy, "difference_low": 0,
+             "difference_high": 2 * (boots - policy), "gain": boots / policy - 1,
+             "gain_low": 0.0, "gain_high": 1.0, "p_improvement": 0.9},
+        ]  # fmt: skip
+        return {"rows": rows, "summary": summary, "config": {}, "provenance": {}}
+
+    results = {
+        "h_100k": data([100_000, 100_000], 500, 2000),
+        "h_150k": data([154_100, 150_150], 600, 1800),
+        "h_50k": data([50_000, 50_000], 400, 500),
+    }
+    lines = headline_table(results).splitlines()[2:]
+    assert [line.split("`")[1] for line in lines] == ["h_50k", "h_100k", "h_150k"]
+    assert lines[1].endswith("| 542 |") and lines[0].endswith("| - |")
+    assert "150.15k / 154.1k" in lines[2] and lines[2].endswith("| - |")
+    assert (
+        "| 500 [499, 501] | 2000 [1999, 2001] | +1500 [+0, +3000] | 300% [0%, 100%] |" in (lines[1])
+    )
