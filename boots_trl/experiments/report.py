@@ -386,13 +386,16 @@ def headline_table(results: dict[str, dict]) -> str:
         "| P(BOOTS > MBSAC) | public MBPO |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    from boots_trl.experiments.ablation import summarise
+
     files = [(n, d) for n, d in results.items() if is_headline(d)]
     files.sort(key=lambda item: min(r["frames"] for r in item[1]["rows"]))
     for name, data in files:
         frames = sorted({r["frames"] for r in data["rows"]})
-        policy = next(r for r in data["summary"] if r["variant"] == "policy")
-        boots = next((r for r in data["summary"] if r["variant"] == "model" and r["k"] == 4), None)
-        if boots is None:
+        summary = summarise(data["rows"])  # from the rows, as the file's own section
+        policy = next((r for r in summary if r["variant"] == "policy"), None)
+        boots = next((r for r in summary if r["variant"] == "model" and r["k"] == 4), None)
+        if policy is None or boots is None:
             continue
         steps = " / ".join(f"{f / 1000:g}k" for f in frames)
         public = PUBLIC_MBPO_HUMANOID.get(frames[0]) if len(frames) == 1 else None

@@ -110,18 +110,15 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo()
     from boots_trl.experiments.report import headline_table
 
     def data(frames: list[int], policy: float, boots: float) -> dict:
-        rows = [{"identity": f"Humanoid-mbsac_boots-seed{i}", "frames": f, "variant": "policy",
-                 "k": 0} for i, f in enumerate(frames)]  # fmt: skip
-        arm = {"runs": len(frames), "episodes": 5 * len(frames)}
-        summary = [
-            {"variant": "policy", "k": 0, **arm, "return_mean": policy, "return_low": policy - 1,
-             "return_high": policy + 1},
-            {"variant": "model", "k": 4, **arm, "return_mean": boots, "return_low": boots - 1,
-             "return_high": boots + 1, "difference": boots - policy, "difference_low": 0,
-             "difference_high": 2 * (boots - policy), "gain": boots / policy - 1,
-             "gain_low": 0.0, "gain_high": 1.0, "p_improvement": 0.9},
-        ]  # fmt: skip
-        return {"rows": rows, "summary": summary, "config": {}, "provenance": {}}
+        rows = []
+        for seed, f in enumerate(frames):
+            for variant, k, value in (("policy", 0, policy), ("model", 4, boots)):
+                episodes = [{"start_seed": 10_000 + j, "return": value, "length": 100}
+                            for j in range(5)]  # fmt: skip
+                rows.append({"run": f"s{seed}", "identity": f"Humanoid-mbsac_boots-seed{seed}",
+                             "frames": f, "variant": variant, "k": k, "episodes": episodes,
+                             "return": value})  # fmt: skip
+        return {"rows": rows, "summary": [], "config": {}, "provenance": {}}
 
     results = {
         "h_100k": data([100_000, 100_000], 500, 2000),
@@ -133,5 +130,6 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo()
     assert lines[1].endswith("| 542 |") and lines[0].endswith("| - |")
     assert "150.15k / 154.1k" in lines[2] and lines[2].endswith("| - |")
     assert (
-        "| 500 [499, 501] | 2000 [1999, 2001] | +1500 [+0, +3000] | 300% [0%, 100%] |" in (lines[1])
+        "| 2 x 5 | 500 [500, 500] | 2000 [2000, 2000] | +1500 [+1500, +1500] | 300% [300%"
+        in (lines[1])
     )
