@@ -3,14 +3,22 @@
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 from pathlib import Path
 from types import ModuleType
 
 import pytest
 import torch
+from hypothesis import settings
 
 RECIPES = Path(__file__).resolve().parents[1] / "recipes"
+
+# Property tests draw the same examples on every run (CI gives the same verdict for the same
+# commit); HYPOTHESIS_PROFILE=explore draws new ones, to look for counterexamples.
+settings.register_profile("repeatable", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 
 def load_recipe(name: str) -> ModuleType:
