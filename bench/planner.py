@@ -327,6 +327,11 @@ def bench_continuous(
     def shared_root_flops(total: float, rolled_out: int) -> float:
         return total - (rolled_out - CEM.num_iterations) * root_columns
 
+    def kept_noise_flops(kept: int) -> float:
+        """cem_noise's FLOPs with ``kept`` elites: N - E new rollouts after the first round."""
+        rolled_out = CEM.num_candidates + (CEM.num_iterations - 1) * (CEM.num_candidates - kept)
+        return (noise_flops - root_flops) * rolled_out / population + root_flops
+
     planners = {"BOOTS cem_noise": (boots_planner("cem_noise", False), noise_flops)}
     if compile:
         planners["BOOTS cem_noise compiled"] = (boots_planner("cem_noise", True), noise_flops)
@@ -338,22 +343,17 @@ def bench_continuous(
         )
         with_passes.add("BOOTS cem_noise passes")
     if compile and keep_elites:
-        # the iterations after the first roll out N - E new candidates, the root call is shared
-        rolled_out = CEM.num_candidates + (CEM.num_iterations - 1) * (
-            CEM.num_candidates - keep_elites
-        )
-        kept_flops = (noise_flops - root_flops) * rolled_out / population + root_flops
         label = f"BOOTS cem_noise keep {keep_elites}"
-        planners[label] = (boots_planner("cem_noise", True, keep_elites), kept_flops)
+        planners[label] = (
+            boots_planner("cem_noise", True, keep_elites),
+            kept_noise_flops(keep_elites),
+        )
     if compile:  # what a user gets with no settings: PlannerConfig's defaults (they compile)
         default = BootsPlanner(
             dynamics, forward_reward, twin_q, action_spec=Bounded(-1.0, 1.0, (act_dim,)),
             policy=policy, seed=0,
         )  # fmt: skip
-        kept = default.cem.keep_elites
-        rolled_out = CEM.num_candidates + (CEM.num_iterations - 1) * (CEM.num_candidates - kept)
-        default_flops = (noise_flops - root_flops) * rolled_out / population + root_flops
-        planners["BOOTS defaults"] = (default, default_flops)
+        planners["BOOTS defaults"] = (default, kept_noise_flops(default.cem.keep_elites))
     planners["BOOTS cem_action"] = (boots_planner("cem_action", False), action_flops)
     if compile:
         planners["BOOTS cem_action compiled"] = (boots_planner("cem_action", True), action_flops)

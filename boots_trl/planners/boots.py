@@ -44,7 +44,12 @@ from boots_trl.planners.functional import (
     shift_warm_start,
     shooting_returns,
 )
-from boots_trl.planners.transition import CallableTransition, ModelEnvTransition, call_module
+from boots_trl.planners.transition import (
+    CallableTransition,
+    ModelEnvTransition,
+    call_module,
+    check_next_observation,
+)
 
 __all__ = [  # the option names stay importable from here, where they used to live
     "CONTINUOUS_METHODS",
@@ -340,11 +345,7 @@ class BootsPlanner(TensorDictModuleBase):
     def _step(self, obs: torch.Tensor, action: torch.Tensor, depth: int):
         """One imagined transition for ``obs [M, F, D]``; see `functional` (step_fn)."""
         next_obs, reward, done = self.transition(obs, self._format_action(action))
-        if next_obs.shape != obs.shape:
-            raise ValueError(
-                f"dynamics returned shape {tuple(next_obs.shape)} for observations of shape "
-                f"{tuple(obs.shape)}; they must match"
-            )
+        check_next_observation(next_obs, obs)  # any transition (a shape compare, static)
         reward = self._as_column(reward, obs.shape[:-1], "reward")
         if done is None:
             done = torch.zeros_like(reward, dtype=torch.bool)

@@ -45,6 +45,15 @@ def call_module(module: Callable, inputs: dict, out_key: object, who: str) -> to
     return module(*inputs.values())
 
 
+def check_next_observation(next_obs: torch.Tensor, obs: torch.Tensor) -> None:
+    """A model's next observation must have the observation's shape (ValueError otherwise)."""
+    if next_obs.shape != obs.shape:
+        raise ValueError(
+            f"dynamics returned shape {tuple(next_obs.shape)} for observations of shape "
+            f"{tuple(obs.shape)}; they must match"
+        )
+
+
 class CallableTransition:
     """``(obs, action) -> (next_obs, reward, done)`` from a dynamics model, a reward function
     ``(obs, action, next_obs) -> [..., 1]`` and an optional done function of the same
@@ -82,11 +91,7 @@ class CallableTransition:
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
         inputs = {self.observation_key: observation, self.action_key: action}
         next_obs = call_module(self.dynamics, inputs, self.next_observation_key, "dynamics")
-        if next_obs.shape != observation.shape:  # before the reward reads it
-            raise ValueError(
-                f"dynamics returned shape {tuple(next_obs.shape)} for observations of shape "
-                f"{tuple(observation.shape)}; they must match"
-            )
+        check_next_observation(next_obs, observation)  # before the reward reads it
         reward = self.reward(observation, action, next_obs)
         done = None if self.done is None else self.done(observation, action, next_obs)
         return next_obs, reward, done
