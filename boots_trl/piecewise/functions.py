@@ -249,12 +249,14 @@ class PiecewiseLinear:
     ) -> PiecewiseLinear:
         """Merge neighbours with equal slope and no jump; drop pieces shorter than ``min_length``.
 
+        A short piece joins the neighbour it continues (the right one if it jumps at its left
+        end), so the value at each kept break stays right-continuous (`_drop_short_pieces`).
         Two neighbours merge when ``|slope_i - slope_{i+1}| <= rtol * max(1, |slope|)`` and
         ``|f(x_{i+1}^-) - f(x_{i+1})| <= rtol * max(1, |f(x_{i+1})|)`` (the paper's counting:
         "deduplicate consecutive pieces with the same slope, then count the kinks").
         """
         breaks, left_values, slopes = _drop_short_pieces(
-            self.breaks, self.left_values, self.slopes, min_length
+            self.breaks, self.left_values, self.slopes, min_length, rtol
         )
         if slopes.size > 1:
             right = left_values[:-1] + slopes[:-1] * np.diff(breaks)[:-1]
@@ -278,19 +280,42 @@ class PiecewiseLinear:
 
 
 def _drop_short_pieces(
-    breaks: np.ndarray, left_values: np.ndarray, slopes: np.ndarray, min_length: float
+    breaks: np.ndarray,
+    left_values: np.ndarray,
+    slopes: np.ndarray,
+    min_length: float,
+    rtol: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Absorb pieces shorter than ``min_length`` into their left neighbour (first: right one)."""
-    keep = np.diff(breaks) >= min_length
+    """Absorb pieces shorter than ``min_length`` into a neighbour, keeping values at breaks.
+
+    A short piece joins its left neighbour when it continues it (no jump at its left end, up to
+    ``rtol``), else its right neighbour, which then starts at the short piece's left break: that
+    break keeps its right-continuous value (exact when the piece continues its right neighbour;
+    a spike jumping on both sides collapses to zero length). In a run of short pieces, those
+    before the first jump join the left neighbour and the rest the right one; leading short
+    pieces join the first long piece, trailing ones the last.
+    """
+    lengths = np.diff(breaks)
+    keep = lengths >= min_length
     if keep.all() or slopes.size == 1:
         return breaks, left_values, slopes
     if not keep.any():  # every piece is short: the first one becomes the whole function
         keep[0] = True
-    new_breaks = np.concatenate((breaks[:-1][keep], [1.0]))
-    new_values, new_slopes = left_values[keep].copy(), slopes[keep]
-    new_values[0] -= new_slopes[0] * new_breaks[0]  # leading short pieces: extend back to 0
-    new_breaks[0] = 0.0
-    return new_breaks, new_values, new_slopes
+    right_limits = left_values + slopes * lengths
+    jump = np.ones(slopes.size, dtype=bool)  # jump[j]: f jumps at breaks[j] (none left of 0)
+    jump[1:] = np.abs(left_values[1:] - right_limits[:-1]) > rtol * np.maximum(
+        1.0, np.abs(right_limits[:-1])
+    )
+    # each kept piece starts at the first jump (or long piece) from the start of the run of
+    # short pieces before it: earlier short pieces continue the previous kept piece
+    marks = np.where(keep | jump, np.arange(slopes.size), slopes.size)
+    first_mark = np.minimum.accumulate(marks[::-1])[::-1]
+    kept = np.flatnonzero(keep)
+    run_start = np.concatenate(([0], kept[:-1] + 1))
+    new_starts = breaks[first_mark[run_start]]
+    new_slopes = slopes[kept]
+    new_values = left_values[kept] - new_slopes * (breaks[kept] - new_starts)
+    return np.append(new_starts, 1.0), new_values, new_slopes
 
 
 def compose(outer: PiecewiseLinear, inner: PiecewiseLinear) -> PiecewiseLinear:
@@ -399,7 +424,7 @@ class PiecewiseConstant:
     def canonical(self, min_length: float = MIN_PIECE_LENGTH) -> PiecewiseConstant:
         """Absorb pieces shorter than ``min_length`` and merge neighbours with equal values."""
         breaks, values, _ = _drop_short_pieces(
-            self.breaks, self.values.astype(np.float64), np.zeros(self.values.size), min_length
+            self.breaks, self.values.astype(np.float64), np.zeros(self.values.size), min_length, 0.0
         )
         values = values.astype(np.int64)
         starts = np.concatenate(([True], values[1:] != values[:-1]))

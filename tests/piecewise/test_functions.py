@@ -143,14 +143,88 @@ def test_piece_count_merges_only_equal_lines(f, data):
     slopes = f.slopes + np.arange(f.num_raw_pieces) * 0.5  # distinct neighbouring slopes
     distinct = PiecewiseLinear(f.breaks, f.left_values, slopes)
     cuts = data.draw(st.lists(st.floats(0.001, 0.999), max_size=10))
-    # a cut closer than MIN_PIECE_LENGTH to a break makes a piece canonical() drops by design
-    # (a rounding artefact, absorbed into its left neighbour)
-    cuts = [c for c in cuts if np.abs(distinct.breaks - c).min() >= MIN_PIECE_LENGTH]
     refined_breaks = np.union1d(distinct.breaks, cuts)
     refined = PiecewiseLinear(refined_breaks, *distinct._values_on(refined_breaks))
     assert refined.num_raw_pieces >= distinct.num_raw_pieces
     assert refined.num_pieces == distinct.num_raw_pieces
     assert refined.canonical().equals(distinct)
+
+
+def nudge(point: float, ulps: int) -> float:
+    """``point`` moved by ``ulps`` units in the last place (right if positive)."""
+    for _ in range(abs(ulps)):
+        point = float(np.nextafter(point, np.inf if ulps > 0 else -np.inf))
+    return point
+
+
+def refine(function: PiecewiseLinear, cuts) -> PiecewiseLinear:
+    """The same function with extra breaks at ``cuts`` (no change of value anywhere)."""
+    breaks = np.union1d(function.breaks, cuts)
+    return PiecewiseLinear(breaks, *function._values_on(breaks))
+
+
+def test_canonical_keeps_the_value_at_a_jump_cut_one_ulp_to_its_right():
+    # found: the piece [1/2, 1/2 + 1 ulp) was absorbed into its LEFT neighbour, so f(1/2)
+    # became the left piece's 0.5 instead of 3 (the piece continues its right neighbour)
+    f = PiecewiseLinear([0, 0.5, 1], [0.0, 3.0], [1.0, -1.0])
+    refined = refine(f, [nudge(0.5, 1)])
+    assert refined.num_raw_pieces == 3 and np.diff(refined.breaks)[1] < MIN_PIECE_LENGTH
+    canonical = refined.canonical()
+    assert canonical.num_raw_pieces == 2
+    assert canonical(0.5) == pytest.approx(3.0, abs=1e-15)
+    assert canonical(nudge(0.5, -1)) == pytest.approx(0.5, abs=1e-15)
+    assert canonical.equals(f, atol=1e-15)
+
+
+def test_pointwise_max_at_a_crossing_next_to_a_jump():
+    # found: g jumps from 1 to 0 at 1/8 and crosses the constant f = 2e-16 just after, so the
+    # max has a piece [1/8, 1/8 + 2e-16) that was absorbed into g's 1 on the left: max(1/8)
+    # returned 1, the true max(f(1/8), g(1/8)) = max(2e-16, 0) = 2e-16 (g is right-continuous)
+    f = PiecewiseLinear([0, 0.25, 1], [2e-16, 2e-16], [0.0, 0.0])
+    g = PiecewiseLinear([0, 0.125, 1], [1.0, 0.0], [0.0, 1.0])
+    assert g(0.125) == 0.0
+    best, policy = pointwise_max([f, g])
+    assert best(0.125) == pytest.approx(2e-16, abs=1e-15)
+    assert best(nudge(0.125, -1)) == 1.0
+    chosen = [f, g][int(policy(np.array([0.125]))[0])]
+    assert chosen(0.125) == pytest.approx(2e-16, abs=1e-15)
+    points = check_points(best, f, g)
+    np.testing.assert_allclose(best(points), np.maximum(f(points), g(points)), atol=1e-15)
+
+
+def test_short_spike_jumping_on_both_sides_collapses_to_the_right_neighbour():
+    # neither neighbour continues the piece [1/2, 1/2 + 1 ulp): its left break takes the
+    # right neighbour's value (the right-continuous value once the piece has zero length)
+    spike = PiecewiseLinear([0, 0.5, nudge(0.5, 1), 1], [0.0, 5.0, 1.0], [0.0, 0.0, 0.0])
+    canonical = spike.canonical()
+    assert canonical.breaks.tolist() == [0.0, 0.5, 1.0]
+    assert canonical(np.array([nudge(0.5, -1), 0.5, 0.75])).tolist() == [0.0, 1.0, 1.0]
+
+
+def test_piecewise_constant_cut_one_ulp_right_of_a_change_keeps_its_value():
+    policy = PiecewiseConstant(np.array([0, 0.5, nudge(0.5, 1), 1]), np.array([0, 1, 1]))
+    canonical = policy.canonical()
+    assert canonical.breaks.tolist() == [0.0, 0.5, 1.0] and canonical.values.tolist() == [0, 1]
+    left = PiecewiseConstant(np.array([0, nudge(0.5, -1), 0.5, 1]), np.array([0, 0, 1]))
+    assert left.canonical().breaks.tolist() == [0.0, 0.5, 1.0]
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    piecewise_linear(),
+    st.lists(st.tuples(st.integers(0, 7), st.integers(-3, 3).filter(bool)), min_size=1, max_size=6),
+)
+def test_canonical_agrees_with_cuts_a_few_ulps_from_breaks(f, nudges):
+    # cuts 1-3 ulps either side of a break (0 and 1 included) make runs of short pieces next to
+    # the jumps; canonical() must drop them without changing a value, at the breaks included
+    cuts = [nudge(f.breaks[i % f.breaks.size], k) for i, k in nudges]
+    cuts = [c for c in cuts if 0.0 < c < 1.0]
+    refined = refine(f, cuts)
+    canonical = refined.canonical()
+    assert canonical.num_raw_pieces == f.canonical().num_raw_pieces
+    points = np.union1d(check_points(f, refined), cuts)
+    np.testing.assert_allclose(canonical(points), f(points), rtol=0.0, atol=TOL)
+    np.testing.assert_allclose(canonical(points), right_value_at(f, points), rtol=0.0, atol=TOL)
 
 
 def test_piece_count_of_continuous_equal_slope_and_jumps():
