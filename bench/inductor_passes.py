@@ -231,10 +231,11 @@ def cpu_inference_passes() -> CustomGraphPass:
 @contextlib.contextmanager
 def with_inductor_passes() -> Iterator[None]:
     """Planners that compile their CEM iteration inside this block add `cpu_inference_passes`
-    to the library's CPU inductor options (the compiled function is cached per planner)."""
-    import boots_trl.planners.boots as boots
+    to the library's CPU inductor options (the block keeps its own cache of compiled
+    iterations, so none compiled outside it is reused inside, or the other way round)."""
+    import boots_trl.planners.cem as cem
 
-    library_options = boots.inference_options
+    library_options, library_cache = cem.inference_options, cem._COMPILED_ITERATIONS
 
     def options(device: object) -> dict:
         found = library_options(device)
@@ -242,8 +243,8 @@ def with_inductor_passes() -> Iterator[None]:
             found = {**found, "post_grad_custom_post_pass": cpu_inference_passes()}
         return found
 
-    boots.inference_options = options
+    cem.inference_options, cem._COMPILED_ITERATIONS = options, {}
     try:
         yield
     finally:
-        boots.inference_options = library_options
+        cem.inference_options, cem._COMPILED_ITERATIONS = library_options, library_cache

@@ -1,65 +1,58 @@
-"""``torch.compile`` with an eager fallback: the planner's rollouts and the SAC loss use it."""
+"""``torch.compile`` with an eager fallback: the planner's rollouts and the SAC loss use it.
+
+Public torch API only: a compile failure is told from a bug in the compiled function by
+running it eagerly (a bug fails there too), and a function that needs room for many graphs
+gets its own copy of the code (dynamo keeps graphs, and counts its recompile limit, per code
+object) instead of a raised global limit.
+"""
 
 from __future__ import annotations
 
+import types
 import warnings
 from collections.abc import Callable
 from typing import Any
+
+
+def code_copy(fn: Callable) -> Callable:
+    """``fn`` with a code object of its own: a fresh dynamo cache and recompile limit."""
+    return types.FunctionType(
+        fn.__code__.replace(), fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__
+    )
 
 
 class CompiledOrEager:
     """``torch.compile(fn, **options)``, called; where this machine cannot compile (no C++
     compiler, no triton) one ``RuntimeWarning`` and ``fn`` eagerly from then on.
 
-    ``recompile_limit``: during its calls dynamo keeps up to this many graphs of ``fn`` (its
-    default, 8, is per function: past it dynamo runs ``fn`` eagerly, with one warning)."""
+    An exception from the compiled call is re-run eagerly: raised again there, it is the
+    function's own error and propagates (the eager traceback); gone, it was the compiler's,
+    and this object warns once and stays eager."""
 
-    def __init__(
-        self,
-        fn: Callable,
-        name: str,
-        off_switch: str,
-        recompile_limit: int | None = None,
-        **options: Any,
-    ) -> None:
+    def __init__(self, fn: Callable, name: str, off_switch: str, **options: Any) -> None:
         import torch
 
         self.eager = fn
         self.compiled: Callable | None = torch.compile(fn, **options)
         self.name = name  # who compiles, for the warning: "BootsPlanner(compile=True)"
         self.off_switch = off_switch  # how to silence it: "compile=False"
-        self.recompile_limit = recompile_limit
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
         if self.compiled is None:
             return self.eager(*args, **kwargs)
-        if self.recompile_limit is None:
-            return self._compiled_call(args, kwargs)
-        import torch._dynamo.config as dynamo_config
-
-        limit = dynamo_config.recompile_limit  # set and restored: 5 us, a patch() takes 34
-        dynamo_config.recompile_limit = max(limit, self.recompile_limit)
-        try:
-            return self._compiled_call(args, kwargs)
-        finally:
-            dynamo_config.recompile_limit = limit
-
-    def _compiled_call(self, args: tuple, kwargs: dict) -> Any:
         try:
             return self.compiled(*args, **kwargs)
         except Exception as error:
-            from torch._dynamo.exc import BackendCompilerFailed  # InductorError is one too
-
-            if not isinstance(error, BackendCompilerFailed):
-                raise
+            result = self.eager(*args, **kwargs)  # raises the function's own errors
             warnings.warn(
-                f"{self.name}: torch.compile failed on this machine ({str(error)[:200]}); "
-                f"running eagerly from now on ({self.off_switch} silences this)",
+                f"{self.name}: torch.compile failed on this machine "
+                f"({type(error).__name__}: {str(error)[:200]}); running eagerly from now on "
+                f"({self.off_switch} silences this)",
                 RuntimeWarning,
-                stacklevel=3,  # the caller of __call__
+                stacklevel=2,
             )
             self.compiled = None
-            return self.eager(*args, **kwargs)
+            return result
 
 
 def inference_options(device: object) -> dict:

@@ -18,12 +18,11 @@ def test_recipes_are_thin_and_import_no_recipe():
 
 
 def test_the_library_uses_no_private_torch_inductor_omegaconf_or_torchrl_api():
-    """Private APIs break on an upgrade: none in boots_trl/ or envs/ (bench/ may experiment).
-    torch._dynamo's config / exceptions are the one allowance (torch documents them for
-    compile troubleshooting and has no public equivalent)."""
+    """Private APIs break on an upgrade: none in boots_trl/ or envs/ (bench/ may experiment),
+    torch._dynamo's config and exceptions included."""
     private = re.compile(
-        r"torch\._inductor|\._set_flag\(|\._get_node\(|\._get_flag\(|\._writer\b|\._sampler\b"
-        r"|\._storage\b"
+        r"torch\._inductor|torch\._dynamo|\._set_flag\(|\._get_node\(|\._get_flag\("
+        r"|\._writer\b|\._sampler\b|\._storage\b"
     )
     found = [
         f"{path.relative_to(ROOT)}:{number}: {line.strip()}"

@@ -106,12 +106,15 @@ def test_share_broadcast_rows_multiplies_a_root_state_once_per_root():
 
 
 def test_with_inductor_passes_adds_the_passes_to_the_planner_options_for_its_block():
-    import boots_trl.planners.boots as boots
+    import boots_trl.planners.cem as cem
 
-    assert "post_grad_custom_post_pass" not in boots.inference_options("cpu")
+    cache = cem._COMPILED_ITERATIONS
+    assert "post_grad_custom_post_pass" not in cem.inference_options("cpu")
     with with_inductor_passes():
-        options = boots.inference_options("cpu")
+        options = cem.inference_options("cpu")
         assert options["post_grad_custom_post_pass"] is cpu_inference_passes()
         assert options["cpp_wrapper"] is True
-        assert boots.inference_options("cuda") == {}
-    assert boots.inference_options("cpu") == {"cpp_wrapper": True}
+        assert cem.inference_options("cuda") == {}
+        assert cem._COMPILED_ITERATIONS == {} and cem._COMPILED_ITERATIONS is not cache
+    assert cem.inference_options("cpu") == {"cpp_wrapper": True}
+    assert cem._COMPILED_ITERATIONS is cache

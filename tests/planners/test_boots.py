@@ -361,7 +361,7 @@ def test_policy_initialised_action_cem_starts_at_the_policy_plan():
         lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, policy=policy,
         method="cem_action", cem=dataclasses.replace(cem, action_init="policy"), compile=False,
     )  # fmt: skip
-    plan, spread = planner._policy_plan(LQR_STATES, 3)
+    plan, spread = planner.model.policy_plan(LQR_STATES, 3, planner.horizon, cem.init_std)
     state = LQR_STATES
     for depth in range(3):
         td = policy(TensorDict({keys.OBSERVATION: state}, [4]))
@@ -395,8 +395,8 @@ def test_policy_prior_at_the_shared_root_equals_per_candidate_evaluation():
     )
     noise = torch.randn(4, 50, 1, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
     expanded = LQR_STATES.unsqueeze(1).expand(4, 50, 2)
-    shared = planner._policy_action(expanded, noise, 0)
-    separate = planner._policy_action(expanded.contiguous(), noise, 0)
+    shared = planner.model.policy_action(expanded, noise, 0)
+    separate = planner.model.policy_action(expanded.contiguous(), noise, 0)
     torch.testing.assert_close(shared, separate, rtol=0, atol=1e-12)
 
 
@@ -473,12 +473,11 @@ def test_warm_start_shifts_and_resets():
         {keys.OBSERVATION: LQR_STATES, "is_init": torch.ones(4, 1, dtype=torch.bool)}, [4]
     )
     planner(td.clone())
-    mean = planner._mean.clone()
+    mean = planner.search.mean.clone()
     assert mean.shape == (4, 4, 1)  # K = k + 1: the terminal action is optimised too
-    assert (mean[:, -1] == 0).all() and (planner._std[:, -1] == 1).all()
-    warm = planner._warm_start(
-        td.set("is_init", torch.tensor([[True], [False]] * 2)), 4, 4, LQR_STATES
-    )[0]
+    assert (mean[:, -1] == 0).all() and (planner.search.std[:, -1] == 1).all()
+    starts = torch.tensor([True, False] * 2)
+    warm = planner.search.warm_start(starts, 4, LQR_STATES)[0]
     torch.testing.assert_close(warm[1], mean[1])
     assert (warm[0] == 0).all()
 
@@ -740,7 +739,7 @@ def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
         BootsPlanner(dynamics, lqr.reward, lqr.q, action_spec=spec, autocast="int8", compile=False)
 
 
-def test_compiled_rollouts_plan_as_eager_in_one_graph():
+def test_compiled_rollouts_plan_as_eager_in_one_graph(monkeypatch):
     """``compile=True``: the same actions and values as eager planning over an episode (warm
     start included), one compiled graph shared by every call and planner instance, and
     non-finite model outputs still raise."""
@@ -790,17 +789,19 @@ def test_compiled_rollouts_plan_as_eager_in_one_graph():
     torch.testing.assert_close(got[keys.ACTION], want[keys.ACTION], atol=1e-5, rtol=0)
     torch.testing.assert_close(got["boots", "value"], want["boots", "value"], atol=1e-4, rtol=1e-5)
     assert counters["stats"]["unique_graphs"] == 3
-    # a machine where compiling fails (no C++ compiler): one warning, then eager planning
-    from torch._dynamo.exc import BackendCompilerFailed
-
-    def broken(*args):
-        raise BackendCompilerFailed(broken, RuntimeError("no C++ compiler"), None)
-
-    fallback = make(True)
-    fallback._iteration_fn(states.device).compiled = broken
-    with pytest.warns(RuntimeWarning, match="no C.. compiler.*running eagerly"):
-        planned = fallback(td.clone())
-    torch.testing.assert_close(planned[keys.ACTION], make(False)(td.clone())[keys.ACTION])
+    bias = model[0].bias.data[0].item()
     model[0].bias.data[0] = float("nan")
     with pytest.raises(ValueError, match="dynamics produced non-finite"):
         compiled(td.clone())
+    model[0].bias.data[0] = bias
+    # a machine where compiling fails (no C++ compiler): one warning, then eager planning
+    from boots_trl.planners.cem import compiled_iteration
+
+    def broken(*args):
+        raise RuntimeError("no C++ compiler")
+
+    fallback = make(True)
+    monkeypatch.setattr(compiled_iteration(states.device, fallback.config), "compiled", broken)
+    with pytest.warns(RuntimeWarning, match="no C.. compiler.*running eagerly"):
+        planned = fallback(td.clone())
+    torch.testing.assert_close(planned[keys.ACTION], make(False)(td.clone())[keys.ACTION])

@@ -63,8 +63,9 @@ def test_exhaustive_matches_brute_force(num_actions, k, objective):
     expected = brute_force(problem, obs, num_actions, k, gamma, objective)
     weights = functional.objective_weights(k, gamma, objective)
     terminal = "previous" if objective == "authors" else "max"
+    q_fn = lambda s, h: planner.model.q(s, None, h)  # noqa: E731
     got = functional.exhaustive_search(
-        obs, planner._step, lambda s, h: planner._q(s, None, h), num_actions, k, *weights, terminal
+        obs, planner.model.step, q_fn, num_actions, k, *weights, terminal
     )
     torch.testing.assert_close(got, expected, rtol=1e-10, atol=1e-10)
     out = planner(TensorDict({keys.OBSERVATION: obs}, [4]))

@@ -425,10 +425,8 @@ def test_relu_from_output_matches_relu_compiled_or_not():
 def test_compiled_sac_falls_back_to_eager_where_compiling_fails():
     """``sac.compile=true`` on a machine that cannot compile (no C++ compiler): one warning,
     then the eager update, with the same losses as an eager agent."""
-    from torch._dynamo.exc import BackendCompilerFailed
-
     def broken(*args):
-        raise BackendCompilerFailed(broken, RuntimeError("no C++ compiler"), None)
+        raise RuntimeError("no C++ compiler")
 
     reference, fallback, data = _twin_agents(compile=True)
     fallback.compiled_loss.compiled = broken
