@@ -425,6 +425,7 @@ def test_relu_from_output_matches_relu_compiled_or_not():
 def test_compiled_sac_falls_back_to_eager_where_compiling_fails():
     """``sac.compile=true`` on a machine that cannot compile (no C++ compiler): one warning,
     then the eager update, with the same losses as an eager agent."""
+
     def broken(*args):
         raise RuntimeError("no C++ compiler")
 
