@@ -62,8 +62,9 @@ class AblationConfig:
 
 
 # settings a resumed ablation may change: which cells it asks for, not how each is evaluated
+# (out_dir too: a copied or moved ablation resumes where it was)
 RESUME_FREE_KEYS = frozenset(
-    {"runs", "horizons", "dynamics", "threads", "resume", "merge", "plan_errors"}
+    {"runs", "horizons", "dynamics", "threads", "resume", "merge", "plan_errors", "out_dir"}
 )
 # the planner settings the ablation took as keys of its own before `planner` (a dotlist of
 # PlannerConfig overrides): old key -> the PlannerConfig field

@@ -147,6 +147,9 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     assert [r["return"] for r in extended["rows"][5:]] == [r["return"] for r in fresh["rows"][1:]]
     unchanged = run_ablation([*args, f"out_dir={out}"])  # every cell done: nothing reruns
     assert unchanged["rows"] == extended["rows"]
+    copied = tmp_path / "copied"  # a copied ablation resumes where it was
+    shutil.copytree(out, copied)
+    assert run_ablation([*args, f"out_dir={copied}"])["rows"] == extended["rows"]
     with pytest.raises(ValueError, match=r"other settings \(max_steps: 10 -> 11\)"):
         run_ablation([*args[:2], "max_steps=11", *args[3:], f"out_dir={out}"])
     restarted = run_ablation([*args, f"out_dir={out}", "resume=false"])
