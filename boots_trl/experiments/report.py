@@ -325,13 +325,17 @@ from the same start states (see *How to read the numbers*).
         return text + "\n**Not measured at today's defaults yet.**\n"
     for name, data in ablations.items():
         text += "\n" + ablation_section_rows(name, data, figures_dir)
+    swept = any(
+        len({r["k"] for r in d["rows"] if r["variant"] == "model"}) > 1 for d in ablations.values()
+    )
+    missing = "MBSAC" if swept else "The horizon sweeps, MBSAC"
     return (
         text
-        + """
+        + f"""
 **Where this falls short of the paper.** One env and one budget (HalfCheetah, 30k env steps,
 300-step episodes) with two seeds; the paper's curves run to 400k+ steps on Humanoid and Ant.
-The horizon sweeps, MBSAC, the other envs and MBPO have not been rerun with this protocol at
-today's planner defaults and are left off this page until they are.
+{missing}, the other envs and MBPO have not been rerun with this protocol at today's planner
+defaults and are left off this page until they are.
 """
     )
 
@@ -412,6 +416,46 @@ def headline_table(results: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def headline_verdict(results: dict[str, dict]) -> str:
+    """The claim checked at each single-checkpoint data file with a public MBPO number: is
+    BOOTS-MBSAC's 95% CI above, around or below MBPO's published mean at equal steps?"""
+    from boots_trl.experiments.ablation import summarise
+
+    found = []
+    for data in results.values():
+        frames = {r["frames"] for r in data.get("rows", [])}
+        if not is_headline(data) or len(frames) != 1:
+            continue
+        (steps,) = frames
+        if steps not in PUBLIC_MBPO_HUMANOID:
+            continue
+        summary = summarise(data["rows"])
+        boots = next((r for r in summary if r["variant"] == "model" and r["k"] == 4), None)
+        policy = next((r for r in summary if r["variant"] == "policy"), None)
+        if boots is None or policy is None:
+            continue
+        public = PUBLIC_MBPO_HUMANOID[steps]
+        low, high = boots["return_low"], boots["return_high"]
+        where = "above" if low > public else "below" if high < public else "level with"
+        found.append(
+            (steps, f"at {steps // 1000}k env steps BOOTS-MBSAC's {boots['return_mean']:.0f} "
+             f"[{low:.0f}, {high:.0f}] (n = {boots['runs']} x "
+             f"{boots['episodes'] // boots['runs']}) is **{where}** public MBPO's {public} "
+             f"(MBSAC alone: {policy['return_mean']:.0f} [{policy['return_low']:.0f}, "
+             f"{policy['return_high']:.0f}])")
+        )  # fmt: skip
+    if not found:
+        return "**Verdict.** No checkpoint at a step with a public MBPO number evaluated yet."
+    checked = "; ".join(text for _, text in sorted(found))
+    return (
+        f"**Verdict at this budget.** {checked[0].upper()}{checked[1:]}. MBPO itself was not "
+        "trained here: at its Humanoid settings (G = 20 SAC updates per env step) it needs "
+        "roughly a day of this 2-core CPU per 100k env steps and seed (extrapolated from the "
+        "HalfCheetah run timed in `docs/mbpo.md`), so the comparison is with its published "
+        "means (5 seeds), not a paired one; two seeds of ours against five of theirs."
+    )
+
+
 def section_headline(results: dict[str, dict], figures_dir: str) -> str:
     """`fig:comparison`: BOOTS-MBSAC vs MBPO on Humanoid, and the training runs behind it."""
     text = """## BOOTS-MBSAC beats MBPO on Humanoid (`fig:comparison`, `fig:humanoid_c`)
@@ -419,9 +463,8 @@ def section_headline(results: dict[str, dict], figures_dir: str) -> str:
 **Claim.** On Humanoid, MBSAC with BOOTS at evaluation time outperforms MBPO, the previous
 state of the art, and BOOTS helps most on Humanoid.
 
-**Not measured yet at the paper's budget.** The comparison needs MBSAC trained at the authors'
-settings to 300k env steps (two seeds) and MBPO to 100k; BOOTS-MBSAC is evaluated on the saved
-checkpoints (below: the checkpoints reached so far):
+**Run.** MBSAC at the authors' settings on Humanoid-v5, two seeds, to 300k env steps (one
+CPU core each, no planning while training); BOOTS-MBSAC is evaluated on the saved checkpoints:
 
     bash recipes/headline_humanoid.sh       # starts, or carries on, both runs in the background
     bash recipes/headline_boots.sh          # BOOTS-MBSAC vs MBSAC at 100k / 200k / 300k, paired
@@ -434,7 +477,7 @@ BOOTS-MBSAC (k = 4, CEM over the policy's noise, the run's own model) against MB
 deterministic policy at each checkpoint evaluated, paired by start state (mean [95% CI]):
 
 """
-    text += headline_table(results) + "\n"
+    text += headline_table(results) + "\n\n" + headline_verdict(results) + "\n"
     for name, data in results.items():
         if is_headline(data):
             text += "\n" + ablation_section_rows(name, data, figures_dir)

@@ -133,3 +133,13 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo()
         "| 2 x 5 | 500 [500, 500] | 2000 [2000, 2000] | +1500 [+1500, +1500] | 300% [300%"
         in (lines[1])
     )
+    # the verdict: each single-step checkpoint with a public MBPO number, CI above / around /
+    # below MBPO's published mean; mixed-step files (150.15k / 154.1k) are not compared
+    from boots_trl.experiments.report import headline_verdict
+
+    assert "No checkpoint" in headline_verdict({"h_150k": results["h_150k"]})
+    results["h_200k"] = data([200_000, 200_000], 900, 3000)
+    verdict = headline_verdict(results)
+    assert "At 100k env steps BOOTS-MBSAC's 2000 [2000, 2000] (n = 2 x 5) is **above**" in verdict
+    assert "at 200k env steps BOOTS-MBSAC's 3000 [3000, 3000] (n = 2 x 5) is **below**" in verdict
+    assert "150" not in verdict.split(". MBPO")[0]
