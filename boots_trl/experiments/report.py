@@ -382,6 +382,23 @@ def curve_reading(runs: list[dict]) -> str:
 PUBLIC_MBPO_HUMANOID = {100_000: 542, 200_000: 3323, 300_000: 4991}  # jannerm/mbpo, 5 seeds
 
 
+def headline_points(results: dict[str, dict]) -> list[tuple[str, list[int], dict, dict]]:
+    """``(file name, env steps, MBSAC summary, BOOTS-MBSAC k = 4 summary)`` per headline data
+    file, in env-step order (summaries recomputed from the rows, as each file's section)."""
+    from boots_trl.experiments.ablation import summarise
+
+    points = []
+    for name, data in results.items():
+        if not is_headline(data):
+            continue
+        summary = summarise(data["rows"])
+        policy = next((r for r in summary if r["variant"] == "policy"), None)
+        boots = next((r for r in summary if r["variant"] == "model" and r["k"] == 4), None)
+        if policy is not None and boots is not None:
+            points.append((name, sorted({r["frames"] for r in data["rows"]}), policy, boots))
+    return sorted(points, key=lambda point: point[1][0])
+
+
 def headline_table(results: dict[str, dict]) -> str:
     """One row per headline data file, in env-step order: MBSAC's deterministic policy,
     BOOTS-MBSAC (k = 4, the run's model) and their paired gain, beside public MBPO."""
@@ -390,17 +407,7 @@ def headline_table(results: dict[str, dict]) -> str:
         "| P(BOOTS > MBSAC) | public MBPO |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    from boots_trl.experiments.ablation import summarise
-
-    files = [(n, d) for n, d in results.items() if is_headline(d)]
-    files.sort(key=lambda item: min(r["frames"] for r in item[1]["rows"]))
-    for name, data in files:
-        frames = sorted({r["frames"] for r in data["rows"]})
-        summary = summarise(data["rows"])  # from the rows, as the file's own section
-        policy = next((r for r in summary if r["variant"] == "policy"), None)
-        boots = next((r for r in summary if r["variant"] == "model" and r["k"] == 4), None)
-        if policy is None or boots is None:
-            continue
+    for name, frames, policy, boots in headline_points(results):
         steps = " / ".join(f"{f / 1000:g}k" for f in frames)
         public = PUBLIC_MBPO_HUMANOID.get(frames[0]) if len(frames) == 1 else None
         lines.append(
@@ -414,6 +421,36 @@ def headline_table(results: dict[str, dict]) -> str:
             f"| {boots['p_improvement']:.2f} | {public if public is not None else '-'} |"
         )
     return "\n".join(lines)
+
+
+def plot_headline(results: dict[str, dict], path: Path):
+    """`fig:comparison` as measured: MBSAC and BOOTS-MBSAC (mean, 95% CI) against env steps,
+    public MBPO's published means beside them."""
+    import matplotlib.pyplot as plt
+
+    points = headline_points(results)
+    fig, ax = plt.subplots(figsize=(5.6, 3.6))
+    steps = [sum(frames) / len(frames) / 1000 for _, frames, _, _ in points]
+    for index, label, colour in ((2, "MBSAC (policy)", "tab:grey"), (3, "BOOTS-MBSAC, k = 4",
+                                                                      "tab:blue")):  # fmt: skip
+        means = [point[index]["return_mean"] for point in points]
+        low = [m - point[index]["return_low"] for m, point in zip(means, points, strict=True)]
+        high = [point[index]["return_high"] - m for m, point in zip(means, points, strict=True)]
+        ax.errorbar(steps, means, yerr=[low, high], marker="o", capsize=3, color=colour,
+                    label=label)  # fmt: skip
+    public = sorted(PUBLIC_MBPO_HUMANOID.items())
+    ax.plot([f / 1000 for f, _ in public], [v for _, v in public], "s--", color="tab:orange",
+            label="MBPO (published, 5 seeds)")  # fmt: skip
+    runs = {point[3]["runs"] for point in points}
+    starts = {point[3]["episodes"] // point[3]["runs"] for point in points}
+    ax.set(xlabel="env steps (thousands)", ylabel="return (1000-step episodes)",
+           title=f"Humanoid-v5: {'/'.join(map(str, runs))} seeds x "
+                 f"{'/'.join(map(str, starts))} paired starts")  # fmt: skip
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    return fig
 
 
 def headline_verdict(results: dict[str, dict]) -> str:
@@ -478,6 +515,8 @@ deterministic policy at each checkpoint evaluated, paired by start state (mean [
 
 """
     text += headline_table(results) + "\n\n" + headline_verdict(results) + "\n"
+    if headline_points(results):
+        text += "\n![headline_humanoid](figures/results/headline_humanoid.png)\n"
     for name, data in results.items():
         if is_headline(data):
             text += "\n" + ablation_section_rows(name, data, figures_dir)
@@ -609,7 +648,13 @@ def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]
         if source.is_file():
             (figures_dir / "toy_boots").mkdir(parents=True, exist_ok=True)
             written.append(replot(source, figures_dir / "toy_boots" / target))
-    for name, data in load_results(results_dir).items():
+    results = load_results(results_dir)
+    if headline_points(results):
+        path = figures_dir / "results" / "headline_humanoid.png"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        plt.close(plot_headline(results, path))
+        written.append(path)
+    for name, data in results.items():
         if data.get("kind") == "training_curves":
             path = figures_dir / "results" / f"{name}.png"
             path.parent.mkdir(parents=True, exist_ok=True)

@@ -104,7 +104,7 @@ def test_an_ablation_data_file_becomes_a_paired_table_and_a_figure(tmp_path):
     assert "| 4 | 1 x 32 | 30.0 / 24.0 | 20.0 / 21.0 | +10.0 / +3.0 | +7.0 |" in render(results)
 
 
-def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo():
+def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(tmp_path):
     """One row per headline data file, sorted by env steps (not by file name: 100k after
     50k), with public MBPO where it was published at that step."""
     from boots_trl.experiments.report import headline_table
@@ -143,3 +143,11 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo()
     assert "At 100k env steps BOOTS-MBSAC's 2000 [2000, 2000] (n = 2 x 5) is **above**" in verdict
     assert "at 200k env steps BOOTS-MBSAC's 3000 [3000, 3000] (n = 2 x 5) is **below**" in verdict
     assert "150" not in verdict.split(". MBPO")[0]
+    # the figure: one point per file for MBSAC and BOOTS-MBSAC, public MBPO beside them
+    from boots_trl.experiments.report import plot_headline
+
+    fig = plot_headline(results, tmp_path / "headline.png")
+    series = {bars.get_label(): bars.lines[0] for bars in fig.axes[0].containers}
+    assert list(series["MBSAC (policy)"].get_ydata()) == [400, 500, 600, 900]
+    assert list(series["BOOTS-MBSAC, k = 4"].get_xdata()) == [50, 100, 152.125, 200]
+    assert (tmp_path / "headline.png").stat().st_size > 0
