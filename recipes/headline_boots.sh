@@ -3,7 +3,7 @@
 # MBSAC's deterministic policy at saved checkpoints of recipes/headline_humanoid.sh's runs, 5
 # paired 1000-step episodes per seed; then one data file per checkpoint for the results page.
 # A checkpoint not written yet is skipped; a finished (checkpoint, seed) cell is kept (the
-# ablation resumes). Runs in the foreground; ~5-25 min per seed and checkpoint on one core.
+# ablation resumes). Runs in the foreground; ~15-45 min per seed and checkpoint on one core.
 #
 #   bash recipes/headline_boots.sh                          # OUT=outputs/headline
 #   OUT=/data/runs FRAMES="50000 100000" bash recipes/headline_boots.sh
