@@ -19,6 +19,10 @@ class SACConfig:
     actor_cells: tuple[int, ...] = (256, 256)
     qvalue_cells: tuple[int, ...] = (256, 256)
     lr: float = 3e-4  # actor, critics and alpha
+    # the critics' and the temperature's own Adam rates (None: lr); CleanRL's
+    # sac_continuous_action uses 1e-3 for both with the actor at 3e-4
+    qvalue_lr: float | None = None
+    alpha_lr: float | None = None
     gamma: float = 0.99
     tau: float = 5e-3  # soft target update: theta' <- (1 - tau) theta' + tau theta
     batch_size: int = 256
@@ -57,6 +61,10 @@ class SACConfig:
         for name in ("lr", "batch_size", "alpha_init"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("qvalue_lr", "alpha_lr"):
+            value = getattr(self, name)
+            if value is not None and value <= 0:
+                raise ValueError(f"sac.{name} must be > 0 or None (= sac.lr), got {value}")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
         if not 0.0 <= self.gamma <= 1.0:

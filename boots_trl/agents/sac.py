@@ -261,16 +261,19 @@ def make_sac_loss(
 
 
 def make_sac_optimizers(cfg: SACConfig, loss: SACLoss) -> dict[str, torch.optim.Optimizer]:
-    """Adam for the actor, the critics and (unless fixed) the temperature."""
+    """Adam for the actor (``lr``), the critics (``qvalue_lr``) and, unless fixed, the
+    temperature (``alpha_lr``); an unset rate is ``lr`` (CleanRL's q_lr = 1e-3 for the last two)."""
     fused = {"fused": True} if cfg.fused_adam else {}
+    qvalue_lr = cfg.lr if cfg.qvalue_lr is None else cfg.qvalue_lr
+    alpha_lr = cfg.lr if cfg.alpha_lr is None else cfg.alpha_lr
     optimizers = {
         "actor": torch.optim.Adam(loss.actor_network_params.values(True, True), lr=cfg.lr, **fused),
         "qvalue": torch.optim.Adam(
-            loss.qvalue_network_params.values(True, True), lr=cfg.lr, **fused
+            loss.qvalue_network_params.values(True, True), lr=qvalue_lr, **fused
         ),
     }
     if not cfg.fixed_alpha:
-        optimizers["alpha"] = torch.optim.Adam([loss.log_alpha], lr=cfg.lr, **fused)
+        optimizers["alpha"] = torch.optim.Adam([loss.log_alpha], lr=alpha_lr, **fused)
     return optimizers
 
 

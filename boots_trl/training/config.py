@@ -326,7 +326,8 @@ ALGORITHM_SECTIONS = ("mbsac", "mbpo")  # a model-based agent's own section, log
 def run_hparams(cfg: SacBootsConfig, recipe: str) -> dict[str, int | float | str | bool]:
     """The hparams of an online run: what identifies it and the settings that apply to it.
 
-    ``recipe``, env, seed, budget; SAC's main settings; the algorithm's schedule
+    ``recipe``, env, seed, budget; SAC's main settings (``sac.qvalue_lr`` / ``sac.alpha_lr``
+    when set); the algorithm's schedule
     (``updates_per_frame`` for SAC, the whole ``mbsac.*`` / ``mbpo.*`` section); the model's
     settings of its ``model.kind`` only, and only when a model is used (BOOTS, MBSAC, MBPO,
     or trained alongside SAC); the planner's when BOOTS is evaluated (``model.steps_per_fit``,
@@ -334,8 +335,12 @@ def run_hparams(cfg: SacBootsConfig, recipe: str) -> dict[str, int | float | str
     """
     flat = config_to_hparams(cfg)
     names = [*RUN_HPARAMS, *(f"sac.{k}" for k in SAC_HPARAMS + SAC_CELLS)]
+    if cfg.sac.qvalue_lr is not None:
+        names.append("sac.qvalue_lr")
     if not cfg.sac.fixed_alpha:
         names.append("sac.target_entropy")
+        if cfg.sac.alpha_lr is not None:
+            names.append("sac.alpha_lr")
     sections = [s for s in ALGORITHM_SECTIONS if hasattr(cfg, s)]
     if sections:
         names += [k for k in flat if k.split(".", 1)[0] in sections]

@@ -485,3 +485,37 @@ def test_humanoid_preset_hides_contact_forces_from_actor_and_critics(tmp_path):
     assert not torch.allclose(out["obs"][0], out["shown"][0])
     with pytest.raises(ValueError, match=r"Ant has no observation groups \['cvels'\]; it has"):
         recipe.resolve_config(["env=ant", "agent_ignored_groups=[cvels]"])
+
+
+def test_sac_optimisers_take_their_own_learning_rates():
+    """``sac.qvalue_lr`` / ``sac.alpha_lr`` set the critics' and the temperature's Adam rates
+    (CleanRL's q_lr); None gives ``sac.lr``, as does everything else."""
+    env = make_mujoco_env("HalfCheetah", sim_state=False)
+    small = {"actor_cells": (16,), "qvalue_cells": (16,), "batch_size": 8, "lr": 3e-4}
+
+    def rates(agent) -> dict[str, float]:
+        return {name: o.param_groups[0]["lr"] for name, o in agent.optimizers.items()}
+
+    assert rates(make_sac(env, SACConfig(**small))) == dict.fromkeys(
+        ("actor", "qvalue", "alpha"), 3e-4
+    )
+    both = make_sac(env, SACConfig(**small, qvalue_lr=1e-3, alpha_lr=2e-3))
+    assert rates(both) == {"actor": 3e-4, "qvalue": 1e-3, "alpha": 2e-3}
+    critics = make_sac(env, SACConfig(**small, qvalue_lr=1e-3))
+    assert rates(critics) == {"actor": 3e-4, "qvalue": 1e-3, "alpha": 3e-4}
+    fixed = make_sac(env, SACConfig(**small, alpha_lr=2e-3, fixed_alpha=True))
+    assert rates(fixed) == {"actor": 3e-4, "qvalue": 3e-4}
+
+
+def test_sac_learning_rate_overrides_are_checked_and_the_cleanrl_preset_sets_them():
+    """A rate <= 0 is refused naming its key; ``preset=cleanrl`` is CleanRL's rates."""
+    recipe = load_recipe("sac_boots")
+    for key in ("qvalue_lr", "alpha_lr"):
+        with pytest.raises(ValueError, match=f"sac.{key} must be > 0 or None"):
+            recipe.resolve_config([f"sac.{key}=0"])
+        with pytest.raises(ValueError, match=f"^sac.{key} must be > 0 or None"):
+            SACConfig(**{key: -1e-3}).validate()
+    cfg = recipe.resolve_config(["preset=cleanrl"])
+    assert (cfg.sac.lr, cfg.sac.qvalue_lr, cfg.sac.alpha_lr) == (3e-4, 1e-3, 1e-3)
+    assert cfg.env == "HalfCheetah" and cfg.init_random_frames == 5000
+    assert recipe.resolve_config([]).sac.qvalue_lr is None

@@ -94,6 +94,26 @@ def test_a_config_json_with_the_older_flat_eval_section_loads_into_eval_planner(
     assert migrate_eval_section(config_to_dict(cfg)) == config_to_dict(cfg)  # today's: as is
 
 
+def test_a_config_json_without_the_sac_learning_rates_loads_with_sac_lr():
+    """A run directory from before ``sac.qvalue_lr`` / ``sac.alpha_lr`` existed loads with
+    both None (``sac.lr`` for every optimiser) and resumes against today's defaults."""
+    from boots_trl.config import config_to_dict
+    from boots_trl.training.algorithms import read_config
+    from boots_trl.training.config import SacBootsConfig
+    from boots_trl.training.run_dir import check_resume_compatible
+
+    cfg = SacBootsConfig()
+    stored = config_to_dict(cfg)
+    stored["sac"] = {k: v for k, v in stored["sac"].items() if k not in ("qvalue_lr", "alpha_lr")}
+    run_dir = Path("old_run")
+    run_dir.mkdir()
+    (run_dir / "config.json").write_text(json.dumps({"recipe": "sac_boots", "config": stored}))
+    recipe, loaded = read_config(run_dir)
+    assert recipe == "sac_boots" and loaded == cfg
+    assert loaded.sac.qvalue_lr is None and loaded.sac.alpha_lr is None
+    check_resume_compatible(cfg, recipe, run_dir)
+
+
 def test_the_planner_defaults_are_written_once():
     """The recipes' planner is the library's ``PlannerConfig()`` (no default repeated in
     ``EvalConfig``), and no other config class declares a planner setting of its own."""
