@@ -23,6 +23,9 @@ class SACConfig:
     # sac_continuous_action uses 1e-3 for both with the actor at 3e-4
     qvalue_lr: float | None = None
     alpha_lr: float | None = None
+    # CleanRL's policy_frequency (TD3's delayed policy update): the actor and alpha step on
+    # every n-th update only, n times then (the same number of actor steps); recipe SAC only
+    actor_update_every: int = 1
     gamma: float = 0.99
     tau: float = 5e-3  # soft target update: theta' <- (1 - tau) theta' + tau theta
     batch_size: int = 256
@@ -58,6 +61,8 @@ class SACConfig:
             raise ValueError(
                 f"compile_mode must be one of {COMPILE_MODES}, got {self.compile_mode!r}"
             )
+        if self.actor_update_every < 1:
+            raise ValueError(f"sac.actor_update_every must be >= 1, got {self.actor_update_every}")
         for name in ("lr", "batch_size", "alpha_init"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")

@@ -105,8 +105,14 @@ class SACAgent:
     optimizers: dict[str, torch.optim.Optimizer]  # "actor", "qvalue", "alpha" (absent if fixed)
     compiled_loss: Callable | None = None  # loss compiled with fullgraph=True: sac.compile
 
-    def update(self, batch: TensorDictBase) -> TensorDictBase:
-        """One SAC update (critics, actor, alpha, then the soft target update)."""
+    def update(self, batch: TensorDictBase, actor_steps: int = 1) -> TensorDictBase:
+        """One SAC update (critics, actor, alpha, then the soft target update).
+
+        ``actor_steps``: the actor and alpha steps taken with this critic step: 1, 0 (the
+        critics only), or n > 1 (CleanRL's / TD3's delayed policy update): the first from the
+        same loss as the critics', the other n - 1 on the same batch after the critics' step
+        (CleanRL takes all n after it).
+        """
         loss = self.loss if self.compiled_loss is None else self.compiled_loss
         losses = loss(batch)
         total = losses["loss_qvalue"] + losses["loss_actor"]
@@ -115,8 +121,21 @@ class SACAgent:
         for optimizer in self.optimizers.values():
             optimizer.zero_grad(set_to_none=True)
         total.backward()
-        for optimizer in self.optimizers.values():
-            optimizer.step()
+        policy = [o for name, o in self.optimizers.items() if name != "qvalue"]
+        self.optimizers["qvalue"].step()
+        for _ in range(min(actor_steps, 1)):
+            for optimizer in policy:
+                optimizer.step()
+        for _ in range(actor_steps - 1):
+            again = loss(batch)  # the actor's loss reads detached critics: no critic grads
+            policy_total = again["loss_actor"]
+            if "alpha" in self.optimizers:
+                policy_total = policy_total + again["loss_alpha"]
+            for optimizer in policy:
+                optimizer.zero_grad(set_to_none=True)
+            policy_total.backward()
+            for optimizer in policy:
+                optimizer.step()
         self.target_updater.step()
         return losses.detach()
 

@@ -55,7 +55,9 @@ def sac_update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
     for _ in range(run.due("sac", data.numel(), cfg.updates_per_frame)):
         if run.stopping:  # finish the update under way, checkpoint, exit (a resume makes up
             break  # the rest: run.due counts what was done, not what was due)
-        losses = run.agent.update(run.buffer.sample(cfg.sac.batch_size))
+        every = cfg.sac.actor_update_every  # CleanRL: n actor steps when step % n == 0
+        actor_steps = every if (run.state["updates"] + 1) % every == 0 else 0
+        losses = run.agent.update(run.buffer.sample(cfg.sac.batch_size), actor_steps)
         run.state["updates"] += 1
         run.count("sac")
     model_steps = run.due("model", data.numel(), cfg.model.updates_per_frame)

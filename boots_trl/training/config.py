@@ -260,6 +260,15 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     return cfg
 
 
+def refuse_actor_update_every(cfg: SacBootsConfig, recipe: str) -> None:
+    """``sac.actor_update_every`` is the SAC trainer's (CleanRL's policy_frequency) only."""
+    if cfg.sac.actor_update_every != 1:
+        raise ConfigError(
+            f"sac.actor_update_every is sac_boots' delayed policy update; {recipe} updates the "
+            f"actor every step (set sac.actor_update_every=1), got {cfg.sac.actor_update_every}"
+        )
+
+
 def validate_mbpo_boots(cfg: MbpoBootsConfig) -> MbpoBootsConfig:
     """sac_boots' checks plus MBPO's (its model is the ensemble, trained by the loop)."""
     validate_sac_boots(cfg)
@@ -267,6 +276,7 @@ def validate_mbpo_boots(cfg: MbpoBootsConfig) -> MbpoBootsConfig:
         cfg.mbpo.validate()
     except ValueError as error:
         raise ConfigError(str(error)) from None
+    refuse_actor_update_every(cfg, "mbpo_boots")
     if cfg.model.kind != "ensemble":
         raise ConfigError(
             f"MBPO's model is the ensemble: model.kind must be 'ensemble', got {cfg.model.kind!r}"
@@ -286,6 +296,7 @@ def validate_mbsac_boots(cfg: MbsacBootsConfig) -> MbsacBootsConfig:
         cfg.mbsac.validate()
     except ValueError as error:
         raise ConfigError(str(error)) from None
+    refuse_actor_update_every(cfg, "mbsac_boots")
     if cfg.model.updates_per_frame:
         raise ConfigError(
             "model.updates_per_frame is sac_boots' schedule; MBSAC trains its model with "
@@ -327,7 +338,7 @@ def run_hparams(cfg: SacBootsConfig, recipe: str) -> dict[str, int | float | str
     """The hparams of an online run: what identifies it and the settings that apply to it.
 
     ``recipe``, env, seed, budget; SAC's main settings (``sac.qvalue_lr`` / ``sac.alpha_lr``
-    when set); the algorithm's schedule
+    when set, ``sac.actor_update_every`` when not 1); the algorithm's schedule
     (``updates_per_frame`` for SAC, the whole ``mbsac.*`` / ``mbpo.*`` section); the model's
     settings of its ``model.kind`` only, and only when a model is used (BOOTS, MBSAC, MBPO,
     or trained alongside SAC); the planner's when BOOTS is evaluated (``model.steps_per_fit``,
@@ -337,6 +348,8 @@ def run_hparams(cfg: SacBootsConfig, recipe: str) -> dict[str, int | float | str
     names = [*RUN_HPARAMS, *(f"sac.{k}" for k in SAC_HPARAMS + SAC_CELLS)]
     if cfg.sac.qvalue_lr is not None:
         names.append("sac.qvalue_lr")
+    if cfg.sac.actor_update_every != 1:
+        names.append("sac.actor_update_every")
     if not cfg.sac.fixed_alpha:
         names.append("sac.target_entropy")
         if cfg.sac.alpha_lr is not None:

@@ -515,7 +515,61 @@ def test_sac_learning_rate_overrides_are_checked_and_the_cleanrl_preset_sets_the
             recipe.resolve_config([f"sac.{key}=0"])
         with pytest.raises(ValueError, match=f"^sac.{key} must be > 0 or None"):
             SACConfig(**{key: -1e-3}).validate()
+    with pytest.raises(ValueError, match="sac.actor_update_every must be >= 1, got 0"):
+        recipe.resolve_config(["sac.actor_update_every=0"])
+    with pytest.raises(ValueError, match="mbsac_boots updates the actor every step"):
+        load_recipe("mbsac_boots").resolve_config(["sac.actor_update_every=2"])
     cfg = recipe.resolve_config(["preset=cleanrl"])
     assert (cfg.sac.lr, cfg.sac.qvalue_lr, cfg.sac.alpha_lr) == (3e-4, 1e-3, 1e-3)
+    assert cfg.sac.actor_update_every == 2
     assert cfg.env == "HalfCheetah" and cfg.init_random_frames == 5000
-    assert recipe.resolve_config([]).sac.qvalue_lr is None
+    default = recipe.resolve_config([]).sac
+    assert (default.qvalue_lr, default.alpha_lr, default.actor_update_every) == (None, None, 1)
+
+
+def test_delayed_actor_updates_step_the_actor_n_times_every_nth_update():
+    """``actor_steps=0`` moves the critics only; ``actor_steps=2`` takes two actor and alpha
+    Adam steps beside one critic step (CleanRL's policy_frequency=2: the same step counts)."""
+    env = make_mujoco_env("HalfCheetah", sim_state=False)
+    torch.manual_seed(0)
+    agent = make_sac(env, SACConfig(actor_cells=(16,), qvalue_cells=(16,), batch_size=8))
+    with torch.no_grad():
+        data = env.rollout(16, agent.actor)
+
+    def params(name):
+        return [p.detach().clone() for p in getattr(agent.loss, name).values(True, True)]
+
+    actor, critics = params("actor_network_params"), params("qvalue_network_params")
+    alpha = agent.loss.log_alpha.detach().clone()
+    agent.update(data.clone(), actor_steps=0)
+    assert all(
+        torch.equal(a, b) for a, b in zip(actor, params("actor_network_params"), strict=True)
+    )
+    assert torch.equal(alpha, agent.loss.log_alpha.detach())
+    assert not all(
+        torch.equal(a, b) for a, b in zip(critics, params("qvalue_network_params"), strict=True)
+    )
+    losses = agent.update(data.clone(), actor_steps=2)
+    assert math.isfinite(float(losses["loss_actor"]))
+    steps = {n: int(o.state_dict()["state"][0]["step"]) for n, o in agent.optimizers.items()}
+    assert steps == {"actor": 2, "qvalue": 2, "alpha": 2}
+    assert not torch.equal(alpha, agent.loss.log_alpha.detach())
+
+
+def test_sac_trainer_delays_the_actor_as_cleanrl(tmp_path):
+    """With ``sac.actor_update_every=2`` the trainer steps the actor on every second update,
+    twice: after an even number of updates actor, alpha and critics took as many Adam steps."""
+    recipe = load_recipe("sac_boots")
+    run = tmp_path / "delayed"
+    args = ["preset=smoke", f"run_dir={run}", "eval.boots=false", "sac.actor_update_every=2"]
+    summary = recipe.main(recipe.resolve_config(args))
+    assert summary["updates"] % 2 == 0 and summary["updates"] > 0
+    from boots_trl.training.checkpoints import newest_intact_checkpoint
+    from boots_trl.training.online import build_run
+
+    newest = newest_intact_checkpoint(run / "checkpoints", print)
+    restored = build_run(recipe.resolve_config([*args, "resume=true"]), newest)
+    steps = {
+        n: int(o.state_dict()["state"][0]["step"]) for n, o in restored.agent.optimizers.items()
+    }
+    assert steps == dict.fromkeys(("actor", "qvalue", "alpha"), summary["updates"])

@@ -10,3 +10,4 @@ sac:
   batch_size: 256  # batch_size
   tau: 5.0e-3  # tau: soft target update
   gamma: 0.99  # gamma
+  actor_update_every: 2  # policy_frequency: 2 actor + alpha steps on every second update
