@@ -17,7 +17,11 @@ from pathlib import Path
 from boots_trl.config import ConfigError
 
 CRITIC_LOSS = "loss/qvalue"  # the SAC critic loss (TD error squared), one point per batch
-EVAL_TAGS = {"policy_return": "eval/policy_return", "episode_length": "eval/episode_length"}
+EVAL_TAGS = {
+    "policy_return": "eval/policy_return",
+    "stochastic_return": "eval/stochastic_return",
+    "episode_length": "eval/episode_length",
+}
 
 
 @dataclass(frozen=True)
@@ -43,10 +47,19 @@ def validate(cfg: CurvesConfig) -> CurvesConfig:
     return cfg
 
 
+# SAC settings named in a run's label when set (None: the run used ``sac.lr`` for them)
+LABELLED_SAC_RATES = {"qvalue_lr": "critic lr", "alpha_lr": "alpha lr"}
+
+
 def setting_label(config: dict) -> str:
-    """What tells these runs apart on the page: the observation the actor and critics see."""
+    """What tells these runs apart on the page: the observation the actor and critics see,
+    and the critics' / temperature's own learning rates and a delayed actor where set."""
     hidden = config.get("agent_ignored_groups") or []
-    return f"{', '.join(hidden)} hidden" if hidden else "full observation"
+    sac = config.get("sac") or {}
+    parts = [f"{name} {sac[key]:g}" for key, name in LABELLED_SAC_RATES.items() if sac.get(key)]
+    if sac.get("actor_update_every", 1) != 1:
+        parts.append(f"actor every {sac['actor_update_every']} updates")
+    return ", ".join([f"{', '.join(hidden)} hidden" if hidden else "full observation", *parts])
 
 
 def window_medians(points: list[tuple[int, float]], window: int, frames: int) -> list[dict]:

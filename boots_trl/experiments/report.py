@@ -375,6 +375,138 @@ def curve_reading(runs: list[dict]) -> str:
     return "; ".join(parts) + "."
 
 
+def is_sac_settings(data: dict) -> bool:
+    """A training_curves file of SAC runs on HalfCheetah: the SAC-settings section's."""
+    runs = data.get("runs", []) if data.get("kind") == "training_curves" else []
+    return bool(runs) and all(
+        r["env"] == "HalfCheetah" and r["recipe"] == "sac_boots" for r in runs
+    )
+
+
+def sac_variant(run: dict) -> tuple[int, str]:
+    """``(how many settings differ from ours, label)`` of a run, from its stored config: the
+    critics' and alpha's own learning rates and the delayed actor (absent keys: ``sac.lr``,
+    every update)."""
+    sac = run["config"]["sac"]
+    parts = []
+    if sac.get("qvalue_lr") or sac.get("alpha_lr"):
+        rates = [sac.get("qvalue_lr") or sac["lr"], sac.get("alpha_lr") or sac["lr"]]
+        parts.append("critic / alpha lr " + " / ".join(f"{r:g}" for r in rates))
+    every = sac.get("actor_update_every", 1)
+    if every != 1:
+        parts.append(f"{every} actor steps every {every} updates")
+    if not parts:
+        return 0, f"ours: lr {sac['lr']:g} for all, actor every update"
+    return len(parts), " + ".join(parts)
+
+
+def settings_variants(runs: list[dict]) -> dict[str, list[dict]]:
+    """``{variant label: its runs, by seed}``, ours first, then by how many settings differ."""
+    variants: dict[tuple[int, str], list[dict]] = {}
+    for r in sorted(runs, key=lambda r: r["seed"]):
+        variants.setdefault(sac_variant(r), []).append(r)
+    return {label: mine for (_, label), mine in sorted(variants.items())}
+
+
+def at_step(run: dict, step: int, value: str) -> float | None:
+    """The run's ``value`` at the evaluation of env step ``step`` (None if not reached)."""
+    return next((e[value] for e in run["evals"] if e["frames"] == step and value in e), None)
+
+
+def settings_table(runs: list[dict], value: str = "policy_return") -> str:
+    """One row per SAC setting: ``value`` at each evaluation, mean over its seeds (each seed
+    in brackets), with n, and the mean wall time and env steps per second of a run."""
+    steps = sorted({e["frames"] for r in runs for e in r["evals"] if value in e})
+    lines = [
+        "| setting | n (seeds) | " + " | ".join(f"{s // 1000}k" for s in steps)
+        + " | wall time per run | env steps/s |",
+        "| ---" * (len(steps) + 4) + " |",
+    ]  # fmt: skip
+    for variant, mine in settings_variants(runs).items():
+        cells = []
+        for step in steps:
+            values = [v for r in mine if (v := at_step(r, step, value)) is not None]
+            seeds = ", ".join(f"{v:.0f}" for v in values)
+            cells.append(f"{sum(values) / len(values):.0f} ({seeds})" if values else "-")
+        timed = [r for r in mine if r.get("wall_seconds")]
+        wall = sum(r["wall_seconds"] for r in timed) / len(timed) if timed else None
+        rate = sum(r["frames"] / r["wall_seconds"] for r in timed) / len(timed) if timed else None
+        lines.append(
+            f"| {variant} | {len(mine)} ({', '.join(str(r['seed']) for r in mine)}) | "
+            + " | ".join(cells)
+            + f" | {f'{wall / 60:.0f} min' if wall else '-'} | {f'{rate:.0f}' if rate else '-'} |"
+        )
+    return "\n".join(lines)
+
+
+def settings_differences(runs: list[dict], value: str = "policy_return") -> str:
+    """Each setting minus ours at the last evaluation, paired by seed (same warm-up data and
+    evaluation starts), with n."""
+    variants = list(settings_variants(runs).items())
+    ours = {r["seed"]: r for r in variants[0][1]}
+    last = min(max(e["frames"] for e in r["evals"]) for r in runs)
+    parts = []
+    for variant, mine in variants[1:]:
+        pairs = [
+            (r["seed"], at_step(r, last, value) - at_step(ours[r["seed"]], last, value))
+            for r in mine
+            if r["seed"] in ours and at_step(r, last, value) is not None
+            and at_step(ours[r["seed"]], last, value) is not None
+        ]  # fmt: skip
+        if pairs:
+            each = ", ".join(f"seed {seed} {d:+.0f}" for seed, d in pairs)
+            mean = sum(d for _, d in pairs) / len(pairs)
+            parts.append(f"{variant}: {mean:+.0f} (n = {len(pairs)}: {each})")
+    return f"at {last // 1000}k env steps, minus ours, paired by seed: " + "; ".join(parts)
+
+
+def section_sac_settings(results: dict[str, dict], figures_dir: str) -> str:
+    """SAC's own settings against public (CleanRL) SAC on HalfCheetah, early in training."""
+    files = {n: d for n, d in results.items() if is_sac_settings(d)}
+    text = """## Our SAC's settings against public SAC on HalfCheetah (the base agent of `sec:benchmark`)
+
+**Question.** Public CleanRL-style SAC learning curves on HalfCheetah reach roughly 1900-4000
+(training episodic return) by 20k env steps; ours is level with them by 100k but slower
+before. CleanRL's `sac_continuous_action` differs in two settings: the critics' and the
+temperature's learning rate (1e-3, the actor 3e-4; ours: `sac.lr` 3e-4 for all three) and the
+delayed policy update (`policy_frequency=2`: 2 actor and alpha steps on every second update;
+ours: 1 on every update). The rest (5k random steps, batch 256, tau 5e-3, gamma 0.99, alpha
+tuned from 1) is the same. `preset=cleanrl` sets both (docs/sac.md).
+"""
+    if not files:
+        return text + "\n**Not measured yet.**\n"
+    for name, data in files.items():
+        total = max(r["total_frames"] for r in data["runs"])
+        runs = data["runs"]
+        text += (
+            f"""
+**Run.** `python recipes/sac_boots.py env=halfcheetah total_frames={total} eval.boots=false
+eval.interval=5000 threads=1 seed=<s> run_dir=<dir>` as it is (ours), with
+`sac.qvalue_lr=1e-3 sac.alpha_lr=1e-3`, with `sac.actor_update_every=2`, and with
+`preset=cleanrl` (both); nice 15 on a 2-core CPU shared with three other trainings, one run at
+a time. Deterministic-policy return (5 episodes per evaluation, at most 1000 steps; the same
+start states for every run of a seed), mean over seeds (each seed's in brackets;
+`{name}.json`):
+
+"""
+            + settings_table(runs)
+            + """
+
+The stochastic policy's return at the same evaluations (what CleanRL's training curves show,
+there with exploration noise on the way):
+
+"""
+            + settings_table(runs, "stochastic_return")
+            + f"""
+
+![HalfCheetah SAC settings]({figures_dir.removeprefix("docs/")}/results/{name}.png)
+
+**Reading.** Deterministic policy {settings_differences(runs)}. Stochastic policy {settings_differences(runs, "stochastic_return")}.
+"""
+        )
+    return text
+
+
 PUBLIC_MBPO_HUMANOID = {100_000: 542, 200_000: 3323, 300_000: 4991}  # jannerm/mbpo, 5 seeds
 
 
@@ -539,6 +671,7 @@ def render(results_dir: str | Path, figures_dir: str = "docs/figures") -> str:
         sections.append(section_toy(results["toy_boots"], results.get("toy_boots_long")))
     sections += [
         section_boots_mujoco(results, figures_dir),
+        section_sac_settings(results, figures_dir),
         section_headline(results, figures_dir),
         section_speed(),
         section_provenance(results),

@@ -133,3 +133,34 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo()
         "| 2 x 5 | 500 [500, 500] | 2000 [2000, 2000] | +1500 [+1500, +1500] | 300% [300%"
         in (lines[1])
     )
+
+
+def test_sac_settings_runs_become_a_table_of_variants_with_paired_differences():
+    """HalfCheetah SAC runs are grouped by their stored SAC settings (ours first), averaged
+    over seeds with each seed shown, and differenced against ours seed by seed."""
+    from boots_trl.experiments.report import section_sac_settings, settings_table
+
+    def run(seed, returns, **sac):
+        evals = [{"frames": 10_000 * (i + 1), "policy_return": r, "stochastic_return": r - 1}
+                 for i, r in enumerate(returns)]  # fmt: skip
+        config = {"sac": {"lr": 3e-4, **sac}}
+        return {"run": f"r{seed}", "recipe": "sac_boots", "env": "HalfCheetah", "seed": seed,
+                "total_frames": 20_000, "frames": 20_000, "wall_seconds": 600.0,
+                "evals": evals, "config": config}  # fmt: skip
+
+    runs = [
+        run(1, [400.0, 900.0], qvalue_lr=1e-3, alpha_lr=1e-3, actor_update_every=2),
+        run(0, [10.0, 20.0]),
+        run(1, [30.0, 60.0], qvalue_lr=None),
+        run(0, [100.0, 700.0], qvalue_lr=1e-3, alpha_lr=1e-3, actor_update_every=2),
+    ]
+    table = settings_table(runs).splitlines()
+    assert table[2].startswith(
+        "| ours: lr 0.0003 for all, actor every update | 2 (0, 1) | 20 (10, 30)"
+    )
+    assert table[3] == (
+        "| critic / alpha lr 0.001 / 0.001 + 2 actor steps every 2 updates | 2 (0, 1) "
+        "| 250 (100, 400) | 800 (700, 900) | 10 min | 33 |"
+    )
+    text = section_sac_settings({"sac": {"kind": "training_curves", "runs": runs}}, "docs/figures")
+    assert "+760 (n = 2: seed 0 +680, seed 1 +840)" in text
