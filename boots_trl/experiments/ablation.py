@@ -80,7 +80,9 @@ def earlier_results(cfg: AblationConfig) -> dict:
     """The rows, model errors and fits of the ablation already in ``out_dir`` that ``cfg``
     resumes (empty when there is none); ``ConfigError`` if it was run with other settings."""
     path = Path(cfg.out_dir) / "results.json"
-    empty: dict = {"rows": [], "model_errors": [], "model_fits": [], "plan_errors": []}
+    empty: dict = {
+        "rows": [], "model_errors": [], "model_fits": [], "plan_errors": [], "resumed_from": [],
+    }  # fmt: skip
     if cfg.merge or not path.is_file():
         return empty
     if not cfg.resume:
@@ -103,7 +105,9 @@ def earlier_results(cfg: AblationConfig) -> dict:
             f"out_dir={cfg.out_dir} holds an ablation with other settings ({listed}); resuming "
             "would mix them: pick another out_dir, or resume=false to start afresh there"
         )
-    return {key: payload.get(key, []) for key in empty}
+    earlier = dict(payload.get("provenance", {}))  # the commands behind the kept cells
+    resumed_from = [*earlier.pop("resumed_from", []), earlier] if earlier else []
+    return {**{key: payload.get(key, []) for key in empty}, "resumed_from": resumed_from}
 
 
 def cell_key(row: dict) -> tuple[str, str, int]:
@@ -628,12 +632,16 @@ class AblationResults:
     plan_errors: list[dict]
     run_configs: dict = dataclasses.field(default_factory=dict)
     sources: list[dict] = dataclasses.field(default_factory=list)
+    # a resumed ablation: the provenances of the earlier invocations whose cells it kept
+    resumed_from: list[dict] = dataclasses.field(default_factory=list)
 
     def save(self, cfg: AblationConfig, seconds: float) -> None:
         """``results.json`` and ``table.md`` in ``cfg.out_dir``, written atomically."""
         summary = summarise(self.rows)
         payload = {"config": config_to_dict(cfg), "rows": self.rows, "summary": summary}
         payload["provenance"] = provenance(seconds)
+        if self.resumed_from:
+            payload["provenance"]["resumed_from"] = self.resumed_from
         if self.sources:  # a merge: the evaluations it merged, each with its own provenance
             payload["provenance"]["sources"] = self.sources
         payload["run_configs"] = self.run_configs  # how each evaluated agent was trained

@@ -239,7 +239,7 @@ def ablation_section_rows(name: str, data: dict, figures_dir: str) -> str:
     starts = sorted({len(r["episodes"]) for r in rows if r.get("episodes")})
     refits = sorted({f.get("refit_steps", 0) for f in data.get("model_fits", [])}) or [0]
     sources = data["provenance"].get("sources") or [data["provenance"]]
-    commands = "\n".join(f"    {s.get('command', '?')}" for s in sources)
+    commands = "\n".join(f"    {command}" for source in sources for command in commands_of(source))
     trained = {k: c.get("config", c) for k, c in data.get("run_configs", {}).items()}
     agents = ""
     if trained:
@@ -294,6 +294,12 @@ def verdict(summary: list[dict]) -> str:
             where = "not distinguishable from the policy (the paired CI includes 0)"
         parts.append(f"BOOTS with the {s['variant']} dynamics at k = {s['k']} is {where}")
     return "**Reading.** " + "; ".join(parts) + "." if parts else ""
+
+
+def commands_of(provenance: dict) -> list[str]:
+    """The commands behind a data file's rows: a resumed ablation's earlier ones first."""
+    earlier = provenance.get("resumed_from", [])
+    return [c for p in earlier for c in commands_of(p)] + [provenance.get("command", "?")]
 
 
 def is_ablation(data: dict) -> bool:
@@ -724,7 +730,7 @@ def section_provenance(results: dict[str, dict]) -> str:
         wall = p.get("wall_seconds")
         sources = p.get("sources", [])
         if sources:  # a merge of evaluations run separately: their commands, their time
-            p = {**p, "command": "`; `".join(s.get("command", "?") for s in sources)}
+            p = {**p, "command": "`; `".join(c for s in sources for c in commands_of(s))}
             commit = ", ".join(sorted({str(s.get("commit", "?"))[:12] for s in sources}))
             walls = [s.get("wall_seconds") for s in sources]
             if all(isinstance(w, (int, float)) for w in walls):

@@ -136,6 +136,7 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
 
     # resume (the default): an ablation stopped or extended in the same out_dir keeps its
     # finished cells and evaluates only the new ones (here k = 3)
+    before = json.loads((out / "results.json").read_text())["provenance"]
     extended = run_ablation([*args[:1], "horizons=[1,2,3]", *args[2:], f"out_dir={out}"])
     assert [(r["variant"], r["k"]) for r in extended["rows"]] == [
         *[(r["variant"], r["k"]) for r in rows],
@@ -143,6 +144,11 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         ("oracle", 3),
     ]
     assert [r["return"] for r in extended["rows"][:5]] == [r["return"] for r in rows]
+    # the kept cells' provenance stays on record beside the new one (the page lists both)
+    from boots_trl.experiments.report import commands_of
+
+    recorded = json.loads((out / "results.json").read_text())["provenance"]
+    assert recorded["resumed_from"] == [before] and len(commands_of(recorded)) == 2
     fresh = run_ablation([*args[:1], "horizons=[3]", *args[2:], f"out_dir={out}5"])
     assert [r["return"] for r in extended["rows"][5:]] == [r["return"] for r in fresh["rows"][1:]]
     unchanged = run_ablation([*args, f"out_dir={out}"])  # every cell done: nothing reruns
@@ -154,6 +160,7 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         run_ablation([*args[:2], "max_steps=11", *args[3:], f"out_dir={out}"])
     restarted = run_ablation([*args, f"out_dir={out}", "resume=false"])
     assert len(restarted["rows"]) == 5
+    assert "resumed_from" not in json.loads((out / "results.json").read_text())["provenance"]
     kept = json.loads((out / "results.previous.json").read_text())["rows"]
     assert kept == extended["rows"]  # the earlier results are kept aside, not lost
 
