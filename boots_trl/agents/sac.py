@@ -115,29 +115,22 @@ class SACAgent:
         """
         loss = self.loss if self.compiled_loss is None else self.compiled_loss
         losses = loss(batch)
-        total = losses["loss_qvalue"] + losses["loss_actor"]
-        if "alpha" in self.optimizers:
-            total = total + losses["loss_alpha"]
-        for optimizer in self.optimizers.values():
-            optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        policy = [o for name, o in self.optimizers.items() if name != "qvalue"]
-        self.optimizers["qvalue"].step()
-        for _ in range(min(actor_steps, 1)):
-            for optimizer in policy:
-                optimizer.step()
-        for _ in range(actor_steps - 1):
-            again = loss(batch)  # the actor's loss reads detached critics: no critic grads
-            policy_total = again["loss_actor"]
-            if "alpha" in self.optimizers:
-                policy_total = policy_total + again["loss_alpha"]
-            for optimizer in policy:
-                optimizer.zero_grad(set_to_none=True)
-            policy_total.backward()
-            for optimizer in policy:
-                optimizer.step()
+        policy = [name for name in self.optimizers if name != "qvalue"]  # actor, alpha
+        self._descend(losses, ["qvalue", *policy] if actor_steps else ["qvalue"])
+        for _ in range(actor_steps - 1):  # the actor's loss reads detached critics
+            self._descend(loss(batch), policy)
         self.target_updater.step()
         return losses.detach()
+
+    def _descend(self, losses: TensorDictBase, names: list[str]) -> None:
+        """One Adam step of each optimizer in ``names`` on the sum of their losses
+        (optimizer ``"actor"`` minimises ``losses["loss_actor"]``, ...)."""
+        total = sum(losses[f"loss_{name}"] for name in names)
+        for name in names:
+            self.optimizers[name].zero_grad(set_to_none=True)
+        total.backward()
+        for name in names:
+            self.optimizers[name].step()
 
 
 def make_sac(

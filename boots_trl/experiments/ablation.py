@@ -80,9 +80,7 @@ def earlier_results(cfg: AblationConfig) -> dict:
     """The rows, model errors and fits of the ablation already in ``out_dir`` that ``cfg``
     resumes (empty when there is none); ``ConfigError`` if it was run with other settings."""
     path = Path(cfg.out_dir) / "results.json"
-    empty: dict = {
-        "rows": [], "model_errors": [], "model_fits": [], "plan_errors": [], "resumed_from": [],
-    }  # fmt: skip
+    empty: dict = {"rows": [], "model_errors": [], "model_fits": [], "plan_errors": []}
     if cfg.merge or not path.is_file():
         return empty
     if not cfg.resume:

@@ -594,34 +594,24 @@ def plot_headline(results: dict[str, dict], path: Path):
 def headline_verdict(results: dict[str, dict]) -> str:
     """The claim checked at each single-checkpoint data file with a public MBPO number: is
     BOOTS-MBSAC's 95% CI above, around or below MBPO's published mean at equal steps?"""
-    from boots_trl.experiments.ablation import summarise
-
     found = []
-    for data in results.values():
-        frames = {r["frames"] for r in data.get("rows", [])}
-        if not is_headline(data) or len(frames) != 1:
-            continue
-        (steps,) = frames
-        if steps not in PUBLIC_MBPO_HUMANOID:
-            continue
-        summary = summarise(data["rows"])
-        boots = next((r for r in summary if r["variant"] == "model" and r["k"] == 4), None)
-        policy = next((r for r in summary if r["variant"] == "policy"), None)
-        if boots is None or policy is None:
+    for _, frames, policy, boots in headline_points(results):  # already in env-step order
+        steps = frames[0]
+        if len(frames) != 1 or steps not in PUBLIC_MBPO_HUMANOID:
             continue
         public = PUBLIC_MBPO_HUMANOID[steps]
         low, high = boots["return_low"], boots["return_high"]
         where = "above" if low > public else "below" if high < public else "level with"
         found.append(
-            (steps, f"at {steps // 1000}k env steps BOOTS-MBSAC's {boots['return_mean']:.0f} "
-             f"[{low:.0f}, {high:.0f}] (n = {boots['runs']} x "
-             f"{boots['episodes'] // boots['runs']}) is **{where}** public MBPO's {public} "
-             f"(MBSAC alone: {policy['return_mean']:.0f} [{policy['return_low']:.0f}, "
-             f"{policy['return_high']:.0f}])")
-        )  # fmt: skip
+            f"at {steps // 1000}k env steps BOOTS-MBSAC's {boots['return_mean']:.0f} "
+            f"[{low:.0f}, {high:.0f}] (n = {boots['runs']} x "
+            f"{boots['episodes'] // boots['runs']}) is **{where}** public MBPO's {public} "
+            f"(MBSAC alone: {policy['return_mean']:.0f} [{policy['return_low']:.0f}, "
+            f"{policy['return_high']:.0f}])"
+        )
     if not found:
         return "**Verdict.** No checkpoint at a step with a public MBPO number evaluated yet."
-    checked = "; ".join(text for _, text in sorted(found))
+    checked = "; ".join(found)
     return (
         f"**Verdict at this budget.** {checked[0].upper()}{checked[1:]}. MBPO itself was not "
         "trained here: at its Humanoid settings (G = 20 SAC updates per env step) it needs "

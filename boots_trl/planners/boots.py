@@ -136,14 +136,13 @@ class BootsPlanner(TensorDictModuleBase):
                 f"continuous action_spec must be 1-D [d] (no batch dims), got shape "
                 f"{tuple(action_spec.shape)}; see BootsPlanner.from_env"
             )
-        self.num_actions = int(action_spec.space.n) if discrete else None
-        self.action_dim = None if discrete else int(action_spec.shape[-1])
         self.observation_key, self.action_key = observation_key, action_key
         self.next_observation_key, self.step_count_key = next_observation_key, step_count_key
         self.is_init_key, self.planner_key = is_init_key, planner_key
         self.in_keys = [observation_key]
         self.out_keys = [action_key, (planner_key, "value")]
         self.model = self._rollout_model(dynamics, reward, done, transition, qvalue, policy)
+        self.num_actions, self.action_dim = self.model.num_actions, self.model.action_dim
         self.search = None if discrete else self._cem_search()
         self._seed = seed
         self._generators: dict[torch.device, torch.Generator] = {}
