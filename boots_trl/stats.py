@@ -1,13 +1,18 @@
-"""Statistics for few-seed RL results, as rliable (Agarwal et al., NeurIPS 2021) computes them.
+"""Statistics for few-seed RL results: two bootstraps, named for what they resample.
 
 Scores come as one array per *stratum* (a trained run: one seed of one env), each holding one
-value per *unit* (an evaluation episode from a seeded start state). The stratified bootstrap
-resamples units with replacement inside every stratum and keeps every stratum, as rliable's
-``StratifiedBootstrap`` resamples runs inside every task. A paired comparison (BOOTS against
-its own policy from the same start states) resamples the *pairs*, so both arms move together.
+value per *unit* (an evaluation episode from a seeded start state).
 
-A CI from this bootstrap is conditional on the trained runs: it measures how much the numbers
-depend on which start states were drawn, not how a fresh training seed would come out.
+- **Start-state interval** (:func:`stratified_bootstrap`): resamples the start states with
+  replacement inside every run and keeps every run fixed. A paired comparison (BOOTS against
+  its own policy from the same start states) resamples the *pairs*, so both arms move together.
+  It says how much a number depends on which start states were drawn *for these trained
+  agents*; it cannot see how a fresh training seed would come out.
+- **Run-level interval** (:func:`run_bootstrap`): rliable's ``StratifiedBootstrap`` (Agarwal
+  et al., NeurIPS 2021) on one task: resamples the *runs* with replacement, each run's score
+  the mean over its start states. It sees seed variance; it needs at least
+  :data:`MIN_RUNS_FOR_RUN_INTERVAL` runs to mean anything. ``tests/test_stats.py`` checks it
+  against ``rliable.library.get_interval_estimates``.
 """
 
 from __future__ import annotations
@@ -109,8 +114,20 @@ def paired_difference(treated: Strata, control: Strata, **kwargs) -> Estimate:
 
 
 def relative_gain(treated: float, control: float) -> float:
-    """``(treated - control) / |control|``: the ratio of means (`fig:oracle-planning-gain`)."""
+    """``(treated - control) / |control|``: the ratio of means (`fig:oracle-planning-gain`).
+
+    Meaningless when ``control`` is within noise of zero: see :func:`gain_is_defined`."""
     return (treated - control) / max(abs(control), 1e-8)
+
+
+def gain_is_defined(control: Strata, **kwargs) -> bool:
+    """Whether a relative gain over ``control`` means anything: the start-state interval of
+    ``control``'s mean excludes zero (else the denominator is within noise of zero, and
+    ``-3500% [-482826%, -340%]`` is what a ratio prints)."""
+    estimate = mean_estimate(control, **kwargs)
+    if estimate.n < 2:
+        return estimate.value != 0.0
+    return estimate.low > 0.0 or estimate.high < 0.0
 
 
 def paired_relative_gain(treated: Strata, control: Strata, **kwargs) -> Estimate:
@@ -130,3 +147,65 @@ def probability_of_improvement(treated: Strata, control: Strata, **kwargs) -> Es
         return ((t > c) + 0.5 * (t == c)).mean(-1)
 
     return stratified_bootstrap([treated, control], improved, **kwargs)
+
+
+MIN_RUNS_FOR_RUN_INTERVAL = 3  # below this a run-level interval is not reported
+
+
+def run_means(strata: Strata) -> np.ndarray:
+    """Each run's mean over its units: ``[num_runs]``."""
+    return np.asarray([np.mean(np.asarray(s, dtype=np.float64)) for s in strata])
+
+
+def run_bootstrap(
+    arms: Sequence[Sequence[float]],
+    statistic: Statistic,
+    *,
+    reps: int = 2000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> Estimate:
+    """``statistic`` over runs with rliable's run-level percentile-bootstrap CI (one task).
+
+    ``arms``: one score per run for each arm (``[num_runs]`` each; paired arms share the run
+    index). Each replicate draws ``num_runs`` run indices with replacement, the same for every
+    arm; ``statistic(*arms)`` gets ``[R, num_runs]`` arrays and returns ``[R]``.
+    """
+    values = [np.asarray(a, dtype=np.float64) for a in arms]
+    if not values or values[0].size < 1:
+        raise ValueError("run_bootstrap needs at least one arm with one run")
+    n = values[0].size
+    if any(v.shape != (n,) for v in values):
+        raise ValueError(
+            f"paired arms need one score per run each, got {[v.shape for v in values]}"
+        )
+    rng = np.random.default_rng(seed)
+    index = rng.integers(0, n, size=(reps, n))
+    replicates = np.asarray(statistic(*(v[index] for v in values)))
+    point = float(np.asarray(statistic(*(v[None, :] for v in values)))[0])
+    tail = 100 * (1 - level) / 2
+    low, high = np.percentile(replicates, [tail, 100 - tail])
+    return Estimate(point, float(low), float(high), n, n)
+
+
+def run_level_paired(treated: Strata, control: Strata, **kwargs) -> dict[str, float | int]:
+    """Seed-level readings of a paired comparison: each run's BOOTS - policy and relative
+    gain, how many runs improved, and (with >= :data:`MIN_RUNS_FOR_RUN_INTERVAL` runs) the
+    run-level CIs of the mean difference and of the ratio of means."""
+    t, c = run_means(treated), run_means(control)
+    out: dict = {
+        "seed_differences": [float(x) for x in t - c],
+        "seed_gains": [relative_gain(float(a), float(b)) for a, b in zip(t, c, strict=True)],
+        "seeds_improved": int((t > c).sum()),
+        "seeds": int(t.size),
+    }
+    if t.size < MIN_RUNS_FOR_RUN_INTERVAL:
+        return out
+    difference = run_bootstrap([t, c], lambda a, b: (a - b).mean(-1), **kwargs)
+    out["run_difference_low"], out["run_difference_high"] = difference.low, difference.high
+    if abs(float(c.mean())) > 0.0:
+        gain = run_bootstrap(
+            [t, c], lambda a, b: (a.mean(-1) - b.mean(-1)) / np.abs(b.mean(-1)), **kwargs
+        )
+        out["run_gain_low"], out["run_gain_high"] = gain.low, gain.high
+    return out

@@ -55,7 +55,9 @@ __all__ = [
     "OracleDynamics",
     "make_mujoco_env",
     "make_planning_gym_env",
+    "episode_breakdown",
     "reward_fn",
+    "reward_terms",
     "termination_fn",
 ]
 
@@ -202,16 +204,24 @@ def termination_fn(name: str) -> Callable[[torch.Tensor], torch.Tensor]:
     return fn
 
 
-def reward_fn(name: str) -> Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]:
-    """``reward_fn(name)(obs, action, next_obs) -> reward [*B, 1]``, gymnasium v5's reward.
+RewardTerms = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], dict[str, torch.Tensor]]
 
-    forward_w * (x' - x) / dt + healthy_bonus * healthy(s') - ctrl_w * |a|^2 - contact cost(s'):
-    HalfCheetah (1, -, 0.1), Hopper / Walker2d (1, 1, 1e-3), Ant (1, 1, 0.5, 5e-4 * |clipped
-    cfrc_ext'|^2), Humanoid (1.25 on the mass-centre x, 5, 0.1, min(5e-7 * |cfrc_ext'|^2, 10)).
+
+def reward_terms(name: str) -> RewardTerms:
+    """``reward_terms(name)(obs, action, next_obs) -> {part: [*B, 1]}``: v5's reward in parts.
+
+    The parts are gymnasium's ``info["reward_<part>"]``, costs negative, in the order they
+    add up to :func:`reward_fn`: ``forward`` (forward_w * (x' - x) / dt), ``survive``
+    (healthy_bonus * healthy(s'); not HalfCheetah), ``ctrl`` (-ctrl_w * |a|^2), ``contact``
+    (Ant: -5e-4 * |clipped cfrc_ext'|^2; Humanoid: -min(5e-7 * |cfrc_ext'|^2, 10)).
+    Weights: HalfCheetah (1, -, 0.1), Hopper / Walker2d (1, 1, 1e-3), Ant (1, 1, 0.5),
+    Humanoid (1.25 on the mass-centre x, 5, 0.1).
     """
     layout = _layout(name)
 
-    def fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+    def fn(
+        obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
         _check_obs(obs, layout, "obs")
         _check_obs(next_obs, layout, "next_obs")
         if action.shape[-1] != layout.nu:
@@ -220,16 +230,64 @@ def reward_fn(name: str) -> Callable[[torch.Tensor, torch.Tensor, torch.Tensor],
             )
         forward = _forward(obs, next_obs, layout)
         if layout.name == "HalfCheetah":
-            return forward - _ctrl_cost(action, 0.1)
+            return {"forward": forward, "ctrl": -_ctrl_cost(action, 0.1)}
         healthy = _healthy(next_obs, layout).to(obs.dtype)
         if layout.name in ("Hopper", "Walker2d"):
-            return forward + healthy - _ctrl_cost(action, 1e-3)
+            return {"forward": forward, "survive": healthy, "ctrl": -_ctrl_cost(action, 1e-3)}
         cfrc = next_obs[..., layout.slices["cfrc_ext"]]
         if layout.name == "Ant":
             contact = 5e-4 * cfrc.square().sum(-1, keepdim=True)  # already clipped to [-1, 1]
-            return forward + healthy - _ctrl_cost(action, 0.5) - contact
+            return {
+                "forward": forward,
+                "survive": healthy,
+                "ctrl": -_ctrl_cost(action, 0.5),
+                "contact": -contact,
+            }
         contact = (5e-7 * cfrc.square().sum(-1, keepdim=True)).clamp(max=10.0)
-        return 1.25 * forward + 5.0 * healthy - _ctrl_cost(action, 0.1) - contact
+        return {
+            "forward": 1.25 * forward,
+            "survive": 5.0 * healthy,
+            "ctrl": -_ctrl_cost(action, 0.1),
+            "contact": -contact,
+        }
+
+    return fn
+
+
+def reward_fn(name: str) -> Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]:
+    """``reward_fn(name)(obs, action, next_obs) -> reward [*B, 1]``, gymnasium v5's reward:
+    the sum of :func:`reward_terms`' parts."""
+    terms = reward_terms(name)
+
+    def fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        parts = iter(terms(obs, action, next_obs).values())
+        total = next(parts)
+        for part in parts:
+            total = total + part
+        return total
+
+    return fn
+
+
+def episode_breakdown(name: str) -> Callable[[TensorDictBase], dict]:
+    """``breakdown(rollout) -> {"x_distance", "reward_parts"}`` of one episode's rollout.
+
+    ``x_distance``: the final minus the initial x that the forward reward differentiates
+    (Humanoid's mass centre, Ant's torso, the root elsewhere), in metres; ``reward_parts``:
+    the episode's sum of each of :func:`reward_terms`' parts (they add up to the return).
+    """
+    layout = _layout(name)
+    terms = reward_terms(name)
+
+    def fn(rollout: TensorDictBase) -> dict:
+        obs = rollout.get(OBSERVATION)
+        next_obs = rollout.get((NEXT, OBSERVATION))
+        i = layout.forward_x
+        parts = terms(obs.double(), rollout.get(ACTION).double(), next_obs.double())
+        return {
+            "x_distance": float(next_obs[-1, i] - obs[0, i]),
+            "reward_parts": {k: float(v.sum()) for k, v in parts.items()},
+        }
 
     return fn
 

@@ -85,3 +85,69 @@ def test_paired_ci_covers_the_true_difference_about_95_percent_of_the_time():
         )
         covered += estimate.low <= 5.0 <= estimate.high
     assert 0.88 <= covered / trials <= 0.99
+
+
+def test_run_bootstrap_matches_rliables_stratified_bootstrap():
+    """The run-level interval is rliable's: ``get_interval_estimates`` on the runs' scores
+    (num_runs x 1 task), percentile method; the same CI up to bootstrap noise."""
+    from rliable import library
+
+    rng = np.random.default_rng(7)
+    for num_runs in (3, 5, 10):
+        scores = rng.normal(100.0, 30.0, size=num_runs)
+        ours = stats.run_bootstrap([scores], lambda x: x.mean(-1), reps=50_000, seed=1)
+        point, interval = library.get_interval_estimates(
+            {"a": scores[:, None]},
+            lambda x: np.array([x.mean()]),
+            reps=50_000,
+            random_state=np.random.RandomState(1),
+        )
+        assert ours.value == pytest.approx(float(point["a"][0]))
+        width = float(interval["a"][1, 0] - interval["a"][0, 0])
+        assert ours.low == pytest.approx(float(interval["a"][0, 0]), abs=0.02 * width)
+        assert ours.high == pytest.approx(float(interval["a"][1, 0]), abs=0.02 * width)
+
+
+def test_run_bootstrap_resamples_whole_runs_with_both_arms_together():
+    treated, control = np.array([10.0, 20.0, 30.0]), np.array([9.0, 19.0, 29.0])
+    difference = stats.run_bootstrap([treated, control], lambda t, c: (t - c).mean(-1))
+    assert (difference.value, difference.low, difference.high) == (1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="one score per run"):
+        stats.run_bootstrap([treated, control[:2]], lambda t, c: t.mean(-1))
+
+
+def test_run_level_paired_counts_seeds_and_needs_three_runs_for_an_interval():
+    # seed 0 gains +129 on average, seed 1 loses 4: a start-state CI would call this a win
+    treated = [[900.0, 880.0], [700.0, 704.0]]
+    control = [[770.0, 752.0], [704.0, 708.0]]
+    two = stats.run_level_paired(treated, control)
+    assert two["seed_differences"] == [129.0, -4.0]
+    assert (two["seeds_improved"], two["seeds"]) == (1, 2)
+    assert "run_difference_low" not in two  # 2 runs: no run-level interval
+    three = stats.run_level_paired([*treated, [500.0]], [*control, [400.0]])
+    assert three["seeds_improved"] == 2
+    assert three["run_difference_low"] < 0 < three["run_difference_high"]
+
+
+def test_no_relative_gain_over_a_policy_within_noise_of_zero():
+    """A smoke ablation's policy returns around 0 gave -3500% [-482826, -340]: now none."""
+    from boots_trl.training.paired import paired_statistics
+
+    noisy_zero = [[-3.0, 2.5, -0.5, 1.5, -1.0]]
+    assert not stats.gain_is_defined(noisy_zero)
+    row = paired_statistics([[30.0, 31.0, 29.0, 35.0, 28.0]], noisy_zero)
+    assert row["gain"] is None and row["gain_low"] is None and row["gain_high"] is None
+    assert row["difference"] == pytest.approx(30.7)
+    assert "seed_gains" not in row
+    clear = [[10.0, 11.0, 9.0, 12.0, 10.0]]
+    assert stats.gain_is_defined(clear)
+    row = paired_statistics([[20.0, 22.0, 18.0, 24.0, 20.0]], clear)
+    assert row["gain"] == pytest.approx(1.0)
+
+
+def test_console_and_tables_print_a_gain_in_the_same_unit():
+    from boots_trl.experiments.ablation import NO_GAIN, format_gain, gain_cell
+
+    assert format_gain(0.397) == "+39.7%"
+    assert gain_cell({"gain": 0.397, "gain_low": 0.1, "gain_high": 0.5}).startswith("+39.7%")
+    assert format_gain(None) == gain_cell({"gain": None}) == NO_GAIN

@@ -223,6 +223,8 @@ def planning_model(cfg: AblationConfig, run) -> tuple[torch.nn.Module, dict]:
         act_dim = int(run.env.full_action_spec_unbatched[keys.ACTION].shape[-1])
         model = make_dynamics_model(model_cfg, obs_dim, act_dim).to(run.env.device)
         optimizer = make_model_optimizer(model, model_cfg)
+    if run.bundle is not None:  # no replay buffer: validate() refused refit_steps / model_kind
+        return model.eval(), {"val_mse": float("nan"), "train_loss": float("nan")}
     fit = fit_with_config(model, run.buffer, cfg.refit_steps, model_cfg, optimizer)
     return model.eval(), fit  # 0 refit steps: only the held-out error of the saved model
 
@@ -303,6 +305,16 @@ def figure_title(rows: list[dict], detail: str) -> str:
     return f"{what or 'BOOTS on saved runs'}: {detail}"
 
 
+def agent_path(bundle: Path) -> str:
+    """A bundle's path as rows record it: relative to the current folder (the repository's
+    root, where the recipes run) when it lies below it, else absolute."""
+    bundle = Path(bundle).resolve()
+    try:
+        return bundle.relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return bundle.as_posix()
+
+
 def run_label(cfg: AblationConfig, run_dir: str) -> str:
     """The rows' ``run``: the folder's name, ``@<frames>`` for a chosen checkpoint."""
     label = Path(run_dir).name
@@ -313,6 +325,7 @@ def row_base(cfg: AblationConfig, run, label: str, eval_cfg: EvalConfig) -> dict
     """The fields every row of one evaluated run shares: which run, and how BOOTS plans."""
     planner = eval_cfg.planner
     base = {"run": label, "identity": run_identity(run), "recipe": run.recipe}
+    base["agent"] = agent_path(run.bundle) if run.bundle is not None else None
     base["frames"] = int(run.state["frames"])
     base["model_kind"] = cfg.model_kind or run.cfg.model.kind
     base["ensemble_planning"] = eval_cfg.ensemble_planning
@@ -331,11 +344,15 @@ def row_base(cfg: AblationConfig, run, label: str, eval_cfg: EvalConfig) -> dict
 def policy_cell(cfg, run, env, base: dict, done: dict, rows: list[dict], logger) -> list[dict]:
     """The deterministic policy's episodes from the seeded starts (a resumed cell's, or new,
     appended to ``rows``)."""
+    from boots_trl.envs import episode_breakdown
+
     if (base["run"], "policy", 0) in done:
         return done[base["run"], "policy", 0]["episodes"]
     seeds = start_seeds(cfg.seed, cfg.episodes)
-    episodes = paired_episodes(env, {"policy": Variant(run.agent.actor)}, seeds, cfg.max_steps)
-    episodes = episodes["policy"]
+    episodes = paired_episodes(
+        env, {"policy": Variant(run.agent.actor)}, seeds, cfg.max_steps,
+        breakdown=episode_breakdown(run.env_name),
+    )["policy"]  # fmt: skip
     rows.append(
         {**base, "variant": "policy", "k": 0, "episodes": episodes,
          "return": mean_return(episodes)}
@@ -438,6 +455,8 @@ def sweep_horizons(
 ) -> None:
     """BOOTS through ``dynamics`` for every k of ``horizons`` from the seeded start states;
     appends one row per k to ``rows`` (``variant``: the row's run and dynamics fields)."""
+    from boots_trl.envs import episode_breakdown
+
     dynamics_name = variant["variant"]
     policy_episodes = variant.pop("policy_episodes")
     seeds = [e["start_seed"] for e in policy_episodes]
@@ -448,22 +467,27 @@ def sweep_horizons(
             run.cfg.sac.gamma, cfg.seed,
         )  # fmt: skip
         episodes = paired_episodes(
-            env, {dynamics_name: Variant(planner, ExplorationType.RANDOM)}, seeds, cfg.max_steps
-        )[dynamics_name]
+            env, {dynamics_name: Variant(planner, ExplorationType.RANDOM)}, seeds, cfg.max_steps,
+            breakdown=episode_breakdown(run.env_name),
+        )[dynamics_name]  # fmt: skip
         result = {"return": mean_return(episodes)}
         ms = ms_per_action(episodes)
         gain = stats.relative_gain(result["return"], policy_return)
+        if not stats.gain_is_defined([[e["return"] for e in policy_episodes]]):
+            gain = None  # the policy's mean is within noise of zero: no ratio
         rows.append(
             {**variant, "k": k, "episodes": episodes, "return": result["return"], "gain": gain,
              "ms_per_action": ms}
         )  # fmt: skip
         step = variant["frames"]  # the checkpoint's env steps; k is in the tag
         logger.log_scalar(f"ablation/{dynamics_name}_return/k={k}", result["return"], step)
-        logger.log_scalar(f"ablation/{dynamics_name}_gain/k={k}", gain, step)
+        if gain is not None:
+            logger.log_scalar(f"ablation/{dynamics_name}_gain/k={k}", gain, step)
         logger.log_scalar(f"planner/ms_per_action_{dynamics_name}/k={k}", ms, step)
         print(
             f"[{variant['run']}] {dynamics_name} k={k}: {result['return']:.1f} (policy "
-            f"{policy_return:.1f}, gain {gain:+.3f}), {ms:.0f} ms/action",
+            f"{policy_return:.1f}, BOOTS - policy {result['return'] - policy_return:+.1f}, "
+            f"relative gain {format_gain(gain)}), {ms:.0f} ms/action",
             flush=True,
         )
         save()
@@ -512,26 +536,56 @@ def format_ci(value: float, low: float, high: float, digits: int = 0, percent: b
     )
 
 
+NO_GAIN = "n/a (policy within noise of 0)"  # a relative gain over a mean of ~0 says nothing
+
+
+def format_gain(gain: float | None) -> str:
+    """A relative gain (a fraction) as the tables print it: ``+39.7%``, or why there is none."""
+    return NO_GAIN if gain is None else f"{100 * gain:+.1f}%"
+
+
+def gain_cell(s: dict) -> str:
+    """The relative gain with its start-state CI, or why there is none."""
+    if s.get("gain") is None:
+        return NO_GAIN
+    return format_ci(s["gain"], s["gain_low"], s["gain_high"], 1, percent=True)
+
+
+def seeds_cell(s: dict) -> str:
+    """``k of n`` seeds on which BOOTS beat the policy, and the run-level CI of BOOTS - policy
+    (rliable's bootstrap over runs) where there are enough runs."""
+    if "seeds_improved" not in s:
+        return "-"
+    text = f"{s['seeds_improved']} of {s['seeds']}"
+    if "run_difference_low" in s:
+        text += f"; [{s['run_difference_low']:+.0f}, {s['run_difference_high']:+.0f}]"
+    return text
+
+
 def markdown_table(summary: list[dict], group_columns: tuple[str, ...] = ()) -> str:
-    """The summary as a markdown table (``group_columns`` first, e.g. the sweep's ``env``)."""
+    """The summary as a markdown table (``group_columns`` first, e.g. the sweep's ``env``).
+
+    CIs in brackets are start-state intervals (runs fixed); the seeds column gives on how many
+    seeds BOOTS beat the policy and, with 3 or more runs, the run-level CI of the difference."""
     head = "".join(f"| {c} " for c in group_columns)
     lines = [
         f"{head}| variant | k | n (runs x starts) | return, mean [95% CI] | BOOTS - policy "
-        "[95% CI] | relative gain [95% CI] | P(BOOTS > policy) |",
-        "| --- " * (len(group_columns) + 7) + "|",
+        "[95% CI] | relative gain [95% CI] | P(BOOTS > policy) | BOOTS better on seeds; "
+        "run-level 95% CI |",
+        "| --- " * (len(group_columns) + 8) + "|",
     ]
     for s in summary:
         groups = "".join(f"| {s[c]} " for c in group_columns)
         n = f"{s['runs']} x {s['episodes'] // max(s['runs'], 1)}"
         ret = format_ci(s["return_mean"], s["return_low"], s["return_high"])
-        if "gain" in s:
+        if "difference" in s:
             diff = format_ci(s["difference"], s["difference_low"], s["difference_high"])
-            gain = format_ci(s["gain"], s["gain_low"], s["gain_high"], 1, percent=True)
-            better = f"{s['p_improvement']:.2f}"
+            gain, better = gain_cell(s), f"{s['p_improvement']:.2f}"
         else:
             diff = gain = better = "-"
         lines.append(
-            f"{groups}| {s['variant']} | {s['k']} | {n} | {ret} | {diff} | {gain} | {better} |"
+            f"{groups}| {s['variant']} | {s['k']} | {n} | {ret} | {diff} | {gain} | {better} "
+            f"| {seeds_cell(s)} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -570,6 +624,9 @@ def plot(summary: list[dict], path: Path, title: str):
             continue
         ks = [s["k"] for s in picked]
         for ax, key, scale in ((ax_ret, "return", 1.0), (ax_gain, "gain", 100.0)):
+            if key == "gain":  # a gain over a policy within noise of zero is not drawn
+                picked = [s for s in picked if s.get("gain") is not None]
+                ks = [s["k"] for s in picked]
             value = [scale * s[key if key == "gain" else "return_mean"] for s in picked]
             low = [scale * s[f"{key}_low"] for s in picked]
             high = [scale * s[f"{key}_high"] for s in picked]
@@ -603,7 +660,7 @@ def plot_bars(summary: list[dict], path: Path, title: str):
     for index, s in enumerate(summary):
         error = [[s["return_mean"] - s["return_low"]], [s["return_high"] - s["return_mean"]]]
         ax_ret.bar(index, s["return_mean"], yerr=error, capsize=4, color=colours[s["variant"]])
-    gains = [s for s in summary if "gain" in s]
+    gains = [s for s in summary if s.get("gain") is not None]
     for index, s in enumerate(gains):
         error = [[100 * (s["gain"] - s["gain_low"])], [100 * (s["gain_high"] - s["gain"])]]
         ax_gain.bar(index, 100 * s["gain"], yerr=error, capsize=4, color=colours[s["variant"]])

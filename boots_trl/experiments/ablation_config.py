@@ -174,12 +174,18 @@ def validate(cfg: AblationConfig) -> AblationConfig:
         raise ConfigError(f"runs without config.json (not a training run dir?): {missing}")
     for run in cfg.runs:  # the overrides merged with each run's planner, before any evaluation
         merged_planner(cfg, run_planner(run), run)
+    from boots_trl.training.bundle import is_bundle
+
+    bundles = [r for r in cfg.runs if is_bundle(r)]
+    for bundle in bundles:
+        validate_bundle_run(cfg, bundle)
+    directories = [r for r in cfg.runs if r not in bundles]
     if cfg.checkpoint_frames == 0:
         from boots_trl.training.checkpoints import newest_intact_checkpoint
 
         broken = [
             r
-            for r in cfg.runs
+            for r in directories
             if newest_intact_checkpoint(Path(r) / "checkpoints", report=lambda *_: None) is None
         ]
         if broken:
@@ -187,7 +193,7 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     if cfg.checkpoint_frames > 0:
         from boots_trl.training.checkpoints import checkpoint_step, list_checkpoints
 
-        for run in cfg.runs:
+        for run in directories:
             folders = [
                 *list_checkpoints(Path(run) / "checkpoints"),
                 *list_checkpoints(Path(run) / "kept"),
@@ -199,3 +205,22 @@ def validate(cfg: AblationConfig) -> AblationConfig:
                     f"{sorted(steps) or 'none'}"
                 )
     return cfg
+
+
+def validate_bundle_run(cfg: AblationConfig, bundle: str) -> None:
+    """An evaluation bundle as a run: intact, at ``checkpoint_frames`` (when given), and
+    nothing asked of it that needs the replay buffer it does not hold."""
+    from boots_trl.training.bundle import check_bundle
+
+    frames = check_bundle(Path(bundle))["bundle"]["frames"]
+    if cfg.checkpoint_frames and cfg.checkpoint_frames != frames:
+        raise ConfigError(
+            f"checkpoint_frames={cfg.checkpoint_frames}: the bundle {bundle} holds the agent at "
+            f"{frames} env steps"
+        )
+    if cfg.refit_steps or cfg.model_kind:
+        raise ConfigError(
+            f"refit_steps={cfg.refit_steps} / model_kind={cfg.model_kind!r} fit a model on the "
+            f"run's replay buffer, which the bundle {bundle} does not hold: use the training "
+            "run's directory, or refit_steps=0 and model_kind=''"
+        )

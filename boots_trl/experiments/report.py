@@ -79,10 +79,17 @@ def section_reading() -> str:
   the paired difference *BOOTS - policy* from the same start.
 - **Relative gain** is the ratio of means, `(mean BOOTS - mean policy) / |mean policy|`, over
   all the paired episodes (not a mean of per-run ratios, which explodes on a near-zero policy).
-- **95% CI**: percentile bootstrap, 2000 replicates, stratified as rliable does (Agarwal et al.,
-  NeurIPS 2021): inside every run the start states are resampled with replacement, the pairs
-  together; every run is kept. It says how much a number depends on the start states drawn,
-  for these trained agents; with 2 seeds it cannot say how a third training seed would do.
+- **95% CI in brackets: the start-state interval.** Percentile bootstrap, 2000 replicates:
+  inside every run the start states are resampled with replacement, the pairs together, and
+  the runs are kept fixed. It says how much a number depends on the start states drawn, for
+  these trained agents; it cannot say how another training seed would do. It is *not*
+  rliable's interval, which resamples runs.
+- **Seeds.** Where a table has a seeds column it gives on how many seeds (runs) BOOTS beat the
+  policy, as "k of n", and, with 3 or more runs, the **run-level interval**: rliable's
+  stratified bootstrap (Agarwal et al., NeurIPS 2021), which resamples the runs, each scored by
+  its mean over its start states (`boots_trl.stats.run_bootstrap`, checked against rliable).
+- A relative gain is not given where the policy's mean return is within noise of zero (its
+  start-state interval contains 0): a ratio over it says nothing.
 - **IQM** (interquartile mean, rliable's aggregate) and **P(BOOTS > policy)** (the share of
   paired starts where BOOTS scored higher) are given where they add something.
 - Any **std** is the sample standard deviation (ddof 1).
@@ -298,6 +305,8 @@ def verdict(summary: list[dict]) -> str:
             where = "below the policy (the paired CI excludes 0)"
         else:
             where = "not distinguishable from the policy (the paired CI includes 0)"
+        if "seeds_improved" in s:
+            where += f", better on {s['seeds_improved']} of {s['seeds']} seeds"
         parts.append(f"BOOTS with the {s['variant']} dynamics at k = {s['k']} is {where}")
     return "**Reading.** " + "; ".join(parts) + "." if parts else ""
 
@@ -657,27 +666,57 @@ def headline_points(results: dict[str, dict]) -> list[tuple[str, list[int], dict
     return sorted(points, key=lambda point: point[1][0])
 
 
+def episode_shape(rows: list[dict], variant: str, k: int) -> str:
+    """``length / x distance``: the mean episode length and forward distance (m) of the rows'
+    episodes of ``(variant, k)``; ``-`` where the episodes did not record them."""
+    episodes = [e for r in rows if r["variant"] == variant and r["k"] == k for e in r["episodes"]]
+    if not episodes:
+        return "-"
+    length = sum(e["length"] for e in episodes) / len(episodes)
+    if not all("x_distance" in e for e in episodes):
+        return f"{length:.0f} / -"
+    distance = sum(e["x_distance"] for e in episodes) / len(episodes)
+    return f"{length:.0f} / {distance:+.2f} m"
+
+
+def agents_kept(rows: list[dict]) -> bool:
+    """Whether every row names the evaluation bundle its agent can be re-evaluated from."""
+    return all(r.get("agent") for r in rows)
+
+
 def headline_table(results: dict[str, dict]) -> str:
     """One row per headline data file, in env-step order: MBSAC's deterministic policy,
-    BOOTS-MBSAC (k = 4, the run's model) and their paired gain, beside public MBPO."""
+    BOOTS-MBSAC (k = 4, the run's model) and their paired gain, beside public MBPO; each
+    variant's mean episode length and forward distance; whether the agents are bundled."""
     lines = [
-        "| env steps | n (runs x starts) | MBSAC | BOOTS-MBSAC | BOOTS - MBSAC | relative gain "
-        "| P(BOOTS > MBSAC) | public MBPO |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| env steps | n (runs x starts) | MBSAC | length / x distance | BOOTS-MBSAC "
+        "| length / x distance | BOOTS - MBSAC | relative gain | P(BOOTS > MBSAC) "
+        "| BOOTS better on seeds | public MBPO | agents |",
+        "| --- " * 12 + "|",
     ]
     mbpo = public_references(results)["mbpo_humanoid"]
     for name, frames, policy, boots in headline_points(results):
+        rows = results[name]["rows"]
         steps = " / ".join(f"{f / 1000:g}k" for f in frames)
         public = mbpo.get(frames[0]) if len(frames) == 1 else None
+        gain = (
+            "n/a"
+            if boots.get("gain") is None
+            else f"{percent(boots['gain'], 0)} [{percent(boots['gain_low'], 0)}, "
+            f"{percent(boots['gain_high'], 0)}]"
+        )
+        seeds = boots.get("seeds_improved")
         lines.append(
             f"| {steps} (`{name}`) | {boots['runs']} x {boots['episodes'] // boots['runs']} "
             f"| {policy['return_mean']:.0f} [{policy['return_low']:.0f}, "
-            f"{policy['return_high']:.0f}] | {boots['return_mean']:.0f} "
-            f"[{boots['return_low']:.0f}, {boots['return_high']:.0f}] "
+            f"{policy['return_high']:.0f}] | {episode_shape(rows, 'policy', 0)} "
+            f"| {boots['return_mean']:.0f} [{boots['return_low']:.0f}, "
+            f"{boots['return_high']:.0f}] | {episode_shape(rows, 'model', 4)} "
             f"| {boots['difference']:+.0f} [{boots['difference_low']:+.0f}, "
-            f"{boots['difference_high']:+.0f}] | {percent(boots['gain'], 0)} "
-            f"[{percent(boots['gain_low'], 0)}, {percent(boots['gain_high'], 0)}] "
-            f"| {boots['p_improvement']:.2f} | {public if public is not None else '-'} |"
+            f"{boots['difference_high']:+.0f}] | {gain} "
+            f"| {boots['p_improvement']:.2f} | {seeds} of {boots['seeds']} "
+            f"| {public if public is not None else '-'} "
+            f"| {'bundled' if agents_kept(rows) else 'not kept (earlier replicate)'} |"
         )
     return "\n".join(lines)
 
@@ -705,11 +744,62 @@ def plot_headline(results: dict[str, dict], path: Path):
     ax.set(xlabel="env steps (thousands)", ylabel="return (1000-step episodes)",
            title=f"Humanoid-v5: {'/'.join(map(str, runs))} seeds x "
                  f"{'/'.join(map(str, starts))} paired starts")  # fmt: skip
+    alive = HUMANOID_ALIVE_BONUS * HUMANOID_EPISODE_STEPS
+    ax.axhline(alive, color="k", ls=":", lw=1, label=f"alive bonus alone, 1000 steps ({alive:.0f})")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     return fig
+
+
+HUMANOID_ALIVE_BONUS = 5.0  # Humanoid-v5's healthy_reward per step
+HUMANOID_EPISODE_STEPS = 1000
+
+
+def stand_or_walk(results: dict[str, dict]) -> str:
+    """What the headline returns are made of: per checkpoint and variant, the mean episode
+    length, what the alive bonus alone gives over it and its share of the return, and the
+    forward distance where the episodes recorded it.
+
+    Rule (stated on the page): a variant *walks* when its mean forward distance is at least
+    1 m per 1000 steps (its forward reward then adds at least 83, 1.25 / dt, per metre);
+    otherwise it stays up roughly in place."""
+    lines = [
+        "| env steps | variant | mean episode length | alive bonus alone (5 x length) "
+        "| its share of the return | forward distance | walks or stands |",
+        "| --- " * 7 + "|",
+    ]
+    for name, frames, _, _ in headline_points(results):
+        rows = results[name]["rows"]
+        for label, variant, k in (("MBSAC", "policy", 0), ("BOOTS-MBSAC", "model", 4)):
+            episodes = [e for r in rows if (r["variant"], r["k"]) == (variant, k)
+                        for e in r["episodes"]]  # fmt: skip
+            length = sum(e["length"] for e in episodes) / len(episodes)
+            mean = sum(e["return"] for e in episodes) / len(episodes)
+            alive = HUMANOID_ALIVE_BONUS * length
+            distance, reading = "not recorded", "-"
+            if all("x_distance" in e for e in episodes):
+                metres = sum(e["x_distance"] for e in episodes) / len(episodes)
+                distance = f"{metres:+.2f} m"
+                reading = "walks" if metres >= length / HUMANOID_EPISODE_STEPS else "stands"
+            lines.append(
+                f"| {frames[0] // 1000}k | {label} | {length:.0f} | {alive:.0f} "
+                f"| {mean / alive:.0%} | {distance} | {reading} |"
+            )
+    if len(lines) == 2:
+        return ""
+    return (
+        paragraph(
+            "**What the returns are made of.** A Humanoid-v5 step pays 5 for staying up; the "
+            "forward reward is 1.25 x the mass centre's x velocity, so standing still for 1000 "
+            "steps is worth about 5000. A variant walks (last column) when it moves at least "
+            "1 m forward per 1000 steps; where the episodes did not record the distance, a "
+            "share near 100% says the return is the time it stayed up, not distance covered."
+        )
+        + "\n\n"
+        + "\n".join(lines)
+    )
 
 
 def headline_verdict(results: dict[str, dict]) -> str:
@@ -784,6 +874,9 @@ deterministic policy at each checkpoint evaluated, paired by start state (mean [
 
 """
     text += headline_table(results) + "\n\n" + headline_verdict(results) + "\n"
+    shape = stand_or_walk(results)
+    if shape:
+        text += "\n" + shape + "\n"
     if headline_points(results):
         text += "\n![headline_humanoid](figures/results/headline_humanoid.png)\n"
     detailed = [n for n, d in results.items() if is_headline(d) and adds_to_headline_table(d)]

@@ -298,7 +298,11 @@ def plot(table: list[dict], path: Path):
     figure, axes = plt.subplots(1, len(envs), figsize=(3.6 * len(envs), 3.2), dpi=80)
     for axis, env in zip([axes] if len(envs) == 1 else axes, envs, strict=True):
         for variant in ("model", "oracle"):
-            rows = [r for r in table if r["env"] == env and r["variant"] == variant]
+            rows = [
+                r
+                for r in table
+                if r["env"] == env and r["variant"] == variant and r.get("gain") is not None
+            ]
             if rows:
                 ks = [r["k"] for r in rows]
                 gains = [100 * r["gain"] for r in rows]

@@ -224,19 +224,34 @@ def read_config(run_dir: str | Path) -> tuple[str, object]:
     payload = read_config_json(path)
     recipe = payload.get("recipe")
     config_class = algorithm(recipe).config_class
-    data = {k: v for k, v in payload["config"].items() if k not in RETIRED_KEYS}
-    return recipe, config_from_dict(config_class, migrate_eval_section(data))
+    return recipe, config_from_dict(config_class, migrate_stored_config(payload["config"]))
+
+
+def migrate_stored_config(data: dict) -> dict:
+    """A stored config (config.json of a run or a bundle) in today's keys."""
+    return migrate_eval_section({k: v for k, v in data.items() if k not in RETIRED_KEYS})
 
 
 def load_run(run_dir: str | Path, device: str | None = None, frames: int | None = None):
-    """Rebuild a finished or interrupted run from ``run_dir`` (config.json + newest checkpoint).
+    """Rebuild a finished or interrupted run from ``run_dir`` (config.json + newest checkpoint),
+    or the agent of an evaluation bundle (:mod:`~boots_trl.training.bundle`).
 
     ``device`` (optional) loads it onto another device than it was trained on; ``frames``
-    (optional) loads the checkpoint written at that env-step count instead of the newest.
-    Returns the :class:`~boots_trl.training.online.OnlineRun` with ``run.recipe`` set.
+    (optional) loads the checkpoint written at that env-step count instead of the newest (a
+    bundle holds one step: another is refused). Returns the
+    :class:`~boots_trl.training.online.OnlineRun` with ``run.recipe`` set.
     """
+    from boots_trl.training.bundle import BundleError, is_bundle, load_bundle
     from boots_trl.training.checkpoints import checkpoint_at, newest_intact_checkpoint
 
+    if is_bundle(run_dir):
+        run = load_bundle(run_dir, device)
+        if frames is not None and frames != run.state["frames"]:
+            raise BundleError(
+                f"the bundle {run_dir} holds the agent at {run.state['frames']} env steps, "
+                f"not {frames}"
+            )
+        return run
     recipe, cfg = read_config(run_dir)
     cfg = dataclasses.replace(cfg, run_dir=str(run_dir), resume=True)
     if device is not None:

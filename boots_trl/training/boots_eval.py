@@ -113,6 +113,8 @@ def run_evaluation(run: OnlineRun, oracle, logger, step: int) -> dict:
     """Deterministic / stochastic policy and BOOTS (learned model, optionally the oracle), all
     from the run's evaluation start states (:func:`~boots_trl.training.paired.start_seeds`):
     BOOTS plays the first ``eval.boots_episodes`` of them, so its gain is paired."""
+    from boots_trl.envs import episode_breakdown
+
     cfg, env = run.cfg, run.eval_env
     seeds = start_seeds(cfg.seed, cfg.eval.episodes)
     episodes = paired_episodes(
@@ -123,6 +125,7 @@ def run_evaluation(run: OnlineRun, oracle, logger, step: int) -> dict:
         },
         seeds,
         cfg.eval.max_steps,
+        breakdown=episode_breakdown(run.env_name),
     )
     row: dict = {"frames": step}
     for label, records in episodes.items():
@@ -143,6 +146,8 @@ def run_evaluation(run: OnlineRun, oracle, logger, step: int) -> dict:
 def _evaluate_boots(
     run: OnlineRun, oracle, logger, step: int, row: dict, policy_episodes: list[dict]
 ) -> dict[str, list[dict]]:
+    from boots_trl.envs import episode_breakdown
+
     cfg = run.cfg
     fit = fit_with_config(
         run.model, run.buffer, cfg.model.steps_per_fit, cfg.model, run.model_optimizer
@@ -165,7 +170,9 @@ def _evaluate_boots(
     }
     paired = policy_episodes[: cfg.eval.boots_episodes]  # the same starts as the policy's first
     seeds = [e["start_seed"] for e in paired]
-    episodes = paired_episodes(run.eval_env, planners, seeds, cfg.eval.max_steps)
+    episodes = paired_episodes(
+        run.eval_env, planners, seeds, cfg.eval.max_steps, breakdown=episode_breakdown(run.env_name)
+    )
     policy_return = mean_return(paired)
     for label, records in episodes.items():
         row[f"{label}_return"] = mean_return(records)

@@ -102,6 +102,9 @@ class SacBootsConfig:
     # > 0: checkpoints at multiples of this many env steps are also kept in <run_dir>/kept/
     # (hard links), beyond the rotation's last two, for evaluations along training
     checkpoint_keep_every: int = 0
+    # > 0: an evaluation bundle (agent + model as safetensors, config.json; a few MB, see
+    # boots_trl.training.bundle) in <run_dir>/bundles/ at every multiple of this many env steps
+    bundle_every: int = 50_000
     # actor and critics ignore absolute positions (gymnasium's default observation has none;
     # the x kept for the reward would otherwise be an unbounded, irrelevant input)
     position_blind_agent: bool = True
@@ -219,14 +222,15 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
         raise ConfigError("run_dir must name a directory, got '' (it would train into '.')")
     _at_least(cfg, 1, "total_frames", "frames_per_batch", "buffer_size", "checkpoint_interval")
     _at_least(cfg, 1, "max_episode_steps", "threads")
-    _at_least(cfg, 0, "init_random_frames", "seed", "checkpoint_keep_every")
+    _at_least(cfg, 0, "init_random_frames", "seed", "checkpoint_keep_every", "bundle_every")
     if cfg.updates_per_frame <= 0:
         raise ConfigError(f"updates_per_frame must be > 0, got {cfg.updates_per_frame}")
-    if cfg.checkpoint_keep_every % cfg.frames_per_batch:  # the steps a checkpoint can be at
-        raise ConfigError(
-            f"checkpoint_keep_every={cfg.checkpoint_keep_every} must be a multiple of "
-            f"frames_per_batch={cfg.frames_per_batch}"
-        )
+    for key in ("checkpoint_keep_every", "bundle_every"):  # the steps a batch can end at
+        if getattr(cfg, key) % cfg.frames_per_batch:
+            raise ConfigError(
+                f"{key}={getattr(cfg, key)} must be a multiple of "
+                f"frames_per_batch={cfg.frames_per_batch}"
+            )
     if cfg.if_run_dir_exists not in RUN_DIR_POLICIES:
         raise ConfigError(
             f"if_run_dir_exists must be one of {RUN_DIR_POLICIES}, got {cfg.if_run_dir_exists!r}"

@@ -46,6 +46,7 @@ LOSS_NAMES = ("qvalue", "actor", "alpha")
 Q_STATISTICS = (keys.Q_VALUE, keys.Q_TARGET)  # the last update's, as train/q_value, q_target
 TB_DIR = "tb"  # the run's one TensorBoard run: <run_dir>/tb
 EVALUATIONS_FILE = "evaluations.json"  # every evaluation's episodes, rewritten after each
+BUNDLES_DIR = "bundles"  # <run_dir>/bundles/<name>/: evaluation bundles (bundle_every)
 
 
 def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun:
@@ -260,6 +261,24 @@ class OnlineTrainer:
             self.history.append(run_evaluation(run, self.oracle, self.logger, frames))
             self._write_evaluations()
         run.checkpointer.save(frames)
+        if cfg.bundle_every and frames % cfg.bundle_every == 0:
+            self._write_bundle(frames)
+
+    def _write_bundle(self, frames: int) -> None:
+        """``<run_dir>/bundles/<env>-<algo>-s<seed>-<steps>/``: the agent and model at
+        ``frames``, with the evaluation made at this step (if any)."""
+        from boots_trl.training.bundle import BundleError, bundle_name, write_bundle
+
+        cfg = self.cfg
+        evaluation = next((e for e in self.history if e["frames"] == frames), None)
+        name = bundle_name(cfg.env, self.recipe, cfg.seed, frames)
+        try:
+            path = write_bundle(self.run, Path(cfg.run_dir) / BUNDLES_DIR / name, self.recipe,
+                                evaluation)  # fmt: skip
+        except (BundleError, OSError) as error:  # the training goes on; the checkpoint holds it
+            tqdm.write(f"[bundle] not written at {frames} env steps: {error}", file=sys.stderr)
+            return
+        tqdm.write(f"[bundle] {path}")
 
     def _write_evaluations(self) -> None:
         """``<run_dir>/evaluations.json``: every evaluation so far with its episodes (a small

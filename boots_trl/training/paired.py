@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import torch
+from tensordict import TensorDictBase
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 
 from boots_trl import keys, stats
@@ -31,8 +32,21 @@ class Variant:
     exploration: ExplorationType = ExplorationType.DETERMINISTIC
 
 
-def play_episode(env: EnvBase, variant: Variant, start_seed: int, max_steps: int) -> dict:
-    """One episode from ``start_seed``'s reset, at most ``max_steps`` steps: its record."""
+Breakdown = Callable[[TensorDictBase], dict]  # rollout -> extra fields of its record
+
+
+def play_episode(
+    env: EnvBase,
+    variant: Variant,
+    start_seed: int,
+    max_steps: int,
+    breakdown: Breakdown | None = None,
+) -> dict:
+    """One episode from ``start_seed``'s reset, at most ``max_steps`` steps: its record.
+
+    The record: start seed, return, length, whether it terminated, ms per action (and the
+    planner's mean planned value); ``breakdown(rollout)`` adds its fields (the MuJoCo envs'
+    :func:`~boots_trl.envs.episode_breakdown`: forward distance and the return's parts)."""
     policy = variant.policy
     env.set_seed(start_seed)
     if hasattr(policy, "set_seed"):
@@ -53,6 +67,8 @@ def play_episode(env: EnvBase, variant: Variant, start_seed: int, max_steps: int
     }
     if (PLANNER, "value") in rollout.keys(True, True):
         record["planned_value"] = float(rollout.get((PLANNER, "value")).float().mean())
+    if breakdown is not None:
+        record.update(breakdown(rollout))
     return record
 
 
@@ -63,11 +79,13 @@ def paired_episodes(
     max_steps: int,
     done: Mapping[str, list[dict]] | None = None,
     on_episode: Callable[[str, dict], None] | None = None,
+    breakdown: Breakdown | None = None,
 ) -> dict[str, list[dict]]:
     """``{variant: [episode record per start seed]}``, every variant from the same ``seeds``.
 
     ``done`` holds records kept from an earlier, interrupted evaluation (same seeds): those
-    episodes are not played again. ``on_episode(name, record)`` is called after each episode.
+    episodes are not played again. ``on_episode(name, record)`` is called after each episode;
+    ``breakdown`` adds fields to each record (:func:`play_episode`).
     """
     if not seeds:
         raise ValueError("paired_episodes needs at least one start seed")
@@ -80,7 +98,7 @@ def paired_episodes(
         for seed in seeds:
             record = kept.get(int(seed))
             if record is None:
-                record = play_episode(env, variant, int(seed), max_steps)
+                record = play_episode(env, variant, int(seed), max_steps, breakdown)
                 if on_episode is not None:
                     on_episode(name, record)
             records.append(record)
@@ -110,12 +128,16 @@ def ms_per_action(records: Sequence[dict]) -> float:
 
 def paired_statistics(
     arm: Sequence[Sequence[float]], base: Sequence[Sequence[float]] | None, seed: int = 0
-) -> dict[str, float]:
+) -> dict:
     """Flat numbers for one variant's returns ``arm`` (one list per run): mean with its CI,
     IQM, sample std and, paired with ``base`` (the control's returns from the same starts),
-    BOOTS - policy, the relative gain (ratio of means) and P(better), each with its CI."""
+    BOOTS - policy, the relative gain (ratio of means) and P(better), each with its
+    start-state CI, plus the seed-level readings (:func:`boots_trl.stats.run_level_paired`).
+
+    The relative gain and its CI are ``None`` when the control's mean is within noise of zero
+    (:func:`boots_trl.stats.gain_is_defined`): a ratio over such a mean says nothing."""
     mean = stats.mean_estimate(arm, seed=seed)
-    row = {
+    row: dict = {
         "runs": mean.strata,
         "episodes": mean.n,
         "return_mean": mean.value,
@@ -124,14 +146,25 @@ def paired_statistics(
         "return_iqm": stats.iqm_estimate(arm, seed=seed).value,
         "return_std": stats.sample_std([v for run in arm for v in run]),
     }
-    if base is not None:
-        for name, estimate in (
-            ("difference", stats.paired_difference(arm, base, seed=seed)),
-            ("gain", stats.paired_relative_gain(arm, base, seed=seed)),
-        ):
-            row.update({name: estimate.value, f"{name}_low": estimate.low})
-            row[f"{name}_high"] = estimate.high
-        row["p_improvement"] = stats.probability_of_improvement(arm, base, seed=seed).value
+    if base is None:
+        return row
+    difference = stats.paired_difference(arm, base, seed=seed)
+    row.update(
+        difference=difference.value,
+        difference_low=difference.low,
+        difference_high=difference.high,
+        gain=None,
+        gain_low=None,
+        gain_high=None,
+    )
+    if stats.gain_is_defined(base, seed=seed):
+        gain = stats.paired_relative_gain(arm, base, seed=seed)
+        row.update(gain=gain.value, gain_low=gain.low, gain_high=gain.high)
+    row["p_improvement"] = stats.probability_of_improvement(arm, base, seed=seed).value
+    levels = stats.run_level_paired(arm, base, seed=seed)
+    if row["gain"] is None:  # the same rule per seed and over seeds
+        levels = {k: v for k, v in levels.items() if "gain" not in k}
+    row.update(levels)
     return row
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -31,6 +32,7 @@ class OnlineRun:
     checkpointer: RunCheckpointer
     resumed: bool
     recipe: str = ""  # set by load_run: the algorithm that trained it
+    bundle: Path | None = None  # set by load_bundle: the evaluation bundle it came from
     stop: StopOnSignal | None = None  # set while training: SIGINT / SIGTERM received
     logger: Any = None  # the trainer's TensorboardLogger, for what an update logs itself
     _model_logged_at: int | None = field(default=None, init=False, repr=False)  # its step

@@ -185,9 +185,16 @@ def prepare_run_dir(
     stored config, removes stale staging folders of a killed save and picks the newest
     checkpoint whose checksums match. Returns ``(cfg, lock, checkpoint to resume or None)``.
     """
+    from boots_trl.training.bundle import is_bundle
     from boots_trl.training.checkpoints import newest_intact_checkpoint, remove_stale_staging
 
     run_dir = Path(cfg.run_dir)
+    if is_bundle(run_dir):
+        raise RunDirError(
+            f"run_dir {run_dir} is an evaluation bundle (agent and model only: no replay buffer, "
+            "no optimiser state), so it cannot be trained or resumed: evaluate it with load_run "
+            "or boots_ablation.py runs=[...], or train in a new run_dir"
+        )
     if cfg.resume and not (run_dir / CONFIG_FILE).is_file():  # before the lock creates it
         raise RunDirError(
             f"resume=true but {run_dir / CONFIG_FILE} is missing: {run_dir} holds no run to "

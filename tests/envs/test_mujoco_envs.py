@@ -13,9 +13,11 @@ from boots_trl.envs.mujoco_envs import (
     MUJOCO_ENV_NAMES,
     SIM_STATE,
     OracleDynamics,
+    episode_breakdown,
     make_mujoco_env,
     make_planning_gym_env,
     reward_fn,
+    reward_terms,
     termination_fn,
 )
 from boots_trl.keys import OBSERVATION
@@ -213,3 +215,57 @@ def test_hopper_termination_misses_only_unobservable_velocity():
     obs = torch.as_tensor(next_obs[OBSERVATION])
     assert not termination_fn("Hopper")(obs).item()  # the documented omission
     assert obs[6:].abs().max() <= 10
+
+
+def _reward_parts_from_gymnasium(name: str, steps: int = 300, seed: int = 3):
+    """Random-action transitions (float64) with gymnasium's own ``info["reward_<part>"]``."""
+    env = make_planning_gym_env(name)
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    rows: dict[str, list] = {"obs": [], "action": [], "next_obs": []}
+    parts: dict[str, list] = {}
+    for _ in range(steps):
+        action = rng.uniform(env.action_space.low, env.action_space.high)
+        next_obs, _, terminated, truncated, info = env.step(action)
+        for key, value in (("obs", obs), ("action", action), ("next_obs", next_obs)):
+            rows[key].append(np.asarray(value[OBSERVATION] if key != "action" else value))
+        for key, value in info.items():
+            if key.startswith("reward_"):
+                parts.setdefault(key.removeprefix("reward_"), []).append(float(value))
+        obs = next_obs
+        if terminated or truncated:
+            obs, _ = env.reset()
+    data = {k: torch.as_tensor(np.stack(v), dtype=torch.float64) for k, v in rows.items()}
+    return data, {k: torch.tensor(v, dtype=torch.float64)[:, None] for k, v in parts.items()}
+
+
+@pytest.mark.parametrize("name", MUJOCO_ENV_NAMES)
+def test_reward_terms_are_gymnasiums_reward_parts(name):
+    """Each part equals gymnasium's ``info["reward_<part>"]`` (costs negative), the same parts
+    in the order they add up to ``reward_fn``, which is their sum exactly."""
+    data, expected = _reward_parts_from_gymnasium(name)
+    parts = reward_terms(name)(data["obs"], data["action"], data["next_obs"])
+    assert set(parts) == set(expected), (sorted(parts), sorted(expected))
+    for key, value in parts.items():
+        torch.testing.assert_close(value, expected[key], atol=FLOAT64_ATOL, rtol=0, msg=key)
+    total = reward_fn(name)(data["obs"], data["action"], data["next_obs"])
+    assert torch.equal(total, sum(parts.values()))
+
+
+@pytest.mark.parametrize("name", ["Hopper", "Humanoid"])
+def test_episode_breakdown_adds_up_to_the_return(name):
+    """The parts of an episode sum to its return; the forward part is the forward weight
+    times the distance over dt (the sum telescopes)."""
+    env = make_mujoco_env(name, sim_state=False)
+    env.set_seed(4)
+    rollout = env.rollout(150, break_when_any_done=True)
+    record = episode_breakdown(name)(rollout)
+    total = float(rollout["next", "reward"].sum())
+    assert sum(record["reward_parts"].values()) == pytest.approx(total, rel=1e-4, abs=1e-3)
+    weight = 1.25 if name == "Humanoid" else 1.0
+    forward = weight * record["x_distance"] / LAYOUTS[name].dt
+    assert record["reward_parts"]["forward"] == pytest.approx(forward, rel=1e-3, abs=1e-3)
+    x = LAYOUTS[name].forward_x
+    assert record["x_distance"] == float(
+        rollout["next", OBSERVATION][-1, x] - rollout[OBSERVATION][0, x]
+    )

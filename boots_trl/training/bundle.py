@@ -1,0 +1,252 @@
+"""Evaluation bundles: what evaluating a trained agent needs, as tensors and JSON only.
+
+A bundle is a folder small enough to commit beside the results it produced::
+
+    <bundle>/config.json          {"recipe", "config", "bundle": {format, frames, updates, ...}}
+    <bundle>/agent.safetensors    the SAC loss module's online parameters: actor, twin critics,
+                                  log alpha (no target critics, no optimiser state)
+    <bundle>/model.safetensors    the dynamics model's parameters and normaliser buffers
+    <bundle>/checksums.json       size and SHA-256 of every file, written last
+
+The tensors keep their dtypes (float32 weights, float64 normaliser statistics). No replay
+buffer: what needs one (a resume, a model refit) is refused with one line. Loading runs no code
+from the bundle: JSON and ``safetensors`` (a header and raw tensor bytes, never unpickled); the
+checksums are verified first, and any other file in the folder, or a tensor file that is not
+safetensors (a pickle renamed, say), is refused.
+
+:func:`write_bundle` writes one from a live run (the trainer does so every ``bundle_every``
+env steps); :func:`load_bundle` rebuilds an :class:`~boots_trl.training.run.OnlineRun` from it,
+which :func:`~boots_trl.training.algorithms.load_run` does for any path that is a bundle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import torch
+
+from boots_trl.config import ConfigError, config_to_dict
+from boots_trl.training.checkpoints import (
+    CHECKSUMS,
+    CheckpointDamaged,
+    verify_checksums,
+    write_checksums,
+)
+from boots_trl.training.run_dir import CONFIG_FILE
+
+if TYPE_CHECKING:
+    from boots_trl.training.run import OnlineRun
+
+BUNDLE_FORMAT = 1
+AGENT_FILE = "agent.safetensors"
+MODEL_FILE = "model.safetensors"
+BUNDLE_FILES = frozenset({CONFIG_FILE, CHECKSUMS, AGENT_FILE, MODEL_FILE})
+TARGET_PREFIX = "target_"  # the loss's target critics: rebuilt from the online ones on load
+ALGORITHM_TAGS = {"sac_boots": "sac", "mbsac_boots": "mbsac", "mbpo_boots": "mbpo"}
+
+
+class BundleError(ConfigError):
+    """A bundle that cannot be written, read or used as asked (one line at the CLI)."""
+
+
+def steps_tag(frames: int) -> str:
+    """``50k`` for 50,000 env steps, ``1234`` otherwise."""
+    return f"{frames // 1000}k" if frames % 1000 == 0 and frames else str(frames)
+
+
+def bundle_name(env: str, recipe: str, seed: int, frames: int) -> str:
+    """``<env>-<algo>-s<seed>-<steps>``, e.g. ``humanoid-mbsac-s0-100k``."""
+    algo = ALGORITHM_TAGS.get(recipe, recipe)
+    return f"{env.removesuffix('-v5').lower()}-{algo}-s{seed}-{steps_tag(frames)}"
+
+
+def is_bundle(path: str | Path) -> bool:
+    """Whether ``path`` is a bundle folder (its config.json has a ``bundle`` section)."""
+    config = Path(path) / CONFIG_FILE
+    if not config.is_file():
+        return False
+    try:
+        return "bundle" in json.loads(config.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+
+
+def cpu_copies(state: dict, what: str) -> dict[str, torch.Tensor]:
+    """CPU copies of a state dict's tensors, in the dtypes they have (float32 weights; the
+    model's normaliser statistics stay float64, so a loaded model predicts exactly as saved)."""
+    out = {}
+    for name, tensor in state.items():
+        if not isinstance(tensor, torch.Tensor):
+            raise BundleError(f"{what} state {name!r} is not a tensor: it cannot go in a bundle")
+        out[name] = tensor.detach().to("cpu").contiguous().clone()
+    return out
+
+
+def agent_tensors(run: OnlineRun) -> dict[str, torch.Tensor]:
+    """The loss module's online parameters and buffers (the target critics left out)."""
+    state = run.agent.loss.state_dict()
+    return cpu_copies({k: v for k, v in state.items() if not k.startswith(TARGET_PREFIX)}, "agent")
+
+
+def model_tensors(run: OnlineRun) -> dict[str, torch.Tensor]:
+    """The dynamics model's parameters and buffers (normalisers, elite masks)."""
+    return cpu_copies(run.model.state_dict(), "model")
+
+
+def bundle_metadata(run: OnlineRun, evaluation: dict | None) -> dict[str, Any]:
+    """The ``bundle`` section of config.json: format, step, and the evaluation made there."""
+    meta: dict[str, Any] = {
+        "format": BUNDLE_FORMAT,
+        "frames": int(run.state["frames"]),
+        "updates": int(run.state["updates"]),
+        "files": sorted(BUNDLE_FILES - {CONFIG_FILE, CHECKSUMS}),
+    }
+    if evaluation is not None:
+        meta["evaluation"] = evaluation
+    return meta
+
+
+def write_bundle(
+    run: OnlineRun, directory: str | Path, recipe: str, evaluation: dict | None = None
+) -> Path:
+    """Write ``run``'s evaluation bundle to ``directory`` (a new folder), atomically.
+
+    ``evaluation``: the evaluation made at this step (its episodes), recorded in config.json.
+    A folder that already holds the same bundle is left as it is (the same files, byte for
+    byte); one that holds anything else is never replaced: ``BundleError``.
+    """
+    from safetensors.torch import save_file
+
+    directory = Path(directory)
+    stage = directory.with_name(f".{directory.name}.stage-{os.getpid()}")
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir(parents=True)
+    try:
+        save_file(agent_tensors(run), str(stage / AGENT_FILE), metadata={"format": "pt"})
+        save_file(model_tensors(run), str(stage / MODEL_FILE), metadata={"format": "pt"})
+        cfg = dataclasses.replace(run.cfg, resume=False)
+        payload = {
+            "recipe": recipe,
+            "config": config_to_dict(cfg),
+            "bundle": bundle_metadata(run, evaluation),
+        }
+        (stage / CONFIG_FILE).write_text(json.dumps(payload, indent=1) + "\n")
+        write_checksums(stage)
+        if directory.exists():
+            if same_files(stage, directory):
+                return directory
+            raise BundleError(
+                f"{directory} already holds something else than this bundle "
+                f"({run.state['frames']} env steps): it is kept; move it or pick another folder"
+            )
+        stage.rename(directory)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return directory
+
+
+def same_files(a: Path, b: Path) -> bool:
+    """Whether two folders hold the same file names with the same bytes."""
+    names = sorted(p.name for p in a.iterdir())
+    if not b.is_dir() or names != sorted(p.name for p in b.iterdir()):
+        return False
+    return all((a / n).read_bytes() == (b / n).read_bytes() for n in names)
+
+
+def check_bundle(path: Path) -> dict[str, Any]:
+    """Refuse a bundle with a foreign file or a failed checksum; its config.json."""
+    if not path.is_dir():
+        raise BundleError(f"bundle {path} is not a folder")
+    foreign = sorted(p.name for p in path.iterdir() if p.name not in BUNDLE_FILES)
+    if foreign:
+        raise BundleError(
+            f"bundle {path} holds files a bundle never has ({foreign}): refused, nothing loaded"
+        )
+    try:
+        verify_checksums(path)
+    except CheckpointDamaged as error:
+        raise BundleError(f"bundle refused, nothing loaded: {error}") from None
+    payload = json.loads((path / CONFIG_FILE).read_text())
+    meta = payload.get("bundle", {})
+    if meta.get("format") != BUNDLE_FORMAT:
+        raise BundleError(
+            f"bundle {path} has format {meta.get('format')!r}; this boots_trl reads format "
+            f"{BUNDLE_FORMAT}"
+        )
+    return payload
+
+
+def read_tensors(path: Path) -> dict[str, torch.Tensor]:
+    """The tensors of a safetensors file; ``BundleError`` for anything else (no unpickling)."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    try:
+        return load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as error:
+        raise BundleError(
+            f"{path} is not a safetensors file ({error}): refused, nothing loaded"
+        ) from None
+
+
+def load_bundle(path: str | Path, device: str | None = None) -> OnlineRun:
+    """An :class:`~boots_trl.training.run.OnlineRun` with the bundle's agent and model.
+
+    Its replay buffer is empty and its optimisers are fresh; ``run.bundle`` is the folder and
+    ``run.state`` holds the bundle's env steps and updates. Nothing is written anywhere.
+    """
+    from boots_trl.config import config_from_dict
+    from boots_trl.training.algorithms import algorithm, migrate_stored_config
+    from boots_trl.training.online import build_run
+
+    path = Path(path)
+    payload = check_bundle(path)
+    recipe = payload["recipe"]
+    algo = algorithm(recipe)
+    cfg = config_from_dict(algo.config_class, migrate_stored_config(payload["config"]))
+    cfg = dataclasses.replace(cfg, run_dir=str(path), resume=False)
+    if device is not None:
+        cfg = dataclasses.replace(cfg, device=device)
+    agent_state = read_tensors(path / AGENT_FILE)
+    model_state = read_tensors(path / MODEL_FILE)
+    run = build_run(algo.validate(cfg))
+    load_agent(run, agent_state, path)
+    run.model.load_state_dict({k: v.to(run.env.device) for k, v in model_state.items()})
+    run.model.eval()
+    meta = payload["bundle"]
+    run.state.update(frames=int(meta["frames"]), updates=int(meta["updates"]))
+    run.recipe, run.bundle = recipe, path
+    return run
+
+
+def load_agent(run: OnlineRun, tensors: dict[str, torch.Tensor], path: Path) -> None:
+    """Load the online parameters into the loss; the target critics start as copies."""
+    loss = run.agent.loss
+    device = run.env.device
+    result = loss.load_state_dict({k: v.to(device) for k, v in tensors.items()}, strict=False)
+    missing = [k for k in result.missing_keys if not k.startswith(TARGET_PREFIX)]
+    if missing or result.unexpected_keys:
+        raise BundleError(
+            f"bundle {path} does not fit the agent its config builds (missing "
+            f"{missing[:3]}, unexpected {list(result.unexpected_keys)[:3]})"
+        )
+    state = loss.state_dict()
+    with torch.no_grad():
+        for name in result.missing_keys:
+            online = name.removeprefix(TARGET_PREFIX)
+            if online in state:
+                state[name].copy_(state[online])
+
+
+def refuse_bundle(run: OnlineRun, what: str) -> None:
+    """``BundleError`` if ``run`` came from a bundle: ``what`` needs its replay buffer."""
+    if getattr(run, "bundle", None) is not None:
+        raise BundleError(
+            f"{what} needs the run's replay buffer, which the bundle {run.bundle} does not hold: "
+            "use the training run's directory"
+        )

@@ -1,0 +1,156 @@
+"""Evaluation bundles: written from a run, loaded as a run, refused when unsafe or misused."""
+
+from __future__ import annotations
+
+import json
+import pickle
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+from torchrl.envs import ExplorationType, set_exploration_type
+
+from boots_trl.config import ConfigError
+from boots_trl.training import load_run
+from boots_trl.training.bundle import (
+    AGENT_FILE,
+    MODEL_FILE,
+    BundleError,
+    bundle_name,
+    is_bundle,
+    write_bundle,
+)
+from boots_trl.training.checkpoints import write_checksums
+from tests.training.helpers import _copy, _train
+
+
+@pytest.fixture(scope="module")
+def bundle(finished_run, tmp_path_factory) -> Path:
+    """The smoke run's 200-step agent as a bundle."""
+    run = load_run(finished_run, frames=200)
+    return write_bundle(run, tmp_path_factory.mktemp("bundles") / "b", run.recipe)
+
+
+def test_a_bundle_loads_as_the_run_it_came_from(finished_run, bundle):
+    run, ref = load_run(bundle), load_run(finished_run, frames=200)
+    assert is_bundle(bundle) and not is_bundle(finished_run)
+    assert run.bundle == bundle and run.recipe == ref.recipe == "sac_boots"
+    assert run.state["frames"] == 200 and run.state["updates"] == ref.state["updates"]
+    assert len(run.buffer) == 0  # no replay in a bundle
+    online = {k: v for k, v in ref.agent.loss.state_dict().items() if "target" not in k}
+    loaded = run.agent.loss.state_dict()
+    for name, tensor in online.items():
+        torch.testing.assert_close(loaded[name], tensor, rtol=0, atol=0, msg=name)
+    for name, tensor in ref.model.state_dict().items():
+        torch.testing.assert_close(run.model.state_dict()[name], tensor, rtol=0, atol=0)
+    state = ref.eval_env.reset().set("action", torch.zeros(ref.eval_env.action_spec.shape))
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        actions = [agent.actor(state.clone())["action"] for agent in (run.agent, ref.agent)]
+    torch.testing.assert_close(*actions, rtol=0, atol=0)
+    values = [
+        agent.qvalues[1](state.clone())["state_action_value"] for agent in (run.agent, ref.agent)
+    ]
+    torch.testing.assert_close(*values, rtol=0, atol=0)
+    sizes = {p.name: p.stat().st_size for p in bundle.iterdir()}
+    assert set(sizes) == {"config.json", "checksums.json", AGENT_FILE, MODEL_FILE}
+    with pytest.raises(BundleError, match="at 200 env steps, not 100"):
+        load_run(bundle, frames=100)
+
+
+def test_writing_the_same_bundle_again_changes_nothing_and_never_replaces_another(
+    finished_run, bundle, tmp_path
+):
+    target = tmp_path / "b"
+    shutil.copytree(bundle, target)
+    run = load_run(finished_run, frames=200)
+    before = {p.name: p.read_bytes() for p in target.iterdir()}
+    assert write_bundle(run, target, run.recipe) == target
+    assert {p.name: p.read_bytes() for p in target.iterdir()} == before
+    other = load_run(finished_run, frames=100)
+    with pytest.raises(BundleError, match="already holds something else"):
+        write_bundle(other, target, other.recipe)
+    assert {p.name: p.read_bytes() for p in target.iterdir()} == before
+
+
+@pytest.mark.parametrize("damage", ["pickle", "flipped byte", "foreign file"])
+def test_an_unsafe_or_damaged_bundle_is_refused_with_one_line(bundle, tmp_path, damage):
+    target = tmp_path / "b"
+    shutil.copytree(bundle, target)
+    if damage == "pickle":  # a pickle payload under the tensor file's name, checksums redone
+        (target / AGENT_FILE).write_bytes(pickle.dumps({"weight": torch.zeros(3)}))
+        write_checksums(target)
+        expected = "is not a safetensors file"
+    elif damage == "flipped byte":
+        data = bytearray((target / MODEL_FILE).read_bytes())
+        data[-1] ^= 0xFF
+        (target / MODEL_FILE).write_bytes(bytes(data))
+        expected = "does not match its checksum"
+    else:
+        (target / "extra.pt").write_bytes(pickle.dumps(1))
+        expected = "holds files a bundle never has"
+    with pytest.raises(BundleError, match=expected) as error:
+        load_run(target)
+    assert "\n" not in str(error.value)
+
+
+def test_what_needs_the_replay_is_refused_for_a_bundle(bundle, tmp_path):
+    from boots_trl.experiments.ablation import AblationConfig, validate
+
+    with pytest.raises(ConfigError, match="does not hold: use the training run's directory"):
+        validate(AblationConfig(runs=(str(bundle),), refit_steps=10, out_dir=str(tmp_path)))
+    with pytest.raises(ConfigError, match="holds the agent at 200 env steps"):
+        validate(AblationConfig(runs=(str(bundle),), checkpoint_frames=100, out_dir=str(tmp_path)))
+    with pytest.raises(ConfigError, match="is an evaluation bundle"):
+        _train(bundle, "resume=true")
+    with pytest.raises(ConfigError, match="is an evaluation bundle"):
+        _train(bundle)
+
+
+def test_the_ablation_evaluates_a_bundle_and_its_rows_name_it(bundle, tmp_path, monkeypatch):
+    from boots_trl.experiments.ablation import AblationConfig, run
+
+    monkeypatch.chdir(bundle.parent)
+    out = run(
+        AblationConfig(
+            runs=(str(bundle),), horizons=(1,), dynamics=("model",), episodes=1, max_steps=20,
+            out_dir=str(tmp_path / "ablation"),
+        )
+    )  # fmt: skip
+    assert {row["agent"] for row in out["rows"]} == {"b"}
+    episode = out["rows"][0]["episodes"][0]
+    assert set(episode["reward_parts"]) == {"forward", "ctrl"}  # HalfCheetah's
+    assert sum(episode["reward_parts"].values()) == pytest.approx(episode["return"], abs=1e-3)
+    assert "x_distance" in episode
+
+
+def test_the_trainer_writes_a_bundle_every_bundle_every_steps(tmp_path):
+    run_dir = tmp_path / "run"
+    _train(run_dir, "bundle_every=100", "eval.interval=100")
+    bundles = sorted((run_dir / "bundles").iterdir())
+    assert [b.name for b in bundles] == [
+        bundle_name("HalfCheetah", "sac_boots", 0, 100),
+        bundle_name("HalfCheetah", "sac_boots", 0, 200),
+    ]
+    assert bundle_name("Humanoid-v5", "mbsac_boots", 2, 100_000) == "humanoid-mbsac-s2-100k"
+    meta = json.loads((bundles[-1] / "config.json").read_text())["bundle"]
+    assert meta["frames"] == 200
+    policy = meta["evaluation"]["episodes"]["policy"]  # the evaluation made at that step
+    replayed = load_run(bundles[-1])
+    from boots_trl.training.paired import Variant, paired_episodes
+
+    again = paired_episodes(
+        replayed.eval_env, {"policy": Variant(replayed.agent.actor)},
+        [e["start_seed"] for e in policy], replayed.cfg.eval.max_steps,
+    )["policy"]  # fmt: skip
+    assert [e["return"] for e in again] == pytest.approx([e["return"] for e in policy], rel=1e-5)
+
+
+def test_bundle_every_must_fit_the_collector_batches(tmp_path):
+    with pytest.raises(ConfigError, match="bundle_every=120 must be a multiple of"):
+        _train(tmp_path / "run", "bundle_every=120")
+
+
+def test_a_copied_run_dir_is_not_a_bundle(finished_run, tmp_path):
+    copy = _copy(finished_run, tmp_path)
+    assert not is_bundle(copy)
