@@ -969,6 +969,13 @@ def section_provenance(results: dict[str, dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def frontier_sections(results: dict[str, dict]) -> list[str]:
+    """The planner-frontier section, when its data file is there."""
+    from boots_trl.experiments.frontier import FRONTIER_KIND, section_frontier
+
+    return [section_frontier(d) for d in results.values() if d.get("kind") == FRONTIER_KIND]
+
+
 def render(results_dir: str | Path, figures_dir: str = "docs/figures") -> str:
     """The whole results page from the data files."""
     results = load_results(results_dir)
@@ -987,6 +994,7 @@ def render(results_dir: str | Path, figures_dir: str = "docs/figures") -> str:
         section_boots_mujoco(results, figures_dir),
         section_sac_settings(results, figures_dir),
         section_headline(results, figures_dir),
+        *frontier_sections(results),
         section_speed(),
         section_provenance(results),
     ]
@@ -1020,6 +1028,13 @@ def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]
         plt.close(plot_headline(results, path))
         written.append(path)
     for name, data in results.items():
+        if data.get("kind") == "planner_frontier":
+            from boots_trl.experiments.frontier import plot_frontier
+
+            path = figures_dir / "results" / "planner_frontier.png"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            plt.close(plot_frontier(data, path))
+            written.append(path)
         if data.get("kind") == "training_curves":
             path = figures_dir / "results" / f"{name}.png"
             path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,286 @@
+"""The planner's compute-quality frontier: BOOTS's paired gain against its milliseconds per
+action over a grid of CEM searches (candidates x iterations x kept elites x noise scale).
+
+Each grid point is one paired ablation (:mod:`boots_trl.experiments.ablation`) in its own
+folder under ``out_dir``, so an interrupted frontier resumes cell by cell; the agent's points
+are merged into one data file (``kind: planner_frontier``), which ``recipes/report.py`` turns
+into the results page's frontier section and figure, and :func:`cheapest_within_best` reads
+to pick a default search.
+
+    python recipes/planner_frontier.py runs=[docs/results/agents/humanoid-mbsac-s0-100k] \\
+        dynamics=model horizon=4 data_file=docs/results/planner_frontier.json
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from boots_trl.config import ConfigError, config_to_dict
+from boots_trl.experiments.frontier_config import (
+    FRONTIER_KIND,
+    FRONTIER_SCHEMA,
+    FrontierConfig,
+    grid,
+    setting_name,
+    validate,
+)
+from boots_trl.provenance import provenance
+
+
+def ablation_configs(cfg: FrontierConfig) -> list:
+    """One paired ablation per grid point (same runs, starts, dynamics and k)."""
+    from boots_trl.experiments.ablation_config import AblationConfig
+
+    return [
+        AblationConfig(
+            runs=cfg.runs, horizons=(cfg.horizon,), dynamics=(cfg.dynamics,),
+            episodes=cfg.episodes, max_steps=cfg.max_steps, seed=cfg.seed, threads=cfg.threads,
+            planner=overrides, out_dir=str(Path(cfg.out_dir) / setting_name(overrides)),
+            resume=True,
+        )
+        for overrides in grid(cfg)
+    ]  # fmt: skip
+
+
+def settings_of(overrides: tuple[str, ...]) -> dict[str, float | int]:
+    """``{"num_candidates": 500, ...}`` from a grid point's ``cem.*`` overrides."""
+    out = {}
+    for item in overrides:
+        key, value = item.removeprefix("cem.").split("=", 1)
+        out[key] = float(value) if key == "init_std" else int(value)
+    return out
+
+
+def frontier_point(overrides: tuple[str, ...], rows: list[dict], cfg: FrontierConfig) -> dict:
+    """One grid point's reading: the search, its ms per action and the paired gain."""
+    from boots_trl.experiments.ablation import summarise
+    from boots_trl.training.paired import ms_per_action
+
+    summary = summarise(rows)
+    cell = next(s for s in summary if (s["variant"], s["k"]) == (cfg.dynamics, cfg.horizon))
+    policy = next(s for s in summary if s["variant"] == "policy")
+    planned = [e for r in rows if r["variant"] == cfg.dynamics for e in r["episodes"]]
+    keep = ("return_mean", "difference", "difference_low", "difference_high", "gain")
+    keep += ("gain_low", "gain_high", "p_improvement", "seeds_improved", "seeds", "runs")
+    return {
+        **settings_of(overrides),
+        "ms_per_action": ms_per_action(planned),
+        "policy_return": policy["return_mean"],
+        **{key: cell.get(key) for key in keep},
+    }
+
+
+def agent_label(cfg: FrontierConfig, rows: list[dict]) -> str:
+    """``Humanoid MBSAC 100k, model k = 4``: what the agent is, from its rows."""
+    from boots_trl.experiments.ablation import ALGORITHM_NAMES
+
+    if cfg.label:
+        return cfg.label
+    first = rows[0]
+    env = first["identity"].split("-", 1)[0]
+    frames = sorted({r["frames"] for r in rows})
+    steps = "/".join(f"{f // 1000}k" if f % 1000 == 0 else str(f) for f in frames)
+    algorithm = ALGORITHM_NAMES.get(first["recipe"], first["recipe"])
+    return f"{env} {algorithm} {steps}, {cfg.dynamics} k = {cfg.horizon}"
+
+
+def merge_agent(path: Path, entry: dict, cfg: FrontierConfig, seconds: float) -> dict:
+    """Add (or, for the same label with no changed point, replace) the agent in the data
+    file at ``path``; a point measured differently before is refused, never overwritten."""
+    payload: dict = {"kind": FRONTIER_KIND, "schema_version": FRONTIER_SCHEMA, "agents": []}
+    if path.is_file():
+        try:
+            payload = json.loads(path.read_text())
+        except ValueError as error:
+            raise ConfigError(f"data_file={path} is not valid JSON ({error}): kept") from None
+        if payload.get("kind") != FRONTIER_KIND:
+            raise ConfigError(f"data_file={path} holds kind {payload.get('kind')!r}: kept")
+    agents = payload["agents"]
+    old = next((a for a in agents if a["label"] == entry["label"]), None)
+    if old is not None:
+        before = {setting_key(p): p for p in old["points"]}
+        changed = [k for k, p in ((setting_key(p), p) for p in entry["points"])
+                   if k in before and before[k] != p]  # fmt: skip
+        if changed:
+            raise ConfigError(
+                f"data_file={path} holds {entry['label']!r} with other numbers at {changed[:2]}:"
+                " kept; give another label= or data_file="
+            )
+        kept = [p for k, p in before.items() if k not in {setting_key(p) for p in entry["points"]}]
+        entry = {**entry, "points": sorted(kept + entry["points"], key=setting_key)}
+        agents.remove(old)
+    agents.append({**entry, "provenance": provenance(seconds), "config": config_to_dict(cfg)})
+    from boots_trl.training.run_dir import write_atomic
+
+    write_atomic(path, json.dumps(payload, indent=1) + "\n")
+    return payload
+
+
+def setting_key(point: dict) -> tuple:
+    """A point's search: (candidates, iterations, elites, kept elites, init_std)."""
+    keys = ("num_candidates", "num_iterations", "num_elites", "keep_elites", "init_std")
+    return tuple(point[k] for k in keys)
+
+
+def run(cfg: FrontierConfig) -> dict:
+    """Validate every grid point, evaluate them (cheapest first), merge the agent's entry."""
+    import time
+
+    from boots_trl.experiments.ablation import run as run_ablation
+    from boots_trl.experiments.ablation_config import validate as validate_ablation
+
+    cfg = validate(cfg)
+    configs = [validate_ablation(a) for a in ablation_configs(cfg)]  # all before any work
+    start = time.perf_counter()
+    points, rows = [], []
+    for overrides, ablation in zip(grid(cfg), configs, strict=True):
+        result = run_ablation(ablation)
+        rows = result["rows"]
+        points.append(frontier_point(overrides, rows, cfg))
+    entry = {
+        "label": agent_label(cfg, rows),
+        "runs": list(cfg.runs),
+        "agents": sorted({r.get("agent") or r["run"] for r in rows}),
+        "dynamics": cfg.dynamics,
+        "k": cfg.horizon,
+        "episodes": cfg.episodes,
+        "max_steps": cfg.max_steps,
+        "points": sorted(points, key=setting_key),
+    }
+    path = Path(cfg.data_file or Path(cfg.out_dir) / f"{FRONTIER_KIND}.json")
+    merge_agent(path, entry, cfg, time.perf_counter() - start)
+    return {"entry": entry, "data_file": str(path), "seconds": time.perf_counter() - start}
+
+
+def paper_point(points: list[dict]) -> dict | None:
+    """The authors' search (500 candidates x 5 iterations, kept elites on) among ``points``."""
+    found = [p for p in points if (p["num_candidates"], p["num_iterations"]) == (500, 5)]
+    return max(found, key=lambda p: p["keep_elites"], default=None)
+
+
+def cheapest_within_best(agents: list[dict]) -> dict | None:
+    """The default the data supports: the cheapest search (its slowest ms per action over the
+    agents) whose gain lies inside the best search's start-state interval on *every* agent.
+
+    Only searches measured on every agent count; ``None`` when no agent has a gain."""
+    common = set.intersection(*({setting_key(p) for p in a["points"]} for a in agents))
+    candidates = []
+    for key in common:
+        ok, slowest = True, 0.0
+        for agent in agents:
+            points = [p for p in agent["points"] if p["gain"] is not None]
+            if not points:
+                return None
+            best = max(points, key=lambda p: p["gain"])
+            point = next(p for p in agent["points"] if setting_key(p) == key)
+            ok &= point["gain"] is not None and point["gain"] >= best["gain_low"]
+            slowest = max(slowest, point["ms_per_action"])
+        if ok:
+            candidates.append((slowest, key))
+    if not candidates:
+        return None
+    slowest, key = min(candidates)
+    return {"setting": dict(zip(("num_candidates", "num_iterations", "num_elites",
+                                 "keep_elites", "init_std"), key, strict=True)),
+            "ms_per_action": slowest}  # fmt: skip
+
+
+def frontier_table(agent: dict) -> str:
+    """One agent's searches, cheapest first: ms per action, gain with its interval, seeds."""
+    from boots_trl.experiments.ablation import NO_GAIN, format_ci
+
+    lines = [
+        "| candidates x iterations | elites / kept | noise std | ms per action "
+        "| BOOTS - policy [95% CI] | relative gain [95% CI] | BOOTS better on seeds |",
+        "| --- " * 7 + "|",
+    ]
+    for p in sorted(agent["points"], key=lambda p: p["ms_per_action"]):
+        gain = (
+            NO_GAIN
+            if p["gain"] is None
+            else format_ci(p["gain"], p["gain_low"], p["gain_high"], 1, percent=True)
+        )
+        lines.append(
+            f"| {p['num_candidates']} x {p['num_iterations']} | {p['num_elites']} / "
+            f"{p['keep_elites']} | {p['init_std']:g} | {p['ms_per_action']:.0f} "
+            f"| {format_ci(p['difference'], p['difference_low'], p['difference_high'])} "
+            f"| {gain} | {p['seeds_improved']} of {p['seeds']} |"
+        )
+    return "\n".join(lines)
+
+
+def section_frontier(data: dict) -> str:
+    """The results page's frontier section: per agent its table, then the default the data
+    supports by :func:`cheapest_within_best`'s rule, against the authors' 500 x 5."""
+    agents = data["agents"]
+    text = [
+        "## How much search the gain needs (the planner's compute-quality frontier)",
+        "",
+        "BOOTS's paired gain (the same seeded start states as the policy) against the "
+        "planner's milliseconds per action, measured in the same process, for a grid of CEM "
+        "searches: candidates x iterations, elites 10% of candidates, kept elites on or off, "
+        "the noise scale around the policy's action (`python recipes/planner_frontier.py`). "
+        "Intervals are start-state intervals.",
+        "",
+        "![planner_frontier](figures/results/planner_frontier.png)",
+    ]
+    for agent in agents:
+        n = agent["points"][0]["runs"] if agent["points"] else 0
+        text += [
+            "",
+            f"### {agent['label']}",
+            "",
+            f"{n} run(s) x {agent['episodes']} paired episodes of at most {agent['max_steps']} "
+            f"steps; agents: {', '.join(f'`{a}`' for a in agent['agents'])}.",
+            "",
+            frontier_table(agent),
+        ]
+    pick = cheapest_within_best(agents)
+    text += ["", "**The default this supports.** Rule: the cheapest search, timed by its "
+             "slowest agent, whose gain lies inside the best search's interval on every "
+             "agent measured."]  # fmt: skip
+    if pick is None:
+        text.append("No search meets it on every agent measured, or no agent has a gain.")
+    else:
+        s = pick["setting"]
+        papers = [paper_point(a["points"]) for a in agents]
+        ratio = ""
+        if all(papers):
+            slowest = max(p["ms_per_action"] for p in papers)
+            ratio = f", {pick['ms_per_action'] / slowest:.2f}x the time of the authors' 500 x 5"
+        text.append(
+            f"{s['num_candidates']} candidates x {s['num_iterations']} iterations "
+            f"({s['num_elites']} elites, {s['keep_elites']} kept, noise std {s['init_std']:g}): "
+            f"{pick['ms_per_action']:.0f} ms per action{ratio}."
+        )
+    return "\n".join(text) + "\n"
+
+
+def plot_frontier(data: dict, path: Path):
+    """Gain (with its interval) against ms per action, one colour per agent, log-x."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=90)
+    for index, agent in enumerate(data["agents"]):
+        points = sorted(
+            (p for p in agent["points"] if p["gain"] is not None), key=lambda p: p["ms_per_action"]
+        )
+        if not points:
+            continue
+        ms = [p["ms_per_action"] for p in points]
+        gain = [100 * p["gain"] for p in points]
+        error = [
+            [100 * (p["gain"] - p["gain_low"]) for p in points],
+            [100 * (p["gain_high"] - p["gain"]) for p in points],
+        ]
+        ax.errorbar(ms, gain, yerr=error, fmt="o", ms=4, capsize=2, alpha=0.8,
+                    color=f"C{index}", label=agent["label"])  # fmt: skip
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xscale("log")
+    ax.set(xlabel="planner ms per action (log scale)", ylabel="BOOTS gain over the policy (%)")
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    return fig

@@ -1,0 +1,116 @@
+"""The planner frontier: its grid, its default rule, a run on a smoke bundle, its data file."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from boots_trl.config import ConfigError
+from boots_trl.experiments.frontier import (
+    cheapest_within_best,
+    merge_agent,
+    plot_frontier,
+    run,
+    section_frontier,
+    setting_key,
+)
+from boots_trl.experiments.frontier_config import FrontierConfig, grid, setting_name, validate
+
+
+def test_the_grid_lists_each_search_once_cheapest_first_with_ten_percent_elites():
+    cfg = FrontierConfig(
+        runs=("x",), candidates=(500, 32), iterations=(5, 1), keep_elites=(True, False)
+    )
+    names = [setting_name(o) for o in grid(cfg)]
+    # one iteration keeps nothing: listed once; elites = round(0.1 n) (at least 1)
+    assert names == [
+        "n32_i1_e3_k0_s1.0",
+        "n32_i5_e3_k3_s1.0",
+        "n32_i5_e3_k0_s1.0",
+        "n500_i1_e50_k0_s1.0",
+        "n500_i5_e50_k50_s1.0",
+        "n500_i5_e50_k0_s1.0",
+    ]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"runs": ()}, "runs must name at least one"),
+        ({"runs": ("/nonexistent",)}, "runs without config.json"),
+        ({"dynamics": "dream"}, "dynamics must be one of"),
+        ({"candidates": (1, 8)}, "candidates must be >= 2"),
+        ({"init_std": (0.0,)}, "init_std must be > 0"),
+        ({"elite_fraction": 0.0}, "elite_fraction must be in"),
+        ({"data_file": "out.txt"}, "must be a .json file path"),
+    ],
+)
+def test_bad_frontier_settings_are_one_line(tmp_path, overrides, message):
+    (tmp_path / "config.json").write_text("{}")
+    cfg = FrontierConfig(**{"runs": (str(tmp_path),), **overrides})
+    with pytest.raises(ConfigError, match=message):
+        validate(cfg)
+
+
+def _point(n, i, ms, gain, low, high, keep=0):
+    return {
+        "num_candidates": n, "num_iterations": i, "num_elites": max(1, n // 10),
+        "keep_elites": keep, "init_std": 1.0, "ms_per_action": ms, "gain": gain,
+        "gain_low": low, "gain_high": high,
+    }  # fmt: skip
+
+
+def test_the_default_is_the_cheapest_search_inside_the_best_interval_on_every_agent():
+    a = {"points": [_point(500, 5, 100, 0.50, 0.40, 0.60), _point(64, 2, 10, 0.45, 0.3, 0.6),
+                    _point(32, 1, 3, 0.10, 0.0, 0.2)]}  # fmt: skip
+    b = {"points": [_point(500, 5, 300, 0.20, 0.10, 0.30), _point(64, 2, 30, 0.12, 0.0, 0.25),
+                    _point(32, 1, 9, 0.15, 0.05, 0.25)]}  # fmt: skip
+    pick = cheapest_within_best([a, b])
+    assert (pick["setting"]["num_candidates"], pick["ms_per_action"]) == (64, 30)
+    b["points"][1]["gain"] = 0.05  # now below b's best interval [0.10, 0.30]
+    assert cheapest_within_best([a, b])["setting"]["num_candidates"] == 500
+    assert cheapest_within_best([{"points": [{**_point(8, 1, 1, 0, 0, 0), "gain": None}]}]) is None
+
+
+@pytest.fixture(scope="module")
+def smoke_bundle(tmp_path_factory):
+    from boots_trl.training import load_run
+    from boots_trl.training.bundle import write_bundle
+    from tests.training.helpers import _train
+
+    run_dir = tmp_path_factory.mktemp("frontier") / "run"
+    _train(run_dir)
+    run_ = load_run(run_dir)
+    return write_bundle(run_, run_dir.parent / "halfcheetah-sac-s0-200", run_.recipe)
+
+
+def test_a_frontier_on_a_bundle_writes_one_point_per_search_and_renders(smoke_bundle, tmp_path):
+    data_file = tmp_path / "planner_frontier.json"
+    cfg = FrontierConfig(
+        runs=(str(smoke_bundle),), horizon=1, candidates=(4, 8), iterations=(1, 2),
+        keep_elites=(True,), episodes=1, max_steps=10, out_dir=str(tmp_path / "out"),
+        data_file=str(data_file),
+    )  # fmt: skip
+    result = run(cfg)
+    payload = json.loads(data_file.read_text())
+    assert payload["kind"] == "planner_frontier" and payload["schema_version"] == 1
+    (agent,) = payload["agents"]
+    assert agent["label"] == "HalfCheetah SAC 200, model k = 1"
+    assert [setting_key(p)[:2] for p in agent["points"]] == [(4, 1), (4, 2), (8, 1), (8, 2)]
+    assert all(p["ms_per_action"] > 0 for p in agent["points"])
+    assert result["entry"]["points"] == agent["points"]
+    # run again: every cell resumes, the numbers are the same, the entry is replaced
+    run(cfg)
+    again = json.loads(data_file.read_text())["agents"]
+    assert len(again) == 1 and again[0]["points"] == agent["points"]
+    # different numbers under the same label are refused, the file kept
+    changed = {**agent, "points": [{**agent["points"][0], "gain": 9.0}]}
+    with pytest.raises(ConfigError, match="with other numbers"):
+        merge_agent(data_file, changed, cfg, 1.0)
+    assert json.loads(data_file.read_text())["agents"][0]["points"] == agent["points"]
+    text = section_frontier(payload)
+    assert "### HalfCheetah SAC 200, model k = 1" in text and "| 4 x 1 |" in text
+    assert "**The default this supports.**" in text
+    plot_frontier(payload, tmp_path / "frontier.png")
+    assert (tmp_path / "frontier.png").stat().st_size > 0
