@@ -1,18 +1,20 @@
 #!/usr/bin/env bash
 # The headline's training runs (`fig:comparison`): MBSAC on Humanoid-v5 at the authors'
-# settings to 300k env steps, seeds 0 and 1, one core each, no BOOTS while training (BOOTS is
-# evaluated afterwards on the checkpoints, every 10k steps). Starts each run in the
-# background, niced, or carries it on (resume=true) where its run directory already holds one;
-# a run that is already at its budget exits at once. Logs: $OUT/<run>.log.
+# settings to 300k env steps, seeds 0, 1 and 2, one core each, no BOOTS while training (BOOTS
+# is evaluated afterwards, by recipes/headline_boots.sh, on the evaluation bundles each run
+# writes to <run>/bundles/ every 50k env steps; checkpoints every 10k, those at multiples of
+# 50k kept). Starts each run in the background, niced, or carries it on (resume=true) where
+# its run directory already holds one; a run that is already at its budget exits at once.
+# Logs: $OUT/<run>.log.
 #
 #   bash recipes/headline_humanoid.sh                      # OUT=outputs/headline
-#   OUT=/data/runs SEEDS="0 1 2" bash recipes/headline_humanoid.sh
+#   OUT=/data/runs SEEDS="0 1" bash recipes/headline_humanoid.sh
 #
-# About 5 h per seed at 12-20 env steps/s on a free 2-core-CPU core.
+# About 8 h per seed to 200k at 7-10 env steps/s on a shared 2-core-CPU core.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-outputs/headline}
-SEEDS=${SEEDS:-"0 1"}
+SEEDS=${SEEDS:-"0 1 2"}
 FRAMES=${FRAMES:-300000}
 PYTHON=${PYTHON:-python}
 mkdir -p "$OUT"

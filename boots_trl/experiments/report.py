@@ -269,6 +269,8 @@ Data: `docs/results/{name}.json`, from
 
 {commands}
 
+{reevaluate_text(data)}
+
 Episodes capped at {" / ".join(map(str, caps))} steps, {" / ".join(map(str, starts))} start
 states per run; CEM over the policy's noise ({planner["method"]}), kept elites
 {planner["keep_elites"]}; the learned model is the one trained alongside the agent, refit
@@ -279,6 +281,33 @@ states per run; CEM over the policy's noise ({planner["method"]}), kept elites
 {plan_errors_text(data.get("plan_errors"), plan_table)}
 ![{name}](figures/results/{name}.png)
 """
+
+
+def reevaluate_command(data: dict) -> str | None:
+    """The one command that re-evaluates a seed's cells of an ablation data file from its
+    committed bundle (the first row's), or ``None`` when the rows name no bundle."""
+    rows, cfg = data["rows"], data["config"]
+    if not agents_kept(rows):
+        return None
+    planted = [r for r in rows if r["variant"] != "policy"]
+    horizons = ",".join(str(k) for k in sorted({r["k"] for r in planted})) or "4"
+    dynamics = ",".join(sorted({r["variant"] for r in planted})) or "model"
+    planner = "".join(f" planner.{item}" for item in cfg.get("planner", []))
+    return (
+        f"python recipes/boots_ablation.py runs=[{rows[0]['agent']}] horizons=[{horizons}] "
+        f"dynamics=[{dynamics}] episodes={cfg['episodes']} max_steps={cfg['max_steps']}{planner}"
+    )
+
+
+def reevaluate_text(data: dict) -> str:
+    """How to rerun a data file's cells: the command from a bundle, or why there is none."""
+    command = reevaluate_command(data)
+    if command is None:
+        return (
+            "The agents behind these rows were not kept (no evaluation bundle): the numbers "
+            "stand as an earlier replicate and cannot be re-evaluated."
+        )
+    return f"Re-evaluate a seed's cells from its committed bundle:\n\n    {command}"
 
 
 def plan_errors_text(plans: list[dict] | None, plan_table) -> str:
@@ -874,6 +903,11 @@ deterministic policy at each checkpoint evaluated, paired by start state (mean [
 
 """
     text += headline_table(results) + "\n\n" + headline_verdict(results) + "\n"
+    bundled = [n for n, _, _, _ in headline_points(results) if reevaluate_command(results[n])]
+    if bundled:
+        text += (
+            "\n" + reevaluate_text(results[bundled[-1]]) + " (the data file names every seed's).\n"
+        )
     shape = stand_or_walk(results)
     if shape:
         text += "\n" + shape + "\n"

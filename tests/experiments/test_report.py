@@ -287,3 +287,20 @@ def test_a_headline_checkpoint_gets_its_own_subsection_only_when_it_adds_to_the_
     assert adds_to_headline_table({"rows": [policy, k4, {"variant": "model", "k": 1}]})
     assert adds_to_headline_table({"rows": [policy, k4, {"variant": "oracle", "k": 4}]})
     assert adds_to_headline_table({"rows": [policy, k4], "plan_errors": [{"k": 4}]})
+
+
+def test_a_bundled_data_file_gives_the_command_that_reevaluates_its_cells():
+    from boots_trl.experiments.report import reevaluate_command, reevaluate_text
+
+    rows = [
+        {"variant": "policy", "k": 0, "agent": "docs/results/agents/humanoid-mbsac-s0-100k"},
+        {"variant": "model", "k": 4, "agent": "docs/results/agents/humanoid-mbsac-s0-100k"},
+    ]
+    data = {"rows": rows, "config": {"episodes": 5, "max_steps": 1000, "planner": []}}
+    assert reevaluate_command(data) == (
+        "python recipes/boots_ablation.py runs=[docs/results/agents/humanoid-mbsac-s0-100k] "
+        "horizons=[4] dynamics=[model] episodes=5 max_steps=1000"
+    )
+    data["rows"] = [{**row, "agent": None} for row in rows]
+    assert reevaluate_command(data) is None
+    assert "cannot be re-evaluated" in reevaluate_text(data)

@@ -1,4 +1,4 @@
-"""recipes/headline_boots.sh: a data file per checkpoint that exists."""
+"""recipes/headline_boots.sh: a data file per bundle that exists, read from its committed copy."""
 
 from __future__ import annotations
 
@@ -11,9 +11,10 @@ from tests.conftest import load_recipe
 
 
 @pytest.mark.slow
-def test_headline_boots_script_writes_one_data_file_per_checkpoint(tmp_path):
-    """``recipes/headline_boots.sh`` on a smoke MBSAC run named like the headline's: a data file
-    for each checkpoint that exists (100, 200), none for one not written yet (300)."""
+def test_headline_boots_script_writes_one_data_file_per_bundle(tmp_path):
+    """``recipes/headline_boots.sh`` on a smoke Humanoid MBSAC run named like the headline's: its
+    bundles copied to the agents folder, a data file for each bundle that exists (100, 200),
+    every row naming its bundle, none for one not written yet (300)."""
     import os
     import subprocess
     from pathlib import Path
@@ -21,23 +22,39 @@ def test_headline_boots_script_writes_one_data_file_per_checkpoint(tmp_path):
     repo = Path(__file__).resolve().parents[2]
     run = tmp_path / "mbsac_humanoid_s0"
     recipe = load_recipe("mbsac_boots")
-    recipe.main(recipe.resolve_config(["preset=smoke", f"run_dir={run}", "eval.boots=false"]))
+    recipe.main(
+        recipe.resolve_config(
+            [
+                "env=humanoid",
+                "preset=smoke",
+                f"run_dir={run}",
+                "eval.boots=false",
+                "bundle_every=100",
+            ]
+        )
+    )
     results = tmp_path / "results"
     results.mkdir()
     env = {
         **os.environ, "OUT": str(tmp_path), "SEEDS": "0", "FRAMES": "100 200 300",
         "PYTHON": sys.executable, "RESULTS": str(results), "EPISODES": "2", "MAX_STEPS": "10",
+        "AGENTS": str(tmp_path / "agents"),
     }  # fmt: skip
     done = subprocess.run(
         ["bash", "recipes/headline_boots.sh"], cwd=repo, env=env, capture_output=True, text=True
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    assert "has no checkpoint at 300 env steps yet" in done.stdout
+    assert "no bundle humanoid-mbsac-s0-300 yet" in done.stdout
     files = sorted(p.name for p in results.iterdir())
-    assert files == ["boots_mbsac_humanoid_100.json", "boots_mbsac_humanoid_200.json"]
+    assert files == ["humanoid_mbsac_boots_100.json", "humanoid_mbsac_boots_200.json"]
+    assert sorted(p.name for p in (tmp_path / "agents").iterdir()) == [
+        "humanoid-mbsac-s0-100",
+        "humanoid-mbsac-s0-200",
+    ]
     rows = json.loads((results / files[1]).read_text())["rows"]
     assert {(r["variant"], r["k"], r["frames"]) for r in rows} == {
         ("policy", 0, 200),
         ("model", 4, 200),
     }
     assert all(len(r["episodes"]) == 2 for r in rows)
+    assert {r["agent"] for r in rows} == {str(tmp_path / "agents" / "humanoid-mbsac-s0-200")}
