@@ -986,6 +986,8 @@ def section_provenance(results: dict[str, dict]) -> str:
     ]
     for name, data in results.items():
         p = data.get("provenance", {})
+        if not p and data.get("agents"):  # a frontier: one provenance per agent, the last's
+            p = data["agents"][-1].get("provenance", {})
         commit = (p.get("commit") or "")[:12] or f"{p.get('committed_in', '?')} (added in)"
         wall = p.get("wall_seconds")
         sources = p.get("sources", [])
@@ -1000,6 +1002,36 @@ def section_provenance(results: dict[str, dict]) -> str:
             f"| `{name}.json` | `{p.get('command', '?')}` | {commit} | "
             f"{p.get('machine', '?')} | {p.get('date', '?')} | {wall_text} |"
         )
+    return "\n".join(lines) + "\n"
+
+
+def section_agents(agents_dir: Path) -> str:
+    """The evaluation bundles shipped with the results: name, env steps, size, and the total."""
+    from boots_trl.training.bundle import is_bundle
+
+    bundles = sorted(p for p in agents_dir.iterdir() if is_bundle(p)) if agents_dir.is_dir() else []
+    if not bundles:
+        return ""
+    lines = [
+        "## Agents shipped with the results",
+        "",
+        paragraph(
+            f"Every bundled row above names its evaluation bundle under `{agents_dir.as_posix()}/`"
+            " (actor, twin critics, dynamics model and normalisers as safetensors, the resolved "
+            "config and the evaluation made at that step as JSON; see docs/usage.md). Load one "
+            "with `load_run(path)` or evaluate it with `recipes/boots_ablation.py runs=[path]`."
+        ),
+        "",
+        "| bundle | env steps | size |",
+        "| --- | --- | --- |",
+    ]
+    total = 0
+    for bundle in bundles:
+        size = sum(f.stat().st_size for f in bundle.iterdir())
+        total += size
+        frames = json.loads((bundle / "config.json").read_text())["bundle"]["frames"]
+        lines.append(f"| `{bundle.name}` | {frames} | {size / 1e6:.1f} MB |")
+    lines.append(f"| all {len(bundles)} | | {total / 1e6:.1f} MB |")
     return "\n".join(lines) + "\n"
 
 
@@ -1029,10 +1061,11 @@ def render(results_dir: str | Path, figures_dir: str = "docs/figures") -> str:
         section_sac_settings(results, figures_dir),
         section_headline(results, figures_dir),
         *frontier_sections(results),
+        section_agents(Path(results_dir) / "agents"),
         section_speed(),
         section_provenance(results),
     ]
-    return "\n".join(s.rstrip("\n") + "\n" for s in sections)
+    return "\n".join(s.rstrip("\n") + "\n" for s in sections if s)
 
 
 def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]:
