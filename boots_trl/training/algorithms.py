@@ -52,14 +52,10 @@ def sac_update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
     ``model.updates_per_frame`` dynamics-model steps (the model trained alongside SAC)."""
     cfg = run.cfg
     losses = None
-    for _ in range(run.due("sac", data.numel(), cfg.updates_per_frame)):
-        if run.stopping:  # finish the update under way, checkpoint, exit (a resume makes up
-            break  # the rest: run.due counts what was done, not what was due)
+    for _ in run.updates("sac", data.numel(), cfg.updates_per_frame):
         every = cfg.sac.actor_update_every  # CleanRL: n actor steps when step % n == 0
         actor_steps = every if (run.state["updates"] + 1) % every == 0 else 0
         losses = run.agent.update(run.buffer.sample(cfg.sac.batch_size), actor_steps)
-        run.state["updates"] += 1
-        run.count("sac")
     model_steps = run.due("model", data.numel(), cfg.model.updates_per_frame)
     run.count("model", model_steps)
     if model_steps:
@@ -101,15 +97,11 @@ def make_mbsac_update(run: OnlineRun) -> Update:
     def update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
         cfg = run.cfg
         losses = None
-        for _ in range(run.due("mbsac", data.numel(), cfg.mbsac.policy_updates_per_step)):
-            if run.stopping:
-                break
+        for _ in run.updates("mbsac", data.numel(), cfg.mbsac.policy_updates_per_step):
             losses = mbsac_update(
                 run.agent, run.model, run.model_optimizer, model_env, run.buffer, cfg.mbsac,
                 cfg.model,
             )  # fmt: skip
-            run.state["updates"] += 1
-            run.count("mbsac")
         return losses
 
     return update
@@ -155,15 +147,11 @@ def make_mbpo_update(run: OnlineRun) -> Update:
         if due or holder["buffer"] is None:
             holder["buffer"] = model_rollout_round(run, model_env, holder["buffer"])
         losses = None
-        for _ in range(run.due("mbpo", data.numel(), cfg.mbpo.updates_per_step)):
-            if run.stopping:
-                break
+        for _ in run.updates("mbpo", data.numel(), cfg.mbpo.updates_per_step):
             batch = mixed_batch(
                 run.buffer, holder["buffer"], cfg.sac.batch_size, cfg.mbpo.real_ratio
             )
             losses = run.agent.update(batch)
-            run.state["updates"] += 1
-            run.count("mbpo")
         return losses
 
     return update

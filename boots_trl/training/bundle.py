@@ -48,6 +48,9 @@ MODEL_FILE = "model.safetensors"
 BUNDLE_FILES = frozenset({CONFIG_FILE, CHECKSUMS, AGENT_FILE, MODEL_FILE})
 TARGET_PREFIX = "target_"  # the loss's target critics: rebuilt from the online ones on load
 ALGORITHM_TAGS = {"sac_boots": "sac", "mbsac_boots": "mbsac", "mbpo_boots": "mbpo"}
+# what a committed bundle may weigh (tests/training/test_shipped_bundles.py checks them)
+MAX_BUNDLE_BYTES = 8_000_000
+MAX_BUNDLES_BYTES = 80_000_000
 
 
 class BundleError(ConfigError):

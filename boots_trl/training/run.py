@@ -4,6 +4,7 @@ checkpoint, passed to the algorithm's update and to the evaluation)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -72,6 +73,18 @@ class OnlineRun:
         if key not in self.state:  # a fresh run, or a checkpoint saved before the counters
             self.state[key] = updates_owed(self.state["frames"] - frames, self.cfg, per_frame)
         return updates_owed(self.state["frames"], self.cfg, per_frame) - self.state[key]
+
+    def updates(self, schedule: str, frames: int, per_frame: float) -> Iterator[None]:
+        """Yield once per update ``schedule`` owes (:meth:`due`); after each finished update,
+        count it (``state["updates"]`` and the schedule's counter). A stop request ends the
+        loop before the next update: a resume makes up the rest, since what was done is
+        counted, not what was due."""
+        for _ in range(self.due(schedule, frames, per_frame)):
+            if self.stopping:
+                return
+            yield
+            self.state["updates"] += 1
+            self.count(schedule)
 
     def count(self, schedule: str, updates: int = 1) -> None:
         """Record ``updates`` done on ``schedule``."""

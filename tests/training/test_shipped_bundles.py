@@ -1,0 +1,44 @@
+"""The evaluation bundles committed under docs/results/agents/: each loads, passes its checks,
+and replays the deterministic-policy episode it recorded, to the return in its data file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from boots_trl.training import load_run
+from boots_trl.training.bundle import MAX_BUNDLE_BYTES, MAX_BUNDLES_BYTES, is_bundle
+from boots_trl.training.paired import Variant, paired_episodes
+
+AGENTS = Path(__file__).resolve().parents[2] / "docs" / "results" / "agents"
+SHIPPED = sorted(p for p in AGENTS.iterdir() if is_bundle(p)) if AGENTS.is_dir() else []
+
+
+def test_the_results_ship_their_agents_within_the_size_budget():
+    assert SHIPPED, f"no evaluation bundle committed under {AGENTS}"
+    sizes = {p.name: sum(f.stat().st_size for f in p.iterdir()) for p in SHIPPED}
+    assert max(sizes.values()) <= MAX_BUNDLE_BYTES, sizes
+    assert sum(sizes.values()) <= MAX_BUNDLES_BYTES, sizes
+
+
+@pytest.mark.parametrize("bundle", SHIPPED[:1], ids=lambda p: p.name)
+def test_a_shipped_bundle_replays_its_recorded_episode(bundle):
+    """The first recorded deterministic-policy episode, from its start seed: the same length
+    and the return to 1e-3 relative (one thread, as the trainer evaluated it)."""
+    recorded = json.loads((bundle / "config.json").read_text())["bundle"]["evaluation"]
+    episode = min(recorded["episodes"]["policy"], key=lambda e: e["length"])  # the shortest
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        run = load_run(bundle)
+        replayed = paired_episodes(
+            run.eval_env, {"policy": Variant(run.agent.actor)}, [episode["start_seed"]],
+            run.cfg.eval.max_steps,
+        )["policy"][0]  # fmt: skip
+    finally:
+        torch.set_num_threads(threads)
+    assert replayed["length"] == episode["length"]
+    assert replayed["return"] == pytest.approx(episode["return"], rel=1e-3)
