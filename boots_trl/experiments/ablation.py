@@ -638,8 +638,12 @@ def plot(summary: list[dict], path: Path, title: str):
         colour = METHOD_COLOURS["policy"]
         ax_ret.axhline(policy[0]["return_mean"], color=colour, ls="--", label="policy")
     ax_gain.axhline(0.0, color=METHOD_COLOURS["policy"], ls="--")
+    has_gain = any(s.get("gain") is not None for s in summary if s["variant"] != "policy")
+    if not has_gain:  # every gain undefined: the policy's mean is within noise of 0
+        ax_gain.text(0.5, 0.5, NO_GAIN, ha="center", va="center", transform=ax_gain.transAxes)
     for ax, ylabel in ((ax_ret, "return"), (ax_gain, "relative gain (%), 95% CI")):
-        ax.set_xscale("log", base=2)
+        if ax is ax_ret or has_gain:
+            ax.set_xscale("log", base=2)
         ax.set_xlabel("planning horizon k")
         ax.set_ylabel(ylabel)
     ax_ret.legend(fontsize=7)

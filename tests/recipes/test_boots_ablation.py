@@ -11,6 +11,7 @@ import shutil
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from boots_trl import stats
 from tests.conftest import load_recipe
 from tests.recipes.test_sac_boots import _hparams, _scalars
 
@@ -41,7 +42,8 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     for r in rows[1:]:  # ... and every variant from the same two (paired)
         assert [e["start_seed"] for e in r["episodes"]] == policy_seeds
         gain = (r["return"] - rows[0]["return"]) / abs(rows[0]["return"])
-        assert r["gain"] == pytest.approx(gain)
+        defined = stats.gain_is_defined([[e["return"] for e in rows[0]["episodes"]]])
+        assert r["gain"] == (pytest.approx(gain) if defined else None)
     assert (out / "boots_ablation.png").stat().st_size > 1000 and (out / "table.md").is_file()
     assert result["title"] == "BOOTS-SAC on HalfCheetah: 1 run(s), 2 x 10-step episode(s)"
     # TensorBoard: one run per run directory, a tag per (dynamics, k), at the checkpoint's step
@@ -49,7 +51,8 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     assert runs_logged == {out / "tb" / "summary", out / "tb" / "HalfCheetah-sac_boots-seed0/sac"}
     scalars = _scalars(out / "tb" / "HalfCheetah-sac_boots-seed0" / "sac")
     assert scalars["ablation/policy_return"] == [200]
-    for tag in ("model_return", "model_gain", "oracle_return", "oracle_gain"):
+    tags = ("model_return", "oracle_return") + (("model_gain", "oracle_gain") if defined else ())
+    for tag in tags:  # no gain is logged over a policy within noise of zero
         assert scalars[f"ablation/{tag}/k=1"] == scalars[f"ablation/{tag}/k=2"] == [200], tag
     assert scalars["planner/ms_per_action_model/k=2"] == [200]
     # hparams: what the run is and how BOOTS planned, with the ablation tags as metrics
@@ -66,7 +69,7 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
             for k in (1, 2)
         ]
     )
-    assert set(metrics) <= set(scalars)
+    assert set(metrics) - {m for m in metrics if "_gain/" in m and not defined} <= set(scalars)
     summary_events = EventAccumulator(str(out / "tb" / "summary"))
     summary_events.Reload()
     with pytest.raises(KeyError):  # the summary holds no metrics, so it declares no hparams
