@@ -332,6 +332,9 @@ def row_base(cfg: AblationConfig, run, label: str, eval_cfg: EvalConfig) -> dict
     base["method"], base["action_init"] = planner.method, planner.cem.action_init
     base["autocast"] = planner.autocast or "float32"
     base["compile"], base["keep_elites"] = planner.compile, planner.cem.keep_elites
+    cem = planner.cem  # the search each row was measured with
+    base["num_candidates"], base["num_iterations"] = cem.num_candidates, cem.num_iterations
+    base["num_elites"], base["init_std"] = cem.num_elites, cem.init_std
     base["num_episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps
     if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
         raise ConfigError(

@@ -272,7 +272,7 @@ Data: `docs/results/{name}.json`, from
 {reevaluate_text(data)}
 
 Episodes capped at {" / ".join(map(str, caps))} steps, {" / ".join(map(str, starts))} start
-states per run; CEM over the policy's noise ({planner["method"]}), kept elites
+states per run; CEM over the policy's noise ({planner["method"]}), {search_text(planner)}, kept elites
 {planner["keep_elites"]}; the learned model is the one trained alongside the agent, refit
 {" / ".join(map(str, refits))} more steps.{agents}
 
@@ -281,6 +281,13 @@ states per run; CEM over the policy's noise ({planner["method"]}), kept elites
 {plan_errors_text(data.get("plan_errors"), plan_table)}
 ![{name}](figures/results/{name}.png)
 """
+
+
+def search_text(row: dict) -> str:
+    """``500 candidates x 5 iterations``: the search a row records (rows written before they
+    recorded it were all measured with the authors' 500 x 5, 50 elites)."""
+    n, i = row.get("num_candidates", 500), row.get("num_iterations", 5)
+    return f"{n} candidates x {i} iterations"
 
 
 def reevaluate_command(data: dict) -> str | None:
