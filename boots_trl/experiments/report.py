@@ -897,11 +897,15 @@ def section_headline(results: dict[str, dict], figures_dir: str) -> str:
 **Claim.** On Humanoid, MBSAC with BOOTS at evaluation time outperforms MBPO, the previous
 state of the art, and BOOTS helps most on Humanoid.
 
-**Run.** MBSAC at the authors' settings on Humanoid-v5, two seeds, to 300k env steps (one
-CPU core each, no planning while training); BOOTS-MBSAC is evaluated on the saved checkpoints:
+**Run.** MBSAC at the authors' settings on Humanoid-v5 to 300k env steps, seeds 0, 1 and 2
+(one CPU core each, no planning while training; an evaluation bundle every 50k env steps);
+BOOTS-MBSAC is evaluated on the bundles, which are committed under `docs/results/agents/`:
 
-    bash recipes/headline_humanoid.sh       # starts, or carries on, both runs in the background
+    bash recipes/headline_humanoid.sh       # starts, or carries on, the runs in the background
     bash recipes/headline_boots.sh          # BOOTS-MBSAC vs MBSAC at 100k / 200k / 300k, paired
+
+The table's rows marked "not kept" are an earlier replicate (seeds 0 and 1) whose agents were
+lost with the machine that trained them: their numbers stand, but cannot be re-evaluated.
 
 {public_mbpo_text(results)} MBPO's Humanoid uses a truncated 45-d observation.
 
