@@ -42,8 +42,11 @@ from boots_trl.envs.mujoco_layouts import (
     group_indices,
     position_indices,
 )
+from boots_trl.envs.mujoco_log import quiet_mujoco
 from boots_trl.keys import ACTION, NEXT, OBSERVATION, SIM_STATE
 from boots_trl.models.base import WorldModel
+
+quiet_mujoco()  # before any model is compiled: gymnasium's XML warning dropped, no log in cwd
 
 __all__ = [
     "group_indices",
