@@ -146,14 +146,16 @@ def log_config(
     recipe: str,
     metrics: tuple[str, ...],
     params: dict[str, int | float | str | bool] | None = None,
+    first: Sequence[str] = (),
 ) -> None:
     """The resolved config as a YAML text summary and hparams tied to ``metrics`` (scalar tags
     the same run writes), so settings and returns sit side by side in TensorBoard.
 
-    ``params``: the hparams to log (default: ``recipe`` and every key of the config)."""
+    ``params``: the hparams to log (default: ``recipe`` and every key of the config);
+    ``first``: those the HPARAMS page shows as its first columns (:func:`log_hparams`)."""
     if params is None:
         params = {"recipe": recipe, **config_to_hparams(cfg)}
-    log_hparams(logger, params, metrics)
+    log_hparams(logger, params, metrics, first=first)
     logger.experiment.add_text("config", config_markdown(cfg, recipe), 0)
 
 
@@ -165,26 +167,75 @@ def config_markdown(cfg: object, recipe: str) -> str:
     return f"```yaml\n# {recipe}\n{text}```"
 
 
+# TensorBoard's HPARAMS page shows this many hparams when it opens (the others are listed,
+# unticked): those marked "differs" first, then the rest, each group by name
+HPARAMS_SHOWN = 5
+
+
 def log_hparams(
     logger: Any,
     params: dict[str, int | float | str | bool],
     metrics: tuple[str, ...],
     columns: dict[str, int | float | str | bool] | None = None,
+    first: Sequence[str] = (),
 ) -> None:
     """One TensorBoard run's hparams ``params``, with ``metrics``: the scalar tags it writes.
 
     TensorBoard's HPARAMS dashboard takes its columns (hparam names and metrics) from the
     first run it finds, for the whole logdir. Runs of one recipe whose hparams differ (the
     toy recipe's methods) pass the same ``columns``: every hparam name any of them logs, with
-    a value of its type, so whichever run is found first lists them all."""
+    a value of its type, so whichever run is found first lists them all.
+
+    ``first`` (at most :data:`HPARAMS_SHOWN` names) are the columns the page shows when it
+    opens (TensorBoard shows the first five hparams, those flagged ``differs`` before the
+    others, each group sorted by name); booleans are logged as booleans (``torch``'s
+    ``hparams`` would write ``True`` as the number 1.0)."""
     from torch.utils.tensorboard.summary import hparams
 
+    if len(first) > HPARAMS_SHOWN:
+        raise ValueError(f"first: at most {HPARAMS_SHOWN} hparams are shown, got {list(first)}")
+    missing = [name for name in first if name not in {**(columns or {}), **params}]
+    if missing:
+        raise KeyError(f"first: {missing} are not among the hparams {sorted(params)}")
     metric_dict = {metric: float("nan") for metric in metrics}
     experiment, start, end = hparams(params, metric_dict)
     if columns is not None:
         experiment = hparams({**columns, **params}, metric_dict)[0]
+    booleans = {k for k, v in {**(columns or {}), **params}.items() if isinstance(v, bool)}
+    _edit_hparams(experiment, lambda data: _mark_columns(data.experiment, booleans, first))
+    _edit_hparams(start, lambda data: _set_booleans(data.session_start_info, params))
     for summary in (experiment, start, end):
         logger.experiment.file_writer.add_summary(summary)
+
+
+def _edit_hparams(summary: Any, edit: Callable[[Any], None]) -> None:
+    """Apply ``edit`` to the ``HParamsPluginData`` inside an hparams ``Summary``."""
+    from tensorboard.plugins.hparams import plugin_data_pb2
+
+    value = summary.value[0]
+    data = plugin_data_pb2.HParamsPluginData.FromString(value.metadata.plugin_data.content)
+    edit(data)
+    value.metadata.plugin_data.content = data.SerializeToString()
+
+
+def _mark_columns(experiment: Any, booleans: set[str], first: Sequence[str]) -> None:
+    """Booleans typed as such (true / false), ``first`` flagged to be shown first."""
+    from google.protobuf import struct_pb2
+    from tensorboard.plugins.hparams import api_pb2
+
+    for info in experiment.hparam_infos:
+        if info.name in booleans:
+            info.type = api_pb2.DATA_TYPE_BOOL
+            info.domain_discrete.CopyFrom(
+                struct_pb2.ListValue(values=[struct_pb2.Value(bool_value=b) for b in (False, True)])
+            )
+        info.differs = info.name in first
+
+
+def _set_booleans(start: Any, params: dict) -> None:
+    for name, value in params.items():
+        if isinstance(value, bool):
+            start.hparams[name].bool_value = value
 
 
 # ---------------------------------------------------------------- Hydra schema
@@ -399,6 +450,29 @@ def report_to_stderr(message: str) -> None:
     tqdm.write(message, file=sys.stderr)
 
 
+def placeholders(template: str) -> set[str]:
+    """The ``{names}`` in a directory template (none in a plain path or a malformed one,
+    which the recipe's check reports)."""
+    import string
+
+    try:
+        return {name for _, name, _, _ in string.Formatter().parse(template) if name}
+    except ValueError:
+        return set()
+
+
+def _sweep_dir(cls: type, dir_key: str, overrides: Sequence[str]) -> str:
+    """Where a multirun writes Hydra's ``multirun.yaml``: the output directory (``${dir}``),
+    or, when it is a template, its folders above the first ``{placeholder}``."""
+    given = [o.split("=", 1)[1] for o in overrides if o.split("=", 1)[0] == dir_key]
+    template = given[0] if given else str(getattr(cls(), dir_key, ""))
+    if not placeholders(template):
+        return f"${{{dir_key}}}"
+    parts = Path(template).parts
+    fixed = [p for p in parts[: next(i for i, p in enumerate(parts) if placeholders(p))]]
+    return str(Path(*fixed)) if fixed else "."
+
+
 def run_cli(
     name: str,
     cls: type[ConfigT],
@@ -440,10 +514,13 @@ def run_cli(
         data.pop("hydra", None)
         cfg = config_from_dict(cls, data)
         hydra_cfg = HydraConfig.get()
-        if hydra_cfg.mode == RunMode.MULTIRUN:  # <dir>/<the swept keys' values>, e.g. seed=1
+        directory = str(getattr(cfg, dir_key))
+        # <dir>/<the swept keys' values>, e.g. seed=1, unless the directory's {placeholders}
+        # name every swept key (outputs/{env}__{recipe}__s{seed} with -m seed=0,1)
+        if hydra_cfg.mode == RunMode.MULTIRUN and not swept <= placeholders(directory):
             job = [o for o in hydra_cfg.overrides.task if o.split("=", 1)[0] in swept]
             subdir = ",".join(job) or str(hydra_cfg.job.num)
-            cfg = dataclasses.replace(cfg, **{dir_key: str(Path(getattr(cfg, dir_key)) / subdir)})
+            cfg = dataclasses.replace(cfg, **{dir_key: str(Path(directory) / subdir)})
         try:
             cfg = validate(cfg)
         except (ValueError, KeyError, TypeError, FileNotFoundError) as error:
@@ -453,7 +530,7 @@ def run_cli(
         except ConfigError as error:  # e.g. a run directory in use or holding another run
             fail(_message(error))
 
-    sweep_dir = [f"hydra.sweep.dir=${{{dir_key}}}"] if multirun else []  # multirun.yaml there
+    sweep_dir = [f"hydra.sweep.dir={_sweep_dir(cls, dir_key, overrides)}"] if multirun else []
     sys.argv = [sys.argv[0], *rest, *overrides, *_search_path(config_dir), *sweep_dir]
     os.environ.setdefault("HYDRA_FULL_ERROR", "0")
     hydra.main(config_path=str(config_dir), config_name=name, version_base=None)(task)()

@@ -143,3 +143,17 @@ def test_multirun_runs_each_job_in_its_own_process_and_directory(tmp_path):
         assert stored["config"]["run_dir"] == str(base / f"seed={seed}")
         assert (base / f"seed={seed}" / "checkpoints").is_dir()
     assert not list(tmp_path.glob("multirun*")) and not (tmp_path / ".hydra").exists()
+
+
+def test_a_multirun_over_seeds_uses_each_seeds_default_run_dir(tmp_path):
+    """``-m seed=0,1`` without run_dir: ``outputs/HalfCheetah__sac_boots__s<seed>`` each, no
+    folder named after the template's ``{placeholders}``."""
+    args = ["-m", "seed=0,1", "preset=smoke", "eval.boots=false", "total_frames=100"]
+    result = _cli(*args, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    made = sorted(p.name for p in (tmp_path / "outputs").iterdir() if p.is_dir())
+    assert made == ["HalfCheetah__sac_boots__s0", "HalfCheetah__sac_boots__s1"]
+    for seed in (0, 1):
+        stored = json.loads((tmp_path / "outputs" / made[seed] / "config.json").read_text())
+        assert stored["config"]["seed"] == seed
+    assert not [p for p in tmp_path.rglob("*") if "{" in p.name]

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from boots_trl.config import ConfigError
+from boots_trl.training.run_dir import tensorboard_dir
 
 CRITIC_LOSS = "loss/qvalue"  # the SAC critic loss (TD error squared), one point per batch
 EVAL_TAGS = {
@@ -42,8 +43,8 @@ def validate(cfg: CurvesConfig) -> CurvesConfig:
     for run in cfg.runs:
         if not (Path(run) / "config.json").is_file():
             raise ConfigError(f"runs: {run} has no config.json (not a training run directory)")
-        if not list((Path(run) / "tb").rglob("events.out.tfevents.*")):
-            raise ConfigError(f"runs: {run} has no TensorBoard events under {run}/tb")
+        if not list(tensorboard_dir(run).glob("events.out.tfevents.*")):
+            raise ConfigError(f"runs: {run} has no TensorBoard events in {tensorboard_dir(run)}")
     return cfg
 
 
@@ -101,7 +102,7 @@ def read_run(run_dir: str, window: int) -> dict:
 
     stored = read_config_json(Path(run_dir) / "config.json")
     config = stored["config"]
-    events = EventAccumulator(str(Path(run_dir) / "tb"), size_guidance={"scalars": 0})
+    events = EventAccumulator(str(tensorboard_dir(run_dir)), size_guidance={"scalars": 0})
     events.Reload()
     tags = set(events.Tags()["scalars"])
     scalars = {tag: events.Scalars(tag) for tag in tags}

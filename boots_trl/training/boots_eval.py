@@ -33,13 +33,34 @@ if TYPE_CHECKING:
 FINAL_PREFIX = "final/"  # the hparams dashboard's metrics: the last evaluation, written once
 
 
+# TensorBoard's CUSTOM SCALARS page: one chart per quantity with every variant in it (the
+# same layout in every run, so TensorBoard shows each chart once; a tag a run does not write
+# is simply absent from it). Tags are regular expressions, anchored here.
+RETURNS_LAYOUT = {
+    "evaluation": {
+        "return: policy, BOOTS (model), BOOTS (oracle)": [
+            "Multiline",
+            ["^eval/policy_return$", "^eval/boots_return$", "^eval/boots_oracle_return$"],
+        ],
+        "BOOTS gain over the policy (fraction: 0.1 = +10%)": [
+            "Multiline",
+            ["^eval/boots_gain$", "^eval/boots_oracle_gain$"],
+        ],
+        "return: training episodes, stochastic and deterministic policy": [
+            "Multiline",
+            ["^train/return$", "^eval/stochastic_return$", "^eval/policy_return$"],
+        ],
+    }
+}
+
+
 def final_metrics(eval_cfg: EvalConfig) -> tuple[str, ...]:
     """The ``final/*`` tags a run with ``eval_cfg`` writes (what its hparams declare)."""
     names = ["policy_return", "stochastic_return"]
     if eval_cfg.boots:
         names += ["boots_return", "boots_gain"]
         if eval_cfg.oracle:
-            names.append("boots_oracle_return")
+            names += ["boots_oracle_return", "boots_oracle_gain"]
     return tuple(FINAL_PREFIX + name for name in names)
 
 
@@ -174,7 +195,7 @@ def _evaluate_boots(
         logger.log_scalar(f"eval/{label}_return", row[f"{label}_return"], step)
         suffix = "" if label == "boots" else "_oracle"
         logger.log_scalar(f"planner/ms_per_action{suffix}", ms, step)
-    gain = relative_gain(row["boots_return"], policy_return)
-    row["boots_gain"] = gain
-    logger.log_scalar("eval/boots_gain", gain, step)  # a fraction: 0.1 = +10%
+    for label in episodes:  # fractions: 0.1 = +10%
+        row[f"{label}_gain"] = relative_gain(row[f"{label}_return"], policy_return)
+        logger.log_scalar(f"eval/{label}_gain", row[f"{label}_gain"], step)
     return episodes

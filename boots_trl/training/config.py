@@ -16,6 +16,10 @@ from boots_trl.models.config import DynamicsConfig
 from boots_trl.planners.config import AUTO, PlannerConfig
 
 RUN_DIR_POLICIES = ("refuse", "new")
+# the default run directory: one per env, recipe and seed, named as CleanRL / SB3 name runs
+# (its name is the run's name over a parent folder in TensorBoard)
+RUN_DIR_TEMPLATE = "outputs/{env}__{recipe}__s{seed}"
+RUN_DIR_FIELDS = ("env", "recipe", "seed")  # the {placeholders} run_dir may hold
 
 
 @dataclass(frozen=True)
@@ -109,7 +113,9 @@ class SacBootsConfig:
     # Humanoid presets name "cfrc_ext": unclipped contact forces up to ~5e3 that the authors'
     # gym v2 observations held as zeros (mujoco-py >= 2.0, github.com/openai/gym/issues/1541)
     agent_ignored_groups: tuple[str, ...] = ()
-    run_dir: str = "outputs/sac_boots"  # config.json, checkpoints/ and tb/ go below
+    # config.json, checkpoints/ and the TensorBoard events go below; {env}, {recipe}, {seed}
+    # are filled in (run_name)
+    run_dir: str = RUN_DIR_TEMPLATE
     resume: bool = False
     # a fresh run (resume=false) in a run_dir that holds a run: "refuse" or "new" (the next
     # free <run_dir>_<n>)
@@ -140,7 +146,6 @@ class MbsacBootsConfig(SacBootsConfig):
         )
     )
     mbsac: MBSACConfig = field(default_factory=MBSACConfig)
-    run_dir: str = "outputs/mbsac_boots"
 
 
 @dataclass(frozen=True)
@@ -156,7 +161,6 @@ class MbpoBootsConfig(SacBootsConfig):
         )
     )
     mbpo: BranchedRolloutConfig = field(default_factory=BranchedRolloutConfig)
-    run_dir: str = "outputs/mbpo_boots"
 
 
 ENSEMBLE_PLANNING = ("mean", "trajectory", "min", "lcb")
@@ -217,6 +221,7 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     check_finite(cfg)  # NaN / inf pass the range checks below
     if not cfg.run_dir.strip():
         raise ConfigError("run_dir must name a directory, got '' (it would train into '.')")
+    expand_run_dir(cfg, "recipe")  # unknown {placeholders}: one line
     _at_least(cfg, 1, "total_frames", "frames_per_batch", "buffer_size", "checkpoint_interval")
     _at_least(cfg, 1, "max_episode_steps", "threads")
     _at_least(cfg, 0, "init_random_frames", "seed", "checkpoint_keep_every")
@@ -258,6 +263,33 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
                 text if text.startswith(f"{section}.") else f"{section}.{text}"
             ) from None
     return cfg
+
+
+def run_name(cfg: SacBootsConfig, recipe: str) -> str:
+    """``<Env>__<recipe>__s<seed>`` (``HalfCheetah__sac_boots__s0``): what a run is, as
+    CleanRL and Stable-Baselines3 name runs; the default run directory's name."""
+    return f"{cfg.env.removesuffix('-v5')}__{recipe}__s{cfg.seed}"
+
+
+def expand_run_dir(cfg: SacBootsConfig, recipe: str) -> str:
+    """``cfg.run_dir`` with ``{env}``, ``{recipe}`` and ``{seed}`` filled in (a directory
+    without placeholders is returned as given); ``ConfigError`` on any other placeholder."""
+    import string
+
+    try:
+        names = {name for _, name, _, _ in string.Formatter().parse(cfg.run_dir) if name}
+    except ValueError as error:
+        raise ConfigError(f"run_dir {cfg.run_dir!r} is not a valid template: {error}") from None
+    unknown = sorted(names - set(RUN_DIR_FIELDS))
+    if unknown:
+        raise ConfigError(
+            f"run_dir {cfg.run_dir!r} names unknown placeholders {unknown}; allowed: "
+            f"{['{' + name + '}' for name in RUN_DIR_FIELDS]}"
+        )
+    try:
+        return cfg.run_dir.format(env=cfg.env.removesuffix("-v5"), recipe=recipe, seed=cfg.seed)
+    except ValueError as error:  # a bad format spec: {seed:q}
+        raise ConfigError(f"run_dir {cfg.run_dir!r} is not a valid template: {error}") from None
 
 
 def refuse_actor_update_every(cfg: SacBootsConfig, recipe: str) -> None:
@@ -308,6 +340,8 @@ def validate_mbsac_boots(cfg: MbsacBootsConfig) -> MbsacBootsConfig:
 # TensorBoard HPARAMS: the settings that tell runs apart (run_hparams); config.json and the
 # run's "config" text summary hold all of them
 RUN_HPARAMS = ("preset", "env", "seed", "total_frames", "init_random_frames")
+# the columns the HPARAMS page opens with: what the run is and its budget
+FIRST_HPARAMS = ("recipe", "env", "seed", "preset", "total_frames")
 SAC_HPARAMS = ("lr", "gamma", "tau", "batch_size", "alpha_init", "fixed_alpha")
 SAC_CELLS = ("actor_cells", "qvalue_cells")
 MODEL_HPARAMS = ("kind", "lr", "batch_size")

@@ -33,18 +33,22 @@ from boots_trl.config import config_to_dict, log_config
 from boots_trl.models import make_dynamics_model, make_model_optimizer
 from boots_trl.provenance import provenance
 from boots_trl.seeding import eval_env_seed, train_env_seed
-from boots_trl.training.boots_eval import final_metrics, log_final_metrics, run_evaluation
+from boots_trl.training.boots_eval import (
+    RETURNS_LAYOUT,
+    final_metrics,
+    log_final_metrics,
+    run_evaluation,
+)
 from boots_trl.training.checkpoints import FilledReplayBuffer, VerifiedRunCheckpointer
-from boots_trl.training.config import SacBootsConfig, run_hparams
+from boots_trl.training.config import FIRST_HPARAMS, SacBootsConfig, run_hparams
 from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run import OnlineRun
-from boots_trl.training.run_dir import write_atomic
+from boots_trl.training.run_dir import tensorboard_dir, write_atomic
 
 Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
 Hook = Callable[["OnlineRun", TensorboardLogger], None]
 LOSS_NAMES = ("qvalue", "actor", "alpha")
 Q_STATISTICS = (keys.Q_VALUE, keys.Q_TARGET)  # the last update's, as train/q_value, q_target
-TB_DIR = "tb"  # the run's one TensorBoard run: <run_dir>/tb
 EVALUATIONS_FILE = "evaluations.json"  # every evaluation's episodes, rewritten after each
 
 
@@ -143,14 +147,19 @@ class ResumableTensorboardLogger(TensorboardLogger):
 
 
 def make_logger(run: OnlineRun, recipe: str) -> TensorboardLogger:
-    """``<run_dir>/tb``: one TensorBoard run; a fresh run logs its config as text and the
-    settings that tell runs apart (:func:`~boots_trl.training.config.run_hparams`) as hparams
-    with the ``final/*`` metrics it will write."""
+    """The run's one TensorBoard run, in the run directory itself
+    (:func:`~boots_trl.training.run_dir.tensorboard_dir`). A fresh run logs its config as
+    text, the settings that tell runs apart (:func:`~boots_trl.training.config.run_hparams`)
+    as hparams with the ``final/*`` metrics it will write, and the custom-scalars charts that
+    put the policy's, BOOTS's and the oracle's returns in one chart."""
     purge = run.state["frames"] + 1 if run.resumed else None
-    logger = ResumableTensorboardLogger(TB_DIR, str(run.cfg.run_dir), purge_step=purge)
+    folder = tensorboard_dir(run.cfg.run_dir)
+    logger = ResumableTensorboardLogger(folder.name, str(folder.parent), purge_step=purge)
     if not run.resumed:
         cfg = run.cfg
-        log_config(logger, cfg, recipe, final_metrics(cfg.eval), run_hparams(cfg, recipe))
+        params = run_hparams(cfg, recipe)
+        log_config(logger, cfg, recipe, final_metrics(cfg.eval), params, FIRST_HPARAMS)
+        logger.experiment.add_custom_scalars(RETURNS_LAYOUT)
     return logger
 
 
@@ -173,6 +182,9 @@ class OnlineTrainer:
         self.losses: dict[str, list[float]] = {name: [] for name in LOSS_NAMES}
         self.interrupted: str | None = None  # the signal that stopped the run early
         self.oracle = None
+        from boots_trl.envs.mujoco_log import set_mujoco_log_dir
+
+        set_mujoco_log_dir(self.cfg.run_dir)  # MuJoCo's warnings: the run's, not the cwd's
         if self.cfg.eval.oracle:
             from boots_trl.envs import OracleDynamics
 

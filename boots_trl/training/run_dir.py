@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 
 from boots_trl.config import ConfigError, config_to_dict, report_to_stderr
-from boots_trl.training.config import migrate_eval_section
+from boots_trl.training.config import expand_run_dir, migrate_eval_section
 
 CONFIG_FILE = "config.json"
 # keys older runs stored that the config no longer has (dropped on load, nothing else changes)
@@ -56,7 +56,21 @@ FIXED_KEYS = (
     "model.ensemble_layers",
 )
 LOCK_FILE = ".lock"
-RUN_MARKERS = (CONFIG_FILE, "checkpoints", "tb")
+# runs started before the TensorBoard events moved into the run directory itself kept them in
+# <run_dir>/tb; such a run keeps that folder when resumed
+OLD_TB_DIR = "tb"
+EVENTS_GLOB = "events.out.tfevents.*"
+RUN_MARKERS = (CONFIG_FILE, "checkpoints", OLD_TB_DIR)
+
+
+def tensorboard_dir(run_dir: str | Path) -> Path:
+    """The folder of a run's TensorBoard events: the run directory itself (over a parent
+    folder, TensorBoard then names the run after it: ``HalfCheetah__sac_boots__s0``), or
+    ``<run_dir>/tb`` for a run that was started with its events there (resumed runs continue
+    their curves in the same TensorBoard run)."""
+    run_dir = Path(run_dir)
+    old = run_dir / OLD_TB_DIR
+    return old if old.is_dir() and any(old.glob(EVENTS_GLOB)) else run_dir
 
 
 class RunDirError(ConfigError):
@@ -65,7 +79,9 @@ class RunDirError(ConfigError):
 
 def holds_a_run(run_dir: Path) -> bool:
     """Whether ``run_dir`` already holds (part of) a training run."""
-    return any((run_dir / marker).exists() for marker in RUN_MARKERS)
+    return any((run_dir / marker).exists() for marker in RUN_MARKERS) or any(
+        run_dir.glob(EVENTS_GLOB)
+    )
 
 
 def next_free_run_dir(run_dir: Path) -> Path:
@@ -183,10 +199,13 @@ def prepare_run_dir(
     A fresh run refuses a directory that holds a run (or, with
     ``if_run_dir_exists=new``, moves to the next free ``<run_dir>_<n>``); a resume checks the
     stored config, removes stale staging folders of a killed save and picks the newest
-    checkpoint whose checksums match. Returns ``(cfg, lock, checkpoint to resume or None)``.
+    checkpoint whose checksums match. ``{env}``, ``{recipe}`` and ``{seed}`` in ``run_dir``
+    are filled in first (the default: ``outputs/<Env>__<recipe>__s<seed>``). Returns ``(cfg,
+    lock, checkpoint to resume or None)``.
     """
     from boots_trl.training.checkpoints import newest_intact_checkpoint, remove_stale_staging
 
+    cfg = dataclasses.replace(cfg, run_dir=expand_run_dir(cfg, recipe))
     run_dir = Path(cfg.run_dir)
     if cfg.resume and not (run_dir / CONFIG_FILE).is_file():  # before the lock creates it
         raise RunDirError(

@@ -21,7 +21,7 @@ def test_mbpo_boots_smoke_run_and_resume(tmp_path, capsys):
     assert math.isfinite(row["boots_return"]) and math.isfinite(row["model_val_mse"])
     assert "model_train_loss" not in row  # BOOTS plans with the round's model: no fit, no loss
     assert "nan" not in capsys.readouterr().out
-    scalars = _scalars(run / "tb")
+    scalars = _scalars(run)
     assert scalars["mbpo/rollout_length"] == [150, 200]  # a round per 50-step interval
     assert {"model/val_mse", "mbpo/model_buffer_size", "eval/boots_return"} <= set(scalars)
     # the round's fit, once per round: the evaluation at 200 measured that same model

@@ -28,12 +28,12 @@ def test_mbsac_boots_smoke_checkpoint_and_resume(tmp_path):
     )
     assert second["resumed"] and second["start_frames"] == 200 and second["frames"] == 300
     assert second["updates"] == 100 and second["replay_size"] == 300
-    scalars = _scalars(next((run / "tb").rglob("events.out.tfevents.*")).parent)
+    scalars = _scalars(run)
     assert scalars["model/train_loss"] == [100]  # pretraining ran once, not again on resume
     assert scalars["model/val_mse"] == [100, 200]  # pretraining, then the evaluation
     expected = {"eval/policy_return", "eval/boots_return", "loss/qvalue", "planner/ms_per_action"}
     assert expected | {"train/q_value", "train/q_target"} <= set(scalars)
-    params, metrics = _hparams(run / "tb")
+    params, metrics = _hparams(run)
     assert params["recipe"] == "mbsac_boots" and params["model.kind"] == "fixup"
     assert params["mbsac.policy_updates_per_step"] == 0.5 and "model.fixup_units" in params
     assert not [p for p in params if p.startswith("model.ensemble") or p == "updates_per_frame"]

@@ -36,6 +36,36 @@ def _hparams(log_dir) -> tuple[dict, list[str]]:
     return params, metrics
 
 
+def _shown_first(log_dir) -> list[str]:
+    """The hparams TensorBoard's HPARAMS page shows when it opens: the first five after its
+    sort (``differs`` first, then by name); each boolean hparam must be typed as one."""
+    from tensorboard.plugins.hparams import api_pb2, plugin_data_pb2
+
+    events = EventAccumulator(str(log_dir))
+    events.Reload()
+    content = events.PluginTagToContent("hparams")["_hparams_/experiment"]
+    infos = plugin_data_pb2.HParamsPluginData.FromString(content).experiment.hparam_infos
+    start = _hparams(log_dir)[0]
+    for info in infos:
+        if isinstance(start.get(info.name), bool):
+            assert info.type == api_pb2.DATA_TYPE_BOOL, info.name
+    return [i.name for i in sorted(infos, key=lambda i: (not i.differs, i.name))][:5]
+
+
+def _layout(log_dir) -> dict[str, dict[str, list[str]]]:
+    """The run's custom-scalars layout: category -> chart title -> its tag patterns."""
+    from tensorboard.plugins.custom_scalar import layout_pb2
+
+    events = EventAccumulator(str(log_dir))
+    events.Reload()
+    (event,) = events.Tensors("custom_scalars__config__")
+    layout = layout_pb2.Layout.FromString(event.tensor_proto.string_val[0])
+    return {
+        c.title: {chart.title: list(chart.multiline.tag) for chart in c.chart}
+        for c in layout.category
+    }
+
+
 def test_sac_boots_smoke_checkpoint_and_resume(tmp_path):
     recipe = load_recipe("sac_boots")
     run = tmp_path / "run"
@@ -66,7 +96,9 @@ def test_sac_boots_smoke_checkpoint_and_resume(tmp_path):
     ]  # BOOTS plays the policy's first start states: paired
     assert written["provenance"]["commit"] and written["config"]["seed"] == 0
 
-    scalars = _scalars(next((run / "tb").rglob("events.out.tfevents.*")).parent)
+    # the run's events sit in the run directory: over a parent folder it is the run's name
+    assert {p.parent for p in tmp_path.rglob("events.out.tfevents.*")} == {run}
+    scalars = _scalars(run)
     expected = {
         "train/return",
         "eval/policy_return",
@@ -83,6 +115,7 @@ def test_sac_boots_smoke_checkpoint_and_resume(tmp_path):
         "model/train_loss",
         "planner/ms_per_action",
         "eval/boots_gain",
+        "eval/boots_oracle_gain",
     }
     assert expected <= set(scalars), expected - set(scalars)
     assert scalars["eval/policy_return"] == [200, 400]  # the step count continued
@@ -91,18 +124,37 @@ def test_sac_boots_smoke_checkpoint_and_resume(tmp_path):
     assert scalars["train/q_value"] == scalars["train/q_target"] == scalars["loss/qvalue"]
     assert scalars["model/val_mse"] == scalars["model/train_loss"] == [200, 400]
     # final/*: each process's last evaluation, once, for the hparams dashboard
-    params, metrics = _hparams(next((run / "tb").rglob("events.out.tfevents.*")).parent)
+    params, metrics = _hparams(run)
     assert sorted(metrics) == sorted(
         f"final/{name}"
         for name in (
             "policy_return", "stochastic_return", "boots_return", "boots_gain",
-            "boots_oracle_return",
+            "boots_oracle_return", "boots_oracle_gain",
         )
     )  # fmt: skip
     for metric in metrics:  # the resumed process ran without the oracle
         assert scalars[metric] == ([200] if "oracle" in metric else [200, 400]), metric
     assert params["recipe"] == "sac_boots" and params["env"] == "HalfCheetah"
     assert params["seed"] == 0 and params["total_frames"] == 200 and params["eval.oracle"]
+    assert params["eval.oracle"] is True and params["sac.fixed_alpha"] is False  # not 1.0 / 0.0
+    assert _shown_first(run) == ["env", "preset", "recipe", "seed", "total_frames"]
+    # one chart of the policy, BOOTS and the oracle together, one of their gains
+    (charts,) = _layout(run).values()
+    assert charts == {
+        "return: policy, BOOTS (model), BOOTS (oracle)": [
+            "^eval/policy_return$", "^eval/boots_return$", "^eval/boots_oracle_return$"
+        ],
+        "BOOTS gain over the policy (fraction: 0.1 = +10%)": [
+            "^eval/boots_gain$", "^eval/boots_oracle_gain$"
+        ],
+        "return: training episodes, stochastic and deterministic policy": [
+            "^train/return$", "^eval/stochastic_return$", "^eval/policy_return$"
+        ],
+    }  # fmt: skip
+    patterns = [p.strip("^$") for chart in charts.values() for p in chart]
+    assert set(patterns) <= set(scalars)  # every tag a chart draws is written
+    oracle_gain = (row["boots_oracle_return"] - row["policy_return"]) / abs(row["policy_return"])
+    assert row["boots_oracle_gain"] == pytest.approx(oracle_gain)  # one episode each: paired
     assert params["model.kind"] == "mlp" and params["eval.planner.horizon"] == 4
     assert {"sac.lr", "sac.alpha_init", "updates_per_frame", "model.cells"} <= set(params)
     not_applying = [p for p in params if p.startswith(("model.ensemble", "model.fixup", "mbsac"))]
@@ -147,15 +199,19 @@ def test_sac_learns_to_hop(tmp_path):
     )
 
 
-def test_sac_boots_dashboard_without_boots(tmp_path):
+def test_sac_boots_dashboard_without_boots(tmp_path, capfd):
     """Two evaluations in one process: ``eval/*`` has both, ``final/*`` only the last; without
-    BOOTS neither the model's nor the planner's settings and metrics are declared."""
+    BOOTS neither the model's nor the planner's settings and metrics are declared. The console
+    holds no MuJoCo warning about gymnasium's XML, the current folder no MUJOCO_LOG.TXT."""
     recipe = load_recipe("sac_boots")
     run = tmp_path / "run"
     args = ["preset=smoke", f"run_dir={run}", "eval.boots=false", "eval.interval=100"]
     recipe.main(recipe.resolve_config([*args, "model.updates_per_frame=0"]))
-    scalars = _scalars(run / "tb")
-    params, metrics = _hparams(run / "tb")
+    printed = capfd.readouterr()
+    assert "settotalmass" not in printed.out + printed.err
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()  # the tests run in tmp_path
+    scalars = _scalars(run)
+    params, metrics = _hparams(run)
     assert scalars["eval/policy_return"] == [100, 200]
     assert sorted(metrics) == ["final/policy_return", "final/stochastic_return"]
     assert scalars["final/policy_return"] == scalars["final/stochastic_return"] == [200]

@@ -23,7 +23,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def _scalar_steps(run_dir: Path) -> dict[str, list[int]]:
-    events = EventAccumulator(str(run_dir / "tb"))
+    events = EventAccumulator(str(run_dir))
     events.Reload()
     return {tag: [e.step for e in events.Scalars(tag)] for tag in events.Tags()["scalars"]}
 
@@ -38,6 +38,19 @@ def test_a_resumed_run_logs_no_step_twice(tmp_path):
     assert steps["eval/policy_return"] == [250]
     for tag, values in steps.items():
         assert len(values) == len(set(values)), tag
+
+
+def test_a_run_with_its_events_in_tb_keeps_them_there_on_resume(tmp_path):
+    """Runs made when the events lived in ``<run_dir>/tb`` resume into that TensorBoard run:
+    one curve, no second run in the run directory itself."""
+    run_dir = tmp_path / "run"
+    _train(run_dir, "total_frames=200", "eval.interval=100")
+    (run_dir / "tb").mkdir()
+    for events in run_dir.glob("events.out.tfevents.*"):  # the older layout
+        events.rename(run_dir / "tb" / events.name)
+    _train(run_dir, "resume=true", "total_frames=300", "eval.interval=100")
+    assert not list(run_dir.glob("events.out.tfevents.*"))
+    assert _scalar_steps(run_dir / "tb")["eval/policy_return"] == [100, 200, 300]
 
 
 def _start(run_dir: Path, *overrides: str, checkpoint_interval: int = 100000) -> subprocess.Popen:
@@ -61,7 +74,7 @@ def _wait_for_updates(run_dir: Path, process: subprocess.Popen, timeout: float =
     while time.monotonic() < deadline:
         if process.poll() is not None:
             raise AssertionError(f"training exited early:\n{process.stdout.read()}")
-        if (run_dir / "config.json").is_file() and list((run_dir / "tb").glob("events*")):
+        if (run_dir / "config.json").is_file() and list(run_dir.glob("events*")):
             time.sleep(3.0)  # a few batches of updates
             return
         time.sleep(0.2)

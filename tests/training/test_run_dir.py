@@ -9,8 +9,46 @@ import os
 import pytest
 
 from boots_trl.config import ConfigError
-from boots_trl.training.run_dir import RunLock
-from tests.training.helpers import _copy, _snapshot, _train
+from boots_trl.training.config import SacBootsConfig, expand_run_dir, run_name
+from boots_trl.training.run_dir import RunLock, holds_a_run, tensorboard_dir
+from tests.conftest import load_recipe
+from tests.training.helpers import SMOKE, _copy, _snapshot, _train
+
+
+def test_the_default_run_dir_is_named_by_env_recipe_and_seed(tmp_path):
+    """``outputs/<Env>__<recipe>__s<seed>`` (CleanRL's / SB3's run names): two envs or seeds
+    never share a directory; a given run_dir wins; another placeholder is one line."""
+    cfg = SacBootsConfig(env="Hopper", seed=3)
+    assert run_name(cfg, "mbsac_boots") == "Hopper__mbsac_boots__s3"
+    assert expand_run_dir(cfg, "mbsac_boots") == "outputs/Hopper__mbsac_boots__s3"
+    given = SacBootsConfig(env="Hopper-v5", seed=3, run_dir="runs/{env}_{seed}")
+    assert expand_run_dir(given, "sac_boots") == "runs/Hopper_3"
+    plain = SacBootsConfig(run_dir="outputs/hc")
+    assert expand_run_dir(plain, "sac_boots") == "outputs/hc"
+    for bad, message in (("out/{envv}", r"unknown placeholders \['envv'\]"),
+                         ("out/{seed", "not a valid template")):  # fmt: skip
+        with pytest.raises(ConfigError, match=message):
+            expand_run_dir(SacBootsConfig(run_dir=bad), "sac_boots")
+    recipe = load_recipe("sac_boots")  # no run_dir given: the default
+    summary = recipe.main(recipe.resolve_config([*SMOKE, "seed=2", "total_frames=100"]))
+    assert summary["run_dir"] == "outputs/HalfCheetah__sac_boots__s2"
+    run_dir = tmp_path / summary["run_dir"]  # the tests run in tmp_path
+    assert (run_dir / "config.json").is_file() and holds_a_run(run_dir)
+    stored = json.loads((run_dir / "config.json").read_text())["config"]
+    assert stored["run_dir"] == summary["run_dir"]  # what it became, not the template
+
+
+def test_tensorboard_events_live_in_the_run_dir_or_in_an_older_runs_tb(tmp_path):
+    run_dir = tmp_path / "run"
+    assert tensorboard_dir(run_dir) == run_dir and not holds_a_run(run_dir)
+    (run_dir / "tb").mkdir(parents=True)
+    assert tensorboard_dir(run_dir) == run_dir  # an empty tb/ is no older run's events
+    (run_dir / "tb" / "events.out.tfevents.1.host").write_bytes(b"")
+    assert tensorboard_dir(run_dir) == run_dir / "tb" and holds_a_run(run_dir)
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    (fresh / "events.out.tfevents.1.host").write_bytes(b"")
+    assert holds_a_run(fresh)  # events alone mark a used directory
 
 
 def test_a_fresh_run_refuses_a_used_directory_and_changes_nothing(finished_run, tmp_path):
