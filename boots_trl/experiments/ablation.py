@@ -12,11 +12,13 @@ PNG and TensorBoard scalars under ``out_dir``.
     python recipes/boots_ablation.py runs=[outputs/sac_hc_s0,outputs/sac_hc_s1] \\
         horizons=[1,2,4,8,16] dynamics=[model,oracle] max_steps=200
 
-TensorBoard: one run per evaluated training run, ``<out_dir>/tb/<env>-<recipe>-seed<seed>/
-<run folder>`` (:func:`tensorboard_run`), with one tag per dynamics and k
-(``ablation/model_return/k=4``, ``ablation/oracle_gain/k=4``: gains are fractions) at the
-step of the evaluated checkpoint (env steps), plus ``<out_dir>/tb/summary`` with the table,
-the model-error table and the figure.
+TensorBoard: one run per evaluated training run, ``<out_dir>/tb/<Env>__<recipe>__s<seed>``
+(:func:`tensorboard_run`), whose x axis is the planning horizon k: ``ablation/model_return``,
+``ablation/oracle_return``, ``ablation/model_gain``, ``ablation/oracle_gain`` (fractions) and
+``ablation/ms_per_action_<dynamics>`` at step k, ``ablation/policy_return`` at k = 0 and, as a
+reference line, at every k; the CUSTOM SCALARS page draws them in three charts
+(:data:`ABLATION_LAYOUT`). ``<out_dir>/tb/summary`` holds the table, the model-error table
+and the figure.
 """
 
 from __future__ import annotations
@@ -73,6 +75,27 @@ from boots_trl.training.paired import (
 from boots_trl.training.run_dir import read_config_json, write_atomic
 
 METHOD_COLOURS = {"policy": "tab:grey", "model": "tab:blue", "oracle": "tab:orange"}
+GAIN_KEYS = ("gain", "gain_low", "gain_high")
+GAIN_LINEAR_LIMIT = 200.0  # % : a gain panel beyond this turns symlog (a near-zero policy)
+# TensorBoard's CUSTOM SCALARS page for an evaluated run (x axis: the planning horizon k)
+ABLATION_LAYOUT = {
+    "ablation (x axis: planning horizon k)": {
+        "return against k: policy, BOOTS (model), BOOTS (oracle)": [
+            "Multiline",
+            ["^ablation/policy_return$", "^ablation/model_return$", "^ablation/oracle_return$"],
+        ],
+        "BOOTS gain over the policy against k (fraction: 0.1 = +10%)": [
+            "Multiline",
+            ["^ablation/model_gain$", "^ablation/oracle_gain$"],
+        ],
+        "ms per planned action against k": [
+            "Multiline",
+            ["^ablation/ms_per_action_model$", "^ablation/ms_per_action_oracle$"],
+        ],
+    }
+}
+# the columns the HPARAMS page opens with: which run was evaluated, at which checkpoint
+FIRST_HPARAMS = ("env", "trained_by", "seed", "frames", "run")
 ALGORITHM_NAMES = {"sac_boots": "SAC", "mbsac_boots": "MBSAC", "mbpo_boots": "MBPO"}
 
 
@@ -233,20 +256,19 @@ def run_identity(run) -> str:
 
 
 def tensorboard_run(run, run_dir: str) -> str:
-    """``<identity>/<run folder>``: a run's TensorBoard name under ``<out_dir>/tb``. Runs of
-    different envs never share tags, and two run directories (``validate`` refuses shared
-    folder names) never merge into one TensorBoard run, even with the same env and seed."""
-    return f"{run_identity(run)}/{Path(run_dir).name}"
+    """A run's TensorBoard name under ``<out_dir>/tb``: ``<Env>__<recipe>__s<seed>`` (the
+    training run's name, and its default folder), ``<Env>__<recipe>__s<seed>__<folder>`` when
+    its folder is named otherwise, so two run directories (``validate`` refuses shared folder
+    names) never merge into one TensorBoard run, even with the same env and seed."""
+    name = f"{run.env_name}__{run.recipe}__s{run.cfg.seed}"
+    folder = Path(run_dir).name
+    return name if folder == name else f"{name}__{folder}"
 
 
 def ablation_metrics(cfg: AblationConfig) -> tuple[str, ...]:
-    """The ``ablation/*`` tags an evaluated run's TensorBoard run writes (its hparams metrics)."""
-    cells = [
-        f"{d}_{what}/k={k}"
-        for d in cfg.dynamics
-        for k in cfg.horizons
-        for what in ("return", "gain")
-    ]
+    """The ``ablation/*`` tags an evaluated run's TensorBoard run writes (its hparams metrics:
+    the HPARAMS page shows each tag's value at the largest k)."""
+    cells = [f"{d}_{what}" for d in cfg.dynamics for what in ("return", "gain")]
     return ("ablation/policy_return", *(f"ablation/{cell}" for cell in cells))
 
 
@@ -259,7 +281,9 @@ def ablation_hparams(
         "trained_by": run.recipe,
         "env": run.env_name,
         "seed": run.cfg.seed,
+        "frames": int(run.state["frames"]),  # the evaluated checkpoint's env steps
         "run": Path(run_dir).name,
+        "horizons": str(list(cfg.horizons)),
         "episodes": cfg.episodes,
         "max_steps": cfg.max_steps,
         "model_kind": cfg.model_kind or run.cfg.model.kind,
@@ -340,7 +364,8 @@ def policy_cell(cfg, run, env, base: dict, done: dict, rows: list[dict], logger)
         {**base, "variant": "policy", "k": 0, "episodes": episodes,
          "return": mean_return(episodes)}
     )  # fmt: skip
-    logger.log_scalar("ablation/policy_return", mean_return(episodes), base["frames"])
+    for k in (0, *cfg.horizons):  # k = 0, and a reference line in the charts against k
+        logger.log_scalar("ablation/policy_return", mean_return(episodes), k)
     return episodes
 
 
@@ -393,7 +418,9 @@ def evaluate_run(
         exp_name=tensorboard_run(run, run_dir), log_dir=str(Path(cfg.out_dir) / "tb")
     )
     eval_cfg = ablation_eval_config(cfg, run.cfg.eval, run_dir)
-    log_hparams(logger, ablation_hparams(cfg, run, run_dir, eval_cfg), ablation_metrics(cfg))
+    params = ablation_hparams(cfg, run, run_dir, eval_cfg)
+    log_hparams(logger, params, ablation_metrics(cfg), first=FIRST_HPARAMS)
+    logger.experiment.add_custom_scalars(ABLATION_LAYOUT)
     env = make_mujoco_env(
         run.env_name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
     )
@@ -457,10 +484,10 @@ def sweep_horizons(
             {**variant, "k": k, "episodes": episodes, "return": result["return"], "gain": gain,
              "ms_per_action": ms}
         )  # fmt: skip
-        step = variant["frames"]  # the checkpoint's env steps; k is in the tag
-        logger.log_scalar(f"ablation/{dynamics_name}_return/k={k}", result["return"], step)
-        logger.log_scalar(f"ablation/{dynamics_name}_gain/k={k}", gain, step)
-        logger.log_scalar(f"planner/ms_per_action_{dynamics_name}/k={k}", ms, step)
+        # step k: one line against the horizon per quantity (the checkpoint: hparams "frames")
+        logger.log_scalar(f"ablation/{dynamics_name}_return", result["return"], k)
+        logger.log_scalar(f"ablation/{dynamics_name}_gain", gain, k)
+        logger.log_scalar(f"ablation/ms_per_action_{dynamics_name}", ms, k)
         print(
             f"[{variant['run']}] {dynamics_name} k={k}: {result['return']:.1f} (policy "
             f"{policy_return:.1f}, gain {gain:+.3f}), {ms:.0f} ms/action",
@@ -560,6 +587,7 @@ def plot(summary: list[dict], path: Path, title: str):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     if len({s["k"] for s in summary if s["variant"] != "policy"}) == 1:
         return plot_bars(summary, path, title)
@@ -581,13 +609,23 @@ def plot(summary: list[dict], path: Path, title: str):
         colour = METHOD_COLOURS["policy"]
         ax_ret.axhline(policy[0]["return_mean"], color=colour, ls="--", label="policy")
     ax_gain.axhline(0.0, color=METHOD_COLOURS["policy"], ls="--")
-    for ax, ylabel in ((ax_ret, "return"), (ax_gain, "relative gain (%), 95% CI")):
+    gains = [100.0 * s[key] for s in summary if "gain" in s for key in GAIN_KEYS]
+    gain_label = "relative gain (%), 95% CI"
+    if gains and max(abs(g) for g in gains) > GAIN_LINEAR_LIMIT:
+        # |policy return| near 0 makes ratios explode: keep +-100% linear, compress beyond
+        ax_gain.set_yscale("symlog", linthresh=100.0)
+        gain_label += "\n(symlog beyond +-100%: the policy's return is near 0)"
+    ks = sorted({s["k"] for s in summary if s["variant"] != "policy"})
+    for ax, ylabel in ((ax_ret, "return"), (ax_gain, gain_label)):
         ax.set_xscale("log", base=2)
+        ax.set_xticks(ks, [str(k) for k in ks])  # k = 1, 2, 4, not 2^0, 2^1, 2^2
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         ax.set_xlabel("planning horizon k")
-        ax.set_ylabel(ylabel)
-    ax_ret.legend(fontsize=7)
+        ax.set_ylabel(ylabel, fontsize=8)
+    handles, labels = ax_ret.get_legend_handles_labels()  # below the panels, over no curve
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=7)
     fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path)
     return fig
 
@@ -612,6 +650,10 @@ def plot_bars(summary: list[dict], path: Path, title: str):
     ax_gain.set_xticks(range(len(gains)), [f"BOOTS\n{s['variant']}" for s in gains])
     ax_ret.set_ylabel("return, 95% CI")
     ax_gain.set_ylabel(f"gain over the policy (%), k = {k}")
+    values = [100.0 * s[key] for s in gains for key in GAIN_KEYS]
+    if values and max(abs(v) for v in values) > GAIN_LINEAR_LIMIT:
+        ax_gain.set_yscale("symlog", linthresh=100.0)
+        ax_gain.set_ylabel(f"gain over the policy (%), k = {k}\n(symlog beyond +-100%)")
     ax_gain.axhline(0.0, color="k", lw=1)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
@@ -679,6 +721,9 @@ def run(cfg: AblationConfig) -> dict:
     torch.set_num_threads(cfg.threads)
     quiet_torchrl()
     Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)
+    from boots_trl.envs.mujoco_log import set_mujoco_log_dir
+
+    set_mujoco_log_dir(cfg.out_dir)  # MuJoCo's warnings, if any, next to the results
     results = AblationResults(**earlier_results(cfg))
     start = time.perf_counter()
 

@@ -12,7 +12,7 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from tests.conftest import load_recipe
-from tests.recipes.test_sac_boots import _hparams, _scalars
+from tests.recipes.test_sac_boots import _hparams, _layout, _scalars, _shown_first
 
 
 def test_boots_ablation_on_a_smoke_run(tmp_path):
@@ -44,27 +44,40 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         assert r["gain"] == pytest.approx(gain)
     assert (out / "boots_ablation.png").stat().st_size > 1000 and (out / "table.md").is_file()
     assert result["title"] == "BOOTS-SAC on HalfCheetah: 1 run(s), 2 x 10-step episode(s)"
-    # TensorBoard: one run per run directory, a tag per (dynamics, k), at the checkpoint's step
+    # TensorBoard: one run per run directory, named <Env>__<recipe>__s<seed>(__<folder> when
+    # the folder is not so named), one line per quantity against k (the step)
     runs_logged = {p.parent for p in (out / "tb").rglob("events.out.tfevents.*")}
-    assert runs_logged == {out / "tb" / "summary", out / "tb" / "HalfCheetah-sac_boots-seed0/sac"}
-    scalars = _scalars(out / "tb" / "HalfCheetah-sac_boots-seed0" / "sac")
-    assert scalars["ablation/policy_return"] == [200]
+    name = "HalfCheetah__sac_boots__s0__sac"
+    assert runs_logged == {out / "tb" / "summary", out / "tb" / name}
+    scalars = _scalars(out / "tb" / name)
+    assert scalars["ablation/policy_return"] == [0, 1, 2]  # k = 0, then a reference line
     for tag in ("model_return", "model_gain", "oracle_return", "oracle_gain"):
-        assert scalars[f"ablation/{tag}/k=1"] == scalars[f"ablation/{tag}/k=2"] == [200], tag
-    assert scalars["planner/ms_per_action_model/k=2"] == [200]
-    # hparams: what the run is and how BOOTS planned, with the ablation tags as metrics
-    params, metrics = _hparams(out / "tb" / "HalfCheetah-sac_boots-seed0" / "sac")
+        assert scalars[f"ablation/{tag}"] == [1, 2], tag
+    assert scalars["ablation/ms_per_action_model"] == scalars["ablation/ms_per_action_oracle"]
+    assert not [tag for tag in scalars if "k=" in tag]  # no card of one dot per (dynamics, k)
+    (charts,) = _layout(out / "tb" / name).values()
+    assert charts == {
+        "return against k: policy, BOOTS (model), BOOTS (oracle)": [
+            "^ablation/policy_return$", "^ablation/model_return$", "^ablation/oracle_return$"
+        ],
+        "BOOTS gain over the policy against k (fraction: 0.1 = +10%)": [
+            "^ablation/model_gain$", "^ablation/oracle_gain$"
+        ],
+        "ms per planned action against k": [
+            "^ablation/ms_per_action_model$", "^ablation/ms_per_action_oracle$"
+        ],
+    }  # fmt: skip
+    assert {p.strip("^$") for chart in charts.values() for p in chart} <= set(scalars)
+    # hparams: what the run is (shown first) and how BOOTS planned, the tags as metrics
+    params, metrics = _hparams(out / "tb" / name)
     assert params["recipe"] == "boots_ablation" and params["trained_by"] == "sac_boots"
     assert params["env"] == "HalfCheetah" and params["seed"] == 0 and params["run"] == "sac"
     assert params["num_candidates"] == 16 and params["episodes"] == 2
+    assert params["frames"] == 200 and params["horizons"] == "[1, 2]"
+    assert _shown_first(out / "tb" / name) == ["env", "frames", "run", "seed", "trained_by"]
     assert sorted(metrics) == sorted(
         ["ablation/policy_return"]
-        + [
-            f"ablation/{d}_{what}/k={k}"
-            for d in ("model", "oracle")
-            for what in ("return", "gain")
-            for k in (1, 2)
-        ]
+        + [f"ablation/{d}_{what}" for d in ("model", "oracle") for what in ("return", "gain")]
     )
     assert set(metrics) <= set(scalars)
     summary_events = EventAccumulator(str(out / "tb" / "summary"))
@@ -77,8 +90,8 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     pair = tmp_path / "pair"
     one_cell = ["horizons=[1]", "dynamics=[model]", *args[2:], f"out_dir={pair}"]
     run_ablation([f"runs=[{run},{twin}]", *one_cell])
-    runs_logged = {p.parent.name for p in pair.glob("tb/*/*/events.out.tfevents.*")}
-    assert runs_logged == {"sac", "sac_twin"}
+    runs_logged = {p.parent.name for p in pair.glob("tb/*/events.out.tfevents.*")}
+    assert runs_logged == {"summary", f"{name}", f"{name}_twin"}
     with pytest.raises(ValueError, match=r"different folder names; shared: \['sac'\]"):
         run_ablation([f"runs=[{run},{tmp_path / 'other' / 'sac'}]", *one_cell])
     errors = json.loads((out / "results.json").read_text())["model_errors"]
