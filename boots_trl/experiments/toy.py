@@ -91,6 +91,13 @@ from boots_trl.training import (  # noqa: E402
 )
 from boots_trl.training.run_dir import write_atomic  # noqa: E402
 
+# the tags of the normalized return (return / the exact optimal return, `fig:random-MDP`);
+# train/return is the raw undiscounted return of the collected episodes
+EVAL_TAG = "eval/normalized_return"
+FINAL_TAG = "final/normalized_return"  # the number in table.md
+# the columns the HPARAMS page opens with
+FIRST_HPARAMS = ("method", "width", "k", "seed", "budget")
+
 
 def run_name(method: str, width: int = 0, k: int = 0) -> str:
     """A TensorBoard run's folder: ``dqn64``, ``boots_dqn64_k2``, ``planning``, ``mbpo``."""
@@ -152,8 +159,8 @@ def run_hparams(cfg: ToyBootsConfig, horizon: int) -> dict[str, Hparams]:
 
 @dataclass
 class ToyLogs:
-    """One TensorBoard run per method and seed, ``<root>/<method>/seed<seed>`` (seeds overlay),
-    and ``<root>/summary`` (config, table, figure)."""
+    """One TensorBoard run per method and seed, ``<root>/<method>__s<seed>``
+    (``boots_dqn16_k2__s0``), and ``<root>/summary`` (config, table, figure)."""
 
     root: Path
     hparams: dict[str, Hparams]  # run_hparams
@@ -161,19 +168,20 @@ class ToyLogs:
 
     @classmethod
     def for_config(cls, cfg: ToyBootsConfig, output_dir: Path, horizon: int) -> ToyLogs:
-        metrics = ("final/return",)
+        metrics = (FINAL_TAG,)
         if cfg.diagnose:
-            metrics += ("final/return_true_model", "final/return_optimal_q")
+            metrics += (f"{FINAL_TAG}_true_model", f"{FINAL_TAG}_optimal_q")
         root = Path(cfg.log_dir or output_dir) / "tb"
         return cls(root, run_hparams(cfg, horizon), metrics)
 
     def open(self, name: str, seed: int) -> TensorboardLogger:
-        """The run ``name``/``seed<seed>`` with its hparams (every run: the same columns)."""
-        logger = TensorboardLogger(exp_name=f"{name}/seed{seed}", log_dir=str(self.root))
-        columns = {"seed": 0}
+        """The run ``<name>__s<seed>`` with its hparams (every run: the same columns)."""
+        logger = TensorboardLogger(exp_name=f"{name}__s{seed}", log_dir=str(self.root))
+        columns = {"seed": 0, "width": 0, "k": 0}
         for params in self.hparams.values():
             columns.update(params)
-        log_hparams(logger, {**self.hparams[name], "seed": seed}, self.metrics, columns)
+        params = {**self.hparams[name], "seed": seed}
+        log_hparams(logger, params, self.metrics, columns, first=FIRST_HPARAMS)
         return logger
 
 
@@ -293,9 +301,9 @@ class ToyTrial(ABC):
         ).normalized
 
     def log_final_return(self, key: str) -> None:
-        """``final/return``: the last evaluation's ``key``, at its step."""
+        """``final/normalized_return``: the last evaluation's ``key``, at its step."""
         final = self.history[-1]
-        self.logger.log_scalar("final/return", final[key], final["trajectories"])
+        self.logger.log_scalar(FINAL_TAG, final[key], final["trajectories"])
 
 
 class DQNTrial(ToyTrial):
@@ -352,7 +360,7 @@ class DQNTrial(ToyTrial):
             torch.manual_seed(toy_eval_seed(self.seed, step))
             row = {"trajectories": step, "loss": self.losses[-1]}
             row["dqn"] = self.evaluate(self.agent.actor)
-            self.logger.log_scalar("eval/return", row["dqn"], step)
+            self.logger.log_scalar(EVAL_TAG, row["dqn"], step)
             if self.with_boots:
                 row.update(self.boots_evaluation(step))
                 if self.cfg.diagnose and last:
@@ -368,7 +376,7 @@ class DQNTrial(ToyTrial):
         returns = self.boots_returns(self.model, self.agent.actor)
         for k, value in returns.items():
             self.boots_loggers[k].log_scalar("loss/model", loss, step)
-            self.boots_loggers[k].log_scalar("eval/return", value, step)
+            self.boots_loggers[k].log_scalar(EVAL_TAG, value, step)
         return {"model_loss": loss, "model_samples": len(self.model_buffer), "boots": returns}
 
     def diagnosis(self) -> dict:
@@ -403,9 +411,9 @@ class DQNTrial(ToyTrial):
         final = self.history[-1]
         diagnoses = (("boots_true_model", "true_model"), ("boots_optimal_q", "optimal_q"))
         for k, logger in self.boots_loggers.items():
-            logger.log_scalar("final/return", final["boots"][k], final["trajectories"])
+            logger.log_scalar(FINAL_TAG, final["boots"][k], final["trajectories"])
             for key, tag in diagnoses if self.cfg.diagnose else ():
-                logger.log_scalar(f"final/return_{tag}", final[key][k], final["trajectories"])
+                logger.log_scalar(f"{FINAL_TAG}_{tag}", final[key][k], final["trajectories"])
         close(self.logger, *self.boots_loggers.values())
         q, _, policy = greedy_policy_pieces(self.agent.qnet, first_step(self.cfg))
         return {
@@ -453,11 +461,11 @@ class PlanningTrial(ToyTrial):
             last = stats.batches == self.num_batches
             states = cfg.eval_states if last else cfg.planning_curve_states
             value = self.evaluate(self.planner, states, cfg.planning_chunk)
-            self.logger.log_scalar("eval/return", value, step)
+            self.logger.log_scalar(EVAL_TAG, value, step)
             self.history.append({"trajectories": step, "planning": value, "model_loss": loss})
 
     def result(self) -> dict:
-        """Log ``final/return`` and close the run; the history."""
+        """Log ``final/normalized_return`` and close the run; the history."""
         self.log_final_return("planning")
         close(self.logger)
         return {"history": self.history}
@@ -502,7 +510,7 @@ class PolicyOptimisationTrial(ToyTrial):
         self.logger.log_scalar("train/return", stats.train_return, step)
         if stats.batches in self.points:
             value = self.evaluate(self.agent.greedy)
-            self.logger.log_scalar("eval/return", value, step)
+            self.logger.log_scalar(EVAL_TAG, value, step)
             row = {"trajectories": step, self.method: value, "model_loss": model_loss}
             self.history.append({**row, **losses})
 
@@ -520,7 +528,7 @@ class PolicyOptimisationTrial(ToyTrial):
         return {name: float(value) for name, value in losses.items()}
 
     def result(self) -> dict:
-        """Log ``final/return`` and close the run; the history, piece counts and loss check."""
+        """Log ``final/normalized_return``, close the run; the history, piece counts, loss check."""
         self.log_final_return(self.method)
         close(self.logger)
         extra = first_step(self.cfg)
@@ -563,6 +571,9 @@ def plot_panels(results: dict, cfg: ToyBootsConfig, path: Path) -> plt.Figure:
         axis.axhline(1.0, color="tab:red", lw=1, label="optimal (exact)")
         axis.set_xlabel("trajectories")
         axis.set_xscale("log")
+        # 1-2-5 ticks with plain labels: a budget inside one decade still gets labels
+        axis.xaxis.set_major_locator(matplotlib.ticker.LogLocator(10, subs=(1.0, 2.0, 5.0)))
+        axis.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x:g}"))
         axis.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         axis.set_ylabel("return / optimal return")
     boots_runs = results["dqn"][cfg.boots_width]

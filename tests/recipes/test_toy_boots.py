@@ -9,7 +9,7 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from tests.conftest import load_recipe
-from tests.recipes.test_sac_boots import _hparams, _scalars
+from tests.recipes.test_sac_boots import _hparams, _scalars, _shown_first
 
 
 def test_toy_boots_recipe_tiny_budget(tmp_path):
@@ -79,19 +79,25 @@ def _check_tensorboard(root, written: dict) -> None:
     """One run per method and seed with plain tags, its settings as hparams and final/* equal
     to the seed's value in the table; the config, table and figure in ``summary``."""
     runs = {
-        "dqn16": ({"train/return", "loss/qvalue", "eval/return"}, {"method": "DQN", "width": 16}),
+        "dqn16": (
+            {"train/return", "loss/qvalue", "eval/normalized_return"},
+            {"method": "DQN", "width": 16},
+        ),
         **{
             f"boots_dqn16_k{k}": (
-                {"eval/return", "loss/model"},
+                {"eval/normalized_return", "loss/model"},
                 {"method": "BOOTS-DQN", "width": 16, "k": k, "model_data": "all"},
             )
             for k in (1, 2)
         },
-        "planning": ({"eval/return", "loss/model"}, {"method": "model-based planning", "k": 10}),
+        "planning": (
+            {"eval/normalized_return", "loss/model"},
+            {"method": "model-based planning", "k": 10},
+        ),
         "mbpo": (
             {
                 "train/return",
-                "eval/return",
+                "eval/normalized_return",
                 "loss/model",
                 "loss/qvalue",
                 "loss/actor",
@@ -102,7 +108,7 @@ def _check_tensorboard(root, written: dict) -> None:
         "slbo": (
             {
                 "train/return",
-                "eval/return",
+                "eval/normalized_return",
                 "loss/model",
                 "loss/objective",
                 "loss/critic",
@@ -112,27 +118,43 @@ def _check_tensorboard(root, written: dict) -> None:
         ),
     }
     found = sorted(str(p.parent.relative_to(root)) for p in root.rglob("events.out.tfevents.*"))
-    assert found == sorted([*(f"{name}/seed0" for name in runs), "summary"])
+    assert found == sorted([*(f"{name}__s0" for name in runs), "summary"])
     final = {(r["method"], r["setting"]): r["values"][0] for r in written["table"]}
     expected_final = {
-        "dqn16": {"final/return": final["DQN", "width 16"]},
+        "dqn16": {"final/normalized_return": final["DQN", "width 16"]},
         "planning": {
-            "final/return": final["model-based planning", "k = remaining horizon (32 traj.)"]
+            "final/normalized_return": final[
+                "model-based planning", "k = remaining horizon (32 traj.)"
+            ]
         },
-        "mbpo": {"final/return": final["MBPO", "SAC, policy/Q 512, M = k = G = 5 (32 traj.)"]},
-        "slbo": {"final/return": final["SLBO", "PPO, policy/V 512, 5 PPO iterations (32 traj.)"]},
+        "mbpo": {
+            "final/normalized_return": final["MBPO", "SAC, policy/Q 512, M = k = G = 5 (32 traj.)"]
+        },
+        "slbo": {
+            "final/normalized_return": final[
+                "SLBO", "PPO, policy/V 512, 5 PPO iterations (32 traj.)"
+            ]
+        },
     }
     for k in (1, 2):
         setting = f"width 16, k = {k}"
         expected_final[f"boots_dqn16_k{k}"] = {
-            "final/return": final["BOOTS-DQN", setting],
-            "final/return_true_model": final["BOOTS-DQN, true model (diagnosis)", setting],
-            "final/return_optimal_q": final["BOOTS, learned model + exact Q* (diagnosis)", setting],
+            "final/normalized_return": final["BOOTS-DQN", setting],
+            "final/normalized_return_true_model": final[
+                "BOOTS-DQN, true model (diagnosis)", setting
+            ],
+            "final/normalized_return_optimal_q": final[
+                "BOOTS, learned model + exact Q* (diagnosis)", setting
+            ],
         }
-    metrics_declared = ["final/return", "final/return_optimal_q", "final/return_true_model"]
+    metrics_declared = [
+        "final/normalized_return",
+        "final/normalized_return_optimal_q",
+        "final/normalized_return_true_model",
+    ]
     columns = None
     for name, (tags, settings) in runs.items():
-        log_dir = root / name / "seed0"
+        log_dir = root / f"{name}__s0"
         scalars = _scalars(log_dir)
         assert set(scalars) == tags | set(expected_final[name]), name
         events = EventAccumulator(str(log_dir))
@@ -144,6 +166,7 @@ def _check_tensorboard(root, written: dict) -> None:
         assert params["recipe"] == "toy_boots" and params["seed"] == 0, name
         assert params["budget"] == "tiny" and params.items() >= settings.items(), (name, params)
         assert sorted(metrics) == metrics_declared, name
+        assert _shown_first(log_dir) == ["budget", "k", "method", "seed", "width"], name
         # every run lists every method's hparams, so the dashboard's columns are complete
         columns = columns or _columns(log_dir)
         assert _columns(log_dir) == columns and set(params) <= set(columns), name
