@@ -971,10 +971,13 @@ def plot_training_curves(data: dict, path: Path):
     ret.set(xlabel="env steps (k)", ylabel="deterministic return", title="evaluation return")
     loss.set(xlabel="env steps (k)", ylabel="critic loss (window median)", yscale="log",
              title="SAC critic loss")  # fmt: skip
-    loss.legend(fontsize=7, loc="upper left")
+    # one legend for both panels, below them: never over a curve
+    handles, labels = loss.get_legend_handles_labels()
+    rows = math.ceil(len(labels) / 4)
+    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=7)
     algorithms = [r.removesuffix("_boots").upper() for r in recipes]
     fig.suptitle(f"{', '.join(algorithms)} on {', '.join(envs)}-v5: training", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.06 * rows + 0.02, 1, 1))
     fig.savefig(path, dpi=80)
     return fig
 
