@@ -973,8 +973,9 @@ def plot_training_curves(data: dict, path: Path):
              title="SAC critic loss")  # fmt: skip
     # one legend for both panels, below them: never over a curve
     handles, labels = loss.get_legend_handles_labels()
-    rows = math.ceil(len(labels) / 4)
-    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=7)
+    columns = min(4 if max(map(len, labels)) < 30 else 2, len(labels))
+    rows = math.ceil(len(labels) / columns)
+    fig.legend(handles, labels, loc="lower center", ncol=columns, fontsize=7)
     algorithms = [r.removesuffix("_boots").upper() for r in recipes]
     fig.suptitle(f"{', '.join(algorithms)} on {', '.join(envs)}-v5: training", fontsize=10)
     fig.tight_layout(rect=(0, 0.06 * rows + 0.02, 1, 1))

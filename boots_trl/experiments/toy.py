@@ -556,7 +556,7 @@ def _curves(runs: list[dict], key, sub=None) -> tuple[np.ndarray, np.ndarray, np
 
 def plot_panels(results: dict, cfg: ToyBootsConfig, path: Path) -> plt.Figure:
     """`fig:random-MDP`: left DQN widths + model-based planning, right BOOTS-DQN per k."""
-    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=80)
+    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 4.6), dpi=80)
     for width in cfg.widths:
         xs, mean, std = _curves(results["dqn"][width], "dqn")
         left.plot(xs, mean, label=f"DQN-{width}")
@@ -585,8 +585,8 @@ def plot_panels(results: dict, cfg: ToyBootsConfig, path: Path) -> plt.Figure:
         right.fill_between(xs, mean - std, mean + std, alpha=0.2)
     left.set_title("DQN, MBPO, SLBO and model-based planning")
     right.set_title(f"BOOTS-DQN (DQN-{cfg.boots_width}, learned model)")
-    for axis in (left, right):
-        axis.legend(fontsize=7)
+    for axis in (left, right):  # below each panel, over no curve
+        axis.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3)
     figure.suptitle(budget_line(cfg), fontsize=9)
     figure.tight_layout()
     figure.savefig(path)

@@ -62,6 +62,8 @@ def test_the_toy_figure_has_tick_labels_on_its_log_axis_at_a_tiny_budget(tmp_pat
     figure = plot_panels(results, cfg, tmp_path / "toy.png")
     for axis in figure.axes:
         assert _tick_labels(axis) == ["10", "20", "50"], axis.get_title()
+        legend = axis.get_legend().get_window_extent()  # below its panel, over no curve
+        assert not legend.overlaps(axis.get_window_extent()), axis.get_title()
     plt.close(figure)
 
 

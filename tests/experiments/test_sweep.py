@@ -96,7 +96,7 @@ def test_sweep_on_local_ray_survives_a_killed_worker_and_skips_finished_trials(t
     assert payload["table"] == result["table"]
     assert any((tmp_path / "tb" / "summary").glob("events.out.tfevents.*"))
     for name in runs:  # one TensorBoard run per trial, under the sweep dir
-        assert any((tmp_path / "runs" / name / "tb").rglob("events.out.tfevents.*"))
+        assert any((tmp_path / "runs" / name).glob("events.out.tfevents.*"))
     # a restarted sweep (its driver died, say) skips every finished trial, starts no trial
     ray.shutdown()
     again = recipe.main(cfg)
