@@ -11,7 +11,8 @@ Two paired checks, every variant from the same start states and planner seed:
   buffer: `equ:boots-q`'s planned value, the objective CEM maximises, paired per state.
 
 Usage: ``python bench/kept_elites.py pendulum [--keep 0 50]`` or
-``python bench/kept_elites.py planned --run outputs/sac_boots [--keep 0 50] [--states 256]``.
+``python bench/kept_elites.py planned --run outputs/HalfCheetah__sac_boots__s0 [--keep 0 50]
+[--states 256]``.
 Returns on saved runs come from ``recipes/boots_ablation.py planner.cem.keep_elites=...`` instead.
 """
 

@@ -25,7 +25,7 @@ DYNAMICS = ("model", "oracle")
 class AblationConfig:
     """What to evaluate; planner settings default to each run's own ``eval`` section."""
 
-    runs: tuple[str, ...] = ("outputs/sac_boots",)
+    runs: tuple[str, ...] = ("outputs/HalfCheetah__sac_boots__s0",)  # sac_boots's default run
     horizons: tuple[int, ...] = (1, 2, 4, 8, 16)
     dynamics: tuple[str, ...] = DYNAMICS
     episodes: int = 5  # per variant and run, from the same seeded start states (paired)
