@@ -465,11 +465,11 @@ def _sweep_dir(cls: type, dir_key: str, overrides: Sequence[str]) -> str:
     """Where a multirun writes Hydra's ``multirun.yaml``: the output directory (``${dir}``),
     or, when it is a template, its folders above the first ``{placeholder}``."""
     given = [o.split("=", 1)[1] for o in overrides if o.split("=", 1)[0] == dir_key]
-    template = given[0] if given else str(getattr(cls(), dir_key, ""))
+    template = given[0].strip("'\"") if given else str(getattr(cls(), dir_key, ""))
     if not placeholders(template):
         return f"${{{dir_key}}}"
     parts = Path(template).parts
-    fixed = [p for p in parts[: next(i for i, p in enumerate(parts) if placeholders(p))]]
+    fixed = parts[: next(i for i, part in enumerate(parts) if placeholders(part))]
     return str(Path(*fixed)) if fixed else "."
 
 

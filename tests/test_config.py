@@ -157,3 +157,4 @@ def test_a_multirun_over_seeds_uses_each_seeds_default_run_dir(tmp_path):
         stored = json.loads((tmp_path / "outputs" / made[seed] / "config.json").read_text())
         assert stored["config"]["seed"] == seed
     assert not [p for p in tmp_path.rglob("*") if "{" in p.name]
+    assert not list(tmp_path.glob("multirun*"))  # Hydra's record: below outputs/, if anywhere
