@@ -181,10 +181,10 @@ class OnlineTrainer:
         self.history: list[dict] = earlier_evaluations(run)
         self.losses: dict[str, list[float]] = {name: [] for name in LOSS_NAMES}
         self.interrupted: str | None = None  # the signal that stopped the run early
-        self.oracle = None
         from boots_trl.envs.mujoco_log import set_mujoco_log_dir
 
         set_mujoco_log_dir(self.cfg.run_dir)  # MuJoCo's warnings: the run's, not the cwd's
+        self.oracle = None
         if self.cfg.eval.oracle:
             from boots_trl.envs import OracleDynamics
 
