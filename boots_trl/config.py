@@ -45,6 +45,60 @@ def check_finite(cfg: Any, prefix: str = "") -> None:
             raise ConfigError(f"{prefix}{item.name} must be a finite number, got {value}")
 
 
+# every seed a run derives (seed + env steps, seed + 10_000 + j, ...) stays below numpy's
+# 2**32 limit and torch's int64 with room to spare
+MAX_SEED = 2**31 - 1
+
+
+def check_seed(value: int, name: str = "seed") -> None:
+    """``ConfigError`` unless ``value`` is a seed every RNG takes: an int in [0, MAX_SEED]."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_SEED:
+        raise ConfigError(f"{name} must be an int in [0, 2**31 - 1 = {MAX_SEED}], got {value!r}")
+
+
+def check_output_path(path: str | Path, name: str, kind: str = "directory") -> None:
+    """``ConfigError`` unless ``path`` can be written as a ``kind`` ("directory" or "file"):
+    it (or, if it does not exist yet, its nearest existing parent) must be a writable folder
+    for a directory, and a file for a file; no parent may be a file."""
+    path = Path(path)
+    if path.exists():
+        if kind == "directory" and not path.is_dir():
+            raise ConfigError(f"{name}={path} is a file, not a directory: pick another {name}")
+        if kind == "file" and path.is_dir():
+            raise ConfigError(f"{name}={path} is a directory, not a file: name the file to write")
+        folder = path if kind == "directory" else path.parent
+    else:
+        folder = path.parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        if not folder.is_dir():
+            raise ConfigError(f"{name}={path}: {folder} is a file, not a directory")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(f"{name}={path}: {folder} is not writable: pick a writable {name}")
+
+
+def keep_earlier(path: str | Path) -> None:
+    """:func:`keep_aside` ``path`` before an output replaces it, saying so on stderr."""
+    kept = keep_aside(path)
+    if kept is not None:
+        print(f"{path} held earlier results: kept as {kept.name}", file=sys.stderr)
+
+
+def keep_aside(path: str | Path) -> Path | None:
+    """Rename ``path`` (a file holding results) to the first free ``<stem>.previous<ext>``,
+    ``<stem>.previous-1<ext>``, ... beside it, so nothing earlier is lost; the new name, or
+    ``None`` when ``path`` does not exist."""
+    path = Path(path)
+    if not path.exists():
+        return None
+    index, target = 0, path.with_name(f"{path.stem}.previous{path.suffix}")
+    while target.exists():
+        index += 1
+        target = path.with_name(f"{path.stem}.previous-{index}{path.suffix}")
+    path.replace(target)
+    return target
+
+
 # ---------------------------------------------------------------- dataclass <-> dict
 def config_to_dict(config: Any) -> dict:
     """The resolved config as a plain dict (for JSON and logging)."""
@@ -343,6 +397,39 @@ def normalize_overrides(
     return out
 
 
+def check_group_choices(overrides: Sequence[str], config_dir: str | Path) -> None:
+    """Refuse group options that contradict each other: an option whose YAML selects another
+    group's option (``preset=halfcheetah`` includes ``/env/halfcheetah``) given with another
+    option of that group (``env=hopper``), which Hydra would resolve silently to one of them.
+    ``overrides``: normalised (:func:`normalize_overrides`)."""
+    import yaml
+
+    config_dir = Path(config_dir)
+    groups = config_groups(config_dir)
+    chosen: dict[str, list[str]] = {}
+    for override in _parse(overrides):
+        key = override.key_or_group
+        if key in groups:
+            values = override.value()
+            chosen[key] = [
+                str(v) for v in (values.list if override.is_sweep_override() else [values])
+            ]
+    for group, options in chosen.items():
+        for option in options:
+            data = yaml.safe_load((config_dir / group / f"{option}.yaml").read_text()) or {}
+            for entry in data.get("defaults", []) if isinstance(data, dict) else []:
+                if not isinstance(entry, str) or not entry.startswith("/"):
+                    continue
+                other, _, selected = entry.strip("/").partition("/")
+                given = [o for o in chosen.get(other, []) if o != selected]
+                if other != group and given:
+                    raise ConfigError(
+                        f"{group}={option} selects {other}={selected}, which contradicts "
+                        f"{other}={given[0]}: give one of them ({group}={option} is the same as "
+                        f"{other}={selected})"
+                    )
+
+
 def _format_omegaconf_error(error: Exception) -> str:
     """One line from an OmegaConf / Hydra composition error."""
     cause = error
@@ -366,6 +453,7 @@ def compose_config(
 
     config_dir = Path(config_dir).resolve()
     overrides = normalize_overrides(cls, overrides, config_groups(config_dir), multirun=False)
+    check_group_choices(overrides, config_dir)
     register_schema(name, cls)
     if GlobalHydra.instance().is_initialized():
         GlobalHydra.instance().clear()
@@ -428,6 +516,7 @@ def run_cli(
     helping = any(f.split("=")[0] in HYDRA_FLAGS and f != "--cfg" and f != "-c" for f in flags)
     try:
         overrides = normalize_overrides(cls, overrides, config_groups(config_dir), multirun)
+        check_group_choices(overrides, config_dir)
         if not (multirun or helping):  # a sweep is checked job by job, before each builds
             validate(compose_config(cls, name, config_dir, overrides))
     except (ValueError, KeyError, TypeError, FileNotFoundError) as error:
