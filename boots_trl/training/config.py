@@ -11,7 +11,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from boots_trl.agents.config import BranchedRolloutConfig, MBSACConfig, SACConfig
-from boots_trl.config import ConfigError, check_finite, config_to_hparams, register_moved_keys
+from boots_trl.config import (
+    ConfigError,
+    check_finite,
+    check_seed,
+    config_to_hparams,
+    register_moved_keys,
+)
 from boots_trl.models.config import DynamicsConfig
 from boots_trl.planners.config import AUTO, PlannerConfig
 
@@ -172,8 +178,8 @@ def _at_least(cfg: object, minimum: int, *names: str, prefix: str = "") -> None:
 
 def validate_eval(cfg: EvalConfig) -> None:
     """The evaluation schedule and the planner's settings (checked once, before training)."""
-    _at_least(cfg, 1, "interval", "max_steps", prefix="eval.")
-    _at_least(cfg, 0, "episodes", "boots_episodes", prefix="eval.")
+    _at_least(cfg, 1, "interval", "max_steps", "episodes", prefix="eval.")
+    _at_least(cfg, 0, "boots_episodes", prefix="eval.")
     if cfg.ensemble_planning not in ENSEMBLE_PLANNING:
         raise ConfigError(
             f"eval.ensemble_planning must be one of {ENSEMBLE_PLANNING}, got "
@@ -187,15 +193,22 @@ def validate_planner(planner: PlannerConfig, prefix: str) -> None:
     ``prefix``."""
     if planner.method not in EVAL_METHODS:
         raise ConfigError(f"{prefix}method must be one of {EVAL_METHODS}, got {planner.method!r}")
+    if planner.model_members != 1:  # set per model by eval.ensemble_planning, not by hand
+        raise ConfigError(
+            f"{prefix}model_members is set from the model: an ensemble with "
+            "ensemble_planning=min / lcb plans through every elite; leave it at 1, got "
+            f"{planner.model_members}"
+        )
     try:
         planner.resolve(discrete=False, has_policy=True)
     except ValueError as error:
         raise ConfigError(f"{prefix}{error}") from None
 
 
-def check_device(name: str) -> None:
-    """``ConfigError`` unless ``name`` is a torch device this machine has (torch is imported
-    only for devices other than the CPU, so a CPU config checks in well under a second)."""
+def check_device(name: str, key: str = "device") -> None:
+    """``ConfigError`` unless ``name`` is a CPU or a CUDA device this machine has (torch is
+    imported only for devices other than the CPU, so a CPU config checks in well under a
+    second)."""
     if name == "cpu":
         return
     import torch
@@ -203,9 +216,17 @@ def check_device(name: str) -> None:
     try:
         device = torch.device(name)
     except RuntimeError:
-        raise ConfigError(f"device must name a torch device, got {name!r}") from None
+        raise ConfigError(f"{key} must name a torch device, got {name!r}") from None
+    if device.type not in ("cpu", "cuda"):
+        raise ConfigError(
+            f"{key} must be 'cpu' or 'cuda' (the devices the recipes run on), got {name!r}"
+        )
     if device.type == "cuda" and not torch.cuda.is_available():
-        raise ConfigError(f"device={name!r} but torch.cuda.is_available() is False")
+        raise ConfigError(f"{key}={name!r} but torch.cuda.is_available() is False")
+    if device.type == "cuda" and (device.index or 0) >= torch.cuda.device_count():
+        raise ConfigError(
+            f"{key}={name!r} but this machine has {torch.cuda.device_count()} CUDA device(s)"
+        )
 
 
 def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
@@ -220,6 +241,19 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     _at_least(cfg, 1, "total_frames", "frames_per_batch", "buffer_size", "checkpoint_interval")
     _at_least(cfg, 1, "max_episode_steps", "threads")
     _at_least(cfg, 0, "init_random_frames", "seed", "checkpoint_keep_every")
+    check_seed(cfg.seed)
+    if cfg.init_random_frames >= cfg.total_frames:  # the run would end before its first update
+        raise ConfigError(
+            f"init_random_frames={cfg.init_random_frames} must be below total_frames="
+            f"{cfg.total_frames} (no update would run)"
+        )
+    for section in ("sac", "model"):
+        batch = getattr(cfg, section).batch_size
+        if batch > cfg.buffer_size:
+            raise ConfigError(
+                f"buffer_size={cfg.buffer_size} is below {section}.batch_size={batch}: a batch "
+                "would repeat transitions; give buffer_size >= the batch size"
+            )
     if cfg.updates_per_frame <= 0:
         raise ConfigError(f"updates_per_frame must be > 0, got {cfg.updates_per_frame}")
     if cfg.checkpoint_keep_every % cfg.frames_per_batch:  # the steps a checkpoint can be at

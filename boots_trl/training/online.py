@@ -38,7 +38,7 @@ from boots_trl.training.checkpoints import FilledReplayBuffer, VerifiedRunCheckp
 from boots_trl.training.config import SacBootsConfig, run_hparams
 from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run import OnlineRun
-from boots_trl.training.run_dir import write_atomic
+from boots_trl.training.run_dir import check_checkpoint_matches, write_atomic
 
 Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
 Hook = Callable[["OnlineRun", TensorboardLogger], None]
@@ -57,6 +57,10 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
     """
     from boots_trl.envs import group_indices, make_mujoco_env, position_indices
 
+    if resume_from is not None:  # a hand-edited config.json: one line, not a shape error
+        check_checkpoint_matches(
+            config_to_dict(cfg), config_to_dict(type(cfg)()), resume_from, f"run_dir {cfg.run_dir}"
+        )
     quiet_torchrl()
     name = cfg.env.removesuffix("-v5")
     device = torch.device(cfg.device)

@@ -12,7 +12,7 @@ import json
 import os
 from pathlib import Path
 
-from boots_trl.config import ConfigError, config_to_dict, report_to_stderr
+from boots_trl.config import ConfigError, check_output_path, config_to_dict, report_to_stderr
 from boots_trl.training.config import migrate_eval_section
 
 CONFIG_FILE = "config.json"
@@ -99,6 +99,49 @@ def read_config_json(path: Path) -> dict:
     return stored
 
 
+def checkpoint_config(checkpoint: Path) -> dict | None:
+    """The resolved config a checkpoint was saved with (``None`` when it holds none)."""
+    try:
+        manifest = json.loads((checkpoint / "manifest.json").read_text())
+        folder = manifest["components"]["config"]["path"]
+        return json.loads((checkpoint / folder / "value.json").read_text())
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
+
+
+def changed_fixed_keys(old: dict, new: dict, defaults: dict) -> list[str]:
+    """``"key: old -> new"`` for each of :data:`FIXED_KEYS` that differs (a key ``old``
+    lacks held its value in ``defaults``)."""
+    old = migrate_eval_section(old)
+
+    def was(key: str) -> object:
+        value = _value(old, key)
+        return _value(defaults, key) if value is _MISSING else value
+
+    return [
+        f"{key}: {was(key)!r} -> {_value(new, key)!r}"
+        for key in FIXED_KEYS
+        if _value(new, key) is not _MISSING and was(key) != _value(new, key)
+    ]
+
+
+def check_checkpoint_matches(config: dict, defaults: dict, checkpoint: Path, where: str) -> None:
+    """Refuse a config (``config.json``'s, edited by hand, or a resume's) whose
+    :data:`FIXED_KEYS` differ from those the checkpoint was written with: its networks and
+    buffer would not fit."""
+    saved = checkpoint_config(checkpoint)
+    if saved is None:
+        return
+    changed = changed_fixed_keys(saved, config, defaults)
+    if changed:
+        raise RunDirError(
+            f"{where}: the checkpoint {checkpoint.name} was written with other settings ("
+            + "; ".join(changed)
+            + ") than config.json gives: was config.json edited? Restore the values the "
+            "checkpoint was written with"
+        )
+
+
 def check_resume_compatible(cfg: object, recipe: str, run_dir: Path) -> None:
     """Refuse a resume whose settings change what the stored run means, naming each key."""
     path = run_dir / CONFIG_FILE
@@ -111,18 +154,7 @@ def check_resume_compatible(cfg: object, recipe: str, run_dir: Path) -> None:
         )
     new = config_to_dict(cfg)
     defaults = config_to_dict(type(cfg)())  # what a key an older config.json lacks held
-
-    old = migrate_eval_section(stored["config"])
-
-    def was(key: str) -> object:
-        value = _value(old, key)
-        return _value(defaults, key) if value is _MISSING else value
-
-    changed = [
-        f"{key}: {was(key)!r} -> {_value(new, key)!r}"
-        for key in FIXED_KEYS
-        if was(key) != _value(new, key)
-    ]
+    changed = changed_fixed_keys(stored["config"], new, defaults)
     if changed:
         raise RunDirError(
             f"resume=true with settings that change what the run in {run_dir} means ("
@@ -185,9 +217,17 @@ def prepare_run_dir(
     stored config, removes stale staging folders of a killed save and picks the newest
     checkpoint whose checksums match. Returns ``(cfg, lock, checkpoint to resume or None)``.
     """
-    from boots_trl.training.checkpoints import newest_intact_checkpoint, remove_stale_staging
+    from boots_trl.training.checkpoints import (
+        checkpoint_step,
+        newest_intact_checkpoint,
+        remove_stale_staging,
+    )
 
     run_dir = Path(cfg.run_dir)
+    check_output_path(run_dir, "run_dir")
+    for folder in ("tb", "checkpoints"):  # written later: refused now, before any training
+        if (run_dir / folder).exists():
+            check_output_path(run_dir / folder, f"run_dir's {folder}/")
     if cfg.resume and not (run_dir / CONFIG_FILE).is_file():  # before the lock creates it
         raise RunDirError(
             f"resume=true but {run_dir / CONFIG_FILE} is missing: {run_dir} holds no run to "
@@ -214,6 +254,12 @@ def prepare_run_dir(
         resume_from = newest_intact_checkpoint(checkpoints, report, quarantine=True)
         if resume_from is None:
             raise RunDirError(f"resume=true but {checkpoints} holds no intact checkpoint")
+        frames = checkpoint_step(resume_from) or 0
+        if cfg.total_frames < frames:  # config.json would claim a budget the run is past
+            raise RunDirError(
+                f"resume=true with total_frames={cfg.total_frames}, but the run in {run_dir} "
+                f"is at {frames} env steps: give total_frames >= {frames}"
+            )
         return cfg, lock, resume_from
     except BaseException:
         lock.release()

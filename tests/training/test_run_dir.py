@@ -77,7 +77,7 @@ def test_unusable_run_dirs_are_refused_in_one_line_and_nothing_is_created(finish
         _train(run_dir, "resume=true", "total_frames=300")
     # a directory that cannot be made (read-only place; here: below a file, which root can't
     # bypass either)
-    with pytest.raises(ConfigError, match=r"a_file/run cannot be written \(Not a directory\)"):
+    with pytest.raises(ConfigError, match=r"a_file/run: .*a_file is a file, not a directory"):
         _train(a_file / "run")
 
 
