@@ -37,7 +37,9 @@ from boots_trl.config import (
     config_markdown,
     config_to_dict,
     dotlist_overrides,
+    keep_aside,
     log_hparams,
+    report_to_stderr,
 )
 from boots_trl.experiments.ablation_config import (  # noqa: F401 (exported here too)
     DYNAMICS,
@@ -46,6 +48,8 @@ from boots_trl.experiments.ablation_config import (  # noqa: F401 (exported here
     merged_planner,
     migrate_ablation_config,
     planner_overrides,
+    read_results,
+    row_env,
     validate,
 )
 from boots_trl.models import (
@@ -84,9 +88,10 @@ def earlier_results(cfg: AblationConfig) -> dict:
     if cfg.merge or not path.is_file():
         return empty
     if not cfg.resume:
-        path.replace(path.with_name("results.previous.json"))
+        kept = keep_aside(path)
+        report_to_stderr(f"resume=false: the earlier results in {cfg.out_dir} kept as {kept.name}")
         return empty
-    payload = json.loads(path.read_text())
+    payload = read_results(path, f"out_dir={cfg.out_dir} (resume=true)")
     before = migrate_ablation_config(payload.get("config", {}))
     now = json.loads(json.dumps(config_to_dict(cfg)))
     before["planner"] = dotlist_overrides(PlannerConfig, before.get("planner", []), "planner")
@@ -469,6 +474,16 @@ def sweep_horizons(
         save()
 
 
+def pooling_note(rows: list[dict]) -> str:
+    """A line saying what the table pools when its rows span several envs or checkpoints
+    (``pool=true``), else ``""``."""
+    envs = sorted({e for e in map(row_env, rows) if e is not None})
+    frames = sorted({r["frames"] for r in rows if r.get("frames") is not None})
+    parts = [f"envs {', '.join(envs)}"] if len(envs) > 1 else []
+    parts += [f"checkpoints at {', '.join(map(str, frames))} env steps"] if len(frames) > 1 else []
+    return f"Pooled (pool=true): {'; '.join(parts)} in each row.\n\n" if parts else ""
+
+
 def row_episodes(row: dict) -> list[dict]:
     """A row's episode records (a row written before rows kept them: its mean as one)."""
     return row.get("episodes") or [{"start_seed": -1, "return": row["return"], "length": 0}]
@@ -478,10 +493,10 @@ def summarise(rows: list[dict]) -> list[dict]:
     """Per (dynamics, k) over runs: the return and, paired with each run's policy episodes
     from the same starts, BOOTS - policy, the relative gain (ratio of means) and
     P(BOOTS > policy), each with a 95% stratified-bootstrap CI (strata: runs)."""
-    policy: dict[str, list[dict]] = {}
-    for row in rows:  # one policy per run (merged jobs of the same run each evaluated it)
+    policy: dict[tuple, list[dict]] = {}
+    for row in rows:  # one policy per run and checkpoint (merged jobs of a run each evaluated it)
         if row["variant"] == "policy":
-            policy.setdefault(row["run"], row_episodes(row))
+            policy.setdefault((row["run"], row.get("frames")), row_episodes(row))
     out = []
     if policy:
         arm = [[e["return"] for e in episodes] for episodes in policy.values()]
@@ -492,7 +507,7 @@ def summarise(rows: list[dict]) -> list[dict]:
             episodes = row_episodes(row)
             seeds = [e["start_seed"] for e in episodes]
             arm.append(returns_of(episodes, seeds))
-            base.append(returns_of(policy[row["run"]], seeds))
+            base.append(returns_of(policy[row["run"], row.get("frames")], seeds))
         out.append(summary_row(variant, k, arm, base))
     return out
 
@@ -647,7 +662,10 @@ class AblationResults:
         payload["plan_errors"] = self.plan_errors
         out_dir = Path(cfg.out_dir)
         write_atomic(out_dir / "results.json", json.dumps(payload, indent=1))
-        tables = [markdown_table(summary), errors_table(self.model_errors)]
+        tables = [
+            pooling_note(self.rows) + markdown_table(summary),
+            errors_table(self.model_errors),
+        ]
         tables += [plan_table(self.plan_errors)] if self.plan_errors else []
         write_atomic(out_dir / "table.md", "\n".join(tables))
 
@@ -655,7 +673,7 @@ class AblationResults:
         """Add the results of earlier ``results.json`` files; returns their (episodes, cap)."""
         episode_settings = set()
         for path in paths:
-            payload = json.loads(Path(path).read_text())
+            payload = read_results(path, "merge")
             self.sources.append(
                 payload.get("provenance", {"command": f"(no provenance in {path})"})
             )
@@ -687,6 +705,9 @@ def run(cfg: AblationConfig) -> dict:
 
     if cfg.merge:
         episode_settings = results.merge(cfg.merge)
+        kept = keep_aside(Path(cfg.out_dir) / "results.json")  # read above if merged too
+        if kept is not None:
+            report_to_stderr(f"merge: the earlier results in {cfg.out_dir} kept as {kept.name}")
     else:
         results.run_configs = {
             Path(r).name: read_config_json(Path(r) / "config.json") for r in cfg.runs
@@ -702,7 +723,7 @@ def run(cfg: AblationConfig) -> dict:
     title = figure_title(rows, f"{len({r['run'] for r in rows})} run(s), {episodes}")
     figure = plot(summary, Path(cfg.out_dir) / "boots_ablation.png", title)
     log_summary(cfg, summary, errors, figure)
-    print(markdown_table(summary))
+    print(pooling_note(rows) + markdown_table(summary))
     print(errors_table(errors))
     if plans:
         print(plan_table(plans))

@@ -3,11 +3,14 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from boots_trl.config import (
     ConfigError,
+    check_output_path,
+    check_seed,
     config_from_dict,
     dotlist_overrides,
     register_dotlist_field,
@@ -57,14 +60,18 @@ class AblationConfig:
     merge: tuple[str, ...] = ()
     # keep the finished cells of an earlier ablation in out_dir (same settings; new runs,
     # horizons and dynamics may be added) and evaluate only the missing ones; false: start
-    # afresh, the earlier results.json kept as results.previous.json
+    # afresh, the earlier results.json kept as results.previous.json (results.previous-1.json,
+    # ... when that exists)
     resume: bool = True
+    # pool rows of different envs, or of checkpoints at different env steps, into one table
+    # (refused otherwise; the table then says what it pooled)
+    pool: bool = False
 
 
 # settings a resumed ablation may change: which cells it asks for, not how each is evaluated
 # (out_dir too: a copied or moved ablation resumes where it was)
 RESUME_FREE_KEYS = frozenset(
-    {"runs", "horizons", "dynamics", "threads", "resume", "merge", "plan_errors", "out_dir"}
+    {"runs", "horizons", "dynamics", "threads", "resume", "merge", "plan_errors", "out_dir", "pool"}
 )
 # the planner settings the ablation took as keys of its own before `planner` (a dotlist of
 # PlannerConfig overrides): old key -> the PlannerConfig field
@@ -127,14 +134,89 @@ def migrate_ablation_config(config: dict) -> dict:
     return {**rest, "planner": entries}
 
 
-def validate(cfg: AblationConfig) -> AblationConfig:
-    """Reject bad settings early, naming the key."""
-    if cfg.merge:
-        missing = [m for m in cfg.merge if not Path(m).is_file()]
-        if missing:
-            raise ConfigError(f"merge: no such results.json: {missing}")
-        return cfg
-    if not cfg.runs:
+RESULT_ROW_KEYS = {"run": str, "variant": str, "k": int, "return": (int, float)}
+
+
+def read_results(path: str | Path, name: str) -> dict:
+    """An ablation's ``results.json`` (``name``: the key it was given by), checked to hold
+    what a merge, a resume and the report read: rows with their run, variant, k and return,
+    each episode's start seed and return. ``ConfigError``, one line, naming what is wrong."""
+    path = Path(path)
+    try:
+        payload = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise ConfigError(
+            f"{name}: {path} cannot be read as an ablation's results.json (truncated or not "
+            f"JSON? {error})"
+        ) from None
+    check_results(payload, f"{name}: {path}")
+    return payload
+
+
+def check_results(payload: object, where: str) -> None:
+    """``ConfigError`` (one line, starting with ``where``) unless ``payload`` holds what an
+    ablation's results.json does (:func:`read_results`)."""
+    rows = payload.get("rows") if isinstance(payload, dict) else None
+    if not isinstance(rows, list):
+        raise ConfigError(f"{where} is not an ablation's results.json (no list 'rows')")
+    for number, row in enumerate(rows):
+        bad = [
+            key
+            for key, kind in RESULT_ROW_KEYS.items()
+            if not isinstance(row, dict) or not isinstance(row.get(key), kind)
+        ]
+        if not bad and row["variant"] not in ("policy", *DYNAMICS):
+            bad = ["variant"]
+        episodes = row.get("episodes", []) if isinstance(row, dict) else []
+        if not bad and (
+            not isinstance(episodes, list)
+            or not all(isinstance(e, dict) and {"start_seed", "return"} <= set(e) for e in episodes)
+        ):
+            bad = ["episodes"]
+        if bad:
+            raise ConfigError(f"{where}: row {number} has no valid {', '.join(bad)}")
+    for key in ("config", "provenance", "run_configs"):
+        if not isinstance(payload.get(key, {}), dict):
+            raise ConfigError(f"{where}: {key!r} is not an object")
+    for key in ("summary", "model_errors", "model_fits", "plan_errors"):
+        if not isinstance(payload.get(key, []), list):
+            raise ConfigError(f"{where}: {key!r} is not a list")
+
+
+def row_env(row: dict) -> str | None:
+    """The env of a row (from its ``<env>-<recipe>-seed<seed>`` identity), if recorded."""
+    identity = row.get("identity")
+    return identity.split("-", 1)[0] if isinstance(identity, str) else None
+
+
+def check_pooling(cells: list[tuple[str, str | None, int | None]], pool: bool) -> None:
+    """``cells``: ``(run, env, checkpoint env steps)`` of every table row to be; refuses,
+    unless ``pool``, rows of more than one env or of checkpoints at different env steps."""
+    envs = sorted({env for _, env, _ in cells if env is not None})
+    if len(envs) > 1 and not pool:
+        raise ConfigError(
+            f"the runs are of {len(envs)} envs ({', '.join(envs)}): one table would pool them; "
+            "give pool=true to pool them, or one ablation per env"
+        )
+    frames = sorted({f for _, _, f in cells if f is not None})
+    if len(frames) > 1 and not pool:
+        at = ", ".join(sorted({f"{run} at {f}" for run, _, f in cells if f is not None}))
+        raise ConfigError(
+            f"the rows would be of checkpoints at different env steps ({at}): one table would "
+            "pool them; give pool=true to pool them, checkpoint_frames= for one checkpoint, or "
+            "another out_dir"
+        )
+
+
+def validate_settings(cfg: AblationConfig) -> AblationConfig:
+    """The checks that need no run directory (a sweep checks its ablation_overrides with
+    them before the runs exist)."""
+    check_seed(cfg.seed)
+    if cfg.device:
+        from boots_trl.training.config import check_device
+
+        check_device(cfg.device)
+    if not cfg.runs and not cfg.merge:
         raise ConfigError("runs must name at least one run directory")
     names = [Path(r).name for r in cfg.runs]
     shared = sorted({n for n in names if names.count(n) > 1})
@@ -165,37 +247,87 @@ def validate(cfg: AblationConfig) -> AblationConfig:
         raise ConfigError(f"model_kind must be '' or one of {MODEL_KINDS}, got {cfg.model_kind!r}")
     if cfg.model_kind and cfg.refit_steps < 1:
         raise ConfigError("model_kind= fits a fresh model: give refit_steps >= 1")
-    for key in ("refit_steps", "seed", "checkpoint_frames"):
+    for key in ("refit_steps", "checkpoint_frames"):
         if getattr(cfg, key) < 0:
             raise ConfigError(f"{key} must be >= 0, got {getattr(cfg, key)}")
+    return cfg
+
+
+def validate(cfg: AblationConfig) -> AblationConfig:
+    """Reject bad settings, inputs and outputs before any evaluation, naming the key."""
+    check_output_path(cfg.out_dir, "out_dir")
+    if (Path(cfg.out_dir) / "tb").exists():
+        check_output_path(Path(cfg.out_dir) / "tb", "out_dir's tb/")
+    if cfg.merge:
+        missing = [m for m in cfg.merge if not Path(m).is_file()]
+        if missing:
+            raise ConfigError(f"merge: no such results.json: {missing}")
+        check_seed(cfg.seed)
+        rows = [r for m in cfg.merge for r in read_results(m, "merge")["rows"]]
+        check_pooling([(r["run"], row_env(r), r.get("frames")) for r in rows], cfg.pool)
+        return cfg
+    validate_settings(cfg)
+    earlier = Path(cfg.out_dir) / "results.json"
+    earlier_rows = []
+    if cfg.resume and earlier.is_file():
+        earlier_rows = read_results(earlier, f"out_dir={cfg.out_dir} (resume=true)")["rows"]
     # the run directories last: reading their checkpoints loads torch
     missing = [r for r in cfg.runs if not (Path(r) / "config.json").is_file()]
     if missing:
         raise ConfigError(f"runs without config.json (not a training run dir?): {missing}")
     for run in cfg.runs:  # the overrides merged with each run's planner, before any evaluation
         merged_planner(cfg, run_planner(run), run)
-    if cfg.checkpoint_frames == 0:
-        from boots_trl.training.checkpoints import newest_intact_checkpoint
-
-        broken = [
-            r
-            for r in cfg.runs
-            if newest_intact_checkpoint(Path(r) / "checkpoints", report=lambda *_: None) is None
-        ]
-        if broken:
-            raise ConfigError(f"runs without an intact checkpoint (nothing to evaluate): {broken}")
-    if cfg.checkpoint_frames > 0:
-        from boots_trl.training.checkpoints import checkpoint_step, list_checkpoints
-
-        for run in cfg.runs:
-            folders = [
-                *list_checkpoints(Path(run) / "checkpoints"),
-                *list_checkpoints(Path(run) / "kept"),
-            ]
-            steps = [checkpoint_step(p) for p in folders]
-            if cfg.checkpoint_frames not in steps:
-                raise ConfigError(
-                    f"checkpoint_frames={cfg.checkpoint_frames}: {run} has checkpoints at "
-                    f"{sorted(steps) or 'none'}"
-                )
+    cells = [(r["run"], row_env(r), r.get("frames")) for r in earlier_rows]
+    for run in cfg.runs:
+        label = Path(run).name + (f"@{cfg.checkpoint_frames}" if cfg.checkpoint_frames else "")
+        frames = run_checkpoint(cfg, run)
+        before = sorted({f for r, _, f in cells if r == label and f is not None and f != frames})
+        if before:
+            raise ConfigError(
+                f"out_dir={cfg.out_dir} holds cells of {label} at {before[0]} env steps, but its "
+                f"checkpoint is now at {frames}: resuming would mix checkpoints in one table; "
+                "give another out_dir, or resume=false to start afresh there"
+            )
+        cells.append((label, run_env(run), frames))
+    check_pooling(cells, cfg.pool)
     return cfg
+
+
+def run_env(run_dir: str | Path) -> str:
+    """The env a training run in ``run_dir`` was trained on (its config.json)."""
+    from boots_trl.training.run_dir import read_config_json
+
+    env = read_config_json(Path(run_dir) / "config.json")["config"].get("env", "HalfCheetah")
+    return str(env).removesuffix("-v5")
+
+
+def run_checkpoint(cfg: AblationConfig, run_dir: str | Path) -> int:
+    """The env steps of the checkpoint the ablation evaluates in ``run_dir`` (its newest
+    intact one, or ``checkpoint_frames``'s), checked against the run's config.json."""
+    from boots_trl.training.checkpoints import (
+        checkpoint_step,
+        list_checkpoints,
+        newest_intact_checkpoint,
+    )
+    from boots_trl.training.run_dir import check_checkpoint_matches, read_config_json
+
+    run_dir = Path(run_dir)
+    if cfg.checkpoint_frames == 0:
+        checkpoint = newest_intact_checkpoint(run_dir / "checkpoints", report=lambda *_: None)
+        if checkpoint is None:
+            raise ConfigError(
+                f"runs without an intact checkpoint (nothing to evaluate): [{str(run_dir)!r}]"
+            )
+    else:
+        folders = [*list_checkpoints(run_dir / "checkpoints"), *list_checkpoints(run_dir / "kept")]
+        found = [p for p in folders if checkpoint_step(p) == cfg.checkpoint_frames]
+        if not found:
+            steps = sorted(checkpoint_step(p) for p in folders)
+            raise ConfigError(
+                f"checkpoint_frames={cfg.checkpoint_frames}: {run_dir} has checkpoints at "
+                f"{steps or 'none'}"
+            )
+        checkpoint = found[0]
+    stored = read_config_json(run_dir / "config.json")
+    check_checkpoint_matches(stored["config"], {}, checkpoint, f"runs: {run_dir}")
+    return int(checkpoint_step(checkpoint))

@@ -125,7 +125,11 @@ def check_trial_configs(
     ``here=False`` (a dry run) checks everything but whether this machine has the trials'
     device, so a GPU sweep can be checked on a CPU machine before renting the GPU."""
     from boots_trl.config import compose_config
-    from boots_trl.experiments.ablation import AblationConfig
+    from boots_trl.experiments.ablation_config import (
+        AblationConfig,
+        merged_planner,
+        validate_settings,
+    )
     from boots_trl.training.algorithms import algorithm
 
     configs = []
@@ -141,7 +145,12 @@ def check_trial_configs(
     for spec in ablation_specs[:1]:  # the same overrides for every run
         overrides = [f"runs=[{spec['run']}]", f"out_dir={spec['dir']}", *spec["overrides"]]
         try:
-            compose_config(AblationConfig, "boots_ablation", spec["config_dir"], overrides)
+            ablation = compose_config(
+                AblationConfig, "boots_ablation", spec["config_dir"], overrides
+            )
+            validate_settings(ablation)  # the runs do not exist yet: all but their checks
+            for trial, train_spec in zip(configs, train_specs, strict=True):
+                merged_planner(ablation, trial.eval.planner, f"trial {train_spec['name']}")
         except ConfigError as error:
             raise ConfigError(f"ablation_overrides: {error}") from None
     return configs
