@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from boots_trl.config import ConfigError
+from boots_trl.config import ConfigError, check_output_path
 
 CRITIC_LOSS = "loss/qvalue"  # the SAC critic loss (TD error squared), one point per batch
 EVAL_TAGS = {
@@ -34,11 +34,17 @@ class CurvesConfig:
 
 
 def validate(cfg: CurvesConfig) -> CurvesConfig:
-    """Every run must be a trainer run directory with TensorBoard events."""
+    """Every run must be a trainer run directory with TensorBoard events; ``out`` a new file
+    (a data file already there is never replaced)."""
     if not cfg.runs:
         raise ConfigError("runs=[...] must name at least one run directory")
     if cfg.window < 1:
         raise ConfigError(f"window must be >= 1 env step, got {cfg.window}")
+    check_output_path(cfg.out, "out", kind="file")
+    if Path(cfg.out).exists():
+        raise ConfigError(
+            f"out={cfg.out} already exists: give a new file name (or remove that file first)"
+        )
     for run in cfg.runs:
         if not (Path(run) / "config.json").is_file():
             raise ConfigError(f"runs: {run} has no config.json (not a training run directory)")
@@ -133,7 +139,9 @@ def read_run(run_dir: str, window: int) -> dict:
 def collect(cfg: CurvesConfig) -> dict:
     """Read every run and write the data file; the payload."""
     from boots_trl.provenance import provenance
+    from boots_trl.training.run_dir import write_atomic
 
+    cfg = validate(cfg)
     start = time.perf_counter()
     payload = {
         "kind": "training_curves",
@@ -141,9 +149,7 @@ def collect(cfg: CurvesConfig) -> dict:
         "runs": [read_run(run, cfg.window) for run in cfg.runs],
     }
     payload["provenance"] = provenance(time.perf_counter() - start)
-    out = Path(cfg.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(payload, indent=1) + "\n")
+    write_atomic(cfg.out, json.dumps(payload, indent=1) + "\n")
     return payload
 
 

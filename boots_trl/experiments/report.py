@@ -47,13 +47,59 @@ def validate(cfg: ReportConfig) -> ReportConfig:
 
 def load_results(results_dir: str | Path) -> dict[str, dict]:
     """``{file stem: payload}`` for every data file (``ConfigError`` naming a bad one)."""
+    from boots_trl.experiments.ablation_config import check_results
+
     results = {}
     for path in sorted(Path(results_dir).glob("*.json")):
         try:
             results[path.stem] = json.loads(path.read_text())
-        except ValueError as error:
+        except (ValueError, UnicodeDecodeError) as error:
             raise ConfigError(f"{path}: not valid JSON ({error})") from None
+        if not isinstance(results[path.stem], dict):
+            raise ConfigError(
+                f"{path}: a data file holds a JSON object, got {type(results[path.stem]).__name__}"
+            )
+        if "rows" in results[path.stem]:  # an ablation's: the rows the tables are computed from
+            check_results(results[path.stem], str(path))
     return results
+
+
+def same_number(stored: object, computed: object) -> bool:
+    """Equal, numbers to 1e-9 relative (a float's last bits may differ across machines)."""
+    if isinstance(computed, bool) or not isinstance(computed, (int, float)):
+        return stored == computed
+    if isinstance(stored, bool) or not isinstance(stored, (int, float)):
+        return False
+    return math.isclose(stored, computed, rel_tol=1e-9, abs_tol=1e-12) or (
+        math.isnan(stored) and math.isnan(computed)
+    )
+
+
+def stale_summaries(results: dict[str, dict], results_dir: str | Path) -> str | None:
+    """The first ablation data file whose stored ``summary`` is not what its rows give
+    (recomputed, compared to 1e-9 relative), named with the differing entry; else ``None``."""
+    from boots_trl.experiments.ablation import summarise
+
+    for name, data in results.items():
+        if not is_ablation(data):
+            continue
+        stored = {(s.get("variant"), s.get("k")): s for s in data["summary"]}
+        for row in summarise(data["rows"]):
+            old = stored.pop((row["variant"], row["k"]), None)
+            if old is None:
+                return f"{results_dir}/{name}.json: its summary lacks {row['variant']} k={row['k']}"
+            for key, value in row.items():
+                if not same_number(old.get(key), value):
+                    return (
+                        f"{results_dir}/{name}.json: summary {row['variant']} k={row['k']} "
+                        f"{key} is {old.get(key)!r}, its rows give {value!r}"
+                    )
+        if stored:
+            extra = next(iter(stored))
+            return (
+                f"{results_dir}/{name}.json: its summary has {extra[0]} k={extra[1]}, its rows none"
+            )
+    return None
 
 
 def paragraph(text: str) -> str:
@@ -995,6 +1041,12 @@ def run(cfg: ReportConfig) -> dict:
     cfg = validate(cfg)
     page = render(cfg.results_dir, cfg.figures_dir)
     if cfg.check:
+        stale = stale_summaries(load_results(cfg.results_dir), cfg.results_dir)
+        if stale is not None:  # the page is computed from rows: a summary edited would pass
+            raise ConfigError(
+                f"{stale}: the data file's summary is not what its rows give; regenerate it "
+                "(rerun or merge the ablation)"
+            )
         difference = first_difference(page, Path(cfg.page).read_text())
         if difference is not None:
             raise ConfigError(
