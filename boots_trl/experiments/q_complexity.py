@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 from torchrl.record.loggers import TensorboardLogger  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from boots_trl.config import config_to_dict, log_config  # noqa: E402
+from boots_trl.config import config_to_dict, keep_earlier, log_config  # noqa: E402
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.envs.generated import make_generated_mdp, solve_many  # noqa: E402
 from boots_trl.experiments.q_complexity_config import (  # noqa: E402, F401 (exported here too)
@@ -240,7 +240,9 @@ def run(cfg: QComplexityConfig) -> dict:
         plt.close(figure)
     logger.experiment.flush()
     summary["provenance"] = provenance(time.perf_counter() - started)
+    keep_earlier(output_dir / "summary.json")
     write_atomic(output_dir / "summary.json", json.dumps(summary, indent=2))
+    keep_earlier(output_dir / "per_mdp.json")
     write_atomic(output_dir / "per_mdp.json", json.dumps(per_mdp))
     print(json.dumps(summary["horizons"], indent=2))
     return summary

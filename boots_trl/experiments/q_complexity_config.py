@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from boots_trl.config import ConfigError
+from boots_trl.config import ConfigError, check_output_path, check_seed
 
 PAPER = {
     "rand_fraction_above_100": 0.086,
@@ -42,6 +42,8 @@ def validate(cfg: QComplexityConfig) -> QComplexityConfig:
         )
     if not 0.0 <= cfg.gamma <= 1.0:
         raise ConfigError(f"gamma must be in [0, 1], got {cfg.gamma}")
-    if cfg.seed < 0:
-        raise ConfigError(f"seed must be >= 0, got {cfg.seed}")
+    check_seed(cfg.seed)
+    check_output_path(cfg.output_dir, "output_dir")
+    if cfg.log_dir:
+        check_output_path(cfg.log_dir, "log_dir")
     return cfg

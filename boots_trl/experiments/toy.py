@@ -62,6 +62,7 @@ from boots_trl.config import (  # noqa: E402
     config_from_dict,
     config_markdown,
     config_to_dict,
+    keep_earlier,
     log_hparams,
 )
 from boots_trl.envs import PiecewiseLinearMDPEnv, paper_semi_rand_mdp  # noqa: E402
@@ -779,6 +780,7 @@ def run(cfg: ToyBootsConfig) -> dict:
         "seconds": time.perf_counter() - start,
         "provenance": provenance(time.perf_counter() - start),
     }
+    keep_earlier(output_dir / "summary.json")
     write_atomic(output_dir / "summary.json", json.dumps(summary, indent=1, default=str))
     write_atomic(output_dir / "table.md", table)
     print(table)

@@ -4,8 +4,9 @@ recipe answers ``--help`` and a bad setting before torch loads)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
-from boots_trl.config import ConfigError
+from boots_trl.config import ConfigError, check_output_path, check_seed
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,12 @@ def validate(cfg: ToyBootsConfig) -> ToyBootsConfig:
         raise ConfigError(
             f"seeds and widths (>= 1) must be non-empty, got {cfg.seeds}, {cfg.widths}"
         )
+    for seed in cfg.seeds:
+        check_seed(seed, "seeds")
+    check_output_path(cfg.output_dir, "output_dir")
+    tb_root = Path(cfg.log_dir or cfg.output_dir)
+    tb_key = "log_dir" if cfg.log_dir else "output_dir"
+    check_output_path(tb_root / "tb" if (tb_root / "tb").exists() else tb_root, tb_key)
     if cfg.boots_width not in cfg.widths:
         raise ConfigError(f"boots_width {cfg.boots_width} must be one of widths {cfg.widths}")
     if not cfg.boots_k or min(cfg.boots_k) < 1:
