@@ -56,10 +56,13 @@ def check_seed(value: int, name: str = "seed") -> None:
         raise ConfigError(f"{name} must be an int in [0, 2**31 - 1 = {MAX_SEED}], got {value!r}")
 
 
-def check_output_path(path: str | Path, name: str, kind: str = "directory") -> None:
+def check_output_path(
+    path: str | Path, name: str, kind: str = "directory", folders: Sequence[str] = ()
+) -> None:
     """``ConfigError`` unless ``path`` can be written as a ``kind`` ("directory" or "file"):
     it (or, if it does not exist yet, its nearest existing parent) must be a writable folder
-    for a directory, and a file for a file; no parent may be a file."""
+    for a directory, and a file for a file; no parent may be a file. ``folders``: subfolders
+    of a directory written later (``tb``), each a writable folder where it exists."""
     path = Path(path)
     if path.exists():
         if kind == "directory" and not path.is_dir():
@@ -75,6 +78,13 @@ def check_output_path(path: str | Path, name: str, kind: str = "directory") -> N
             raise ConfigError(f"{name}={path}: {folder} is a file, not a directory")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise ConfigError(f"{name}={path}: {folder} is not writable: pick a writable {name}")
+    for sub in folders:
+        target = path / sub
+        if target.exists() and not (target.is_dir() and os.access(target, os.W_OK | os.X_OK)):
+            raise ConfigError(
+                f"{name}={path}: its {sub}/ is not a writable folder: make it writable or pick "
+                f"another {name}"
+            )
 
 
 def keep_earlier(path: str | Path) -> None:

@@ -255,9 +255,7 @@ def validate_settings(cfg: AblationConfig) -> AblationConfig:
 
 def validate(cfg: AblationConfig) -> AblationConfig:
     """Reject bad settings, inputs and outputs before any evaluation, naming the key."""
-    check_output_path(cfg.out_dir, "out_dir")
-    if (Path(cfg.out_dir) / "tb").exists():
-        check_output_path(Path(cfg.out_dir) / "tb", "out_dir's tb/")
+    check_output_path(cfg.out_dir, "out_dir", folders=("tb",))
     if cfg.merge:
         missing = [m for m in cfg.merge if not Path(m).is_file()]
         if missing:

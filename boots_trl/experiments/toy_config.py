@@ -4,7 +4,6 @@ recipe answers ``--help`` and a bad setting before torch loads)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from boots_trl.config import ConfigError, check_output_path, check_seed
 
@@ -54,10 +53,9 @@ def validate(cfg: ToyBootsConfig) -> ToyBootsConfig:
         )
     for seed in cfg.seeds:
         check_seed(seed, "seeds")
-    check_output_path(cfg.output_dir, "output_dir")
-    tb_root = Path(cfg.log_dir or cfg.output_dir)
-    tb_key = "log_dir" if cfg.log_dir else "output_dir"
-    check_output_path(tb_root / "tb" if (tb_root / "tb").exists() else tb_root, tb_key)
+    check_output_path(cfg.output_dir, "output_dir", folders=() if cfg.log_dir else ("tb",))
+    if cfg.log_dir:
+        check_output_path(cfg.log_dir, "log_dir", folders=("tb",))
     if cfg.boots_width not in cfg.widths:
         raise ConfigError(f"boots_width {cfg.boots_width} must be one of widths {cfg.widths}")
     if not cfg.boots_k or min(cfg.boots_k) < 1:

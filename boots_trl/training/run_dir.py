@@ -224,10 +224,7 @@ def prepare_run_dir(
     )
 
     run_dir = Path(cfg.run_dir)
-    check_output_path(run_dir, "run_dir")
-    for folder in ("tb", "checkpoints"):  # written later: refused now, before any training
-        if (run_dir / folder).exists():
-            check_output_path(run_dir / folder, f"run_dir's {folder}/")
+    check_output_path(run_dir, "run_dir", folders=("tb", "checkpoints"))  # before any training
     if cfg.resume and not (run_dir / CONFIG_FILE).is_file():  # before the lock creates it
         raise RunDirError(
             f"resume=true but {run_dir / CONFIG_FILE} is missing: {run_dir} holds no run to "
