@@ -27,7 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from boots_trl.config import ConfigError, config_markdown, config_to_dict
+from boots_trl.config import ConfigError, check_output_path, config_markdown, config_to_dict
 from boots_trl.training.run_dir import write_atomic
 
 RECIPES = ("sac_boots", "mbsac_boots", "mbpo_boots")
@@ -84,6 +84,7 @@ def validate(cfg: SweepConfig) -> SweepConfig:
         raise ConfigError("cpus_per_trial must be > 0, gpus_per_trial and num_cpus >= 0")
     if cfg.max_failures < 0:
         raise ConfigError(f"max_failures must be >= 0, got {cfg.max_failures}")
+    check_output_path(cfg.sweep_dir, "sweep_dir")
     return cfg
 
 
