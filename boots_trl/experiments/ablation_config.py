@@ -224,6 +224,10 @@ def validate_settings(cfg: AblationConfig) -> AblationConfig:
         raise ConfigError(f"runs must have different folder names; shared: {shared}")
     if not cfg.horizons or min(cfg.horizons) < 1:
         raise ConfigError(f"horizons must be >= 1, got {cfg.horizons}")
+    for key in ("horizons", "dynamics"):  # a repeated cell would be evaluated twice
+        values = getattr(cfg, key)
+        if len(set(values)) != len(values):
+            raise ConfigError(f"{key} must not repeat, got {list(values)}")
     bad = [d for d in cfg.dynamics if d not in DYNAMICS]
     if bad or not cfg.dynamics:
         raise ConfigError(f"dynamics must be a non-empty subset of {DYNAMICS}, got {cfg.dynamics}")

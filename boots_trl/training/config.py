@@ -180,6 +180,12 @@ def validate_eval(cfg: EvalConfig) -> None:
     """The evaluation schedule and the planner's settings (checked once, before training)."""
     _at_least(cfg, 1, "interval", "max_steps", "episodes", prefix="eval.")
     _at_least(cfg, 0, "boots_episodes", prefix="eval.")
+    if cfg.boots and not 1 <= cfg.boots_episodes <= cfg.episodes:  # BOOTS replays policy starts
+        raise ConfigError(
+            f"eval.boots_episodes must be in [1, eval.episodes={cfg.episodes}] with "
+            f"eval.boots=true (BOOTS plays the policy's first start states), got "
+            f"{cfg.boots_episodes}"
+        )
     if cfg.ensemble_planning not in ENSEMBLE_PLANNING:
         raise ConfigError(
             f"eval.ensemble_planning must be one of {ENSEMBLE_PLANNING}, got "
