@@ -74,6 +74,11 @@ def _as_env(run_dir: Path, env: str) -> Path:
          "init_random_frames=200 must be below total_frames=200"),
         ("sac_boots", ["eval.planner.model_members=3"], "eval.planner.model_members is set from"),
         ("sac_boots", ["eval.episodes=0"], "eval.episodes must be >= 1, got 0"),
+        ("sac_boots", ["eval.boots_episodes=0"], r"eval.boots_episodes must be in \[1, eval."),
+        ("sac_boots", ["eval.episodes=2", "eval.boots_episodes=3"],
+         r"eval.boots_episodes must be in \[1, eval.episodes=2\]"),
+        ("boots_ablation", ["horizons=[1,2,1]"], r"horizons must not repeat, got \[1, 2, 1\]"),
+        ("toy_boots", ["seeds=[0,0]"], r"seeds must not repeat"),
         ("sac_boots", [f"seed={2**31}"], r"seed must be an int in \[0, 2\*\*31 - 1"),
         ("mbpo_boots", [f"seed={2**64}"], r"seed must be an int in \[0, 2\*\*31 - 1"),
         ("sac_boots", ["device=mps"], "device must be 'cpu' or 'cuda'"),
@@ -180,7 +185,8 @@ def test_malformed_or_mixed_merge_inputs_are_one_line(tmp_path, content, message
     "case",
     ["run_dir_below_a_file", "tb_a_file", "tb_read_only", "resume_smaller_total_frames",
      "ablation_out_dir_a_file", "curves_out_a_directory", "curves_out_exists",
-     "toy_output_dir_a_file", "merge_into_results", "ablation_restarted_twice"],
+     "toy_output_dir_a_file", "sweep_dir_a_file", "report_page_a_directory",
+     "merge_into_results", "ablation_restarted_twice"],
 )  # fmt: skip
 def test_output_paths_are_checked_first_and_results_are_never_replaced(
     finished_run, tmp_path, monkeypatch, case
@@ -217,6 +223,13 @@ def test_output_paths_are_checked_first_and_results_are_never_replaced(
     elif case == "toy_output_dir_a_file":
         with pytest.raises(ConfigError, match=r"output_dir=.*a_file is a file, not a directory"):
             load_recipe("toy_boots").resolve_config(["budget=tiny", f"output_dir={a_file}"])
+    elif case == "sweep_dir_a_file":
+        with pytest.raises(ConfigError, match=r"sweep_dir=.*a_file is a file, not a directory"):
+            load_recipe("sweep").resolve_config([f"sweep_dir={a_file}", "dry_run=true"])
+    elif case == "report_page_a_directory":
+        report = load_recipe("report")
+        with pytest.raises(ConfigError, match=r"page=.*/run is a directory, not a file"):
+            report.resolve_config([f"results_dir={ROOT / 'docs' / 'results'}", f"page={run}"])
     elif case == "merge_into_results":  # the out_dir's results.json is kept, numbered
         ablation = load_recipe("boots_ablation")
         a = _results(tmp_path / "a" / "results.json", _cells("a"))
