@@ -426,7 +426,10 @@ def check_group_choices(overrides: Sequence[str], config_dir: str | Path) -> Non
             ]
     for group, options in chosen.items():
         for option in options:
-            data = yaml.safe_load((config_dir / group / f"{option}.yaml").read_text()) or {}
+            path = config_dir / group / f"{option}.yaml"
+            if not path.is_file():  # a deletion (~group) or an option Hydra reports itself
+                continue
+            data = yaml.safe_load(path.read_text()) or {}
             for entry in data.get("defaults", []) if isinstance(data, dict) else []:
                 if not isinstance(entry, str) or not entry.startswith("/"):
                     continue
