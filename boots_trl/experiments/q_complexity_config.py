@@ -43,6 +43,8 @@ def validate(cfg: QComplexityConfig) -> QComplexityConfig:
     if not 0.0 <= cfg.gamma <= 1.0:
         raise ConfigError(f"gamma must be in [0, 1], got {cfg.gamma}")
     check_seed(cfg.seed)
+    if not cfg.output_dir.strip():
+        raise ConfigError("output_dir must name a directory, got '' (it would write into '.')")
     check_output_path(cfg.output_dir, "output_dir", folders=() if cfg.log_dir else ("tb",))
     if cfg.log_dir:
         check_output_path(cfg.log_dir, "log_dir", folders=("tb",))

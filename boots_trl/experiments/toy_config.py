@@ -55,6 +55,8 @@ def validate(cfg: ToyBootsConfig) -> ToyBootsConfig:
         check_seed(seed, "seeds")
     if len(set(cfg.seeds)) != len(cfg.seeds):  # one TensorBoard run and table cell per seed
         raise ConfigError(f"seeds must not repeat, got {list(cfg.seeds)}")
+    if not cfg.output_dir.strip():
+        raise ConfigError("output_dir must name a directory, got '' (it would write into '.')")
     check_output_path(cfg.output_dir, "output_dir", folders=() if cfg.log_dir else ("tb",))
     if cfg.log_dir:
         check_output_path(cfg.log_dir, "log_dir", folders=("tb",))

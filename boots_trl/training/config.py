@@ -248,6 +248,10 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     _at_least(cfg, 1, "max_episode_steps", "threads")
     _at_least(cfg, 0, "init_random_frames", "seed", "checkpoint_keep_every")
     check_seed(cfg.seed)
+    if cfg.frames_per_batch > cfg.total_frames:  # one batch would overshoot the budget
+        raise ConfigError(
+            f"frames_per_batch={cfg.frames_per_batch} must be <= total_frames={cfg.total_frames}"
+        )
     if cfg.init_random_frames >= cfg.total_frames:  # the run would end before its first update
         raise ConfigError(
             f"init_random_frames={cfg.init_random_frames} must be below total_frames="

@@ -79,6 +79,8 @@ def _as_env(run_dir: Path, env: str) -> Path:
          r"eval.boots_episodes must be in \[1, eval.episodes=2\]"),
         ("boots_ablation", ["horizons=[1,2,1]"], r"horizons must not repeat, got \[1, 2, 1\]"),
         ("toy_boots", ["seeds=[0,0]"], r"seeds must not repeat"),
+        ("toy_boots", ["output_dir="], "output_dir must name a directory"),
+        ("sac_boots", ["frames_per_batch=200000"], "frames_per_batch=200000 must be <= total_"),
         ("sac_boots", [f"seed={2**31}"], r"seed must be an int in \[0, 2\*\*31 - 1"),
         ("mbpo_boots", [f"seed={2**64}"], r"seed must be an int in \[0, 2\*\*31 - 1"),
         ("sac_boots", ["device=mps"], "device must be 'cpu' or 'cuda'"),
