@@ -27,7 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from boots_trl.config import ConfigError, config_markdown, config_to_dict
+from boots_trl.config import ConfigError, check_output_path, config_markdown, config_to_dict
 from boots_trl.training.run_dir import write_atomic
 
 RECIPES = ("sac_boots", "mbsac_boots", "mbpo_boots")
@@ -84,6 +84,7 @@ def validate(cfg: SweepConfig) -> SweepConfig:
         raise ConfigError("cpus_per_trial must be > 0, gpus_per_trial and num_cpus >= 0")
     if cfg.max_failures < 0:
         raise ConfigError(f"max_failures must be >= 0, got {cfg.max_failures}")
+    check_output_path(cfg.sweep_dir, "sweep_dir")
     return cfg
 
 
@@ -125,7 +126,11 @@ def check_trial_configs(
     ``here=False`` (a dry run) checks everything but whether this machine has the trials'
     device, so a GPU sweep can be checked on a CPU machine before renting the GPU."""
     from boots_trl.config import compose_config
-    from boots_trl.experiments.ablation import AblationConfig
+    from boots_trl.experiments.ablation_config import (
+        AblationConfig,
+        merged_planner,
+        validate_settings,
+    )
     from boots_trl.training.algorithms import algorithm
 
     configs = []
@@ -141,7 +146,12 @@ def check_trial_configs(
     for spec in ablation_specs[:1]:  # the same overrides for every run
         overrides = [f"runs=[{spec['run']}]", f"out_dir={spec['dir']}", *spec["overrides"]]
         try:
-            compose_config(AblationConfig, "boots_ablation", spec["config_dir"], overrides)
+            ablation = compose_config(
+                AblationConfig, "boots_ablation", spec["config_dir"], overrides
+            )
+            validate_settings(ablation)  # the runs do not exist yet: all but their checks
+            for trial, train_spec in zip(configs, train_specs, strict=True):
+                merged_planner(ablation, trial.eval.planner, f"trial {train_spec['name']}")
         except ConfigError as error:
             raise ConfigError(f"ablation_overrides: {error}") from None
     return configs

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from boots_trl.config import ConfigError
+from boots_trl.config import ConfigError, check_output_path, check_seed
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,15 @@ def validate(cfg: ToyBootsConfig) -> ToyBootsConfig:
         raise ConfigError(
             f"seeds and widths (>= 1) must be non-empty, got {cfg.seeds}, {cfg.widths}"
         )
+    for seed in cfg.seeds:
+        check_seed(seed, "seeds")
+    if len(set(cfg.seeds)) != len(cfg.seeds):  # one TensorBoard run and table cell per seed
+        raise ConfigError(f"seeds must not repeat, got {list(cfg.seeds)}")
+    if not cfg.output_dir.strip():
+        raise ConfigError("output_dir must name a directory, got '' (it would write into '.')")
+    check_output_path(cfg.output_dir, "output_dir", folders=() if cfg.log_dir else ("tb",))
+    if cfg.log_dir:
+        check_output_path(cfg.log_dir, "log_dir", folders=("tb",))
     if cfg.boots_width not in cfg.widths:
         raise ConfigError(f"boots_width {cfg.boots_width} must be one of widths {cfg.widths}")
     if not cfg.boots_k or min(cfg.boots_k) < 1:

@@ -71,7 +71,9 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
         ],
     }  # fmt: skip
     charted = {p.strip("^$") for chart in charts.values() for p in chart}
-    assert charted - ({"ablation/model_gain", "ablation/oracle_gain"} if not defined else set()) <= set(scalars)
+    assert charted - (
+        {"ablation/model_gain", "ablation/oracle_gain"} if not defined else set()
+    ) <= set(scalars)
     # hparams: what the run is (shown first) and how BOOTS planned, the tags as metrics
     params, metrics = _hparams(out / "tb" / name)
     assert params["recipe"] == "boots_ablation" and params["trained_by"] == "sac_boots"
