@@ -52,6 +52,14 @@ def settings_of(overrides: tuple[str, ...]) -> dict[str, float | int]:
     return out
 
 
+def model_steps_per_action(setting: dict, k: int) -> int:
+    """Model transitions one planned action costs: ``k`` steps for each candidate rolled out,
+    ``n`` in the first iteration and ``n - kept`` in each later one (kept elites are not
+    rolled out again). The load-independent cost of a search; ms per action is the clock's."""
+    n, kept = setting["num_candidates"], setting["keep_elites"]
+    return k * (n + (setting["num_iterations"] - 1) * (n - kept))
+
+
 def frontier_point(overrides: tuple[str, ...], rows: list[dict], cfg: FrontierConfig) -> dict:
     """One grid point's reading: the search, its ms per action and the paired gain."""
     from boots_trl.experiments.ablation import summarise
@@ -63,8 +71,10 @@ def frontier_point(overrides: tuple[str, ...], rows: list[dict], cfg: FrontierCo
     planned = [e for r in rows if r["variant"] == cfg.dynamics for e in r["episodes"]]
     keep = ("return_mean", "difference", "difference_low", "difference_high", "gain")
     keep += ("gain_low", "gain_high", "p_improvement", "seeds_improved", "seeds", "runs")
+    settings = settings_of(overrides)
     return {
-        **settings_of(overrides),
+        **settings,
+        "model_steps_per_action": model_steps_per_action(settings, cfg.horizon),
         "ms_per_action": ms_per_action(planned),
         "policy_return": policy["return_mean"],
         **{key: cell.get(key) for key in keep},
@@ -160,14 +170,15 @@ def paper_point(points: list[dict]) -> dict | None:
 
 
 def cheapest_within_best(agents: list[dict]) -> dict | None:
-    """The default the data supports: the cheapest search (its slowest ms per action over the
-    agents) whose gain lies inside the best search's start-state interval on *every* agent.
+    """The default the data supports: the cheapest search (fewest model transitions per
+    action, then its slowest ms per action over the agents) whose gain lies inside the best
+    search's start-state interval on *every* agent.
 
     Only searches measured on every agent count; ``None`` when no agent has a gain."""
     common = set.intersection(*({setting_key(p) for p in a["points"]} for a in agents))
     candidates = []
     for key in common:
-        ok, slowest = True, 0.0
+        ok, slowest, steps = True, 0.0, 0
         for agent in agents:
             points = [p for p in agent["points"] if p["gain"] is not None]
             if not points:
@@ -176,14 +187,15 @@ def cheapest_within_best(agents: list[dict]) -> dict | None:
             point = next(p for p in agent["points"] if setting_key(p) == key)
             ok &= point["gain"] is not None and point["gain"] >= best["gain_low"]
             slowest = max(slowest, point["ms_per_action"])
+            steps = max(steps, model_steps_per_action(point, agent["k"]))
         if ok:
-            candidates.append((slowest, key))
+            candidates.append((steps, slowest, key))
     if not candidates:
         return None
-    slowest, key = min(candidates)
+    steps, slowest, key = min(candidates)
     return {"setting": dict(zip(("num_candidates", "num_iterations", "num_elites",
                                  "keep_elites", "init_std"), key, strict=True)),
-            "ms_per_action": slowest}  # fmt: skip
+            "model_steps_per_action": steps, "ms_per_action": slowest}  # fmt: skip
 
 
 def frontier_table(agent: dict) -> str:
@@ -191,11 +203,15 @@ def frontier_table(agent: dict) -> str:
     from boots_trl.experiments.ablation import NO_GAIN, format_ci
 
     lines = [
-        "| candidates x iterations | elites / kept | noise std | ms per action "
+        "| candidates x iterations | elites / kept | noise std | model steps per action "
+        "| ms per action "
         "| BOOTS - policy [95% CI] | relative gain [95% CI] | BOOTS better on seeds |",
-        "| --- " * 7 + "|",
+        "| --- " * 8 + "|",
     ]
-    for p in sorted(agent["points"], key=lambda p: p["ms_per_action"]):
+    k = agent["k"]
+    for p in sorted(
+        agent["points"], key=lambda p: (model_steps_per_action(p, k), p["ms_per_action"])
+    ):
         gain = (
             NO_GAIN
             if p["gain"] is None
@@ -203,7 +219,8 @@ def frontier_table(agent: dict) -> str:
         )
         lines.append(
             f"| {p['num_candidates']} x {p['num_iterations']} | {p['num_elites']} / "
-            f"{p['keep_elites']} | {p['init_std']:g} | {p['ms_per_action']:.0f} "
+            f"{p['keep_elites']} | {p['init_std']:g} | {model_steps_per_action(p, k)} "
+            f"| {p['ms_per_action']:.0f} "
             f"| {format_ci(p['difference'], p['difference_low'], p['difference_high'])} "
             f"| {gain} | {p['seeds_improved']} of {p['seeds']} |"
         )
@@ -221,7 +238,10 @@ def section_frontier(data: dict) -> str:
         "planner's milliseconds per action, measured in the same process, for a grid of CEM "
         "searches: candidates x iterations, elites 10% of candidates, kept elites on or off, "
         "the noise scale around the policy's action (`python recipes/planner_frontier.py`). "
-        "Intervals are start-state intervals.",
+        "Intervals are start-state intervals. A search's cost is given twice: the model "
+        "transitions one action costs (k steps per candidate rolled out; kept elites are not "
+        "rolled out again), which no other job on the machine changes, and the milliseconds "
+        "measured, which do.",
         "",
         "![planner_frontier](figures/results/planner_frontier.png)",
     ]
@@ -237,38 +257,45 @@ def section_frontier(data: dict) -> str:
             frontier_table(agent),
         ]
     pick = cheapest_within_best(agents)
-    text += ["", "**The default this supports.** Rule: the cheapest search, timed by its "
-             "slowest agent, whose gain lies inside the best search's interval on every "
-             "agent measured."]  # fmt: skip
+    text += ["", "**The default this supports.** Rule: the cheapest search (fewest model "
+             "transitions per action, then ms on its slowest agent) whose gain lies inside the "
+             "best search's interval on every agent measured."]  # fmt: skip
     if pick is None:
         text.append("No search meets it on every agent measured, or no agent has a gain.")
     else:
         s = pick["setting"]
-        papers = [paper_point(a["points"]) for a in agents]
+        papers = [(paper_point(a["points"]), a["k"]) for a in agents]
         ratio = ""
-        if all(papers):
-            slowest = max(p["ms_per_action"] for p in papers)
-            ratio = f", {pick['ms_per_action'] / slowest:.2f}x the time of the authors' 500 x 5"
+        if all(paper for paper, _ in papers):
+            steps = max(model_steps_per_action(paper, k) for paper, k in papers)
+            if steps:
+                ratio = (
+                    f", {pick['model_steps_per_action'] / steps:.2f}x the model transitions of "
+                    "the authors' 500 x 5"
+                )
         text.append(
             f"{s['num_candidates']} candidates x {s['num_iterations']} iterations "
             f"({s['num_elites']} elites, {s['keep_elites']} kept, noise std {s['init_std']:g}): "
+            f"{pick['model_steps_per_action']} model transitions and "
             f"{pick['ms_per_action']:.0f} ms per action{ratio}."
         )
     return "\n".join(text) + "\n"
 
 
 def plot_frontier(data: dict, path: Path):
-    """Gain (with its interval) against ms per action, one colour per agent, log-x."""
+    """Gain (with its interval) against model transitions per action (the load-independent
+    cost; the table has the ms), one colour per agent, log-x."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=90)
     for index, agent in enumerate(data["agents"]):
         points = sorted(
-            (p for p in agent["points"] if p["gain"] is not None), key=lambda p: p["ms_per_action"]
+            (p for p in agent["points"] if p["gain"] is not None),
+            key=lambda p: model_steps_per_action(p, agent["k"]),
         )
         if not points:
             continue
-        ms = [p["ms_per_action"] for p in points]
+        ms = [model_steps_per_action(p, agent["k"]) for p in points]
         gain = [100 * p["gain"] for p in points]
         error = [
             [100 * (p["gain"] - p["gain_low"]) for p in points],
@@ -278,7 +305,10 @@ def plot_frontier(data: dict, path: Path):
                     color=f"C{index}", label=agent["label"])  # fmt: skip
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xscale("log")
-    ax.set(xlabel="planner ms per action (log scale)", ylabel="BOOTS gain over the policy (%)")
+    ax.set(
+        xlabel="model transitions per planned action (log scale)",
+        ylabel="BOOTS gain over the policy (%)",
+    )
     ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3)
     fig.tight_layout()

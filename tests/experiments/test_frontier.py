@@ -62,15 +62,31 @@ def _point(n, i, ms, gain, low, high, keep=0):
 
 
 def test_the_default_is_the_cheapest_search_inside_the_best_interval_on_every_agent():
-    a = {"points": [_point(500, 5, 100, 0.50, 0.40, 0.60), _point(64, 2, 10, 0.45, 0.3, 0.6),
-                    _point(32, 1, 3, 0.10, 0.0, 0.2)]}  # fmt: skip
-    b = {"points": [_point(500, 5, 300, 0.20, 0.10, 0.30), _point(64, 2, 30, 0.12, 0.0, 0.25),
-                    _point(32, 1, 9, 0.15, 0.05, 0.25)]}  # fmt: skip
+    a = {"k": 1, "points": [
+        _point(500, 5, 100, 0.50, 0.40, 0.60), _point(64, 2, 10, 0.45, 0.3, 0.6),
+        _point(32, 1, 3, 0.10, 0.0, 0.2),
+    ]}  # fmt: skip
+    b = {"k": 1, "points": [
+        _point(500, 5, 300, 0.20, 0.10, 0.30), _point(64, 2, 30, 0.12, 0.0, 0.25),
+        _point(32, 1, 9, 0.15, 0.05, 0.25),
+    ]}  # fmt: skip
     pick = cheapest_within_best([a, b])
     assert (pick["setting"]["num_candidates"], pick["ms_per_action"]) == (64, 30)
+    assert pick["model_steps_per_action"] == 64 + (64 - 0)  # k = 1, 2 iterations, none kept
     b["points"][1]["gain"] = 0.05  # now below b's best interval [0.10, 0.30]
     assert cheapest_within_best([a, b])["setting"]["num_candidates"] == 500
-    assert cheapest_within_best([{"points": [{**_point(8, 1, 1, 0, 0, 0), "gain": None}]}]) is None
+    assert (
+        cheapest_within_best([{"k": 1, "points": [{**_point(8, 1, 1, 0, 0, 0), "gain": None}]}])
+        is None
+    )
+
+
+def test_model_steps_count_the_rollouts_a_search_makes():
+    from boots_trl.experiments.frontier import model_steps_per_action
+
+    paper = {"num_candidates": 500, "num_iterations": 5, "keep_elites": 50}
+    assert model_steps_per_action(paper, 4) == 4 * (500 + 4 * 450)
+    assert model_steps_per_action({**paper, "keep_elites": 0}, 4) == 4 * 2500
 
 
 @pytest.fixture(scope="module")
