@@ -171,21 +171,20 @@ def paper_point(points: list[dict]) -> dict | None:
 
 def cheapest_within_best(agents: list[dict]) -> dict | None:
     """The default the data supports: the cheapest search (fewest model transitions per
-    action, then its slowest ms per action over the agents) whose gain lies inside the best
-    search's start-state interval on *every* agent.
+    action, then its slowest ms per action over the agents) whose paired gain, BOOTS - policy,
+    lies inside the best search's start-state interval on *every* agent.
 
-    Only searches measured on every agent count; ``None`` when no agent has a gain."""
+    The paired difference, not the relative gain: a ratio's interval also carries the policy
+    mean's noise, so over a weak policy it is wide enough to admit almost any search. Only
+    searches measured on every agent count; ``None`` when none qualifies."""
     common = set.intersection(*({setting_key(p) for p in a["points"]} for a in agents))
     candidates = []
     for key in common:
         ok, slowest, steps = True, 0.0, 0
         for agent in agents:
-            points = [p for p in agent["points"] if p["gain"] is not None]
-            if not points:
-                return None
-            best = max(points, key=lambda p: p["gain"])
+            best = max(agent["points"], key=lambda p: p["difference"])
             point = next(p for p in agent["points"] if setting_key(p) == key)
-            ok &= point["gain"] is not None and point["gain"] >= best["gain_low"]
+            ok &= point["difference"] >= best["difference_low"]
             slowest = max(slowest, point["ms_per_action"])
             steps = max(steps, model_steps_per_action(point, agent["k"]))
         if ok:
@@ -227,21 +226,29 @@ def frontier_table(agent: dict) -> str:
     return "\n".join(lines)
 
 
+MIN_AGENTS_FOR_DEFAULT = 3  # agents (both dynamics among them) before a default may move
+
+
 def section_frontier(data: dict) -> str:
-    """The results page's frontier section: per agent its table, then the default the data
-    supports by :func:`cheapest_within_best`'s rule, against the authors' 500 x 5."""
+    """The results page's frontier section: per agent its table, then the search the data
+    supports by :func:`cheapest_within_best`'s rule, against the authors' 500 x 5, and
+    whether the data are enough to move the library's default."""
+    from boots_trl.experiments.report import paragraph
+
     agents = data["agents"]
     text = [
         "## How much search the gain needs (the planner's compute-quality frontier)",
         "",
-        "BOOTS's paired gain (the same seeded start states as the policy) against the "
-        "planner's milliseconds per action, measured in the same process, for a grid of CEM "
-        "searches: candidates x iterations, elites 10% of candidates, kept elites on or off, "
-        "the noise scale around the policy's action (`python recipes/planner_frontier.py`). "
-        "Intervals are start-state intervals. A search's cost is given twice: the model "
-        "transitions one action costs (k steps per candidate rolled out; kept elites are not "
-        "rolled out again), which no other job on the machine changes, and the milliseconds "
-        "measured, which do.",
+        paragraph(
+            "BOOTS's paired gain (from the same seeded start states as the policy) for a grid of "
+            "CEM searches: candidates x iterations, elites 10% of the candidates, kept elites on "
+            "or off, the noise scale around the policy's action (`python "
+            "recipes/planner_frontier.py`). Intervals are start-state intervals. A search's "
+            "cost is given twice: the model transitions one action costs (k steps per candidate "
+            "rolled out; kept elites are not rolled out again), which no other job on the "
+            "machine changes, and the milliseconds per action measured in the same process, "
+            "which do."
+        ),
         "",
         "![planner_frontier](figures/results/planner_frontier.png)",
     ]
@@ -251,35 +258,64 @@ def section_frontier(data: dict) -> str:
             "",
             f"### {agent['label']}",
             "",
-            f"{n} run(s) x {agent['episodes']} paired episodes of at most {agent['max_steps']} "
-            f"steps; agents: {', '.join(f'`{a}`' for a in agent['agents'])}.",
+            paragraph(
+                f"{n} run(s) x {agent['episodes']} paired episodes of at most "
+                f"{agent['max_steps']} steps; agents: "
+                + ", ".join(f"`{a}`" for a in agent["agents"])
+                + "."
+            ),
             "",
             frontier_table(agent),
         ]
-    pick = cheapest_within_best(agents)
-    text += ["", "**The default this supports.** Rule: the cheapest search (fewest model "
-             "transitions per action, then ms on its slowest agent) whose gain lies inside the "
-             "best search's interval on every agent measured."]  # fmt: skip
-    if pick is None:
-        text.append("No search meets it on every agent measured, or no agent has a gain.")
-    else:
-        s = pick["setting"]
-        papers = [(paper_point(a["points"]), a["k"]) for a in agents]
-        ratio = ""
-        if all(paper for paper, _ in papers):
-            steps = max(model_steps_per_action(paper, k) for paper, k in papers)
-            if steps:
-                ratio = (
-                    f", {pick['model_steps_per_action'] / steps:.2f}x the model transitions of "
-                    "the authors' 500 x 5"
-                )
-        text.append(
-            f"{s['num_candidates']} candidates x {s['num_iterations']} iterations "
-            f"({s['num_elites']} elites, {s['keep_elites']} kept, noise std {s['init_std']:g}): "
-            f"{pick['model_steps_per_action']} model transitions and "
-            f"{pick['ms_per_action']:.0f} ms per action{ratio}."
-        )
+    text += ["", default_text(agents)]
     return "\n".join(text) + "\n"
+
+
+def default_text(agents: list[dict]) -> str:
+    """The search the frontier supports, its cost against the authors' 500 x 5 and its gain
+    against theirs, and whether it is measured on enough agents to become the default."""
+    from boots_trl.experiments.report import paragraph
+
+    pick = cheapest_within_best(agents)
+    rule = (
+        "**The search this supports.** Rule: the cheapest search (fewest model transitions per "
+        "action, then ms on its slowest agent) whose paired gain (BOOTS - policy) lies inside "
+        "the best search's interval on every agent measured. "
+    )
+    if pick is None:
+        return paragraph(rule + "No search meets it on every agent measured.")
+    s = pick["setting"]
+    found = (
+        f"{s['num_candidates']} candidates x {s['num_iterations']} iterations "
+        f"({s['num_elites']} elites, {s['keep_elites']} kept, noise std {s['init_std']:g}): "
+        f"{pick['model_steps_per_action']} model transitions and {pick['ms_per_action']:.0f} "
+        "ms per action"
+    )
+    papers = [(paper_point(a["points"]), a) for a in agents]
+    if all(paper for paper, _ in papers):
+        key = tuple(s.values())
+        steps = max(model_steps_per_action(paper, a["k"]) for paper, a in papers)
+        ms = max(paper["ms_per_action"] for paper, _ in papers)
+        shares = [
+            next(p for p in a["points"] if setting_key(p) == key)["difference"]
+            / paper["difference"]
+            for paper, a in papers
+        ]
+        found += (
+            f", {pick['model_steps_per_action'] / steps:.2f}x the model transitions and "
+            f"{pick['ms_per_action'] / ms:.2f}x the ms of the authors' 500 x 5, with "
+            f"{min(shares):.0%} of its gain (the lowest over the agents)"
+        )
+    dynamics = {a["dynamics"] for a in agents}
+    enough = len(agents) >= MIN_AGENTS_FOR_DEFAULT and dynamics >= {"model", "oracle"}
+    verdict = (
+        " Measured on enough agents to be the library's default."
+        if enough
+        else f" Measured on {len(agents)} agent(s) ({', '.join(sorted(dynamics))} dynamics): "
+        f"the library's default moves only when this holds on at least "
+        f"{MIN_AGENTS_FOR_DEFAULT} agents with both dynamics, so it stays the authors' 500 x 5."
+    )
+    return paragraph(rule + found + "." + verdict)
 
 
 def plot_frontier(data: dict, path: Path):

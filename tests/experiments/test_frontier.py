@@ -54,10 +54,11 @@ def test_bad_frontier_settings_are_one_line(tmp_path, overrides, message):
 
 
 def _point(n, i, ms, gain, low, high, keep=0):
+    """A search whose paired difference (BOOTS - policy) is ``gain`` [low, high]."""
     return {
         "num_candidates": n, "num_iterations": i, "num_elites": max(1, n // 10),
-        "keep_elites": keep, "init_std": 1.0, "ms_per_action": ms, "gain": gain,
-        "gain_low": low, "gain_high": high,
+        "keep_elites": keep, "init_std": 1.0, "ms_per_action": ms, "difference": gain,
+        "difference_low": low, "difference_high": high,
     }  # fmt: skip
 
 
@@ -73,12 +74,12 @@ def test_the_default_is_the_cheapest_search_inside_the_best_interval_on_every_ag
     pick = cheapest_within_best([a, b])
     assert (pick["setting"]["num_candidates"], pick["ms_per_action"]) == (64, 30)
     assert pick["model_steps_per_action"] == 64 + (64 - 0)  # k = 1, 2 iterations, none kept
-    b["points"][1]["gain"] = 0.05  # now below b's best interval [0.10, 0.30]
+    b["points"][1]["difference"] = 0.05  # now below b's best interval [0.10, 0.30]
     assert cheapest_within_best([a, b])["setting"]["num_candidates"] == 500
-    assert (
-        cheapest_within_best([{"k": 1, "points": [{**_point(8, 1, 1, 0, 0, 0), "gain": None}]}])
-        is None
-    )
+    c = {"k": 1, "points": [_point(500, 5, 100, 0.5, 0.4, 0.6), _point(8, 1, 1, 0.1, 0, 0.2)]}
+    d = {"k": 1, "points": [_point(500, 5, 100, 0.5, 0.4, 0.6)]}  # 8 x 1 not measured here
+    assert cheapest_within_best([c, d])["setting"]["num_candidates"] == 500
+    assert cheapest_within_best([c])["setting"]["num_candidates"] == 500  # 0.1 < 0.4
 
 
 def test_model_steps_count_the_rollouts_a_search_makes():
@@ -127,6 +128,6 @@ def test_a_frontier_on_a_bundle_writes_one_point_per_search_and_renders(smoke_bu
     assert json.loads(data_file.read_text())["agents"][0]["points"] == agent["points"]
     text = section_frontier(payload)
     assert "### HalfCheetah SAC 200, model k = 1" in text and "| 4 x 1 |" in text
-    assert "**The default this supports.**" in text
+    assert "**The search this supports.**" in text and "stays the authors' 500 x 5" in text
     plot_frontier(payload, tmp_path / "frontier.png")
     assert (tmp_path / "frontier.png").stat().st_size > 0
