@@ -296,16 +296,21 @@ def default_text(agents: list[dict]) -> str:
         key = tuple(s.values())
         steps = max(model_steps_per_action(paper, a["k"]) for paper, a in papers)
         ms = max(paper["ms_per_action"] for paper, _ in papers)
-        shares = [
+        shares = [  # only where the authors' search gains at all (its interval above 0)
             next(p for p in a["points"] if setting_key(p) == key)["difference"]
             / paper["difference"]
             for paper, a in papers
+            if paper["difference_low"] > 0
         ]
         found += (
             f", {pick['model_steps_per_action'] / steps:.2f}x the model transitions and "
-            f"{pick['ms_per_action'] / ms:.2f}x the ms of the authors' 500 x 5, with "
-            f"{min(shares):.0%} of its gain (the lowest over the agents)"
+            f"{pick['ms_per_action'] / ms:.2f}x the ms of the authors' 500 x 5"
         )
+        if shares:
+            found += (
+                f", with {min(shares):.0%} of its gain (the lowest over the "
+                f"{len(shares)} agent(s) where 500 x 5 gains)"
+            )
     dynamics = {a["dynamics"] for a in agents}
     enough = len(agents) >= MIN_AGENTS_FOR_DEFAULT and dynamics >= {"model", "oracle"}
     verdict = (
