@@ -148,7 +148,7 @@ def test_multirun_runs_each_job_in_its_own_process_and_directory(tmp_path):
 def test_a_multirun_over_seeds_uses_each_seeds_default_run_dir(tmp_path):
     """``-m seed=0,1`` without run_dir: ``outputs/HalfCheetah__sac_boots__s<seed>`` each, no
     folder named after the template's ``{placeholders}``."""
-    args = ["-m", "seed=0,1", "preset=smoke", "eval.boots=false", "total_frames=100"]
+    args = ["-m", "seed=0,1", "preset=smoke", "eval.boots=false", "total_frames=150"]
     result = _cli(*args, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
     made = sorted(p.name for p in (tmp_path / "outputs").iterdir() if p.is_dir())

@@ -233,7 +233,7 @@ def section_frontier(data: dict) -> str:
     """The results page's frontier section: per agent its table, then the search the data
     supports by :func:`cheapest_within_best`'s rule, against the authors' 500 x 5, and
     whether the data are enough to move the library's default."""
-    from boots_trl.experiments.report import paragraph
+    from boots_trl.experiments.markdown import paragraph
 
     agents = data["agents"]
     text = [
@@ -274,7 +274,7 @@ def section_frontier(data: dict) -> str:
 def default_text(agents: list[dict]) -> str:
     """The search the frontier supports, its cost against the authors' 500 x 5 and its gain
     against theirs, and whether it is measured on enough agents to become the default."""
-    from boots_trl.experiments.report import paragraph
+    from boots_trl.experiments.markdown import paragraph
 
     pick = cheapest_within_best(agents)
     rule = (

@@ -38,6 +38,8 @@ _LAZY = {
     "validate_sac_boots": "config",
     "validate_mbsac_boots": "config",
     "load_run": "algorithms",
+    "load_bundle": "algorithms",
+    "write_bundle": "bundle",
     "read_config": "algorithms",
     "make_boots_planner": "boots_eval",
     "Variant": "paired",

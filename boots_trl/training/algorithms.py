@@ -41,6 +41,7 @@ from boots_trl.training.run import OnlineRun
 from boots_trl.training.run_dir import (
     CONFIG_FILE,
     RETIRED_KEYS,
+    is_bundle,
     prepare_run_dir,
     read_config_json,
     save_config,
@@ -229,7 +230,7 @@ def load_run(run_dir: str | Path, device: str | None = None, frames: int | None 
     bundle holds one step: another is refused). Returns the
     :class:`~boots_trl.training.online.OnlineRun` with ``run.recipe`` set.
     """
-    from boots_trl.training.bundle import BundleError, is_bundle, load_bundle
+    from boots_trl.training.bundle import BundleError
     from boots_trl.training.checkpoints import checkpoint_at, newest_intact_checkpoint
 
     if is_bundle(run_dir):
@@ -252,6 +253,40 @@ def load_run(run_dir: str | Path, device: str | None = None, frames: int | None 
         raise FileNotFoundError(f"no intact checkpoint under {Path(run_dir) / 'checkpoints'}")
     run = build_run(algorithm(recipe).validate(cfg), checkpoint)
     run.recipe = recipe
+    return run
+
+
+def load_bundle(path: str | Path, device: str | None = None) -> OnlineRun:
+    """An :class:`~boots_trl.training.run.OnlineRun` with the bundle's agent and model.
+
+    Its replay buffer is empty and its optimisers are fresh; ``run.bundle`` is the folder and
+    ``run.state`` holds the bundle's env steps and updates. Nothing is written anywhere.
+    """
+    from boots_trl.training.bundle import (
+        AGENT_FILE,
+        MODEL_FILE,
+        check_bundle,
+        load_agent,
+        read_tensors,
+    )
+
+    path = Path(path)
+    payload = check_bundle(path)
+    recipe = payload["recipe"]
+    algo = algorithm(recipe)
+    cfg = config_from_dict(algo.config_class, migrate_stored_config(payload["config"]))
+    cfg = dataclasses.replace(cfg, run_dir=str(path), resume=False)
+    if device is not None:
+        cfg = dataclasses.replace(cfg, device=device)
+    agent_state = read_tensors(path / AGENT_FILE)
+    model_state = read_tensors(path / MODEL_FILE)
+    run = build_run(algo.validate(cfg))
+    load_agent(run, agent_state, path)
+    run.model.load_state_dict({k: v.to(run.env.device) for k, v in model_state.items()})
+    run.model.eval()
+    meta = payload["bundle"]
+    run.state.update(frames=int(meta["frames"]), updates=int(meta["updates"]))
+    run.recipe, run.bundle = recipe, path
     return run
 
 

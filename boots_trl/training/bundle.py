@@ -15,8 +15,9 @@ checksums are verified first, and any other file in the folder, or a tensor file
 safetensors (a pickle renamed, say), is refused.
 
 :func:`write_bundle` writes one from a live run (the trainer does so every ``bundle_every``
-env steps); :func:`load_bundle` rebuilds an :class:`~boots_trl.training.run.OnlineRun` from it,
-which :func:`~boots_trl.training.algorithms.load_run` does for any path that is a bundle.
+env steps); :func:`~boots_trl.training.algorithms.load_bundle` rebuilds an
+:class:`~boots_trl.training.run.OnlineRun` from it, which
+:func:`~boots_trl.training.algorithms.load_run` does for any path that is a bundle.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from boots_trl.training.checkpoints import (
     verify_checksums,
     write_checksums,
 )
-from boots_trl.training.run_dir import CONFIG_FILE
+from boots_trl.training.run_dir import CONFIG_FILE, is_bundle  # noqa: F401 (exported here too)
 
 if TYPE_CHECKING:
     from boots_trl.training.run import OnlineRun
@@ -66,17 +67,6 @@ def bundle_name(env: str, recipe: str, seed: int, frames: int) -> str:
     """``<env>-<algo>-s<seed>-<steps>``, e.g. ``humanoid-mbsac-s0-100k``."""
     algo = ALGORITHM_TAGS.get(recipe, recipe)
     return f"{env.removesuffix('-v5').lower()}-{algo}-s{seed}-{steps_tag(frames)}"
-
-
-def is_bundle(path: str | Path) -> bool:
-    """Whether ``path`` is a bundle folder (its config.json has a ``bundle`` section)."""
-    config = Path(path) / CONFIG_FILE
-    if not config.is_file():
-        return False
-    try:
-        return "bundle" in json.loads(config.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return False
 
 
 def cpu_copies(state: dict, what: str) -> dict[str, torch.Tensor]:
@@ -195,36 +185,6 @@ def read_tensors(path: Path) -> dict[str, torch.Tensor]:
         raise BundleError(
             f"{path} is not a safetensors file ({error}): refused, nothing loaded"
         ) from None
-
-
-def load_bundle(path: str | Path, device: str | None = None) -> OnlineRun:
-    """An :class:`~boots_trl.training.run.OnlineRun` with the bundle's agent and model.
-
-    Its replay buffer is empty and its optimisers are fresh; ``run.bundle`` is the folder and
-    ``run.state`` holds the bundle's env steps and updates. Nothing is written anywhere.
-    """
-    from boots_trl.config import config_from_dict
-    from boots_trl.training.algorithms import algorithm, migrate_stored_config
-    from boots_trl.training.online import build_run
-
-    path = Path(path)
-    payload = check_bundle(path)
-    recipe = payload["recipe"]
-    algo = algorithm(recipe)
-    cfg = config_from_dict(algo.config_class, migrate_stored_config(payload["config"]))
-    cfg = dataclasses.replace(cfg, run_dir=str(path), resume=False)
-    if device is not None:
-        cfg = dataclasses.replace(cfg, device=device)
-    agent_state = read_tensors(path / AGENT_FILE)
-    model_state = read_tensors(path / MODEL_FILE)
-    run = build_run(algo.validate(cfg))
-    load_agent(run, agent_state, path)
-    run.model.load_state_dict({k: v.to(run.env.device) for k, v in model_state.items()})
-    run.model.eval()
-    meta = payload["bundle"]
-    run.state.update(frames=int(meta["frames"]), updates=int(meta["updates"]))
-    run.recipe, run.bundle = recipe, path
-    return run
 
 
 def load_agent(run: OnlineRun, tensors: dict[str, torch.Tensor], path: Path) -> None:

@@ -20,6 +20,17 @@ CONFIG_FILE = "config.json"
 RETIRED_KEYS = ("exp_name",)
 
 
+def is_bundle(path: str | Path) -> bool:
+    """Whether ``path`` is a bundle folder (its config.json has a ``bundle`` section)."""
+    config = Path(path) / CONFIG_FILE
+    if not config.is_file():
+        return False
+    try:
+        return "bundle" in json.loads(config.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+
+
 def write_atomic(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temp file and a rename (never half a file)."""
     path = Path(path)
@@ -235,7 +246,6 @@ def prepare_run_dir(
     are filled in first (the default: ``outputs/<Env>__<recipe>__s<seed>``). Returns ``(cfg,
     lock, checkpoint to resume or None)``.
     """
-    from boots_trl.training.bundle import is_bundle
     from boots_trl.training.checkpoints import (
         checkpoint_step,
         newest_intact_checkpoint,

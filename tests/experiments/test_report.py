@@ -132,11 +132,12 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(t
     }
     lines = headline_table(results).splitlines()[2:]
     assert [line.split("`")[1] for line in lines] == ["h_50k", "h_100k", "h_150k"]
-    assert lines[1].endswith("| 542 |") and lines[0].endswith("| - |")
-    assert "150.15k / 154.1k" in lines[2] and lines[2].endswith("| - |")
-    assert (
-        "| 2 x 5 | 500 [500, 500] | 2000 [2000, 2000] | +1500 [+1500, +1500] | 300% [300%"
-        in (lines[1])
+    kept = "| not kept (earlier replicate) |"  # the rows name no bundle
+    assert lines[1].endswith("| 542 " + kept) and lines[0].endswith("| - " + kept)
+    assert "150.15k / 154.1k" in lines[2] and lines[2].endswith("| - " + kept)
+    assert (  # beside each return: mean episode length / forward distance (not recorded)
+        "| 2 x 5 | 500 [500, 500] | 100 / - | 2000 [2000, 2000] | 100 / - | +1500 [+1500, +1500] "
+        "| 300% [300%, 300%] | 1.00 | 2 of 2 |" in lines[1]
     )
     # the verdict: each single-step checkpoint with a public MBPO number, CI above / around /
     # below MBPO's published mean; mixed-step files (150.15k / 154.1k) are not compared

@@ -201,6 +201,9 @@ def test_output_paths_are_checked_first_and_results_are_never_replaced(
         with pytest.raises(ConfigError, match=r"a_file/run: .*a_file is a file, not a directory"):
             _train(a_file / "run")
     elif case in ("tb_a_file", "tb_read_only"):
+        (run / "tb").mkdir()  # a run of the earlier layout: its events in <run_dir>/tb/
+        for event in run.glob("events.out.tfevents.*"):
+            event.rename(run / "tb" / event.name)
         if case == "tb_a_file":
             shutil.rmtree(run / "tb")
             (run / "tb").write_text("")

@@ -30,7 +30,7 @@ def test_the_default_run_dir_is_named_by_env_recipe_and_seed(tmp_path):
         with pytest.raises(ConfigError, match=message):
             expand_run_dir(SacBootsConfig(run_dir=bad), "sac_boots")
     recipe = load_recipe("sac_boots")  # no run_dir given: the default
-    summary = recipe.main(recipe.resolve_config([*SMOKE, "seed=2", "total_frames=100"]))
+    summary = recipe.main(recipe.resolve_config([*SMOKE, "seed=2", "total_frames=150"]))
     assert summary["run_dir"] == "outputs/HalfCheetah__sac_boots__s2"
     run_dir = tmp_path / summary["run_dir"]  # the tests run in tmp_path
     assert (run_dir / "config.json").is_file() and holds_a_run(run_dir)
