@@ -24,12 +24,31 @@ def test_the_results_ship_their_agents_within_the_size_budget():
     assert sum(sizes.values()) <= MAX_BUNDLES_BYTES, sizes
 
 
-@pytest.mark.parametrize("bundle", SHIPPED[:1], ids=lambda p: p.name)
-def test_a_shipped_bundle_replays_its_recorded_episode(bundle):
-    """The first recorded deterministic-policy episode, from its start seed: the same length
-    and the return to 1e-3 relative (one thread, as the trainer evaluated it)."""
+def shortest_episode(bundle: Path) -> dict:
+    """The shortest deterministic-policy episode a bundle recorded at its evaluation."""
     recorded = json.loads((bundle / "config.json").read_text())["bundle"]["evaluation"]
-    episode = min(recorded["episodes"]["policy"], key=lambda e: e["length"])  # the shortest
+    return min(recorded["episodes"]["policy"], key=lambda e: e["length"])
+
+
+QUICKEST = sorted(SHIPPED, key=lambda b: shortest_episode(b)["length"])[:1]
+
+
+@pytest.mark.parametrize("bundle", QUICKEST, ids=lambda p: p.name)
+def test_a_shipped_bundle_replays_its_recorded_episode(bundle):
+    """The bundle with the shortest recorded deterministic-policy episode replays it from its
+    start seed: the same length, the return to 1e-3 relative (one thread, as the trainer
+    evaluated it). ``pytest -m slow`` replays every shipped bundle."""
+    check_replay(bundle)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("bundle", SHIPPED, ids=lambda p: p.name)
+def test_every_shipped_bundle_replays_its_recorded_episode(bundle):
+    check_replay(bundle)
+
+
+def check_replay(bundle: Path) -> None:
+    episode = shortest_episode(bundle)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
