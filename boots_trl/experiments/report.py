@@ -331,18 +331,25 @@ def search_text(row: dict) -> str:
 
 
 def reevaluate_command(data: dict) -> str | None:
-    """The one command that re-evaluates a seed's cells of an ablation data file from its
-    committed bundle (the first row's), or ``None`` when the rows name no bundle."""
-    rows, cfg = data["rows"], data["config"]
+    """The one command that re-evaluates a cell of an ablation data file from its committed
+    bundle (the first BOOTS row's: its agent, k, dynamics, episodes, cap and search), or
+    ``None`` when the rows name no bundle."""
+    rows = data["rows"]
     if not agents_kept(rows):
         return None
-    planted = [r for r in rows if r["variant"] != "policy"]
-    horizons = ",".join(str(k) for k in sorted({r["k"] for r in planted})) or "4"
-    dynamics = ",".join(sorted({r["variant"] for r in planted})) or "model"
-    planner = "".join(f" planner.{item}" for item in cfg.get("planner", []))
+    row = next((r for r in rows if r["variant"] != "policy"), rows[0])
+    episodes = row.get("num_episodes", data["config"].get("episodes"))
+    max_steps = row.get("max_steps", data["config"].get("max_steps"))
+    search = ""
+    if "num_candidates" in row:
+        search = (
+            f" planner.cem.num_candidates={row['num_candidates']} "
+            f"planner.cem.num_iterations={row['num_iterations']}"
+        )
     return (
-        f"python recipes/boots_ablation.py runs=[{rows[0]['agent']}] horizons=[{horizons}] "
-        f"dynamics=[{dynamics}] episodes={cfg['episodes']} max_steps={cfg['max_steps']}{planner}"
+        f"python recipes/boots_ablation.py runs=[{row['agent']}] horizons=[{row['k']}] "
+        f"dynamics=[{row['variant'] if row['variant'] != 'policy' else 'model'}] "
+        f"episodes={episodes} max_steps={max_steps}{search}"
     )
 
 
@@ -354,7 +361,7 @@ def reevaluate_text(data: dict) -> str:
             "The agents behind these rows were not kept (no evaluation bundle): the numbers "
             "stand as an earlier replicate and cannot be re-evaluated."
         )
-    return f"Re-evaluate a seed's cells from its committed bundle:\n\n    {command}"
+    return f"Re-evaluate a cell (one seed's) from its committed bundle:\n\n    {command}"
 
 
 def plan_errors_text(plans: list[dict] | None, plan_table) -> str:

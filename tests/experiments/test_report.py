@@ -293,11 +293,12 @@ def test_a_headline_checkpoint_gets_its_own_subsection_only_when_it_adds_to_the_
 def test_a_bundled_data_file_gives_the_command_that_reevaluates_its_cells():
     from boots_trl.experiments.report import reevaluate_command, reevaluate_text
 
+    agent = "docs/results/agents/humanoid-mbsac-s0-100k"
     rows = [
-        {"variant": "policy", "k": 0, "agent": "docs/results/agents/humanoid-mbsac-s0-100k"},
-        {"variant": "model", "k": 4, "agent": "docs/results/agents/humanoid-mbsac-s0-100k"},
+        {"variant": "policy", "k": 0, "agent": agent, "num_episodes": 5, "max_steps": 1000},
+        {"variant": "model", "k": 4, "agent": agent, "num_episodes": 5, "max_steps": 1000},
     ]
-    data = {"rows": rows, "config": {"episodes": 5, "max_steps": 1000, "planner": []}}
+    data = {"rows": rows, "config": {"episodes": 2, "max_steps": 10, "planner": []}}
     assert reevaluate_command(data) == (
         "python recipes/boots_ablation.py runs=[docs/results/agents/humanoid-mbsac-s0-100k] "
         "horizons=[4] dynamics=[model] episodes=5 max_steps=1000"
