@@ -56,6 +56,18 @@ def check_seed(value: int, name: str = "seed") -> None:
         raise ConfigError(f"{name} must be an int in [0, 2**31 - 1 = {MAX_SEED}], got {value!r}")
 
 
+def check_threads(value: int, name: str = "threads") -> None:
+    """``ConfigError`` unless ``value`` is between 1 and this machine's logical cores (more
+    threads than cores only slow torch down: it is a typo, not a setting)."""
+    import os
+
+    cores = os.cpu_count() or 1
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= cores:
+        raise ConfigError(
+            f"{name} must be an int in [1, {cores}] (this machine's cores), got {value!r}"
+        )
+
+
 def check_output_path(
     path: str | Path, name: str, kind: str = "directory", folders: Sequence[str] = ()
 ) -> None:

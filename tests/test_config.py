@@ -110,6 +110,7 @@ def _cli(*argv: str, cwd: Path, timeout: float = 240) -> subprocess.CompletedPro
         (["eval.num_elites=20"], "'eval.num_elites' has moved: give eval.planner.cem.num_elites="),
         (["env=cartpole"], "env must be one of ['ant', 'halfcheetah'"),
         (["threads=0"], "threads must be >= 1, got 0"),
+        (["threads=100000"], "threads must be an int in [1, "),
     ],
 )
 def test_cli_mistakes_are_one_line_without_traceback(tmp_path, argv, message):

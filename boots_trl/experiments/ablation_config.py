@@ -242,6 +242,9 @@ def validate_settings(cfg: AblationConfig) -> AblationConfig:
     for key in ("episodes", "max_steps", "threads"):
         if getattr(cfg, key) < 1:
             raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
+    from boots_trl.config import check_threads
+
+    check_threads(cfg.threads)
     if cfg.ensemble_planning and cfg.ensemble_planning not in ENSEMBLE_PLANNING:
         raise ConfigError(
             f"ensemble_planning must be '' or one of {ENSEMBLE_PLANNING}, got "

@@ -99,6 +99,9 @@ def validate(cfg: FrontierConfig) -> FrontierConfig:
     for key in ("episodes", "max_steps", "threads"):
         if getattr(cfg, key) < 1:
             raise ConfigError(f"{key} must be >= 1, got {getattr(cfg, key)}")
+    from boots_trl.config import check_threads
+
+    check_threads(cfg.threads)
     if Path(cfg.out_dir).is_file():
         raise ConfigError(f"out_dir={cfg.out_dir} is a file: pick a folder")
     data = Path(cfg.data_file) if cfg.data_file else None

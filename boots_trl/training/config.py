@@ -15,6 +15,7 @@ from boots_trl.config import (
     ConfigError,
     check_finite,
     check_seed,
+    check_threads,
     config_to_hparams,
     register_moved_keys,
 )
@@ -254,6 +255,7 @@ def validate_sac_boots(cfg: SacBootsConfig) -> SacBootsConfig:
     expand_run_dir(cfg, "recipe")  # unknown {placeholders}: one line
     _at_least(cfg, 1, "total_frames", "frames_per_batch", "buffer_size", "checkpoint_interval")
     _at_least(cfg, 1, "max_episode_steps", "threads")
+    check_threads(cfg.threads)
     _at_least(cfg, 0, "init_random_frames", "seed", "checkpoint_keep_every", "bundle_every")
     check_seed(cfg.seed)
     if cfg.frames_per_batch > cfg.total_frames:  # one batch would overshoot the budget
