@@ -809,16 +809,23 @@ def plot_headline(results: dict[str, dict], path: Path):
     public MBPO's published means beside them."""
     import matplotlib.pyplot as plt
 
-    points = headline_points(results)
+    every = headline_points(results)
     fig, ax = plt.subplots(figsize=(5.6, 3.6))
-    steps = [sum(frames) / len(frames) / 1000 for _, frames, _, _ in points]
-    for index, label, colour in ((2, "MBSAC (policy)", "tab:grey"), (3, "BOOTS-MBSAC, k = 4",
-                                                                      "tab:blue")):  # fmt: skip
-        means = [point[index]["return_mean"] for point in points]
-        low = [m - point[index]["return_low"] for m, point in zip(means, points, strict=True)]
-        high = [point[index]["return_high"] - m for m, point in zip(means, points, strict=True)]
-        ax.errorbar(steps, means, yerr=[low, high], marker="o", capsize=3, color=colour,
-                    label=label)  # fmt: skip
+    for bundled in (False, True):  # the earlier replicate (agents not kept) faded, dashed
+        points = [p for p in every if agents_kept(results[p[0]]["rows"]) == bundled]
+        if not points:
+            continue
+        steps = [sum(frames) / len(frames) / 1000 for _, frames, _, _ in points]
+        suffix = "" if bundled else " (earlier replicate)"
+        style = {"alpha": 1.0, "ls": "-"} if bundled else {"alpha": 0.45, "ls": "--"}
+        for index, label, colour in ((2, "MBSAC (policy)", "tab:grey"),
+                                     (3, "BOOTS-MBSAC, k = 4", "tab:blue")):  # fmt: skip
+            means = [point[index]["return_mean"] for point in points]
+            low = [m - point[index]["return_low"] for m, point in zip(means, points, strict=True)]
+            high = [point[index]["return_high"] - m for m, point in zip(means, points, strict=True)]
+            ax.errorbar(steps, means, yerr=[low, high], marker="o", capsize=3, color=colour,
+                        label=label + suffix, **style)  # fmt: skip
+    points = every
     public = sorted(public_references(results)["mbpo_humanoid"].items())
     ax.plot([f / 1000 for f, _ in public], [v for _, v in public], "s--", color="tab:orange",
             label="MBPO (published, 5 seeds)")  # fmt: skip
@@ -829,7 +836,7 @@ def plot_headline(results: dict[str, dict], path: Path):
                  f"{'/'.join(map(str, starts))} paired starts")  # fmt: skip
     alive = HUMANOID_ALIVE_BONUS * HUMANOID_EPISODE_STEPS
     ax.axhline(alive, color="k", ls=":", lw=1, label=f"alive bonus alone, 1000 steps ({alive:.0f})")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="upper left")  # the upper left stays empty: early steps score low
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=90)

@@ -49,8 +49,8 @@ def test_check_names_the_first_line_that_differs(tmp_path):
 def test_an_ablation_data_file_becomes_a_paired_table_and_a_figure(tmp_path):
     results = tmp_path / "results"
     shutil.copytree(ROOT / "docs" / "results", results)
-    for committed in results.glob("boots_*.json"):  # only the file made here
-        committed.unlink()
+    for committed in [*results.glob("boots_*.json"), *results.glob("*_boots_*.json")]:
+        committed.unlink()  # only the ablation file made here
 
     def row(run, variant, k, returns):
         episodes = [
@@ -156,8 +156,9 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(t
 
     fig = plot_headline(results, tmp_path / "headline.png")
     series = {bars.get_label(): bars.lines[0] for bars in fig.axes[0].containers}
-    assert list(series["MBSAC (policy)"].get_ydata()) == [400, 500, 600, 900]
-    assert list(series["BOOTS-MBSAC, k = 4"].get_xdata()) == [50, 100, 152.125, 200]
+    earlier = " (earlier replicate)"  # rows that name no bundle: drawn faded, labelled so
+    assert list(series["MBSAC (policy)" + earlier].get_ydata()) == [400, 500, 600, 900]
+    assert list(series["BOOTS-MBSAC, k = 4" + earlier].get_xdata()) == [50, 100, 152.125, 200]
     assert (tmp_path / "headline.png").stat().st_size > 0
 
 
