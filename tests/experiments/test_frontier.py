@@ -128,6 +128,7 @@ def test_a_frontier_on_a_bundle_writes_one_point_per_search_and_renders(smoke_bu
     assert json.loads(data_file.read_text())["agents"][0]["points"] == agent["points"]
     text = section_frontier(payload)
     assert "### HalfCheetah SAC 200, model k = 1" in text and "| 4 x 1 |" in text
-    assert "**The search this supports.**" in text and "stays the authors' 500 x 5" in text
+    flat = " ".join(text.split())  # the paragraph wraps wherever its numbers put the breaks
+    assert "**The search this supports.**" in flat and "stays the authors' 500 x 5" in flat
     plot_frontier(payload, tmp_path / "frontier.png")
     assert (tmp_path / "frontier.png").stat().st_size > 0
