@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -397,7 +398,25 @@ def verdict(summary: list[dict]) -> str:
 def commands_of(provenance: dict) -> list[str]:
     """The commands behind a data file's rows: a resumed ablation's earlier ones first."""
     earlier = provenance.get("resumed_from", [])
-    return [c for p in earlier for c in commands_of(p)] + [provenance.get("command", "?")]
+    commands = [c for p in earlier for c in commands_of(p)] + [provenance.get("command", "?")]
+    return [portable_command(c) for c in commands]
+
+
+MACHINE_PATH = re.compile(r"/(?:work|tmp|root|home)/[^\s,\[\]'\"]*")
+
+
+def portable_command(command: str) -> str:
+    """A recorded command without the machine's absolute paths: a recipe of another checkout
+    as ``recipes/<name>``, any other folder as ``RUNS/<its name>`` (the data file keeps the
+    command as it ran)."""
+
+    def relative(match: re.Match) -> str:
+        path = match.group()
+        if "/recipes/" in path:
+            return "recipes/" + path.rsplit("/recipes/", 1)[1]
+        return "RUNS/" + Path(path).name
+
+    return MACHINE_PATH.sub(relative, command)
 
 
 def is_ablation(data: dict) -> bool:
@@ -1064,7 +1083,7 @@ def section_provenance(results: dict[str, dict]) -> str:
                 wall = sum(walls)  # summed, although the jobs may have run side by side
         wall_text = f"{wall / 60:.0f} min" if isinstance(wall, (int, float)) else "-"
         lines.append(
-            f"| `{name}.json` | `{p.get('command', '?')}` | {commit} | "
+            f"| `{name}.json` | `{portable_command(p.get('command', '?'))}` | {commit} | "
             f"{p.get('machine', '?')} | {p.get('date', '?')} | {wall_text} |"
         )
     return "\n".join(lines) + "\n"

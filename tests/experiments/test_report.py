@@ -307,3 +307,16 @@ def test_a_bundled_data_file_gives_the_command_that_reevaluates_its_cells():
     data["rows"] = [{**row, "agent": None} for row in rows]
     assert reevaluate_command(data) is None
     assert "cannot be re-evaluated" in reevaluate_text(data)
+
+
+def test_commands_on_the_page_carry_no_machine_paths():
+    from boots_trl.experiments.report import portable_command
+
+    assert (
+        portable_command(
+            "python /work/runs/code/recipes/planner_frontier.py runs=[/work/runs/sac_s0,"
+            "docs/results/agents/x] out_dir=/tmp/abl"
+        )
+        == "python recipes/planner_frontier.py runs=[RUNS/sac_s0,docs/results/agents/x] "
+        "out_dir=RUNS/abl"
+    )
