@@ -9,6 +9,7 @@ from __future__ import annotations
 import datetime
 import os
 import platform
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -90,3 +91,33 @@ def recipe_command() -> str:
     """The command line that is running, without the search path a recipe adds for Hydra."""
     args = [a for a in sys.argv if not a.startswith("hydra.searchpath=")]
     return " ".join(["python", *args])
+
+
+MACHINE_PATH = re.compile(r"/(?:work|tmp|root|home)/[^\s,\[\]'\"]*")
+
+
+def portable_command(text: str) -> str:
+    """``text`` without this machine's absolute paths: a recipe of any checkout as
+    ``recipes/<name>``, a file under a checkout's ``docs/results/`` relative to the repo, any
+    other folder as ``RUNS/<its name>``."""
+
+    def relative(match: re.Match) -> str:
+        path = match.group()
+        for anchor in ("/recipes/", "/docs/results/"):
+            if anchor in path:
+                return anchor[1:] + path.rsplit(anchor, 1)[1]
+        return "RUNS/" + Path(path).name
+
+    return MACHINE_PATH.sub(relative, text)
+
+
+def portable_paths(value: object) -> object:
+    """A JSON value with :func:`portable_command` applied to every string in it (the form a
+    committed data file keeps: paths relative to the repo or to a ``RUNS`` folder)."""
+    if isinstance(value, str):
+        return portable_command(value)
+    if isinstance(value, list):
+        return [portable_paths(v) for v in value]
+    if isinstance(value, dict):
+        return {k: portable_paths(v) for k, v in value.items()}
+    return value

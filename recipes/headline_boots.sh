@@ -36,8 +36,8 @@ for frames in $FRAMES; do
       if [ ! -f "$source/checksums.json" ]; then
         echo "$name: no bundle $bundle yet"; continue
       fi
-      cp -r "$source" "$AGENTS/$bundle"
-      echo "$name: copied $source to $AGENTS/$bundle (commit it)"
+      "$PYTHON" -c "from boots_trl.training.bundle import publish_bundle; publish_bundle('$source', '$AGENTS/$bundle')"
+      echo "$name: published $source to $AGENTS/$bundle (commit it)"
     fi
     out="$OUT/$name/s$seed"
     "$PYTHON" recipes/boots_ablation.py "runs=[$AGENTS/$bundle]" "horizons=[4]" "dynamics=[model]" \
@@ -47,7 +47,7 @@ for frames in $FRAMES; do
   if [ "${#results[@]}" -gt 0 ]; then
     merge=$(IFS=,; echo "${results[*]}")
     "$PYTHON" recipes/boots_ablation.py "merge=[$merge]" "out_dir=$OUT/$name/merged"
-    cp "$OUT/$name/merged/results.json" "$RESULTS/$name.json"
+    "$PYTHON" -m boots_trl.report.publish "$OUT/$name/merged/results.json" "$RESULTS/$name.json"
     echo "$name: $RESULTS/$name.json (${#results[@]} seed(s))"
   fi
 done

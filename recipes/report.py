@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from boots_trl.config import compose_config, run_cli
-from boots_trl.experiments.report import ReportConfig, run, validate
+from boots_trl.report import ReportConfig, run, validate
 
 NAME = "report"
 CONFIG_DIR = Path(__file__).resolve().parent / "configs" / NAME

@@ -34,6 +34,7 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.record.loggers import TensorboardLogger
 
 from boots_trl import keys, stats
+from boots_trl.compat import data_file_header
 from boots_trl.config import (
     ConfigError,
     config_markdown,
@@ -756,7 +757,8 @@ class AblationResults:
     def save(self, cfg: AblationConfig, seconds: float) -> None:
         """``results.json`` and ``table.md`` in ``cfg.out_dir``, written atomically."""
         summary = summarise(self.rows)
-        payload = {"config": config_to_dict(cfg), "rows": self.rows, "summary": summary}
+        payload = {**data_file_header("boots_ablation"), "config": config_to_dict(cfg),
+                   "rows": self.rows, "summary": summary}  # fmt: skip
         payload["provenance"] = provenance(seconds)
         if self.resumed_from:
             payload["provenance"]["resumed_from"] = self.resumed_from

@@ -139,13 +139,14 @@ def read_run(run_dir: str, window: int) -> dict:
 
 def collect(cfg: CurvesConfig) -> dict:
     """Read every run and write the data file; the payload."""
+    from boots_trl.compat import data_file_header
     from boots_trl.provenance import provenance
     from boots_trl.training.run_dir import write_atomic
 
     cfg = validate(cfg)
     start = time.perf_counter()
     payload = {
-        "kind": "training_curves",
+        **data_file_header("training_curves"),
         "window": cfg.window,
         "runs": [read_run(run, cfg.window) for run in cfg.runs],
     }

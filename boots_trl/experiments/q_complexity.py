@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 from torchrl.record.loggers import TensorboardLogger  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from boots_trl.compat import data_file_header  # noqa: E402
 from boots_trl.config import config_to_dict, keep_earlier, log_config  # noqa: E402
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.envs.generated import make_generated_mdp, solve_many  # noqa: E402
@@ -239,6 +240,7 @@ def run(cfg: QComplexityConfig) -> dict:
         logger.experiment.add_figure(f"figures/{tag}", figure, global_step=0)
         plt.close(figure)
     logger.experiment.flush()
+    summary = {**data_file_header("q_complexity"), **summary}
     summary["provenance"] = provenance(time.perf_counter() - started)
     keep_earlier(output_dir / "summary.json")
     write_atomic(output_dir / "summary.json", json.dumps(summary, indent=2))

@@ -58,6 +58,7 @@ from boots_trl.agents import (  # noqa: E402
     toy_epsilon,
     toy_mbpo_iteration,
 )
+from boots_trl.compat import data_file_header  # noqa: E402
 from boots_trl.config import (  # noqa: E402
     config_from_dict,
     config_markdown,
@@ -779,6 +780,7 @@ def run(cfg: ToyBootsConfig) -> dict:
     log_summary(logs, cfg, table, figure)
     plt.close(figure)
     summary = {
+        **data_file_header("toy_boots"),
         "config": config_to_dict(cfg),
         "optimal_return": solution.optimal_return,
         "exact_pieces": exact,

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import torch
 
 from boots_trl.config import ConfigError, config_to_dict
+from boots_trl.provenance import portable_paths
 from boots_trl.training.checkpoints import (
     CHECKSUMS,
     CheckpointDamaged,
@@ -125,7 +126,7 @@ def write_bundle(
         cfg = dataclasses.replace(run.cfg, resume=False)
         payload = {
             "recipe": recipe,
-            "config": config_to_dict(cfg),
+            "config": portable_paths(config_to_dict(cfg)),  # no machine paths in a bundle
             "bundle": bundle_metadata(run, evaluation),
         }
         (stage / CONFIG_FILE).write_text(json.dumps(payload, indent=1) + "\n")
@@ -213,3 +214,24 @@ def refuse_bundle(run: OnlineRun, what: str) -> None:
             f"{what} needs the run's replay buffer, which the bundle {run.bundle} does not hold: "
             "use the training run's directory"
         )
+
+
+def publish_bundle(source: str | Path, target: str | Path) -> Path:
+    """Copy the bundle ``source`` to ``target`` (a new folder) for committing: checksums
+    verified, machine paths in its config.json made portable, checksums rewritten; the tensor
+    files are copied byte for byte. A ``target`` holding anything else is refused."""
+    source, target = Path(source), Path(target)
+    payload = check_bundle(source)
+    if target.exists():
+        raise BundleError(f"{target}: already exists; publish to a new folder")
+    stage = target.with_name(f".{target.name}.stage-{os.getpid()}")
+    shutil.rmtree(stage, ignore_errors=True)
+    shutil.copytree(source, stage)
+    try:
+        payload["config"] = portable_paths(payload["config"])
+        (stage / CONFIG_FILE).write_text(json.dumps(payload, indent=1) + "\n")
+        write_checksums(stage)
+        os.replace(stage, target)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return target

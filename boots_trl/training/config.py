@@ -120,8 +120,7 @@ class SacBootsConfig:
     # the x kept for the reward would otherwise be an unbounded, irrelevant input)
     position_blind_agent: bool = True
     # observation groups (layout names, docs/mujoco.md) the actor and critics also ignore; the
-    # Humanoid presets name "cfrc_ext": unclipped contact forces up to ~5e3 that the authors'
-    # gym v2 observations held as zeros (mujoco-py >= 2.0, github.com/openai/gym/issues/1541)
+    # Humanoid presets name "cfrc_ext" (why: docs/sac.md, "What differs")
     agent_ignored_groups: tuple[str, ...] = ()
     # config.json, checkpoints/ and the TensorBoard events go below; {env}, {recipe}, {seed}
     # are filled in (run_name)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from boots_trl.config import ConfigError
-from boots_trl.experiments.report import ReportConfig, render, run
+from boots_trl.report import ReportConfig, render, run
 
 
 def _fake_run(run_dir: Path, seed: int, hidden: list[str], returns: dict, losses: dict) -> None:
@@ -62,7 +62,7 @@ def test_training_curves_become_tables_and_a_figure(tmp_path):
     assert "| 10k | 100 | 300 |" in text and "| 20k | 320 |  |" in text
     # the second run's (10k, 20k] window: its one point at 12k (21k is past its last step)
     assert [(c["frames"], c["median"]) for c in hidden["critic_loss"]] == [(20_000, 30.0)]
-    assert "full observation seed 0: 24k steps" in text
+    assert "full observation seed 0: 24k steps" in " ".join(text.split())
     run(ReportConfig(results_dir=str(results), page=str(tmp_path / "page.md"),
                      figures_dir=str(tmp_path / "figures")))  # fmt: skip
     assert (tmp_path / "figures" / "results" / "humanoid_training.png").stat().st_size > 10_000

@@ -11,8 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pytest  # noqa: E402
 
 from boots_trl.experiments.ablation import plot  # noqa: E402
-from boots_trl.experiments.report import plot_training_curves  # noqa: E402
 from boots_trl.experiments.toy import ToyBootsConfig, plot_panels  # noqa: E402
+from boots_trl.report.figures import plot_training_curves  # noqa: E402
 
 
 def _summary(gain: float, ks=(1, 2, 4, 8)) -> list[dict]:

@@ -10,9 +10,7 @@ from boots_trl.config import ConfigError
 from boots_trl.experiments.frontier import (
     cheapest_within_best,
     merge_agent,
-    plot_frontier,
     run,
-    section_frontier,
     setting_key,
 )
 from boots_trl.experiments.frontier_config import FrontierConfig, grid, setting_name, validate
@@ -126,7 +124,12 @@ def test_a_frontier_on_a_bundle_writes_one_point_per_search_and_renders(smoke_bu
     with pytest.raises(ConfigError, match="with other numbers"):
         merge_agent(data_file, changed, cfg, 1.0)
     assert json.loads(data_file.read_text())["agents"][0]["points"] == agent["points"]
-    text = section_frontier(payload)
+    from boots_trl.report.figures import plot_frontier
+    from boots_trl.report.sections import frontier
+    from boots_trl.report.templating import render_template
+
+    context = frontier.context({"planner_frontier": payload}, {})
+    text = render_template("frontier.md.j2", context)
     assert "### HalfCheetah SAC 200, model k = 1" in text and "| 4 x 1 |" in text
     flat = " ".join(text.split())  # the paragraph wraps wherever its numbers put the breaks
     assert "**The search this supports.**" in flat and "stays the authors' 500 x 5" in flat

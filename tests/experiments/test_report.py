@@ -1,5 +1,5 @@
-"""The results page (`boots_trl/experiments/report.py`) is what its data files give:
-no hand-typed number survives."""
+"""The results page (`boots_trl/report/`) is what its data files give: no hand-typed number
+survives; every section is a context computed from data and a template."""
 
 from __future__ import annotations
 
@@ -9,10 +9,67 @@ from pathlib import Path
 
 import pytest
 
+from boots_trl.compat import upgrade_data_file
 from boots_trl.config import ConfigError
-from boots_trl.experiments.report import ReportConfig, first_difference, render, run
+from boots_trl.report import ReportConfig, first_difference, render, run
+from boots_trl.report.templating import render_template
 
 ROOT = Path(__file__).resolve().parents[2]
+WHERE = {"results_dir": str(ROOT / "docs" / "results"), "figures": "figures"}
+
+
+def loaded(results: dict[str, dict]) -> dict[str, dict]:
+    """Test payloads as the page loads them (upgraded: each with its kind)."""
+    return {name: upgrade_data_file(data, name) for name, data in results.items()}
+
+
+def section_text(module, template: str, results: dict[str, dict]) -> str:
+    """One section of the page rendered from ``results``."""
+    return render_template(template, module.context(loaded(results), WHERE))
+
+
+def test_no_line_of_the_committed_page_outside_a_table_is_over_300_characters():
+    page = (ROOT / "docs" / "results.md").read_text().splitlines()
+    long = [(n, len(line)) for n, line in enumerate(page, 1)
+            if not line.startswith("|") and len(line) > 300]  # fmt: skip
+    assert long == []
+
+
+def test_no_python_string_of_the_report_package_holds_a_verdict_sentence():
+    """Verdicts are worded in templates, from a rule the template states."""
+    import ast
+
+    words = ("agrees", "Agrees", "is above", "is below", "we believe", "so we", "Verdict")
+    for path in (ROOT / "boots_trl" / "report").rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        docstrings = {id(node.body[0].value) for node in ast.walk(tree)
+                      if isinstance(node, (ast.Module, ast.FunctionDef, ast.ClassDef))
+                      and node.body and isinstance(node.body[0], ast.Expr)}  # fmt: skip
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                if id(node) not in docstrings:
+                    assert not any(w in node.value for w in words), (path.name, node.value)
+
+
+def test_no_absolute_machine_path_in_docs():
+    import re
+
+    machine = re.compile(r"/(?:work|tmp|root|home)/")
+    for path in (ROOT / "docs").rglob("*"):
+        if path.suffix in {".md", ".json"}:
+            assert not machine.search(path.read_text()), path.relative_to(ROOT)
+
+
+def test_a_data_file_of_an_unknown_kind_or_a_newer_schema_is_refused_in_one_line(tmp_path):
+    (tmp_path / "odd.json").write_text(json.dumps({"kind": "odd", "schema_version": 1}))
+    with pytest.raises(ConfigError, match=r"odd.json: kind='odd' is not a data file"):
+        render(tmp_path)
+    (tmp_path / "odd.json").write_text(json.dumps({"kind": "toy_boots", "schema_version": 9}))
+    with pytest.raises(ConfigError, match=r"schema_version=9; this boots_trl reads"):
+        render(tmp_path)
+    (tmp_path / "odd.json").write_text(json.dumps({"what": 1}))
+    with pytest.raises(ConfigError, match="without a kind"):
+        render(tmp_path)
 
 
 def test_committed_results_page_is_what_the_data_files_give():
@@ -78,7 +135,7 @@ def test_an_ablation_data_file_becomes_a_paired_table_and_a_figure(tmp_path):
     page = render(results)
     line = next(li for li in page.splitlines() if li.startswith("| oracle | 4 |"))
     # n = 2 runs x 3 starts; paired differences 50, 60, 30, 50, 30, 50: mean 45
-    assert "| 2 x 3 |" in line and "45 [" in line
+    assert "| 2 x 3 |" in line and "+45 [" in line and line.endswith("| above the policy |")
     assert "+- 0.9%" in page and "`boots_test.json`" in page
     figures = tmp_path / "figures"
     run(
@@ -111,7 +168,8 @@ COMMITTED_REFERENCES = json.loads((ROOT / "docs/results/public_references.json")
 def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(tmp_path):
     """One row per headline data file, sorted by env steps (not by file name: 100k after
     50k), with public MBPO where it was published at that step."""
-    from boots_trl.experiments.report import headline_table
+    from boots_trl.report.figures import plot_headline
+    from boots_trl.report.sections import headline
 
     def data(frames: list[int], policy: float, boots: float) -> dict:
         rows = []
@@ -130,31 +188,30 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(t
         "h_150k": data([154_100, 150_150], 600, 1800),
         "h_50k": data([50_000, 50_000], 400, 500),
     }
-    lines = headline_table(results).splitlines()[2:]
+    text = section_text(headline, "headline.md.j2", results)
+    lines = [li for li in text.splitlines() if li.startswith("| ") and "(`h_" in li]
     assert [line.split("`")[1] for line in lines] == ["h_50k", "h_100k", "h_150k"]
     kept = "| not kept (earlier replicate) |"  # the rows name no bundle
-    assert lines[1].endswith("| 542 " + kept) and lines[0].endswith("| - " + kept)
-    assert "150.15k / 154.1k" in lines[2] and lines[2].endswith("| - " + kept)
+    # public MBPO, then DHMBPO (published at 300k only), then whether the agents are kept
+    assert lines[1].endswith("| 542 | - " + kept) and lines[0].endswith("| - | - " + kept)
+    assert "150.15k / 154.1k" in lines[2] and lines[2].endswith("| - | - " + kept)
     assert (  # beside each return: mean episode length / forward distance (not recorded)
         "| 2 x 5 | 500 [500, 500] | 100 / - | 2000 [2000, 2000] | 100 / - | +1500 [+1500, +1500] "
-        "| 300% [300%, 300%] | 1.00 | 2 of 2 |" in lines[1]
+        "| +300% [+300, +300] | 1.00 | 2 of 2 |" in lines[1]
     )
     # the verdict: each single-step checkpoint with a public MBPO number, CI above / around /
     # below MBPO's published mean; mixed-step files (150.15k / 154.1k) are not compared
-    from boots_trl.experiments.report import headline_verdict
-
-    assert "No checkpoint" in headline_verdict(
-        {"h_150k": results["h_150k"], "public_references": COMMITTED_REFERENCES}
-    )
+    only_mixed = {"h_150k": results["h_150k"], "public_references": COMMITTED_REFERENCES}
+    assert "No checkpoint" in section_text(headline, "headline.md.j2", only_mixed)
     results["h_200k"] = data([200_000, 200_000], 900, 3000)
-    verdict = headline_verdict(results)
-    assert "At 100k env steps BOOTS-MBSAC's 2000 [2000, 2000] (n = 2 x 5) is **above**" in verdict
-    assert "at 200k env steps BOOTS-MBSAC's 3000 [3000, 3000] (n = 2 x 5) is **below**" in verdict
-    assert "150" not in verdict.split(". MBPO")[0]
+    verdict = " ".join(section_text(headline, "headline.md.j2", results).split())
+    verdict = verdict[verdict.index("**Verdict") : verdict.index("The comparison with MBPO")]
+    earlier = "env steps (earlier replicate), BOOTS-MBSAC's"
+    assert f"At 100k {earlier} 2000 [2000, 2000] (n = 2 x 5) is **above**" in verdict
+    assert f"At 200k {earlier} 3000 [3000, 3000] (n = 2 x 5) is **below**" in verdict
+    assert "150" not in verdict
     # the figure: one point per file for MBSAC and BOOTS-MBSAC, public MBPO beside them
-    from boots_trl.experiments.report import plot_headline
-
-    fig = plot_headline(results, tmp_path / "headline.png")
+    fig = plot_headline(loaded(results), tmp_path / "headline.png")
     series = {bars.get_label(): bars.lines[0] for bars in fig.axes[0].containers}
     earlier = " (earlier replicate)"  # rows that name no bundle: drawn faded, labelled so
     assert list(series["MBSAC (policy)" + earlier].get_ydata()) == [400, 500, 600, 900]
@@ -168,7 +225,7 @@ EVAL_CONFIG = {"interval": 10_000, "episodes": 3, "max_steps": 1000}
 def test_sac_settings_runs_become_a_table_of_variants_with_paired_differences():
     """HalfCheetah SAC runs are grouped by their stored SAC settings (ours first), averaged
     over seeds with each seed shown, and differenced against ours seed by seed."""
-    from boots_trl.experiments.report import section_sac_settings, settings_table
+    from boots_trl.report.sections import sac_settings
 
     def run(seed, returns, **sac):
         evals = [{"frames": 10_000 * (i + 1), "policy_return": r, "stochastic_return": r - 1}
@@ -184,7 +241,9 @@ def test_sac_settings_runs_become_a_table_of_variants_with_paired_differences():
         run(1, [30.0, 60.0], qvalue_lr=None),
         run(0, [100.0, 700.0], qvalue_lr=1e-3, alpha_lr=1e-3, actor_update_every=2),
     ]
-    table = settings_table(runs).splitlines()
+    results = {"sac": {"kind": "training_curves", "runs": runs}}
+    text = section_text(sac_settings, "sac_settings.md.j2", results)
+    table = [li for li in text.splitlines() if li.startswith("| ")]
     assert table[2].startswith(
         "| ours: lr 0.0003 for all, actor every update | 2 (0, 1) | 20 (10, 30)"
     )
@@ -192,15 +251,15 @@ def test_sac_settings_runs_become_a_table_of_variants_with_paired_differences():
         "| critic / alpha lr 0.001 / 0.001 + 2 actor steps every 2 updates | 2 (0, 1) "
         "| 250 (100, 400) | 800 (700, 900) | 10 min | 33 |"
     )
-    text = section_sac_settings({"sac": {"kind": "training_curves", "runs": runs}}, "docs/figures")
-    assert "+760 (n = 2: seed 0 +680, seed 1 +840)" in text
+    assert "+760 (n = 2: seed 0 +680, seed 1 +840)" in " ".join(text.split())
 
 
 def test_each_env_of_sac_settings_gets_a_subsection_with_the_final_ci_from_episodes():
     """SAC-settings files of two envs become two subsections (HalfCheetah first), each with
     its own command (the variants' overrides) and, from the stored episode returns, the
     final evaluation's mean over seeds x episodes with a stratified-bootstrap CI."""
-    from boots_trl.experiments.report import final_estimates, section_sac_settings
+    from boots_trl.report.sections import sac_settings
+    from boots_trl.report.sections.sac_settings import final_estimates
 
     def run(env, seed, episodes, **sac):
         returns = [sum(episodes) / len(episodes)]
@@ -220,41 +279,41 @@ def test_each_env_of_sac_settings_gets_a_subsection_with_the_final_ci_from_episo
         "sac_hopper": {"kind": "training_curves", "runs": hopper},
         "sac_cheetah": {"kind": "training_curves", "runs": cheetah},
     }
-    text = section_sac_settings(results, "docs/figures")
+    text = section_text(sac_settings, "sac_settings.md.j2", results)
     assert text.index("### HalfCheetah") < text.index("### Hopper")
     hopper_text = text[text.index("### Hopper") :]
     assert "env=hopper total_frames=10000" in hopper_text
     overrides = "sac.qvalue_lr=0.001 sac.alpha_lr=0.001 sac.actor_update_every=2"
     assert f"as it is (ours), with `{overrides}`" in " ".join(hopper_text.split())
-    final = final_estimates(hopper)
+    final = final_estimates(hopper)["variants"]
     # ours: seeds' episodes (1, 2, 3) and (5, 5, 5): mean 3.5; the CI stays inside the data
-    assert "ours: lr 0.0003 for all, actor every update: 4 [" in final  # 3.5 rounds to 4
-    assert "(n = 2 x 3)" in final
-    low, high = (float(v) for v in final.split("[")[1].split("]")[0].split(","))
-    assert 2 <= low <= 3.5 <= high <= 5
+    assert final[0]["variant"] == "ours: lr 0.0003 for all, actor every update"
+    assert (final[0]["seeds"], final[0]["episodes"]) == (2, 3) and final[0]["value"] == 3.5
+    assert 2 <= final[0]["low"] <= 3.5 <= final[0]["high"] <= 5
     # the cleanrl runs have constant episodes per seed: the CI is the point (15)
-    assert "actor steps every 2 updates: 15 [15, 15] (n = 2 x 3)" in final
-    assert final_estimates([{**r, "evals": [{"frames": 10_000}]} for r in hopper]) == ""
+    assert "actor steps every 2 updates: 15 [15, 15] (n = 2 x 3)" in " ".join(hopper_text.split())
+    assert final_estimates([{**r, "evals": [{"frames": 10_000}]} for r in hopper]) is None
 
 
 def test_public_sac_numbers_appear_only_at_steps_the_runs_were_evaluated_at():
     """The public SAC line names each source and gives its numbers at the runs' own steps."""
-    from boots_trl.experiments.report import public_references, public_sac_text
+    from boots_trl.report.sections.sac_settings import public_references, public_sac
 
-    references = public_references({"public_references": COMMITTED_REFERENCES})
-    text = public_sac_text("Hopper", [10_000, 100_000], references)
-    assert "1269 at 100k" in text and "fuyw/jrlzoo" in text and "thu-ml/tianshou" in text
-    assert "50k" not in text
-    assert public_sac_text("Hopper", [10_000], references) == ""
-    assert "2641 at 20k" in public_sac_text("HalfCheetah", [20_000], references)
-    assert public_sac_text("Ant", [100_000], references) == ""
-    assert public_references({}) == {"sac": {}, "mbpo_humanoid": {}}
+    references = public_references(loaded({"public_references": COMMITTED_REFERENCES}))
+    found = public_sac("Hopper", [10_000, 100_000], references)
+    assert [p["source"].split()[0] for p in found][:2] == ["fuyw/jrlzoo", "thu-ml/tianshou"]
+    assert found[0]["at"] == [(100_000, 1269)]  # not 50k: the runs were not evaluated there
+    assert public_sac("Hopper", [10_000], references) == []
+    assert (20_000, 2641) in public_sac("HalfCheetah", [20_000], references)[1]["at"]
+    assert public_sac("Ant", [100_000], references) == []
+    assert public_references({}) == {"sac": {}, "humanoid": {}}
+    assert set(references["humanoid"]) == {"MBPO", "DHMBPO"}
 
 
 def test_the_ablation_shortfall_names_what_the_files_cover_and_what_they_leave_out():
     """The 'falls short' paragraph is written from the ablation files: each one's agent, env,
     budget and episode cap, then the envs, agents and sweeps that none of them has."""
-    from boots_trl.experiments.report import ablation_shortfall
+    from boots_trl.report.sections.ablations import coverage
 
     def ablation(env, frames, cap, ks):
         rows = [{"recipe": "sac_boots", "frames": frames, "max_steps": cap, "variant": "model",
@@ -262,14 +321,11 @@ def test_the_ablation_shortfall_names_what_the_files_cover_and_what_they_leave_o
         return {"rows": rows, "config": {"max_steps": cap},
                 "run_configs": {"r": {"config": {"env": env}}}}  # fmt: skip
 
-    text = " ".join(
-        ablation_shortfall(
-            {
-                "a": ablation("HalfCheetah", 30_000, 300, [1, 2]),
-                "b": ablation("Hopper", 100_000, 1000, [4]),
-            }
-        ).split()
-    )
+    files = [ablation("HalfCheetah", 30_000, 300, [1, 2]), ablation("Hopper", 100_000, 1000, [4])]
+    covered = [coverage(f) for f in files]
+    context = {"ablations": [], "covered": covered, "swept": any(c["swept"] for c in covered),
+               "has_mbsac": False, "missing_envs": ["Walker2d", "Ant"]}  # fmt: skip
+    text = " ".join(render_template("shortfall.md.j2", context).split())
     assert (
         "SAC on HalfCheetah at 30k env steps (2 seeds, 300-step episodes); SAC on Hopper at 100k"
         in text
@@ -281,7 +337,7 @@ def test_the_ablation_shortfall_names_what_the_files_cover_and_what_they_leave_o
 def test_a_headline_checkpoint_gets_its_own_subsection_only_when_it_adds_to_the_table():
     """A k = 4 learned-model file is all in the headline table; other horizons, the oracle or
     the plan-error diagnosis earn it a subsection of its own."""
-    from boots_trl.experiments.report import adds_to_headline_table
+    from boots_trl.report.sections.headline import adds_to_headline_table
 
     policy = {"variant": "policy", "k": 0}
     k4 = {"variant": "model", "k": 4}
@@ -292,7 +348,7 @@ def test_a_headline_checkpoint_gets_its_own_subsection_only_when_it_adds_to_the_
 
 
 def test_a_bundled_data_file_gives_the_command_that_reevaluates_its_cells():
-    from boots_trl.experiments.report import reevaluate_command, reevaluate_text
+    from boots_trl.report.sections.ablations import reevaluate_command
 
     agent = "docs/results/agents/humanoid-mbsac-s0-100k"
     rows = [
@@ -306,11 +362,10 @@ def test_a_bundled_data_file_gives_the_command_that_reevaluates_its_cells():
     )
     data["rows"] = [{**row, "agent": None} for row in rows]
     assert reevaluate_command(data) is None
-    assert "cannot be re-evaluated" in reevaluate_text(data)
 
 
 def test_commands_on_the_page_carry_no_machine_paths():
-    from boots_trl.experiments.report import portable_command
+    from boots_trl.provenance import portable_command, portable_paths
 
     assert (
         portable_command(
@@ -320,3 +375,7 @@ def test_commands_on_the_page_carry_no_machine_paths():
         == "python recipes/planner_frontier.py runs=[RUNS/sac_s0,docs/results/agents/x] "
         "out_dir=RUNS/abl"
     )
+    assert portable_paths({"a": ["/work/x/docs/results/agents/b"], "n": 3}) == {
+        "a": ["docs/results/agents/b"],
+        "n": 3,
+    }

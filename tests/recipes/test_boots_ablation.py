@@ -164,7 +164,7 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     ]
     assert [r["return"] for r in extended["rows"][:5]] == [r["return"] for r in rows]
     # the kept cells' provenance stays on record beside the new one (the page lists both)
-    from boots_trl.experiments.report import commands_of
+    from boots_trl.report.data import commands_of
 
     recorded = json.loads((out / "results.json").read_text())["provenance"]
     assert recorded["resumed_from"] == [before] and len(commands_of(recorded)) == 2

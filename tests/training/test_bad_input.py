@@ -272,7 +272,7 @@ def test_output_paths_are_checked_first_and_results_are_never_replaced(
 def test_data_files_the_report_reads_are_checked(tmp_path):
     """An ablation data file's stored summary must be what its rows give (``check=true``);
     a file that is not JSON, not an object, or has a broken row is one line."""
-    from boots_trl.experiments.report import ReportConfig, run
+    from boots_trl.report import ReportConfig, run
 
     results = tmp_path / "results"
     results.mkdir()

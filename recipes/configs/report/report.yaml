@@ -1,4 +1,4 @@
-# recipes/report.py. Schema and defaults: boots_trl.experiments.report.ReportConfig.
+# recipes/report.py. Schema and defaults: boots_trl.report.ReportConfig.
 defaults:
   - report_schema
   - /boots_hydra

@@ -1,0 +1,46 @@
+"""Put a data file where the results page reads it: upgraded to the current schema, its
+paths made portable (relative to the repo or to a ``RUNS`` folder), written atomically.
+
+    python -m boots_trl.report.publish RUNS/merged/results.json docs/results/<name>.json
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from boots_trl.compat import upgrade_data_file
+from boots_trl.config import ConfigError
+from boots_trl.provenance import portable_paths
+
+
+def publish(source: str | Path, target: str | Path) -> Path:
+    """Write ``source``'s data as the data file ``target``; the path written."""
+    from boots_trl.training.run_dir import write_atomic
+
+    try:
+        data = json.loads(Path(source).read_text())
+    except (OSError, ValueError) as error:
+        raise ConfigError(f"{source}: cannot be read as a data file ({error})") from None
+    data = portable_paths(upgrade_data_file(data, str(source)))
+    Path(target).parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(Path(target), json.dumps(data, indent=1) + "\n")
+    return Path(target)
+
+
+def main(argv: list[str]) -> int:
+    """``SOURCE TARGET``: publish one file; a bad one is one line on stderr, exit 2."""
+    if len(argv) != 2:
+        print("usage: python -m boots_trl.report.publish SOURCE TARGET", file=sys.stderr)
+        return 2
+    try:
+        print(f"published {publish(*argv)}")
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,125 @@
+"""`fig:oracle-planning`: BOOTS on trained MuJoCo agents, learned model vs oracle
+(``boots_ablation`` data files other than the headline's)."""
+
+from __future__ import annotations
+
+from boots_trl.report.data import agents_kept, commands_of, of_kind
+
+MUJOCO_ENVS = ("HalfCheetah", "Hopper", "Walker2d", "Ant", "Humanoid")
+
+
+def is_headline(data: dict) -> bool:
+    """An ablation of MBSAC runs on Humanoid: the headline section's (`fig:comparison`)."""
+    return data["kind"] == "boots_ablation" and all(
+        r["identity"].startswith("Humanoid-mbsac_boots") for r in data["rows"]
+    )
+
+
+def side(low: float, high: float) -> int:
+    """+1 when an interval lies above 0, -1 below, 0 when it contains 0."""
+    return 1 if low > 0 else -1 if high < 0 else 0
+
+
+def summary_rows(rows: list[dict]) -> list[dict]:
+    """The paired summary (recomputed from the rows), each BOOTS row with its ``side``."""
+    from boots_trl.experiments.ablation import summarise
+
+    summary = summarise(rows)
+    for s in summary:
+        s["starts"] = s["episodes"] // max(s["runs"], 1)
+        if "difference" in s:
+            s["side"] = side(s["difference_low"], s["difference_high"])
+    return summary
+
+
+def search_of(row: dict) -> dict:
+    """The CEM search a row records (rows written before they recorded it were all measured
+    with the authors' 500 x 5)."""
+    return {
+        "candidates": row.get("num_candidates", 500),
+        "iterations": row.get("num_iterations", 5),
+    }
+
+
+def reevaluate_command(data: dict) -> str | None:
+    """The one command that re-evaluates a cell from its committed bundle (the first BOOTS
+    row's agent, k, dynamics, episodes, cap and search), or ``None`` when no row names one."""
+    rows = data["rows"]
+    if not agents_kept(rows):
+        return None
+    row = next((r for r in rows if r["variant"] != "policy"), rows[0])
+    episodes = row.get("num_episodes", data["config"].get("episodes"))
+    max_steps = row.get("max_steps", data["config"].get("max_steps"))
+    search = ""
+    if "num_candidates" in row:
+        search = (
+            f" planner.cem.num_candidates={row['num_candidates']} "
+            f"planner.cem.num_iterations={row['num_iterations']}"
+        )
+    dynamics = row["variant"] if row["variant"] != "policy" else "model"
+    return (
+        f"python recipes/boots_ablation.py runs=[{row['agent']}] horizons=[{row['k']}] "
+        f"dynamics=[{dynamics}] episodes={episodes} max_steps={max_steps}{search}"
+    )
+
+
+def trained_agents(data: dict) -> dict | None:
+    """The trained runs behind the rows: env, seeds, training budget."""
+    trained = [c.get("config", c) for c in data.get("run_configs", {}).values()]
+    if not trained:
+        return None
+    return {"env": trained[0].get("env"), "seeds": sorted(c.get("seed") for c in trained),
+            "total_frames": trained[0].get("total_frames")}  # fmt: skip
+
+
+def ablation(name: str, data: dict) -> dict:
+    """One ablation data file's subsection: settings, commands, paired table, figure."""
+    from boots_trl.experiments.ablation import plan_table
+
+    rows, cfg = data["rows"], data["config"]
+    planner = rows[-1]
+    sources = data["provenance"].get("sources") or [data["provenance"]]
+    return {
+        "name": name,
+        "identities": sorted({r["identity"] for r in rows}),
+        "frames": sorted({r["frames"] for r in rows}),
+        "commands": [c for source in sources for c in commands_of(source)],
+        "reevaluate": reevaluate_command(data),
+        "caps": sorted({r.get("max_steps", cfg["max_steps"]) for r in rows}),
+        "starts": sorted({len(r["episodes"]) for r in rows if r.get("episodes")}),
+        "method": planner["method"],
+        "search": search_of(planner),
+        "keep_elites": planner["keep_elites"],
+        "refits": sorted({f.get("refit_steps", 0) for f in data.get("model_fits", [])}) or [0],
+        "agents": trained_agents(data),
+        "summary": summary_rows(rows),
+        "plan_errors": plan_table(data["plan_errors"]) if data.get("plan_errors") else "",
+    }
+
+
+def coverage(data: dict) -> dict:
+    """What one file covers: agent, env, steps, seeds, episode caps, whether k is swept."""
+    rows = data["rows"]
+    configs = data.get("run_configs", {}).values()
+    return {
+        "env": next((c.get("config", c).get("env") for c in configs), None) or "?",
+        "agent": "MBSAC" if any(r.get("recipe") == "mbsac_boots" for r in rows) else "SAC",
+        "frames": sorted({r["frames"] for r in rows}),
+        "seeds": len({r["run"] for r in rows}),
+        "caps": sorted({r.get("max_steps", data["config"]["max_steps"]) for r in rows}),
+        "swept": len({r["k"] for r in rows if r["variant"] == "model"}) > 1,
+    }
+
+
+def context(results: dict[str, dict], where: dict) -> dict:
+    """Every non-headline ablation's subsection and what they leave out of the paper."""
+    files = {n: d for n, d in of_kind(results, "boots_ablation").items() if not is_headline(d)}
+    covered = [coverage(d) for d in files.values()]
+    envs = {c["env"] for c in covered}
+    return {
+        "ablations": [ablation(n, d) for n, d in files.items()],
+        "covered": covered,
+        "swept": any(c["swept"] for c in covered),
+        "has_mbsac": any(c["agent"] == "MBSAC" for c in covered),
+        "missing_envs": [e for e in MUJOCO_ENVS if e not in envs and e != "Humanoid"],
+    }

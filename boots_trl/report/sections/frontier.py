@@ -1,0 +1,55 @@
+"""How much search the gain needs: the planner's compute-quality frontier
+(``planner_frontier``; the rule lives in :mod:`boots_trl.experiments.frontier`)."""
+
+from __future__ import annotations
+
+from boots_trl.report.data import of_kind
+
+
+def agent_points(agent: dict) -> list[dict]:
+    """An agent's searches, cheapest first, each with its model transitions per action."""
+    from boots_trl.experiments.frontier import model_steps_per_action
+
+    points = [{**p, "model_steps": model_steps_per_action(p, agent["k"])} for p in agent["points"]]
+    return sorted(points, key=lambda p: (p["model_steps"], p["ms_per_action"]))
+
+
+def against_paper(agents: list[dict], pick: dict) -> dict | None:
+    """The pick's cost against the authors' 500 x 5 on the same agents, and the lowest share
+    of its gain over the agents where 500 x 5 gains at all (its interval above 0)."""
+    from boots_trl.experiments.frontier import model_steps_per_action, paper_point, setting_key
+
+    papers = [(paper_point(a["points"]), a) for a in agents]
+    if not all(paper for paper, _ in papers):
+        return None
+    key = tuple(pick["setting"].values())
+    steps = max(model_steps_per_action(paper, a["k"]) for paper, a in papers)
+    ms = max(paper["ms_per_action"] for paper, _ in papers)
+    shares = [
+        next(p for p in a["points"] if setting_key(p) == key)["difference"] / paper["difference"]
+        for paper, a in papers
+        if paper["difference_low"] > 0
+    ]
+    return {"steps_ratio": pick["model_steps_per_action"] / steps,
+            "ms_ratio": pick["ms_per_action"] / ms,
+            "lowest_share": min(shares) if shares else None, "gaining": len(shares)}  # fmt: skip
+
+
+def context(results: dict[str, dict], where: dict) -> dict | None:
+    """Per agent its table; the search the rule picks; whether enough agents are measured."""
+    from boots_trl.experiments.frontier import MIN_AGENTS_FOR_DEFAULT, cheapest_within_best
+
+    files = of_kind(results, "planner_frontier")
+    if not files:
+        return None
+    agents = next(iter(files.values()))["agents"]
+    pick = cheapest_within_best(agents)
+    dynamics = sorted({a["dynamics"] for a in agents})
+    return {
+        "agents": [{**a, "table": agent_points(a)} for a in agents],
+        "pick": pick,
+        "paper": against_paper(agents, pick) if pick else None,
+        "dynamics": dynamics,
+        "min_agents": MIN_AGENTS_FOR_DEFAULT,
+        "enough": len(agents) >= MIN_AGENTS_FOR_DEFAULT and set(dynamics) >= {"model", "oracle"},
+    }

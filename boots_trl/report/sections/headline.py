@@ -1,0 +1,127 @@
+"""`fig:comparison`: BOOTS-MBSAC vs MBPO on Humanoid (``boots_ablation`` files of MBSAC on
+Humanoid, the Humanoid ``training_curves`` files, the public numbers)."""
+
+from __future__ import annotations
+
+from boots_trl.report.data import agents_kept, of_kind
+from boots_trl.report.sections.ablations import (
+    ablation,
+    is_headline,
+    reevaluate_command,
+    side,
+    summary_rows,
+)
+from boots_trl.report.sections.sac_settings import public_references
+
+HUMANOID_ALIVE_BONUS = 5.0  # Humanoid-v5's healthy_reward per step
+HUMANOID_EPISODE_STEPS = 1000
+WALKS_METRES_PER_1000_STEPS = 1.0  # the stand-or-walk rule (forward reward >= 83 per metre)
+
+
+def episodes_of(rows: list[dict], variant: str, k: int) -> list[dict]:
+    """Every episode of ``(variant, k)`` over the rows."""
+    return [e for r in rows if (r["variant"], r["k"]) == (variant, k) for e in r["episodes"]]
+
+
+def made_of(rows: list[dict], variant: str, k: int) -> dict:
+    """What a variant's returns are made of: mean length, the alive bonus alone over it, its
+    share of the return, the mean forward distance (``None`` where not recorded)."""
+    episodes = episodes_of(rows, variant, k)
+    length = sum(e["length"] for e in episodes) / len(episodes)
+    mean = sum(e["return"] for e in episodes) / len(episodes)
+    distance = None
+    if all("x_distance" in e for e in episodes):
+        distance = sum(e["x_distance"] for e in episodes) / len(episodes)
+    alive = HUMANOID_ALIVE_BONUS * length
+    walks = None if distance is None else distance >= WALKS_METRES_PER_1000_STEPS * length / 1000
+    return {"length": length, "alive": alive, "share": mean / alive, "distance": distance,
+            "walks": walks}  # fmt: skip
+
+
+def point(name: str, data: dict, public: dict) -> dict | None:
+    """One checkpoint's row: MBSAC, BOOTS-MBSAC (k = 4, the run's model), their paired gain,
+    what each return is made of, the public numbers at that step, whether agents are kept."""
+    summary = summary_rows(data["rows"])
+    policy = next((s for s in summary if s["variant"] == "policy"), None)
+    boots = next((s for s in summary if (s["variant"], s["k"]) == ("model", 4)), None)
+    if policy is None or boots is None:
+        return None
+    frames = sorted({r["frames"] for r in data["rows"]})
+    at = {algo: ref["returns"].get(frames[0]) for algo, ref in public.items()}
+    mbpo = at.get("MBPO") if len(frames) == 1 else None
+    return {
+        "name": name, "frames": frames, "policy": policy, "boots": boots,
+        "policy_made_of": made_of(data["rows"], "policy", 0),
+        "boots_made_of": made_of(data["rows"], "model", 4),
+        "public": {a: v for a, v in at.items() if v is not None and len(frames) == 1},
+        "mbpo": mbpo,
+        "versus_mbpo": None if mbpo is None else side(boots["return_low"] - mbpo,
+                                                      boots["return_high"] - mbpo),
+        "kept": agents_kept(data["rows"]),
+    }  # fmt: skip
+
+
+def headline_points(results: dict[str, dict]) -> list[dict]:
+    """The headline checkpoints in env-step order, the earlier replicate's first at a step."""
+    public = public_references(results)["humanoid"]
+    points = [point(n, d, public) for n, d in of_kind(results, "boots_ablation").items()
+              if is_headline(d)]  # fmt: skip
+    return sorted((p for p in points if p), key=lambda p: (p["frames"][0], p["kept"]))
+
+
+def adds_to_headline_table(data: dict) -> bool:
+    """Whether a headline file holds more than its table row: horizons other than k = 4,
+    other dynamics, or the plan-error diagnosis."""
+    rows = [r for r in data["rows"] if r["variant"] != "policy"]
+    return bool(data.get("plan_errors")) or any(
+        r["k"] != 4 or r["variant"] != "model" for r in rows
+    )
+
+
+def curve_reading(runs: list[dict]) -> list[dict]:
+    """Per observation setting: the critic loss's first and largest window median, and the
+    best evaluation return, over its seeds."""
+    out = []
+    for setting in sorted({r["setting"] for r in runs}, key=lambda s: s != "full observation"):
+        mine = [r for r in runs if r["setting"] == setting]
+        peak, peak_at = max((c["median"], c["frames"]) for r in mine for c in r["critic_loss"])
+        best, best_at = max((e["policy_return"], e["frames"]) for r in mine for e in r["evals"])
+        out.append({
+            "setting": setting, "reached": min(r["frames"] for r in mine),
+            "first": max(r["critic_loss"][0]["median"] for r in mine if r["critic_loss"]),
+            "peak": peak, "peak_at": peak_at, "best": best, "best_at": best_at,
+        })  # fmt: skip
+    return out
+
+
+def curves(name: str, data: dict) -> dict:
+    """A Humanoid training-curves file: runs reached, the return per evaluation, the reading."""
+    runs = sorted(data["runs"], key=lambda r: (r["setting"] != "full observation", r["seed"]))
+    series = [{e["frames"]: e["policy_return"] for e in r["evals"] if "policy_return" in e}
+              for r in runs]  # fmt: skip
+    steps = sorted({s for one in series for s in one})
+    return {
+        "name": name, "runs": runs, "window": data["window"], "steps": steps,
+        "table": [[one.get(s) for one in series] for s in steps],
+        "reading": curve_reading(runs),
+    }  # fmt: skip
+
+
+def context(results: dict[str, dict], where: dict) -> dict:
+    """The headline table, verdict, what the returns are made of, and the runs behind them."""
+    points = headline_points(results)
+    public = public_references(results)["humanoid"]
+    headline = {n: d for n, d in of_kind(results, "boots_ablation").items() if is_headline(d)}
+    bundled = [p["name"] for p in points if p["kept"]]
+    humanoid_curves = {n: d for n, d in of_kind(results, "training_curves").items()
+                       if any(r["env"] == "Humanoid" for r in d["runs"])}  # fmt: skip
+    return {
+        "points": points,
+        "public": public,
+        "checked": [p for p in points if p["mbpo"] is not None],
+        "reevaluate": reevaluate_command(headline[bundled[-1]]) if bundled else None,
+        "detailed": [ablation(n, d) for n, d in headline.items() if adds_to_headline_table(d)],
+        "curves": [curves(n, d) for n, d in humanoid_curves.items()],
+        "alive_bonus": HUMANOID_ALIVE_BONUS, "episode_steps": HUMANOID_EPISODE_STEPS,
+        "walks_metres": WALKS_METRES_PER_1000_STEPS, "figures": where["figures"],
+    }  # fmt: skip
