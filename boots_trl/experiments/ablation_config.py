@@ -111,7 +111,7 @@ def merged_planner(cfg: AblationConfig, planner: PlannerConfig, run_dir: str | P
     """A run's ``planner`` with the ablation's overrides, checked for a SAC agent."""
     try:
         merged = planner.with_overrides(**planner_overrides(cfg))
-    except TypeError as error:
+    except (TypeError, ValueError) as error:
         raise ConfigError(f"planner: {error}") from None
     validate_planner(merged, f"planner (merged with {run_dir}'s eval.planner): ")
     return merged

@@ -63,14 +63,27 @@ def _check_int(name: str, value: object, minimum: int) -> None:
         raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
 
 
+# named searches: (num_candidates, num_iterations, num_elites). "paper": the authors' CEM;
+# "fast": the cheapest search the planner frontier supports (docs/results.md, "How much search
+# the gain needs")
+SEARCH_PRESETS = {"paper": (500, 5, 50), "fast": (128, 5, 13)}
+SEARCH_FIELDS = ("num_candidates", "num_iterations", "num_elites")
+DEFAULT_SEARCH = SEARCH_PRESETS["paper"]
+
+
 @dataclass(frozen=True)
 class CEMConfig:
     """The continuous optimiser: the authors' 500 candidates x 5 iterations, 50 elites,
-    smoothing 0.5, a warm start that shifts the mean across real steps; and kept elites."""
+    smoothing 0.5, a warm start that shifts the mean across real steps; and kept elites.
 
-    num_candidates: int = 500
-    num_iterations: int = 5
-    num_elites: int = 50
+    ``search="fast"`` / ``"paper"`` sets candidates, iterations and elites by name
+    (:data:`SEARCH_PRESETS`); leave those three at their defaults then."""
+
+    num_candidates: int = DEFAULT_SEARCH[0]
+    num_iterations: int = DEFAULT_SEARCH[1]
+    num_elites: int = DEFAULT_SEARCH[2]
+    # a named search (SEARCH_PRESETS) that sets the three above; None: they are as given
+    search: str | None = None
     smoothing: float = 0.5
     init_std: float = 1.0
     warm_start: bool = True
@@ -88,6 +101,21 @@ class CEMConfig:
     # None: as many as allowed, min(num_elites, num_candidates - 1) (measured at least as good
     # as 0 in every paired cell, docs/planner.md); 0: the authors' CEM (fully resampled)
     keep_elites: int | None = None
+
+    def __post_init__(self) -> None:
+        """Apply a named ``search``, refusing one that contradicts a field set by hand."""
+        if self.search is None:
+            return
+        _check_choice("search", self.search, tuple(SEARCH_PRESETS))
+        preset = SEARCH_PRESETS[self.search]
+        for name, value, default in zip(SEARCH_FIELDS, preset, DEFAULT_SEARCH, strict=True):
+            given = getattr(self, name)
+            if given not in (value, default):
+                raise ValueError(
+                    f"{name}={given} contradicts search={self.search!r} (which sets "
+                    f"{name}={value}); give one of them"
+                )
+            object.__setattr__(self, name, value)
 
     @property
     def kept_elites(self) -> int:
@@ -235,7 +263,10 @@ class PlannerConfig:
             bad = sorted(set(cem) - cem_names)
             if bad:
                 raise TypeError(f"unknown cem setting(s) {bad}; valid: {sorted(cem_names)}")
-            overrides = {**overrides, "cem": replace(self.cem, **cem)}
+            base = self.cem
+            if "search" in cem:  # a named search replaces the one before it
+                base = replace(base, search=None, **dict(zip(SEARCH_FIELDS, DEFAULT_SEARCH)))
+            overrides = {**overrides, "cem": replace(base, **cem)}
         elif cem is not None and not isinstance(cem, CEMConfig):
             raise TypeError(f"cem must be a CEMConfig or a dict, got {type(cem).__name__}")
         return replace(self, **overrides)

@@ -43,3 +43,25 @@ def test_planner_config_is_the_one_home_of_the_settings():
         _ = planners.PlannerSettings  # the class PlannerConfig replaced says so
     with pytest.raises(ValueError, match="does not fit a continuous action spec"):
         BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, method="exhaustive")
+
+
+def test_a_named_search_sets_candidates_iterations_and_elites_and_refuses_a_contradiction():
+    from boots_trl.planners.config import SEARCH_PRESETS, CEMConfig, PlannerConfig
+
+    for name, (candidates, iterations, elites) in SEARCH_PRESETS.items():
+        cem = CEMConfig(search=name)
+        assert (cem.num_candidates, cem.num_iterations, cem.num_elites) == (
+            candidates, iterations, elites,
+        )  # fmt: skip
+        assert cem.kept_elites == min(elites, candidates - 1)
+    assert SEARCH_PRESETS["paper"] == (500, 5, 50)  # the authors' CEM stays one name away
+    # a stored config (search and the values it set) loads back as it was
+    assert CEMConfig(**{**CEMConfig(search="fast").__dict__}) == CEMConfig(search="fast")
+    with pytest.raises(ValueError, match="num_candidates=64 contradicts search='fast'"):
+        CEMConfig(search="fast", num_candidates=64)
+    with pytest.raises(ValueError, match="search must be one of"):
+        CEMConfig(search="quick")
+    # one named search replaces another; other settings stay
+    fast = PlannerConfig().with_overrides(cem={"search": "fast", "smoothing": 0.3})
+    paper = fast.with_overrides(cem={"search": "paper"})
+    assert (paper.cem.num_candidates, paper.cem.smoothing) == (500, 0.3)

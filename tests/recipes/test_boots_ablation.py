@@ -13,7 +13,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from boots_trl import stats
 from tests.conftest import load_recipe
-from tests.recipes.test_sac_boots import _hparams, _layout, _scalars, _shown_first
+from tests.events import _hparams, _layout, _scalars, _shown_first
 
 
 def test_boots_ablation_on_a_smoke_run(tmp_path):

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from tests.conftest import load_recipe
-from tests.recipes.test_sac_boots import _scalars
+from tests.events import _scalars
 
 
 def test_mbpo_boots_smoke_run_and_resume(tmp_path, capsys):

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from tests.conftest import load_recipe
-from tests.recipes.test_sac_boots import _hparams, _scalars
+from tests.events import _hparams, _scalars
 
 
 def test_mbsac_boots_smoke_checkpoint_and_resume(tmp_path):

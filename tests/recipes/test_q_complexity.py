@@ -8,7 +8,7 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from tests.conftest import load_recipe
-from tests.recipes.test_sac_boots import _hparams
+from tests.events import _hparams
 
 
 def test_q_complexity_recipe_writes_figures_json_and_tensorboard(tmp_path):

@@ -9,7 +9,7 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from tests.conftest import load_recipe
-from tests.recipes.test_sac_boots import _hparams, _scalars, _shown_first
+from tests.events import _hparams, _scalars, _shown_first
 
 
 def test_toy_boots_recipe_tiny_budget(tmp_path):
