@@ -17,17 +17,25 @@ def test_recipes_are_thin_and_import_no_recipe():
         assert "boots_trl" in text, recipe.name
 
 
+# the one module that subclasses TorchRL's SACLoss through its internals (its docstring says
+# why; tests/agents/test_sac.py gates it on the TorchRL version it was checked against)
+TORCHRL_INTERNALS = "boots_trl/agents/sac_loss.py"
+
+
 def test_the_library_uses_no_private_torch_inductor_omegaconf_or_torchrl_api():
     """Private APIs break on an upgrade: none in boots_trl/ or envs/ (bench/ may experiment),
-    torch._dynamo's config and exceptions included."""
+    torch._dynamo's config and exceptions included, TorchRL's loss internals outside the one
+    module that needs them."""
     private = re.compile(
         r"torch\._inductor|torch\._dynamo|\._set_flag\(|\._get_node\(|\._get_flag\("
-        r"|\._writer\b|\._sampler\b|\._storage\b"
+        r"|\._writer\b|\._sampler\b|\._storage\b|\._vmap_qnetwork|\._make_vmap|\._version\b"
+        r"|\._compute_target_v2|\._maybe_get_priority_weight|\._reduce_loss"
     )
     found = [
         f"{path.relative_to(ROOT)}:{number}: {line.strip()}"
         for folder in ("boots_trl", "envs")
         for path in sorted((ROOT / folder).rglob("*.py"))
+        if path.relative_to(ROOT).as_posix() != TORCHRL_INTERNALS
         for number, line in enumerate(path.read_text().splitlines(), 1)
         if private.search(line)
     ]

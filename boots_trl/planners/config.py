@@ -265,7 +265,8 @@ class PlannerConfig:
                 raise TypeError(f"unknown cem setting(s) {bad}; valid: {sorted(cem_names)}")
             base = self.cem
             if "search" in cem:  # a named search replaces the one before it
-                base = replace(base, search=None, **dict(zip(SEARCH_FIELDS, DEFAULT_SEARCH)))
+                default = dict(zip(SEARCH_FIELDS, DEFAULT_SEARCH, strict=True))
+                base = replace(base, search=None, **default)
             overrides = {**overrides, "cem": replace(base, **cem)}
         elif cem is not None and not isinstance(cem, CEMConfig):
             raise TypeError(f"cem must be a CEMConfig or a dict, got {type(cem).__name__}")

@@ -282,3 +282,22 @@ def test_delayed_actor_updates_step_the_actor_n_times_every_nth_update():
     steps = {n: int(o.state_dict()["state"][0]["step"]) for n, o in agent.optimizers.items()}
     assert steps == {"actor": 2, "qvalue": 2, "alpha": 2}
     assert not torch.equal(alpha, agent.loss.log_alpha.detach())
+
+
+def test_the_torchrl_internals_module_was_checked_against_the_installed_torchrl():
+    """``boots_trl/agents/sac_loss.py`` copies TorchRL's ``SACLoss.qvalue_v2_loss`` and
+    replaces its ``_make_vmap``: private code that may change in any TorchRL release. On
+    another version this fails (it does not skip): check that module against the new
+    ``SACLoss``, then move ``TORCHRL_CHECKED`` and the pin in pyproject.toml together."""
+    import torchrl
+    from torchrl.objectives import SACLoss
+
+    from boots_trl.agents.sac_loss import TORCHRL_CHECKED
+
+    installed = ".".join(torchrl.__version__.split(".")[:2])
+    assert installed == TORCHRL_CHECKED, (
+        f"TorchRL {torchrl.__version__} is installed; boots_trl/agents/sac_loss.py was checked "
+        f"against {TORCHRL_CHECKED}"
+    )
+    for name in ("qvalue_v2_loss", "_make_vmap", "_compute_target_v2", "_reduce_loss"):
+        assert callable(getattr(SACLoss, name, None)), name  # what the subclasses rely on
