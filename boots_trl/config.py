@@ -361,16 +361,6 @@ def _search_path(config_dir: Path) -> list[str]:
 
 
 # ---------------------------------------------------------------- overrides
-_MOVED_KEYS: dict[type, dict[str, str]] = {}
-
-
-def register_moved_keys(cls: type, moved: dict[str, str]) -> None:
-    """Keys of ``cls`` (and its subclasses) that moved: ``{old dotted key: how to give it
-    now}`` (``"eval.planner.horizon=..."``); an override of an old key fails with one line
-    saying so."""
-    _MOVED_KEYS[cls] = dict(moved)
-
-
 _DOTLIST_FIELDS: dict[type, dict[str, type]] = {}
 
 
@@ -388,14 +378,6 @@ def _dotlist_field(cls: type, key: str) -> str | None:
     return None
 
 
-def moved_key(cls: type, key: str) -> str | None:
-    """Where ``key`` of ``cls`` moved to (:func:`register_moved_keys`), or ``None``."""
-    for klass in cls.__mro__:
-        if key in _MOVED_KEYS.get(klass, {}):
-            return _MOVED_KEYS[klass][key]
-    return None
-
-
 def _parse(overrides: Sequence[str]) -> list:
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import OverrideParseException
@@ -408,17 +390,25 @@ def _parse(overrides: Sequence[str]) -> list:
 
 
 def normalize_overrides(
-    cls: type, overrides: Sequence[str], groups: dict[str, list[str]], multirun: bool
+    cls: type,
+    overrides: Sequence[str],
+    groups: dict[str, list[str]],
+    multirun: bool,
+    recipe: str = "",
 ) -> list[str]:
-    """Check ``overrides`` against the schema and groups; returns them in Hydra's syntax.
+    """Check ``overrides`` of ``recipe`` against the schema and groups; returns them in Hydra's
+    syntax.
 
     Refuses (``ConfigError``, one line): a key given twice, an unknown key (listing the valid
-    ones), an unknown group option (listing the options). Outside multirun, a sequence key
-    given the pre-Hydra way (``horizons=1,2,4``, ``baselines=``) becomes ``horizons=[1,2,4]``
-    / ``baselines=[]`` (in multirun ``a,b`` is a sweep, as in Hydra). Keys below a dotlist
-    field (:func:`register_dotlist_field`: ``planner.cem.keep_elites=0``) are gathered into
-    it, and a moved key (:func:`register_moved_keys`) fails naming where it went.
+    ones), an unknown group option (listing the options), a key or option that moved (naming
+    where it went: :func:`boots_trl.compat.moved_override`). The spellings from before the
+    Hydra configs still work (:mod:`boots_trl.compat`): ``horizons=1,2,4`` outside multirun is
+    ``horizons=[1,2,4]`` (in multirun ``a,b`` is a sweep, as in Hydra), ``env=HalfCheetah`` is
+    ``env=halfcheetah``. Keys below a dotlist field (:func:`register_dotlist_field`:
+    ``planner.cem.keep_elites=0``) are gathered into it.
     """
+    from boots_trl.compat import group_option, moved_override, sequence_override
+
     out, seen = [], {}
     dotlists: dict[str, list[str]] = {}
     for text, override in zip(overrides, _parse(overrides), strict=True):
@@ -445,22 +435,26 @@ def normalize_overrides(
         if key in groups:
             values = override.value()
             choices = [str(v) for v in (values.list if override.is_sweep_override() else [values])]
-            # env=HalfCheetah / env=HalfCheetah-v5, as before the YAML groups, select halfcheetah
-            choices = [c if c in groups[key] else c.lower().removesuffix("-v5") for c in choices]
+            choices = [group_option(c, groups[key]) for c in choices]
+            for choice in choices:
+                moved = moved_override(recipe, key, choice)
+                if moved is not None:
+                    raise ConfigError(moved)
             bad = [c for c in choices if c not in groups[key]]
             if bad:
                 raise ConfigError(f"{key} must be one of {groups[key]}, got {bad[0]!r}")
             out.append(f"{key}={','.join(choices)}")
             continue
-        moved = moved_key(cls, key)
+        moved = moved_override(recipe, key)
         if moved is not None:
-            raise ConfigError(f"{key!r} has moved: give {moved} instead")
+            raise ConfigError(moved)
         kind = field_type(cls, key.split("."))
         value_text = text.split("=", 1)[1] if "=" in text else ""
-        sequence = _sequence_type(kind)
-        if sequence is not None and not multirun and not value_text.startswith("["):
-            out.append(f"{key}=[{value_text}]")
-            continue
+        if _sequence_type(kind) is not None:
+            bracketed = sequence_override(key, value_text, multirun)
+            if bracketed is not None:
+                out.append(bracketed)
+                continue
         if override.is_sweep_override() and not multirun:
             raise ConfigError(f"{text!r} is a sweep; run with -m (multirun) or give one value")
         out.append(text)
@@ -468,42 +462,6 @@ def normalize_overrides(
         quoted = ",".join("'" + e.replace("\\", "\\\\").replace("'", "\\'") + "'" for e in entries)
         out.append(f"{section}=[{quoted}]")
     return out
-
-
-def check_group_choices(overrides: Sequence[str], config_dir: str | Path) -> None:
-    """Refuse group options that contradict each other: an option whose YAML selects another
-    group's option (``preset=halfcheetah`` includes ``/env/halfcheetah``) given with another
-    option of that group (``env=hopper``), which Hydra would resolve silently to one of them.
-    ``overrides``: normalised (:func:`normalize_overrides`)."""
-    import yaml
-
-    config_dir = Path(config_dir)
-    groups = config_groups(config_dir)
-    chosen: dict[str, list[str]] = {}
-    for override in _parse(overrides):
-        key = override.key_or_group
-        if key in groups:
-            values = override.value()
-            chosen[key] = [
-                str(v) for v in (values.list if override.is_sweep_override() else [values])
-            ]
-    for group, options in chosen.items():
-        for option in options:
-            path = config_dir / group / f"{option}.yaml"
-            if not path.is_file():  # a deletion (~group) or an option Hydra reports itself
-                continue
-            data = yaml.safe_load(path.read_text()) or {}
-            for entry in data.get("defaults", []) if isinstance(data, dict) else []:
-                if not isinstance(entry, str) or not entry.startswith("/"):
-                    continue
-                other, _, selected = entry.strip("/").partition("/")
-                given = [o for o in chosen.get(other, []) if o != selected]
-                if other != group and given:
-                    raise ConfigError(
-                        f"{group}={option} selects {other}={selected}, which contradicts "
-                        f"{other}={given[0]}: give one of them ({group}={option} is the same as "
-                        f"{other}={selected})"
-                    )
 
 
 def _format_omegaconf_error(error: Exception) -> str:
@@ -528,8 +486,7 @@ def compose_config(
     from omegaconf.errors import OmegaConfBaseException
 
     config_dir = Path(config_dir).resolve()
-    overrides = normalize_overrides(cls, overrides, config_groups(config_dir), multirun=False)
-    check_group_choices(overrides, config_dir)
+    overrides = normalize_overrides(cls, overrides, config_groups(config_dir), False, name)
     register_schema(name, cls)
     if GlobalHydra.instance().is_initialized():
         GlobalHydra.instance().clear()
@@ -614,8 +571,7 @@ def run_cli(
     multirun = any(f in MULTIRUN_FLAGS for f in flags)
     helping = any(f.split("=")[0] in HYDRA_FLAGS and f != "--cfg" and f != "-c" for f in flags)
     try:
-        overrides = normalize_overrides(cls, overrides, config_groups(config_dir), multirun)
-        check_group_choices(overrides, config_dir)
+        overrides = normalize_overrides(cls, overrides, config_groups(config_dir), multirun, name)
         if not (multirun or helping):  # a sweep is checked job by job, before each builds
             validate(compose_config(cls, name, config_dir, overrides))
     except (ValueError, KeyError, TypeError, FileNotFoundError) as error:

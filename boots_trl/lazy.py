@@ -6,17 +6,18 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 
+from boots_trl.compat import removed_name
 
-def lazy_exports(
-    package: str, exports: dict[str, str], replaced: dict[str, str] | None = None
-) -> tuple[Callable, Callable]:
+
+def lazy_exports(package: str, exports: dict[str, str]) -> tuple[Callable, Callable]:
     """``(__getattr__, __dir__)`` for ``package``: ``exports`` maps a name to the submodule
-    defining it (a name equal to its submodule's is the submodule itself); ``replaced`` maps
-    a name the package no longer has to what replaced it (its error says so)."""
+    defining it (a name equal to its submodule's is the submodule itself); a name the package
+    no longer has says what replaced it (:func:`boots_trl.compat.removed_name`)."""
 
     def __getattr__(name: str) -> object:
-        if name in (replaced or {}):
-            raise AttributeError(f"{package}.{name} is gone: use {replaced[name]}")
+        replacement = removed_name(package, name)
+        if replacement is not None:
+            raise AttributeError(f"{package}.{name} is gone: use {replacement}")
         if name not in exports:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
         module = importlib.import_module(f"{package}.{exports[name]}")

@@ -31,14 +31,5 @@ _EXPORTS = {
     "SLBOConfig": "slbo",
     "toy_epsilon": "dqn",
 }
-_REPLACED = {
-    name: f"{new} (the toy experiments' MBPO; the MuJoCo MBPO is agents.branched)"
-    for name, new in (
-        ("MBPOConfig", "ToyMBPOConfig"),
-        ("MBPOAgent", "ToyMBPOAgent"),
-        ("make_mbpo", "make_toy_mbpo"),
-        ("mbpo_iteration", "toy_mbpo_iteration"),
-    )
-}
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, _REPLACED)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 __all__ = sorted(_EXPORTS)

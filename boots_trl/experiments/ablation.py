@@ -34,6 +34,7 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.record.loggers import TensorboardLogger
 
 from boots_trl import keys, stats
+from boots_trl.compat import ABLATION_KIND, stamp
 from boots_trl.config import (
     ConfigError,
     config_markdown,
@@ -48,7 +49,6 @@ from boots_trl.experiments.ablation_config import (  # noqa: F401 (exported here
     RESUME_FREE_KEYS,
     AblationConfig,
     merged_planner,
-    migrate_ablation_config,
     planner_overrides,
     read_results,
     row_env,
@@ -115,7 +115,7 @@ def earlier_results(cfg: AblationConfig) -> dict:
         report_to_stderr(f"resume=false: the earlier results in {cfg.out_dir} kept as {kept.name}")
         return empty
     payload = read_results(path, f"out_dir={cfg.out_dir} (resume=true)")
-    before = migrate_ablation_config(payload.get("config", {}))
+    before = dict(payload.get("config", {}))
     now = json.loads(json.dumps(config_to_dict(cfg)))
     before["planner"] = dotlist_overrides(PlannerConfig, before.get("planner", []), "planner")
     now["planner"] = planner_overrides(cfg)
@@ -756,7 +756,9 @@ class AblationResults:
     def save(self, cfg: AblationConfig, seconds: float) -> None:
         """``results.json`` and ``table.md`` in ``cfg.out_dir``, written atomically."""
         summary = summarise(self.rows)
-        payload = {"config": config_to_dict(cfg), "rows": self.rows, "summary": summary}
+        payload = stamp(
+            {"config": config_to_dict(cfg), "rows": self.rows, "summary": summary}, ABLATION_KIND
+        )
         payload["provenance"] = provenance(seconds)
         if self.resumed_from:
             payload["provenance"]["resumed_from"] = self.resumed_from

@@ -7,6 +7,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from boots_trl.compat import SchemaError, upgrade
 from boots_trl.config import (
     ConfigError,
     check_output_path,
@@ -14,7 +15,6 @@ from boots_trl.config import (
     config_from_dict,
     dotlist_overrides,
     register_dotlist_field,
-    register_moved_keys,
 )
 from boots_trl.models.config import MODEL_KINDS
 from boots_trl.planners.config import PlannerConfig
@@ -73,23 +73,6 @@ class AblationConfig:
 RESUME_FREE_KEYS = frozenset(
     {"runs", "horizons", "dynamics", "threads", "resume", "merge", "plan_errors", "out_dir", "pool"}
 )
-# the planner settings the ablation took as keys of its own before `planner` (a dotlist of
-# PlannerConfig overrides): old key -> the PlannerConfig field
-OLD_PLANNER_KEYS = {
-    "num_candidates": "cem.num_candidates",
-    "num_iterations": "cem.num_iterations",
-    "num_elites": "cem.num_elites",
-    "objective": "objective",
-    "warm_start_std": "cem.warm_start_std",
-    "method": "method",
-    "action_init": "cem.action_init",
-    "autocast": "autocast",
-    "compile": "compile",
-    "keep_elites": "cem.keep_elites",
-}
-register_moved_keys(
-    AblationConfig, {old: f"planner.{new}=..." for old, new in OLD_PLANNER_KEYS.items()}
-)
 register_dotlist_field(AblationConfig, "planner", PlannerConfig)
 
 
@@ -100,10 +83,9 @@ def planner_overrides(cfg: AblationConfig) -> dict:
 
 def run_planner(run_dir: str | Path) -> PlannerConfig:
     """The planner settings a training run in ``run_dir`` evaluated BOOTS with (torch-free)."""
-    from boots_trl.training.config import migrate_eval_section
     from boots_trl.training.run_dir import read_config_json
 
-    stored = migrate_eval_section(read_config_json(Path(run_dir) / "config.json")["config"])
+    stored = read_config_json(Path(run_dir) / "config.json")["config"]
     return config_from_dict(EvalConfig, stored.get("eval", {})).planner
 
 
@@ -117,30 +99,14 @@ def merged_planner(cfg: AblationConfig, planner: PlannerConfig, run_dir: str | P
     return merged
 
 
-def migrate_ablation_config(config: dict) -> dict:
-    """An older results.json's config (planner settings as keys of their own, "" / 0 / None
-    meaning the run's) with those keys folded into ``planner`` overrides."""
-    old = {k: config[k] for k in OLD_PLANNER_KEYS if k in config}
-    if not old:
-        return config
-    entries = list(config.get("planner", []))
-    for key, value in old.items():
-        if value in ("", 0, None):
-            continue
-        value = None if key == "autocast" and value == "float32" else value
-        text = "null" if value is None else str(value).lower() if isinstance(value, bool) else value
-        entries.append(f"{OLD_PLANNER_KEYS[key]}={text}")
-    rest = {k: v for k, v in config.items() if k not in OLD_PLANNER_KEYS}
-    return {**rest, "planner": entries}
-
-
 RESULT_ROW_KEYS = {"run": str, "variant": str, "k": int, "return": (int, float)}
 
 
 def read_results(path: str | Path, name: str) -> dict:
     """An ablation's ``results.json`` (``name``: the key it was given by), checked to hold
     what a merge, a resume and the report read: rows with their run, variant, k and return,
-    each episode's start seed and return. ``ConfigError``, one line, naming what is wrong."""
+    each episode's start seed and return, in today's form (:func:`boots_trl.compat.upgrade`).
+    ``ConfigError``, one line, naming what is wrong."""
     path = Path(path)
     try:
         payload = json.loads(path.read_text())
@@ -150,7 +116,10 @@ def read_results(path: str | Path, name: str) -> dict:
             f"JSON? {error})"
         ) from None
     check_results(payload, f"{name}: {path}")
-    return payload
+    try:
+        return upgrade(payload, f"{name}: {path}")
+    except SchemaError as error:
+        raise ConfigError(str(error)) from None
 
 
 def check_results(payload: object, where: str) -> None:

@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from boots_trl.compat import CURVES_KIND, stamp
 from boots_trl.config import ConfigError, check_output_path
 from boots_trl.training.run_dir import tensorboard_dir
 
@@ -144,11 +145,8 @@ def collect(cfg: CurvesConfig) -> dict:
 
     cfg = validate(cfg)
     start = time.perf_counter()
-    payload = {
-        "kind": "training_curves",
-        "window": cfg.window,
-        "runs": [read_run(run, cfg.window) for run in cfg.runs],
-    }
+    runs = [read_run(run, cfg.window) for run in cfg.runs]
+    payload = stamp({"window": cfg.window, "runs": runs}, CURVES_KIND)
     payload["provenance"] = provenance(time.perf_counter() - start)
     write_atomic(cfg.out, json.dumps(payload, indent=1) + "\n")
     return payload

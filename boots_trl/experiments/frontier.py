@@ -16,10 +16,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from boots_trl.compat import SchemaError, load_data_file, stamp
 from boots_trl.config import ConfigError, config_to_dict
 from boots_trl.experiments.frontier_config import (
     FRONTIER_KIND,
-    FRONTIER_SCHEMA,
     FrontierConfig,
     grid,
     setting_name,
@@ -98,12 +98,12 @@ def agent_label(cfg: FrontierConfig, rows: list[dict]) -> str:
 def merge_agent(path: Path, entry: dict, cfg: FrontierConfig, seconds: float) -> dict:
     """Add (or, for the same label with no changed point, replace) the agent in the data
     file at ``path``; a point measured differently before is refused, never overwritten."""
-    payload: dict = {"kind": FRONTIER_KIND, "schema_version": FRONTIER_SCHEMA, "agents": []}
+    payload = stamp({"agents": []}, FRONTIER_KIND)
     if path.is_file():
         try:
-            payload = json.loads(path.read_text())
-        except ValueError as error:
-            raise ConfigError(f"data_file={path} is not valid JSON ({error}): kept") from None
+            payload = load_data_file(path)
+        except SchemaError as error:
+            raise ConfigError(f"data_file={error}: kept") from None
         if payload.get("kind") != FRONTIER_KIND:
             raise ConfigError(f"data_file={path} holds kind {payload.get('kind')!r}: kept")
     agents = payload["agents"]

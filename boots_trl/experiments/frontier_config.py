@@ -7,10 +7,8 @@ import itertools
 from dataclasses import dataclass
 from pathlib import Path
 
+from boots_trl.compat import FRONTIER_KIND  # noqa: F401 (exported here too)
 from boots_trl.config import ConfigError
-
-FRONTIER_KIND = "planner_frontier"
-FRONTIER_SCHEMA = 1
 
 
 @dataclass(frozen=True)

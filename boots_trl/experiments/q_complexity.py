@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 from torchrl.record.loggers import TensorboardLogger  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from boots_trl.compat import Q_COMPLEXITY_KIND, stamp  # noqa: E402
 from boots_trl.config import config_to_dict, keep_earlier, log_config  # noqa: E402
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.envs.generated import make_generated_mdp, solve_many  # noqa: E402
@@ -201,7 +202,9 @@ def run(cfg: QComplexityConfig) -> dict:
     output_dir.mkdir(parents=True, exist_ok=True)
     logger = TensorboardLogger(exp_name="tb", log_dir=cfg.log_dir or str(output_dir))
     log_config(logger, cfg, "q_complexity", ())
-    summary: dict = {"config": config_to_dict(cfg), "paper": PAPER, "horizons": {}}
+    summary = stamp(
+        {"config": config_to_dict(cfg), "paper": PAPER, "horizons": {}}, Q_COMPLEXITY_KIND
+    )
     per_mdp: dict = {}
     pieces: dict[int, dict[str, np.ndarray]] = {}
     for horizon in cfg.horizons:

@@ -58,6 +58,7 @@ from boots_trl.agents import (  # noqa: E402
     toy_epsilon,
     toy_mbpo_iteration,
 )
+from boots_trl.compat import TOY_KIND, load_data_file, stamp  # noqa: E402
 from boots_trl.config import (  # noqa: E402
     config_from_dict,
     config_markdown,
@@ -616,7 +617,7 @@ def _int_keys(runs: list[dict]) -> list[dict]:
 def replot(summary_path: str | Path, figure_path: str | Path | None = None) -> Path:
     """Redraw ``random_mdp.png`` from a run's ``summary.json`` (no retraining)."""
     summary_path = Path(summary_path)
-    summary = json.loads(summary_path.read_text())
+    summary = load_data_file(summary_path)  # an older summary.json in today's form
     cfg = config_from_dict(ToyBootsConfig, summary["config"])
     results = {
         "dqn": {int(w): _int_keys(runs) for w, runs in summary["runs"]["dqn"].items()},
@@ -778,19 +779,22 @@ def run(cfg: ToyBootsConfig) -> dict:
     table = f"{budget_line(cfg)}\n\n{table_markdown(rows)}"
     log_summary(logs, cfg, table, figure)
     plt.close(figure)
-    summary = {
-        "config": config_to_dict(cfg),
-        "optimal_return": solution.optimal_return,
-        "exact_pieces": exact,
-        "table": rows,
-        "runs": {
-            "dqn": {str(w): runs for w, runs in results["dqn"].items()},
-            "planning": results["planning"],
-            **{method: results[method] for method in cfg.baselines},
+    summary = stamp(
+        {
+            "config": config_to_dict(cfg),
+            "optimal_return": solution.optimal_return,
+            "exact_pieces": exact,
+            "table": rows,
+            "runs": {
+                "dqn": {str(w): runs for w, runs in results["dqn"].items()},
+                "planning": results["planning"],
+                **{method: results[method] for method in cfg.baselines},
+            },
+            "seconds": time.perf_counter() - start,
+            "provenance": provenance(time.perf_counter() - start),
         },
-        "seconds": time.perf_counter() - start,
-        "provenance": provenance(time.perf_counter() - start),
-    }
+        TOY_KIND,
+    )
     keep_earlier(output_dir / "summary.json")
     write_atomic(output_dir / "summary.json", json.dumps(summary, indent=1, default=str))
     write_atomic(output_dir / "table.md", table)

@@ -12,6 +12,5 @@ _EXPORTS = {
     "PlannerConfig": "config",
     "reparametrise": "functional",
 }
-_REPLACED = {"PlannerSettings": "PlannerConfig (planner.config holds the resolved settings)"}
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, _REPLACED)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 __all__ = sorted(_EXPORTS)

@@ -31,7 +31,6 @@ from boots_trl.training.config import (
     MbpoBootsConfig,
     MbsacBootsConfig,
     SacBootsConfig,
-    migrate_eval_section,
     validate_mbpo_boots,
     validate_mbsac_boots,
     validate_sac_boots,
@@ -40,7 +39,6 @@ from boots_trl.training.online import Hook, OnlineTrainer, Update, build_run
 from boots_trl.training.run import OnlineRun
 from boots_trl.training.run_dir import (
     CONFIG_FILE,
-    RETIRED_KEYS,
     is_bundle,
     prepare_run_dir,
     read_config_json,
@@ -213,12 +211,7 @@ def read_config(run_dir: str | Path) -> tuple[str, object]:
     payload = read_config_json(path)
     recipe = payload.get("recipe")
     config_class = algorithm(recipe).config_class
-    return recipe, config_from_dict(config_class, migrate_stored_config(payload["config"]))
-
-
-def migrate_stored_config(data: dict) -> dict:
-    """A stored config (config.json of a run or a bundle) in today's keys."""
-    return migrate_eval_section({k: v for k, v in data.items() if k not in RETIRED_KEYS})
+    return recipe, config_from_dict(config_class, payload["config"])
 
 
 def load_run(run_dir: str | Path, device: str | None = None, frames: int | None = None):
@@ -274,7 +267,7 @@ def load_bundle(path: str | Path, device: str | None = None) -> OnlineRun:
     payload = check_bundle(path)
     recipe = payload["recipe"]
     algo = algorithm(recipe)
-    cfg = config_from_dict(algo.config_class, migrate_stored_config(payload["config"]))
+    cfg = config_from_dict(algo.config_class, payload["config"])
     cfg = dataclasses.replace(cfg, run_dir=str(path), resume=False)
     if device is not None:
         cfg = dataclasses.replace(cfg, device=device)

@@ -2,7 +2,8 @@
 
 A bundle is a folder small enough to commit beside the results it produced::
 
-    <bundle>/config.json          {"recipe", "config", "bundle": {format, frames, updates, ...}}
+    <bundle>/config.json          {"schema_version", "recipe", "config",
+                                  "bundle": {format, frames, updates, ...}}
     <bundle>/agent.safetensors    the SAC loss module's online parameters: actor, twin critics,
                                   log alpha (no target critics, no optimiser state)
     <bundle>/model.safetensors    the dynamics model's parameters and normaliser buffers
@@ -31,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import torch
 
+from boots_trl.compat import stamp, upgrade
 from boots_trl.config import ConfigError, config_to_dict
 from boots_trl.training.checkpoints import (
     CHECKSUMS,
@@ -123,11 +125,13 @@ def write_bundle(
         save_file(agent_tensors(run), str(stage / AGENT_FILE), metadata={"format": "pt"})
         save_file(model_tensors(run), str(stage / MODEL_FILE), metadata={"format": "pt"})
         cfg = dataclasses.replace(run.cfg, resume=False)
-        payload = {
-            "recipe": recipe,
-            "config": config_to_dict(cfg),
-            "bundle": bundle_metadata(run, evaluation),
-        }
+        payload = stamp(
+            {
+                "recipe": recipe,
+                "config": config_to_dict(cfg),
+                "bundle": bundle_metadata(run, evaluation),
+            }
+        )
         (stage / CONFIG_FILE).write_text(json.dumps(payload, indent=1) + "\n")
         write_checksums(stage)
         if directory.exists():
@@ -152,7 +156,8 @@ def same_files(a: Path, b: Path) -> bool:
 
 
 def check_bundle(path: Path) -> dict[str, Any]:
-    """Refuse a bundle with a foreign file or a failed checksum; its config.json."""
+    """Refuse a bundle with a foreign file or a failed checksum; its config.json in today's
+    form (:func:`boots_trl.compat.upgrade`)."""
     if not path.is_dir():
         raise BundleError(f"bundle {path} is not a folder")
     foreign = sorted(p.name for p in path.iterdir() if p.name not in BUNDLE_FILES)
@@ -164,7 +169,10 @@ def check_bundle(path: Path) -> dict[str, Any]:
         verify_checksums(path)
     except CheckpointDamaged as error:
         raise BundleError(f"bundle refused, nothing loaded: {error}") from None
-    payload = json.loads((path / CONFIG_FILE).read_text())
+    try:
+        payload = upgrade(json.loads((path / CONFIG_FILE).read_text()), str(path / CONFIG_FILE))
+    except ValueError as error:  # not JSON, or a compat.SchemaError
+        raise BundleError(f"bundle refused, nothing loaded: {error}") from None
     meta = payload.get("bundle", {})
     if meta.get("format") != BUNDLE_FORMAT:
         raise BundleError(

@@ -27,6 +27,7 @@ from tensordict import TensorDict
 from torchrl.checkpoint import RunCheckpointer
 from torchrl.data import ReplayBuffer
 
+from boots_trl.compat import OLD_REPLAY_COMPONENT
 from boots_trl.config import ConfigError, report_to_stderr
 
 CHECKSUMS = "checksums.json"
@@ -114,7 +115,7 @@ def written_before_checksums(checkpoint: Path) -> bool:
         components = json.loads((checkpoint / "manifest.json").read_text())["components"]
     except (OSError, ValueError, KeyError):
         return False
-    return "replay_buffer" in components and not (checkpoint / CHECKSUMS).exists()
+    return OLD_REPLAY_COMPONENT in components and not (checkpoint / CHECKSUMS).exists()
 
 
 def newest_intact_checkpoint(

@@ -17,7 +17,6 @@ from boots_trl.config import (
     check_seed,
     check_threads,
     config_to_hparams,
-    register_moved_keys,
 )
 from boots_trl.models.config import DynamicsConfig
 from boots_trl.planners.config import AUTO, PlannerConfig
@@ -47,47 +46,6 @@ class EvalConfig:
     # the planner (docs/planner.md); its gamma is the agent's (sac.gamma), and compile applies
     # to the learned model only (the MuJoCo oracle plans eagerly)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
-
-
-# the keys EvalConfig held before the planner's settings moved to eval.planner
-EVAL_PLANNER_KEYS = {
-    "horizon": "horizon",
-    "objective": "objective",
-    "method": "method",
-    "autocast": "autocast",
-    "compile": "compile",
-    "num_candidates": "cem.num_candidates",
-    "num_iterations": "cem.num_iterations",
-    "num_elites": "cem.num_elites",
-    "warm_start_std": "cem.warm_start_std",
-    "action_init": "cem.action_init",
-    "keep_elites": "cem.keep_elites",
-}
-MOVED_EVAL_KEYS = {
-    f"eval.{old}": f"eval.planner.{new}=..." for old, new in EVAL_PLANNER_KEYS.items()
-}
-
-
-def migrate_eval_section(config: dict) -> dict:
-    """A stored config's dict with an older flat ``eval`` section (``eval.horizon``, ...)
-    rewritten to ``eval.planner`` (``autocast: ""`` becomes ``None``); others as they are."""
-    section = config.get("eval")
-    if not isinstance(section, dict) or not set(section) & set(EVAL_PLANNER_KEYS):
-        return config
-    section = dict(section)
-    planner = dict(section.get("planner", {}))
-    for old, new in EVAL_PLANNER_KEYS.items():
-        if old not in section:
-            continue
-        value = section.pop(old)
-        if old == "autocast":
-            value = value or None
-        if new.startswith("cem."):
-            planner.setdefault("cem", {})[new.removeprefix("cem.")] = value
-        else:
-            planner[new] = value
-    section["planner"] = planner
-    return {**config, "eval": section}
 
 
 @dataclass(frozen=True)
@@ -132,9 +90,6 @@ class SacBootsConfig:
     if_run_dir_exists: str = "refuse"
     threads: int = 1
     device: str = "cpu"  # networks, model, replay and env tensors ("cuda": simulator stays on CPU)
-
-
-register_moved_keys(SacBootsConfig, MOVED_EVAL_KEYS)
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ from tqdm import tqdm
 
 from boots_trl import keys
 from boots_trl.agents.sac import make_sac
+from boots_trl.compat import OLD_REPLAY_COMPONENT
 from boots_trl.config import config_to_dict, log_config
 from boots_trl.models import make_dynamics_model, make_model_optimizer
 from boots_trl.provenance import provenance
@@ -95,7 +96,7 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
         model=model,
         model_optimizer=model_optimizer,
         replay=FilledReplayBuffer(buffer),
-        replay_buffer=buffer,  # TorchRL's full-capacity dump: read from older runs, never saved
+        **{OLD_REPLAY_COMPONENT: buffer},  # restored from earlier checkpoints, never saved
         rng=GlobalRNGState(),
         run_state=state,
         config=config_to_dict(cfg),  # the resolved config, with every checkpoint (not restored)
@@ -105,8 +106,8 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
         checkpoint,
         directory=Path(cfg.run_dir) / "checkpoints",
         interval=cfg.checkpoint_interval,
-        exclude=("replay_buffer",),
-        optional=("replay", "replay_buffer"),
+        exclude=(OLD_REPLAY_COMPONENT,),
+        optional=("replay", OLD_REPLAY_COMPONENT),
         resume_path=resume_from,
         keep_every=cfg.checkpoint_keep_every,
     )

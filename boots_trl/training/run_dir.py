@@ -1,8 +1,8 @@
 """What a run directory holds besides checkpoints: the resolved config, and loading a run back.
 
-``<run_dir>/config.json`` = ``{"recipe": name, "config": resolved config}``, written
-atomically (temp file + rename) by every run; :func:`load_run` rebuilds any run from it and
-its newest checkpoint.
+``<run_dir>/config.json`` = ``{"schema_version", "recipe": name, "config": resolved config}``,
+written atomically (temp file + rename) by every run and read back in today's form
+(:mod:`boots_trl.compat`); :func:`load_run` rebuilds any run from it and its newest checkpoint.
 """
 
 from __future__ import annotations
@@ -12,12 +12,11 @@ import json
 import os
 from pathlib import Path
 
+from boots_trl.compat import OLD_TB_DIR, SchemaError, stamp, upgrade, upgrade_run_config
 from boots_trl.config import ConfigError, check_output_path, config_to_dict, report_to_stderr
-from boots_trl.training.config import expand_run_dir, migrate_eval_section
+from boots_trl.training.config import expand_run_dir
 
 CONFIG_FILE = "config.json"
-# keys older runs stored that the config no longer has (dropped on load, nothing else changes)
-RETIRED_KEYS = ("exp_name",)
 
 
 def is_bundle(path: str | Path) -> bool:
@@ -42,7 +41,7 @@ def write_atomic(path: str | Path, text: str) -> None:
 
 def save_config(cfg: object, recipe: str) -> None:
     """Write ``run_dir/config.json`` (read back by :func:`load_run`)."""
-    payload = {"recipe": recipe, "config": config_to_dict(cfg)}
+    payload = stamp({"recipe": recipe, "config": config_to_dict(cfg)})
     write_atomic(Path(cfg.run_dir) / CONFIG_FILE, json.dumps(payload, indent=1))
 
 
@@ -67,9 +66,6 @@ FIXED_KEYS = (
     "model.ensemble_layers",
 )
 LOCK_FILE = ".lock"
-# runs started before the TensorBoard events moved into the run directory itself kept them in
-# <run_dir>/tb; such a run keeps that folder when resumed
-OLD_TB_DIR = "tb"
 EVENTS_GLOB = "events.out.tfevents.*"
 RUN_MARKERS = (CONFIG_FILE, "checkpoints", OLD_TB_DIR)
 
@@ -116,30 +112,34 @@ def _value(config: dict, dotted: str) -> object:
 
 
 def read_config_json(path: Path) -> dict:
-    """``config.json`` as written by :func:`save_config`; a ``RunDirError`` names a bad one."""
+    """``config.json`` as written by :func:`save_config` (or a bundle), in today's form
+    (:func:`boots_trl.compat.upgrade`); a ``RunDirError`` names a bad one."""
     try:
         stored = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
         raise RunDirError(f"{path} cannot be read as a run's config ({error})") from None
     if not isinstance(stored, dict) or not isinstance(stored.get("config"), dict):
         raise RunDirError(f"{path} is not a run's config (no 'config' object)")
-    return stored
+    try:
+        return upgrade(stored, str(path))
+    except SchemaError as error:
+        raise RunDirError(str(error)) from None
 
 
 def checkpoint_config(checkpoint: Path) -> dict | None:
-    """The resolved config a checkpoint was saved with (``None`` when it holds none)."""
+    """The resolved config a checkpoint was saved with, in today's keys (``None`` when it
+    holds none)."""
     try:
         manifest = json.loads((checkpoint / "manifest.json").read_text())
         folder = manifest["components"]["config"]["path"]
-        return json.loads((checkpoint / folder / "value.json").read_text())
-    except (OSError, KeyError, TypeError, ValueError):
+        return upgrade_run_config(json.loads((checkpoint / folder / "value.json").read_text()))
+    except (OSError, KeyError, TypeError, ValueError):  # SchemaError included
         return None
 
 
 def changed_fixed_keys(old: dict, new: dict, defaults: dict) -> list[str]:
     """``"key: old -> new"`` for each of :data:`FIXED_KEYS` that differs (a key ``old``
     lacks held its value in ``defaults``)."""
-    old = migrate_eval_section(old)
 
     def was(key: str) -> object:
         value = _value(old, key)

@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from boots_trl.compat import SCHEMA_VERSION
 from boots_trl.config import ConfigError
 from boots_trl.experiments.frontier import (
     cheapest_within_best,
@@ -111,7 +112,7 @@ def test_a_frontier_on_a_bundle_writes_one_point_per_search_and_renders(smoke_bu
     )  # fmt: skip
     result = run(cfg)
     payload = json.loads(data_file.read_text())
-    assert payload["kind"] == "planner_frontier" and payload["schema_version"] == 1
+    assert payload["kind"] == "planner_frontier" and payload["schema_version"] == SCHEMA_VERSION
     (agent,) = payload["agents"]
     assert agent["label"] == "HalfCheetah SAC 200, model k = 1"
     assert [setting_key(p)[:2] for p in agent["points"]] == [(4, 1), (4, 2), (8, 1), (8, 2)]

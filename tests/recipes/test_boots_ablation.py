@@ -216,7 +216,8 @@ def test_plan_errors_measure_what_the_model_promises_against_the_oracle(tmp_path
     run_ablation = ablation.main
     run_ablation(ablation.resolve_config([*args, f"out_dir={older}"]))
     payload = json.loads((older / "results.json").read_text())
-    del payload["config"]["plan_errors"]
+    assert payload.pop("kind") == "boots_ablation" and payload.pop("schema_version") > 0
+    del payload["config"]["plan_errors"]  # an older file: no kind, no schema_version, ...
     # ... and so does one whose planner settings were keys of their own ("" / 0: the run's)
     del payload["config"]["planner"]
     payload["config"].update(num_candidates=16, num_elites=4, num_iterations=0, method="")

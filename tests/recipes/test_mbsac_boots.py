@@ -42,10 +42,10 @@ def test_mbsac_boots_smoke_checkpoint_and_resume(tmp_path):
 
 def test_mbsac_presets_follow_the_authors():
     recipe = load_recipe("mbsac_boots")
-    humanoid = recipe.resolve_config(["preset=humanoid"])
+    humanoid = recipe.resolve_config(["env=humanoid"])
     assert humanoid.total_frames == 400_000 and humanoid.sac.alpha_init == 0.05
     assert humanoid.mbsac.policy_updates_per_step == 1 and humanoid.model.fixup_units == 500
-    cheetah = recipe.resolve_config(["preset=halfcheetah"])
+    cheetah = recipe.resolve_config(["env=halfcheetah"])
     assert cheetah.mbsac.policy_updates_per_step == 8 and cheetah.model.fixup_blocks == 2
     assert cheetah.sac.fixed_alpha and cheetah.sac.alpha_init == 0.2
     with pytest.raises(ValueError, match="policy_updates_per_step"):

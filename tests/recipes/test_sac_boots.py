@@ -308,8 +308,10 @@ def test_sac_boots_config_errors():
             recipe.resolve_config(["device=cuda"])
     with pytest.raises(ValueError, match="objective must be one of"):
         recipe.resolve_config(["eval.planner.objective=greedy"])
-    cfg = recipe.resolve_config(["preset=hopper", "seed=3"])
+    cfg = recipe.resolve_config(["env=hopper", "seed=3"])
     assert cfg.env == "Hopper" and cfg.seed == 3 and cfg.sac.batch_size == 256
+    with pytest.raises(ValueError, match=r"^'preset=hopper' has moved: give env=hopper instead$"):
+        recipe.resolve_config(["preset=hopper"])
     cfg = recipe.resolve_config(["env=hopper", "eval.planner.horizon=8"])
     assert cfg.eval.planner.horizon == 8
     assert recipe.resolve_config(["env=Walker2d-v5"]).env == "Walker2d"  # old spelling

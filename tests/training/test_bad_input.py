@@ -66,9 +66,9 @@ def _as_env(run_dir: Path, env: str) -> Path:
     ("recipe", "overrides", "message"),
     [
         ("sac_boots", ["env=hopper", "preset=halfcheetah"],
-         "preset=halfcheetah selects env=halfcheetah, which contradicts env=hopper"),
-        ("mbsac_boots", ["env=walker2d", "preset=humanoid"],
-         "preset=humanoid selects env=humanoid, which contradicts env=walker2d"),
+         "'preset=halfcheetah' has moved: give env=halfcheetah instead"),
+        ("mbsac_boots", ["preset=halfcheetah_cpu"],
+         "'preset=halfcheetah_cpu' has moved: give env=halfcheetah preset=cpu instead"),
         ("sac_boots", [*SMOKE, "buffer_size=16"], r"buffer_size=16 is below sac.batch_size=32"),
         ("sac_boots", [*SMOKE, "init_random_frames=200"],
          "init_random_frames=200 must be below total_frames=200"),
@@ -303,7 +303,7 @@ def test_data_files_the_report_reads_are_checked(tmp_path):
     ("argv", "message"),
     [
         (["sac_boots", "env=hopper", "preset=halfcheetah"],
-         "error: preset=halfcheetah selects env=halfcheetah, which contradicts env=hopper"),
+         "error: 'preset=halfcheetah' has moved: give env=halfcheetah instead"),
         (["sac_boots", "eval.episodes=0"], "error: eval.episodes must be >= 1, got 0"),
         (["boots_ablation", "merge=[broken.json]"], "error: merge: broken.json cannot be read"),
         (["training_curves", "runs=[x]", "out=."], "error: out=. is a directory, not a file"),

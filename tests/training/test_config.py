@@ -68,10 +68,11 @@ def test_a_config_json_with_the_older_flat_eval_section_loads_into_eval_planner(
     """Run directories written while the planner's settings were ``eval.horizon``,
     ``eval.num_candidates``, ... load with them under ``eval.planner`` (``autocast: ""`` as
     ``None``), and resume against today's config of the same settings."""
+    from boots_trl.compat import upgrade_run_config
     from boots_trl.config import config_to_dict
     from boots_trl.planners import CEMConfig, PlannerConfig
     from boots_trl.training.algorithms import read_config
-    from boots_trl.training.config import MbsacBootsConfig, migrate_eval_section
+    from boots_trl.training.config import MbsacBootsConfig
     from boots_trl.training.run_dir import check_resume_compatible
 
     cfg = MbsacBootsConfig(env="Humanoid")
@@ -91,7 +92,8 @@ def test_a_config_json_with_the_older_flat_eval_section_loads_into_eval_planner(
     want = PlannerConfig(horizon=2, method="cem_noise", cem=cem, autocast=None, compile=False)
     assert recipe == "mbsac_boots" and loaded.eval.planner == want
     check_resume_compatible(cfg, recipe, run_dir)  # no planner key is fixed for a resume
-    assert migrate_eval_section(config_to_dict(cfg)) == config_to_dict(cfg)  # today's: as is
+    today = config_to_dict(cfg)
+    assert upgrade_run_config(today, "mbsac_boots") == today  # today's: as is
 
 
 def test_a_config_json_without_the_sac_learning_rates_loads_with_sac_lr():
