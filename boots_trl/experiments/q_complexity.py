@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 from torchrl.record.loggers import TensorboardLogger  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from boots_trl.compat import data_file_header  # noqa: E402
+from boots_trl.compat import Q_COMPLEXITY_KIND, stamp  # noqa: E402
 from boots_trl.config import config_to_dict, keep_earlier, log_config  # noqa: E402
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.envs.generated import make_generated_mdp, solve_many  # noqa: E402
@@ -202,7 +202,9 @@ def run(cfg: QComplexityConfig) -> dict:
     output_dir.mkdir(parents=True, exist_ok=True)
     logger = TensorboardLogger(exp_name="tb", log_dir=cfg.log_dir or str(output_dir))
     log_config(logger, cfg, "q_complexity", ())
-    summary: dict = {"config": config_to_dict(cfg), "paper": PAPER, "horizons": {}}
+    summary = stamp(
+        {"config": config_to_dict(cfg), "paper": PAPER, "horizons": {}}, Q_COMPLEXITY_KIND
+    )
     per_mdp: dict = {}
     pieces: dict[int, dict[str, np.ndarray]] = {}
     for horizon in cfg.horizons:
@@ -240,7 +242,6 @@ def run(cfg: QComplexityConfig) -> dict:
         logger.experiment.add_figure(f"figures/{tag}", figure, global_step=0)
         plt.close(figure)
     logger.experiment.flush()
-    summary = {**data_file_header("q_complexity"), **summary}
     summary["provenance"] = provenance(time.perf_counter() - started)
     keep_earlier(output_dir / "summary.json")
     write_atomic(output_dir / "summary.json", json.dumps(summary, indent=2))

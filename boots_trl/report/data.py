@@ -2,7 +2,7 @@
 
 Every data file under ``docs/results/`` declares a ``kind`` (which section reads it) and a
 ``schema_version``; a file written before either was recorded is upgraded on load
-(:func:`boots_trl.compat.upgrade_data_file`)."""
+(:func:`boots_trl.compat.upgrade_data_file`, the one upgrade chain)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import json
 import math
 from pathlib import Path
 
-from boots_trl.compat import upgrade_data_file
+from boots_trl.compat import SchemaError, upgrade_data_file
 from boots_trl.config import ConfigError
 from boots_trl.provenance import portable_command
 
@@ -27,7 +27,10 @@ def load_results(results_dir: str | Path) -> dict[str, dict]:
             raise ConfigError(f"{path}: not valid JSON ({error})") from None
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: a data file holds a JSON object, got {type(data).__name__}")
-        results[path.stem] = data = upgrade_data_file(data, str(path))
+        try:
+            results[path.stem] = data = upgrade_data_file(data, str(path))
+        except SchemaError as error:
+            raise ConfigError(str(error)) from None
         if data["kind"] == "boots_ablation":  # the rows every table is computed from
             check_results(data, str(path))
     return results

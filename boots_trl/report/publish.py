@@ -10,7 +10,7 @@ import json
 import sys
 from pathlib import Path
 
-from boots_trl.compat import upgrade_data_file
+from boots_trl.compat import SchemaError, upgrade_data_file
 from boots_trl.config import ConfigError
 from boots_trl.provenance import portable_paths
 
@@ -20,10 +20,12 @@ def publish(source: str | Path, target: str | Path) -> Path:
     from boots_trl.training.run_dir import write_atomic
 
     try:
-        data = json.loads(Path(source).read_text())
+        data = upgrade_data_file(json.loads(Path(source).read_text()), str(source))
+    except SchemaError as error:
+        raise ConfigError(str(error)) from None
     except (OSError, ValueError) as error:
         raise ConfigError(f"{source}: cannot be read as a data file ({error})") from None
-    data = portable_paths(upgrade_data_file(data, str(source)))
+    data = portable_paths(data)
     Path(target).parent.mkdir(parents=True, exist_ok=True)
     write_atomic(Path(target), json.dumps(data, indent=1) + "\n")
     return Path(target)

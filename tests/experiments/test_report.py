@@ -62,13 +62,13 @@ def test_no_absolute_machine_path_in_docs():
 
 def test_a_data_file_of_an_unknown_kind_or_a_newer_schema_is_refused_in_one_line(tmp_path):
     (tmp_path / "odd.json").write_text(json.dumps({"kind": "odd", "schema_version": 1}))
-    with pytest.raises(ConfigError, match=r"odd.json: kind='odd' is not a data file"):
+    with pytest.raises(ConfigError, match=r"odd.json: kind='odd' is not a data file the"):
         render(tmp_path)
     (tmp_path / "odd.json").write_text(json.dumps({"kind": "toy_boots", "schema_version": 9}))
-    with pytest.raises(ConfigError, match=r"schema_version=9; this boots_trl reads"):
+    with pytest.raises(ConfigError, match=r"newer boots_trl \(schema_version 9"):
         render(tmp_path)
     (tmp_path / "odd.json").write_text(json.dumps({"what": 1}))
-    with pytest.raises(ConfigError, match="without a kind"):
+    with pytest.raises(ConfigError, match="no 'kind' and not the shape of any data file"):
         render(tmp_path)
 
 
