@@ -125,7 +125,7 @@ def test_cli_help_and_resolved_config(tmp_path):
     help_text = _cli("--help", cwd=tmp_path, timeout=120).stdout
     assert "env: ant, halfcheetah, hopper, humanoid, walker2d" in help_text
     assert "preset: cleanrl, default, smoke" in help_text
-    assert "num_candidates: 500" in help_text  # the keys with their defaults
+    assert "num_candidates: 128" in help_text  # the keys with their defaults
     resolved = _cli(
         "env=hopper", "eval.planner.horizon=8", "--cfg", "job", cwd=tmp_path, timeout=120
     )

@@ -64,17 +64,19 @@ def _check_int(name: str, value: object, minimum: int) -> None:
 
 
 # named searches: (num_candidates, num_iterations, num_elites). "paper": the authors' CEM;
-# "fast": the cheapest search the planner frontier supports (docs/results.md, "How much search
-# the gain needs")
+# "fast": the cheapest search whose gain the planner frontier finds inside the best search's
+# interval on every agent measured (docs/results.md, "How much search the gain needs"), the
+# default
 SEARCH_PRESETS = {"paper": (500, 5, 50), "fast": (128, 5, 13)}
 SEARCH_FIELDS = ("num_candidates", "num_iterations", "num_elites")
-DEFAULT_SEARCH = SEARCH_PRESETS["paper"]
+DEFAULT_SEARCH = SEARCH_PRESETS["fast"]
 
 
 @dataclass(frozen=True)
 class CEMConfig:
-    """The continuous optimiser: the authors' 500 candidates x 5 iterations, 50 elites,
-    smoothing 0.5, a warm start that shifts the mean across real steps; and kept elites.
+    """The continuous optimiser: 128 candidates x 5 iterations, 13 elites (the ``"fast"``
+    search; ``search="paper"``: the authors' 500 x 5, 50 elites), smoothing 0.5, a warm start
+    that shifts the mean across real steps; and kept elites.
 
     ``search="fast"`` / ``"paper"`` sets candidates, iterations and elites by name
     (:data:`SEARCH_PRESETS`); leave those three at their defaults then."""

@@ -136,3 +136,25 @@ def test_a_frontier_on_a_bundle_writes_one_point_per_search_and_renders(smoke_bu
     assert "**The search this supports.**" in flat and "stays the authors' 500 x 5" in flat
     plot_frontier(payload, tmp_path / "frontier.png")
     assert (tmp_path / "frontier.png").stat().st_size > 0
+
+
+def test_the_library_default_search_is_the_one_the_committed_frontier_supports():
+    """The default moves only with the data: CEMConfig()'s candidates x iterations x elites are
+    the committed frontier's pick by its rule, measured on enough agents with both dynamics."""
+    from pathlib import Path
+
+    from boots_trl.compat import load_data_file
+    from boots_trl.experiments.frontier import MIN_AGENTS_FOR_DEFAULT
+    from boots_trl.planners.config import SEARCH_PRESETS, CEMConfig
+
+    root = Path(__file__).resolve().parents[2]
+    agents = load_data_file(root / "docs" / "results" / "planner_frontier.json")["agents"]
+    assert len(agents) >= MIN_AGENTS_FOR_DEFAULT
+    assert {a["dynamics"] for a in agents} >= {"model", "oracle"}
+    pick = cheapest_within_best(agents)["setting"]
+    cem = CEMConfig()
+    assert (cem.num_candidates, cem.num_iterations, cem.num_elites) == (
+        pick["num_candidates"], pick["num_iterations"], pick["num_elites"],
+    )  # fmt: skip
+    assert cem.kept_elites == pick["keep_elites"] and cem.init_std == pick["init_std"]
+    assert SEARCH_PRESETS["fast"] == (cem.num_candidates, cem.num_iterations, cem.num_elites)

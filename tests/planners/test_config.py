@@ -22,7 +22,7 @@ def test_planner_config_is_the_one_home_of_the_settings():
     spec = Bounded(low=-1.0, high=1.0, shape=(1,), dtype=torch.float64)
     planner = BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2)
     assert planner.config.method == "cem_action" and planner.config.terminal_action == "optimise"
-    assert planner.config.cem.keep_elites == 50 and planner.config.compile  # measured best
+    assert planner.config.cem.keep_elites == CEMConfig().num_elites and planner.config.compile
     with pytest.raises(dataclasses.FrozenInstanceError):
         planner.config.horizon = 3
     given = PlannerConfig(horizon=3, cem=CEMConfig(num_candidates=8, num_elites=4))

@@ -35,9 +35,17 @@ def against_paper(agents: list[dict], pick: dict) -> dict | None:
             "lowest_share": min(shares) if shares else None, "gaining": len(shares)}  # fmt: skip
 
 
+def library_search(cem, presets: dict) -> dict:
+    """The library's default search: its values and, where one gives them, its preset name."""
+    values = (cem.num_candidates, cem.num_iterations, cem.num_elites)
+    name = next((n for n, v in presets.items() if v == values), None)
+    return {"values": values, "name": name}
+
+
 def context(results: dict[str, dict], where: dict) -> dict | None:
     """Per agent its table; the search the rule picks; whether enough agents are measured."""
     from boots_trl.experiments.frontier import MIN_AGENTS_FOR_DEFAULT, cheapest_within_best
+    from boots_trl.planners.config import SEARCH_PRESETS, CEMConfig
 
     files = of_kind(results, "planner_frontier")
     if not files:
@@ -52,4 +60,8 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
         "dynamics": dynamics,
         "min_agents": MIN_AGENTS_FOR_DEFAULT,
         "enough": len(agents) >= MIN_AGENTS_FOR_DEFAULT and set(dynamics) >= {"model", "oracle"},
+        "default_search": library_search(CEMConfig(), SEARCH_PRESETS),
+        "default_is_pick": bool(pick)
+        and library_search(CEMConfig(), SEARCH_PRESETS)["values"]
+        == tuple(pick["setting"][k] for k in ("num_candidates", "num_iterations", "num_elites")),
     }
