@@ -7,9 +7,11 @@
 # Each bundle is first copied to docs/results/agents/<name>/ (a few MB; commit it), and the
 # evaluation reads it from there, so anyone can rerun a cell from the repository alone:
 #   python recipes/boots_ablation.py runs=[docs/results/agents/humanoid-mbsac-s0-100k] \
-#     horizons=[4] dynamics=[model] episodes=5 max_steps=1000
-# A bundle not written yet is skipped; a finished (bundle, k) cell is kept (the ablation
-# resumes). Runs in the foreground; ~15-45 min per seed and checkpoint on one core.
+#     horizons=[4] dynamics=[model] episodes=5 max_steps=1000 planner.cem.search=fast
+# SEARCH=fast (the library's default CEM search, 128 x 5) or SEARCH=paper (the authors' 500 x
+# 5); a bundle keeps the search it was trained with otherwise. A bundle not written yet is
+# skipped; a finished (bundle, k) cell is kept (the ablation resumes). Runs in the foreground;
+# ~5-15 min per seed and checkpoint on one core with fast, ~15-45 with paper.
 #
 #   bash recipes/headline_boots.sh                          # OUT=outputs/headline
 #   OUT=/data/runs FRAMES="100000 200000" bash recipes/headline_boots.sh
@@ -23,6 +25,7 @@ PYTHON=${PYTHON:-python}
 RESULTS=${RESULTS:-docs/results}  # where the data files go
 AGENTS=${AGENTS:-$RESULTS/agents}  # where the bundles go
 EPISODES=${EPISODES:-5}
+SEARCH=${SEARCH:-fast}  # the CEM search (boots_trl.planners.config.SEARCH_PRESETS)
 MAX_STEPS=${MAX_STEPS:-1000}
 mkdir -p "$AGENTS"
 for frames in $FRAMES; do
@@ -41,7 +44,8 @@ for frames in $FRAMES; do
     fi
     out="$OUT/$name/s$seed"
     "$PYTHON" recipes/boots_ablation.py "runs=[$AGENTS/$bundle]" "horizons=[4]" "dynamics=[model]" \
-      "episodes=$EPISODES" "max_steps=$MAX_STEPS" "out_dir=$out" threads=1
+      "episodes=$EPISODES" "max_steps=$MAX_STEPS" "planner.cem.search=$SEARCH" \
+      "out_dir=$out" threads=1
     results+=("$out/results.json")
   done
   if [ "${#results[@]}" -gt 0 ]; then

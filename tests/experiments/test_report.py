@@ -358,7 +358,12 @@ def test_a_bundled_data_file_gives_the_command_that_reevaluates_its_cells():
     data = {"rows": rows, "config": {"episodes": 2, "max_steps": 10, "planner": []}}
     assert reevaluate_command(data) == (
         "python recipes/boots_ablation.py runs=[docs/results/agents/humanoid-mbsac-s0-100k] "
-        "horizons=[4] dynamics=[model] episodes=5 max_steps=1000"
+        "horizons=[4] dynamics=[model] episodes=5 max_steps=1000 planner.cem.search=paper"
+    )  # rows that did not record their search were measured with the authors' 500 x 5
+    rows[1].update(num_candidates=128, num_iterations=5, num_elites=13, keep_elites=13)
+    assert reevaluate_command(data).endswith(
+        " planner.cem.num_candidates=128 planner.cem.num_iterations=5 planner.cem.num_elites=13"
+        " planner.cem.keep_elites=13"
     )
     data["rows"] = [{**row, "agent": None} for row in rows]
     assert reevaluate_command(data) is None

@@ -50,12 +50,13 @@ def reevaluate_command(data: dict) -> str | None:
     row = next((r for r in rows if r["variant"] != "policy"), rows[0])
     episodes = row.get("num_episodes", data["config"].get("episodes"))
     max_steps = row.get("max_steps", data["config"].get("max_steps"))
-    search = ""
-    if "num_candidates" in row:
-        search = (
-            f" planner.cem.num_candidates={row['num_candidates']} "
-            f"planner.cem.num_iterations={row['num_iterations']}"
-        )
+    search = "".join(  # the search the row measured, whatever the bundle stored
+        f" planner.cem.{key}={row[key]}"
+        for key in ("num_candidates", "num_iterations", "num_elites", "keep_elites")
+        if key in row
+    )
+    if "num_candidates" not in row:  # rows that did not record it were measured with 500 x 5
+        search = " planner.cem.search=paper" + search
     dynamics = row["variant"] if row["variant"] != "policy" else "model"
     return (
         f"python recipes/boots_ablation.py runs=[{row['agent']}] horizons=[{row['k']}] "
