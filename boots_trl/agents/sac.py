@@ -243,9 +243,9 @@ class ReLUFromOutput(torch.nn.ReLU):
     """``nn.ReLU`` (same values and gradients) that gives inductor no boolean mask to save.
 
     Compiled, ``nn.ReLU``'s backward makes inductor store ``x <= 0`` as a bool tensor in the
-    forward and read it back; on CPU (torch 2.13) its generated bool stores run ~20x slower
-    than eager's (a 256x256 mask: 0.77 ms vs 0.04 ms), 3.6 of the compiled SAC update's
-    11.4 ms. Here the backward reads the float output, fused into one multiply.
+    forward and read it back; on CPU (torch 2.13) its generated bool stores run many times
+    slower than eager's (measured: ``python bench/sac_throughput.py``, docs/sac.md). Here the
+    backward reads the float output, fused into one multiply.
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

@@ -181,8 +181,8 @@ class PlannerConfig:
     # cores); None: the caller's autocast state
     autocast: str | None = None
     # torch.compile each CEM iteration (sampling, the rollouts of model, reward, policy and Q
-    # over every candidate and step, the elite refit) into one graph: 1.5-1.9x per action at
-    # one state on CPU (docs/planner.md); the first call per input shape compiles (seconds);
+    # over every candidate and step, the elite refit) into one graph (its speed-up: bench/
+    # planner.py --compile, docs/planner.md); the first call per input shape compiles;
     # callables torch cannot trace (the MuJoCo oracle) run eagerly
     compile: bool = True
 

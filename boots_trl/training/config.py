@@ -37,7 +37,7 @@ class EvalConfig:
     episodes: int = 5  # per policy (deterministic, stochastic)
     max_steps: int = 1000  # episode cap
     boots: bool = True
-    boots_episodes: int = 1  # planning costs ~0.1 s per action on 2 cores (docs/planner.md)
+    boots_episodes: int = 1  # each plans every step: its cost per action, docs/planner.md
     oracle: bool = False  # also BOOTS with the true dynamics (OracleDynamics)
     # with an ensemble model (model.kind=ensemble): how BOOTS uses its members: "mean" of the
     # elites' predictions; "trajectory": each candidate through one elite (PETS's TS-inf);
@@ -62,8 +62,8 @@ class SacBootsConfig:
     updates_per_frame: float = 1.0
     buffer_size: int = 1_000_000
     # the recipes compile the SAC loss (sac.compile; SACConfig leaves it off, as TorchRL's
-    # sota SAC does): 1.5x faster updates than eager on this CPU, ~10 s of compiling per
-    # process (docs/sac.md)
+    # sota SAC does): faster updates after a few seconds of compiling per process (measured:
+    # bench/sac_throughput.py, docs/sac.md)
     sac: SACConfig = field(default_factory=lambda: SACConfig(compile=True))
     model: DynamicsConfig = field(default_factory=DynamicsConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
