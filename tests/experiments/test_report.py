@@ -196,7 +196,8 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(t
     assert lines[1].endswith("| 542 | - " + kept) and lines[0].endswith("| - | - " + kept)
     assert "150.15k / 154.1k" in lines[2] and lines[2].endswith("| - | - " + kept)
     assert (  # beside each return: mean episode length / forward distance (not recorded)
-        "| 2 x 5 | 500 [500, 500] | 100 / - | 2000 [2000, 2000] | 100 / - | +1500 [+1500, +1500] "
+        "| 2 x 5 | 500 x 5 | 500 [500, 500] | 100 / - | 2000 [2000, 2000] | 100 / - "
+        "| +1500 [+1500, +1500] "
         "| +300% [+300, +300] | 1.00 | 2 of 2 |" in lines[1]
     )
     # the verdict: each single-step checkpoint with a public MBPO number, CI above / around /

@@ -8,6 +8,7 @@ from boots_trl.report.sections.ablations import (
     ablation,
     is_headline,
     reevaluate_command,
+    search_of,
     side,
     summary_rows,
 )
@@ -58,6 +59,7 @@ def point(name: str, data: dict, public: dict) -> dict | None:
         "versus_mbpo": None if mbpo is None else side(boots["return_low"] - mbpo,
                                                       boots["return_high"] - mbpo),
         "kept": agents_kept(data["rows"]),
+        "search": search_of(next(r for r in data["rows"] if r["variant"] == "model")),
     }  # fmt: skip
 
 
