@@ -38,8 +38,9 @@ def plot_headline(results: dict[str, dict], path: Path):
         points = [p for p in every if p["kept"] == kept]
         if not points:
             continue
-        steps = [sum(p["frames"]) / len(p["frames"]) / 1000 for p in points]
-        suffix = "" if kept else " (earlier replicate)"
+        shift = 3 if kept else 0  # thousands of steps: beside an earlier point at the same step
+        steps = [sum(p["frames"]) / len(p["frames"]) / 1000 + shift for p in points]
+        suffix = " (bundled agents)" if kept else " (earlier replicate)"
         style = {"alpha": 1.0, "ls": "-"} if kept else {"alpha": 0.45, "ls": "--"}
         for key, label, colour in (("policy", "MBSAC (policy)", "tab:grey"),
                                    ("boots", "BOOTS-MBSAC, k = 4", "tab:blue")):  # fmt: skip
