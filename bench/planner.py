@@ -43,7 +43,7 @@ from torchrl.modules import MLP, CEMPlanner, ProbabilisticActor, QValueActor, Ta
 
 from boots_trl import keys
 from boots_trl.envs import paper_semi_rand_mdp
-from boots_trl.planners import BootsPlanner, CEMConfig
+from boots_trl.planners import BootsPlanner, CallableTransition, CEMConfig
 
 # Network sizes from official-code.md: model width x (1 + 2 * Fixup blocks) hidden layers.
 SIZES = {
@@ -196,8 +196,7 @@ def bench_exhaustive(device, repeats: int, quick: bool) -> list[str]:
     rows = []
     for k in (4, 8):
         planner = BootsPlanner(
-            mdp.dynamics,
-            lambda s, a, n: mdp.reward(s, a),
+            CallableTransition(mdp.dynamics, lambda s, a, n: mdp.reward(s, a)),
             qvalue,
             action_spec=Categorical(2),
             horizon=k,
@@ -296,8 +295,7 @@ def bench_continuous(
         cem = CEM if method == "cem_noise" else dataclasses.replace(CEM, action_init="policy")
         cem = dataclasses.replace(cem, keep_elites=keep)
         return BootsPlanner(
-            dynamics,
-            forward_reward,
+            CallableTransition(dynamics, forward_reward),
             twin_q,
             action_spec=Bounded(-1.0, 1.0, (act_dim,)),
             horizon=K,
@@ -350,10 +348,13 @@ def bench_continuous(
         )
     if compile:  # what a user gets with no settings: PlannerConfig's defaults (they compile)
         default = BootsPlanner(
-            dynamics, forward_reward, twin_q, action_spec=Bounded(-1.0, 1.0, (act_dim,)),
-            policy=policy, seed=0,
-        )  # fmt: skip
-        planners["BOOTS defaults"] = (default, kept_noise_flops(default.cem.keep_elites))
+            CallableTransition(dynamics, forward_reward),
+            twin_q,
+            action_spec=Bounded(-1.0, 1.0, (act_dim,)),
+            policy=policy,
+            seed=0,
+        )
+        planners["BOOTS defaults"] = (default, kept_noise_flops(default.config.cem.keep_elites))
     planners["BOOTS cem_action"] = (boots_planner("cem_action", False), action_flops)
     if compile:
         planners["BOOTS cem_action compiled"] = (boots_planner("cem_action", True), action_flops)

@@ -43,7 +43,7 @@ from boots_trl.envs.mujoco_layouts import (
     position_indices,
 )
 from boots_trl.envs.mujoco_log import quiet_mujoco
-from boots_trl.keys import ACTION, NEXT, OBSERVATION, SIM_STATE
+from boots_trl.keys import ACTION, NEXT, OBSERVATION, SIM_STATE, require_key
 from boots_trl.models.base import WorldModel
 
 quiet_mujoco()  # before any model is compiled: gymnasium's XML warning dropped, no log in cwd
@@ -413,8 +413,9 @@ class OracleDynamics(WorldModel):
         return self.step(observation, action, sim_state)[0]
 
     def _forward_tensordict(self, tensordict: TensorDictBase) -> TensorDictBase:
-        obs = self._read(tensordict, self.observation_key)
-        action = self._read(tensordict, self.action_key)
+        where = f"{type(self).__name__}'s input"
+        obs = require_key(tensordict, self.observation_key, where)
+        action = require_key(tensordict, self.action_key, where)
         sim = tensordict.get(self.sim_state_key, None) if self.sim_state_key else None
         next_obs, next_sim = self.step(obs, action, sim)
         tensordict.set(self.next_observation_key, next_obs)

@@ -14,10 +14,10 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import ReplayBuffer
-from torchrl.envs import ExplorationType, set_exploration_type
 
 from boots_trl import keys
 from boots_trl.agents.config import MBSACConfig
+from boots_trl.agents.imagination import model_rollout
 from boots_trl.agents.sac import SACAgent
 from boots_trl.envs.model_env import LearnedModelEnv
 from boots_trl.models.dynamics import DynamicsConfig, NormalizedDeltaDynamics, fit_with_config
@@ -42,10 +42,11 @@ def imagine(
 ) -> TensorDictBase:
     """``[N * length]`` imagined transitions from ``start_observation [N, d]`` (`alg:mbsac`).
 
-    Actions are sampled from the stochastic ``policy`` at each imagined state, by TorchRL's
-    ``model_env.rollout`` from the given start states (no initial reset, no early stop; a
-    finished element goes on from its last state, see ``LearnedModelEnv.maybe_reset``).
-    Transitions after an imagined termination (when the env reports them) are dropped.
+    Actions are sampled from the stochastic ``policy`` at each imagined state, by
+    :func:`~boots_trl.agents.imagination.model_rollout` (TorchRL's ``model_env.rollout``
+    from the given start states: no initial reset, no early stop; a finished element goes on
+    from its last state, see ``LearnedModelEnv.maybe_reset``). Transitions after an imagined
+    termination (when the env reports them) are dropped.
 
     The rollout replaced a hand-written step loop with the same output: at MBSAC's default
     shapes (64 starts x 3 steps, Fixup 200 x 2, HalfCheetah obs 18 / act 6, SAC actor
@@ -53,14 +54,7 @@ def imagine(
     (+4%, medians of 100 interleaved calls, ``bench/imagination.py``).
     """
     start = TensorDict({keys.OBSERVATION: start_observation}, [start_observation.shape[0]])
-    with set_exploration_type(ExplorationType.RANDOM):
-        rollout = model_env.rollout(
-            length,
-            policy,
-            auto_reset=False,
-            tensordict=model_env.reset(start),
-            break_when_any_done=False,
-        )  # [N, length]
+    rollout = model_rollout(model_env, policy, start, length)  # [N, length]
     # TorchRL's rollout is a lazy stack over the steps; masking it would give a lazy stack of
     # one TensorDict per kept transition, which torch.compile'd SAC traces element by element
     # (a Humanoid batch of ~250: ~10 minutes to compile). Made dense here, it stays one batch.

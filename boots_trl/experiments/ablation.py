@@ -26,11 +26,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import torch
 from tensordict import TensorDict
-from torchrl.envs import ExplorationType, set_exploration_type
+from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 from torchrl.record.loggers import TensorboardLogger
 
 from boots_trl import keys, stats
@@ -60,6 +61,7 @@ from boots_trl.models import (
     make_model_optimizer,
     open_loop_errors,
 )
+from boots_trl.planners import BootsPlanner
 from boots_trl.planners.config import PlannerConfig
 from boots_trl.provenance import provenance
 from boots_trl.seeding import seed_globals
@@ -76,6 +78,8 @@ from boots_trl.training.paired import (
     returns_of,
     start_seeds,
 )
+from boots_trl.training.records import AblationRow, EpisodeRecord, RowSetup
+from boots_trl.training.run import OnlineRun
 from boots_trl.training.run_dir import read_config_json, write_atomic
 
 METHOD_COLOURS = {"policy": "tab:grey", "model": "tab:blue", "oracle": "tab:orange"}
@@ -133,12 +137,9 @@ def earlier_results(cfg: AblationConfig) -> dict:
         )
     earlier = dict(payload.get("provenance", {}))  # the commands behind the kept cells
     resumed_from = [*earlier.pop("resumed_from", []), earlier] if earlier else []
-    return {**{key: payload.get(key, []) for key in empty}, "resumed_from": resumed_from}
-
-
-def cell_key(row: dict) -> tuple[str, str, int]:
-    """``(run label, variant, k)``: what one row of an ablation measured."""
-    return row["run"], row["variant"], int(row["k"])
+    stored = {key: payload.get(key, []) for key in empty}
+    stored["rows"] = [AblationRow.from_dict(row) for row in stored["rows"]]
+    return {**stored, "resumed_from": resumed_from}
 
 
 def mean(values: list[float]) -> float:
@@ -288,7 +289,7 @@ def ablation_hparams(
         "trained_by": run.recipe,
         "env": run.env_name,
         "seed": run.cfg.seed,
-        "frames": int(run.state["frames"]),  # the evaluated checkpoint's env steps
+        "frames": int(run.state.frames),  # the evaluated checkpoint's env steps
         "run": Path(run_dir).name,
         "horizons": str(list(cfg.horizons)),
         "episodes": cfg.episodes,
@@ -323,12 +324,12 @@ def at_horizon(eval_cfg: EvalConfig, k: int, **planner: object) -> EvalConfig:
     )
 
 
-def figure_title(rows: list[dict], detail: str) -> str:
+def figure_title(rows: Sequence[AblationRow | Mapping], detail: str) -> str:
     """``BOOTS-SAC on HalfCheetah: <detail>``: the algorithms and envs of ``rows``."""
     pairs = set()
-    for row in rows:
-        if "identity" in row:
-            env, recipe = row["identity"].rsplit("-seed", 1)[0].split("-", 1)
+    for row in map(AblationRow.parse, rows):
+        if row.setup.identity is not None:
+            env, recipe = row.setup.identity.rsplit("-seed", 1)[0].split("-", 1)
             pairs.add((ALGORITHM_NAMES.get(recipe, recipe), env))
     what = "; ".join(f"BOOTS-{algorithm} on {env}" for algorithm, env in sorted(pairs))
     return f"{what or 'BOOTS on saved runs'}: {detail}"
@@ -350,87 +351,108 @@ def run_label(cfg: AblationConfig, run_dir: str) -> str:
     return f"{label}@{cfg.checkpoint_frames}" if cfg.checkpoint_frames else label
 
 
-def row_base(cfg: AblationConfig, run, label: str, eval_cfg: EvalConfig) -> dict:
+def row_setup(cfg: AblationConfig, run, label: str, eval_cfg: EvalConfig) -> RowSetup:
     """The fields every row of one evaluated run shares: which run, and how BOOTS plans."""
     planner = eval_cfg.planner
-    base = {"run": label, "identity": run_identity(run), "recipe": run.recipe}
-    base["agent"] = agent_path(run.bundle) if run.bundle is not None else None
-    base["frames"] = int(run.state["frames"])
-    base["model_kind"] = cfg.model_kind or run.cfg.model.kind
-    base["ensemble_planning"] = eval_cfg.ensemble_planning
-    base["method"], base["action_init"] = planner.method, planner.cem.action_init
-    base["autocast"] = planner.autocast or "float32"
-    base["compile"], base["keep_elites"] = planner.compile, planner.cem.keep_elites
     cem = planner.cem  # the search each row was measured with
-    base["num_candidates"], base["num_iterations"] = cem.num_candidates, cem.num_iterations
-    base["num_elites"], base["init_std"] = cem.num_elites, cem.init_std
-    base["num_episodes"], base["max_steps"] = cfg.episodes, cfg.max_steps
-    if eval_cfg.ensemble_planning != "mean" and base["model_kind"] != "ensemble":
+    setup = RowSetup(
+        run=label,
+        identity=run_identity(run),
+        recipe=run.recipe,
+        agent=agent_path(run.bundle) if run.bundle is not None else None,
+        frames=int(run.state.frames),
+        model_kind=cfg.model_kind or run.cfg.model.kind,
+        ensemble_planning=eval_cfg.ensemble_planning,
+        method=planner.method,
+        action_init=cem.action_init,
+        autocast=planner.autocast or "float32",
+        compile=planner.compile,
+        keep_elites=cem.keep_elites,
+        num_candidates=cem.num_candidates,
+        num_iterations=cem.num_iterations,
+        num_elites=cem.num_elites,
+        init_std=cem.init_std,
+        num_episodes=cfg.episodes,
+        max_steps=cfg.max_steps,
+    )
+    if eval_cfg.ensemble_planning != "mean" and setup.model_kind != "ensemble":
         raise ConfigError(
             f"ensemble_planning={eval_cfg.ensemble_planning!r} needs an ensemble: the run's "
-            f"model is {base['model_kind']!r} (model_kind=ensemble fits one, with refit_steps)"
+            f"model is {setup.model_kind!r} (model_kind=ensemble fits one, with refit_steps)"
         )
-    return base
+    return setup
 
 
-def policy_cell(cfg, run, env, base: dict, done: dict, rows: list[dict], logger) -> list[dict]:
+@dataclasses.dataclass(frozen=True)
+class RunEvaluation:
+    """One training run under evaluation: what each of its cells is measured with and
+    where its rows go (``results``, saved after each cell)."""
+
+    cfg: AblationConfig
+    run: OnlineRun
+    env: EnvBase  # the evaluation env, capped at ``cfg.max_steps``
+    eval_cfg: EvalConfig  # the run's evaluation settings with the ablation's
+    setup: RowSetup
+    logger: TensorboardLogger
+    results: AblationResults
+
+    def planner(self, dynamics, eval_cfg: EvalConfig) -> BootsPlanner:
+        """BOOTS over the run's agent through ``dynamics`` with ``eval_cfg``'s planner."""
+        run = self.run
+        return make_boots_planner(
+            run.env_name, self.env, run.agent, dynamics, eval_cfg, run.cfg.sac.gamma, self.cfg.seed
+        )
+
+    def play(self, name: str, policy: Variant, seeds: list[int]) -> list[EpisodeRecord]:
+        """``policy``'s episodes from ``seeds``, each with the env's breakdown."""
+        from boots_trl.envs import episode_breakdown
+
+        return paired_episodes(
+            self.env, {name: policy}, seeds, self.cfg.max_steps,
+            breakdown=episode_breakdown(self.run.env_name),
+        )[name]  # fmt: skip
+
+
+def policy_cell(evaluation: RunEvaluation, done: dict) -> list[EpisodeRecord]:
     """The deterministic policy's episodes from the seeded starts (a resumed cell's, or new,
-    appended to ``rows``)."""
-    from boots_trl.envs import episode_breakdown
-
-    if (base["run"], "policy", 0) in done:
-        return done[base["run"], "policy", 0]["episodes"]
+    added to the results)."""
+    cfg, setup = evaluation.cfg, evaluation.setup
+    if (setup.run, "policy", 0) in done:
+        return list(done[setup.run, "policy", 0].episodes)
     seeds = start_seeds(cfg.seed, cfg.episodes)
-    episodes = paired_episodes(
-        env, {"policy": Variant(run.agent.actor)}, seeds, cfg.max_steps,
-        breakdown=episode_breakdown(run.env_name),
-    )["policy"]  # fmt: skip
-    rows.append(
-        {**base, "variant": "policy", "k": 0, "episodes": episodes,
-         "return": mean_return(episodes)}
-    )  # fmt: skip
+    episodes = evaluation.play("policy", Variant(evaluation.run.agent.actor), seeds)
+    evaluation.results.rows.append(AblationRow(setup, "policy", 0, episodes, mean_return(episodes)))
     for k in (0, *cfg.horizons):  # k = 0, and a reference line in the charts against k
-        logger.log_scalar("ablation/policy_return", mean_return(episodes), k)
+        evaluation.logger.log_scalar("ablation/policy_return", mean_return(episodes), k)
     return episodes
 
 
-def plan_error_rows(cfg, run, env, eval_cfg: EvalConfig, model, oracle, base: dict) -> list[dict]:
+def plan_error_rows(evaluation: RunEvaluation, model, oracle) -> list[dict]:
     """Per k: the executed candidate and the policy's own actions through model and oracle
     (:func:`compare_plans`, ``plan_errors=true``)."""
+    cfg, eval_cfg, setup = evaluation.cfg, evaluation.eval_cfg, evaluation.setup
     if eval_cfg.planner.method != "cem_noise":
         raise ConfigError(
-            f"plan_errors=true needs cem_noise; {base['run']} plans with {eval_cfg.planner.method}"
+            f"plan_errors=true needs cem_noise; {setup.run} plans with {eval_cfg.planner.method}"
         )
-    states = policy_states(cfg, env, run.agent.actor)
+    states = policy_states(cfg, evaluation.env, evaluation.run.agent.actor)
     out = []
     for k in cfg.horizons:
         settings = at_horizon(eval_cfg, k, compile=False)
-        planners = [
-            make_boots_planner(
-                run.env_name, env, run.agent, dynamics, settings, run.cfg.sac.gamma, cfg.seed
-            )
-            for dynamics in (model, oracle)
-        ]
-        out.append({**base, "k": k, **compare_plans(*planners, states)})
+        planners = [evaluation.planner(dynamics, settings) for dynamics in (model, oracle)]
+        out.append({**setup.to_dict(), "k": k, **compare_plans(*planners, states)})
     return out
 
 
-def evaluate_run(
-    cfg: AblationConfig,
-    run_dir: str,
-    rows: list[dict],
-    errors: list[dict],
-    fits: list[dict],
-    save,
-    plans: list[dict] | None = None,
-) -> None:
-    """Policy, model errors, then BOOTS for every (dynamics, k) of one run (appends the rows
-    of the cells ``rows`` does not hold yet: those of a resumed ablation are kept);
-    ``plans`` gets the plan errors (``plan_errors=true``)."""
+def evaluate_run(cfg: AblationConfig, run_dir: str, results: AblationResults) -> None:
+    """Policy, model errors, then BOOTS for every (dynamics, k) of one run: adds to
+    ``results`` the rows of the cells it does not hold yet (those of a resumed ablation are
+    kept), the run's model fit and errors (replacing earlier ones) and, with
+    ``plan_errors=true``, its plan errors; saves after each cell."""
     from boots_trl.envs import OracleDynamics, make_mujoco_env
 
     label = run_label(cfg, run_dir)
-    done = {cell_key(row): row for row in rows if row["run"] == label}
+    done = {row.cell(): row for row in results.rows if row.setup.run == label}
     wanted = [(label, "policy", 0)] + [(label, d, k) for d in cfg.dynamics for k in cfg.horizons]
     missing = [cell for cell in wanted if cell not in done]
     if not missing:
@@ -449,119 +471,106 @@ def evaluate_run(
     env = make_mujoco_env(
         run.env_name, sim_state=False, max_episode_steps=cfg.max_steps, device=run.env.device
     )
-    base = row_base(cfg, run, label, eval_cfg)
+    setup = row_setup(cfg, run, label, eval_cfg)
+    evaluation = RunEvaluation(cfg, run, env, eval_cfg, setup, logger, results)
     seed_globals(cfg.seed)  # the refit, so a resumed ablation plans with the same model
     model, fit = planning_model(cfg, run)
-    errors[:] = [e for e in errors if e["run"] != label]  # recomputed below
-    fits[:] = [f for f in fits if f["run"] != label]
-    fits.append({**base, "refit_steps": cfg.refit_steps, **fit})
-    print(f"[{label}] {base['model_kind']} model after {cfg.refit_steps} refit steps: val MSE "
+    results.set_model_fit(setup, {"refit_steps": cfg.refit_steps, **fit})  # errors: below
+    print(f"[{label}] {setup.model_kind} model after {cfg.refit_steps} refit steps: val MSE "
           f"{fit['val_mse']:.4g}")  # fmt: skip
-    policy_episodes = policy_cell(cfg, run, env, base, done, rows, logger)
+    policy_episodes = policy_cell(evaluation, done)
     print(f"[{label}] policy {mean_return(policy_episodes):.1f}", flush=True)
     oracle = OracleDynamics(run.env_name, sim_state_key=None, num_threads=1)
     oracle = oracle_next_observation(oracle)
     models = {d: model if d == "model" else oracle for d in cfg.dynamics}
-    errors.extend(
-        {**base, **e} for e in trajectory_errors(cfg, env, run.agent.actor, models, run.env_name)
-    )
-    if cfg.plan_errors and plans is not None and not any(p["run"] == label for p in plans):
-        plans.extend(plan_error_rows(cfg, run, env, eval_cfg, model, oracle, base))
-        save()
+    errors = trajectory_errors(cfg, env, run.agent.actor, models, run.env_name)
+    results.model_errors.extend({**setup.to_dict(), **e} for e in errors)
+    if cfg.plan_errors and not any(p["run"] == label for p in results.plan_errors):
+        results.plan_errors.extend(plan_error_rows(evaluation, model, oracle))
+        results.save(cfg)
     for dynamics_name, dynamics in models.items():
-        variant = {**base, "variant": dynamics_name, "policy_episodes": policy_episodes}
-        variant["compile"] = base["compile"] and dynamics_name == "model"  # the oracle: eager
         horizons = [k for k in cfg.horizons if (label, dynamics_name, k) not in done]
-        sweep_horizons(cfg, run, env, eval_cfg, dynamics, variant, logger, rows, save, horizons)
+        sweep_horizons(evaluation, dynamics_name, dynamics, policy_episodes, horizons)
     logger.experiment.flush()
 
 
 def sweep_horizons(
-    cfg: AblationConfig,
-    run,
-    env,
-    eval_cfg,
+    evaluation: RunEvaluation,
+    dynamics_name: str,
     dynamics,
-    variant: dict,
-    logger,
-    rows: list[dict],
-    save,
+    policy_episodes: list[EpisodeRecord],
     horizons: list[int],
 ) -> None:
-    """BOOTS through ``dynamics`` for every k of ``horizons`` from the seeded start states;
-    appends one row per k to ``rows`` (``variant``: the row's run and dynamics fields)."""
-    from boots_trl.envs import episode_breakdown
-
-    dynamics_name = variant["variant"]
-    policy_episodes = variant.pop("policy_episodes")
-    seeds = [e["start_seed"] for e in policy_episodes]
+    """BOOTS through ``dynamics`` (``dynamics_name``: the rows' variant) for every k of
+    ``horizons`` from the starts of ``policy_episodes``, paired with them: one row per k added
+    to the results, which are saved after each."""
+    cfg, logger = evaluation.cfg, evaluation.logger
+    setup = evaluation.setup  # the oracle plans eagerly: its rows record compile=false
+    setup = dataclasses.replace(setup, compile=setup.compile and dynamics_name == "model")
+    seeds = [e.start_seed for e in policy_episodes]
     policy_return = mean_return(policy_episodes)
+    gain_defined = stats.gain_is_defined([[e.episode_return for e in policy_episodes]])
     for k in horizons:
-        planner = make_boots_planner(
-            run.env_name, env, run.agent, dynamics, at_horizon(eval_cfg, k),
-            run.cfg.sac.gamma, cfg.seed,
-        )  # fmt: skip
-        episodes = paired_episodes(
-            env, {dynamics_name: Variant(planner, ExplorationType.RANDOM)}, seeds, cfg.max_steps,
-            breakdown=episode_breakdown(run.env_name),
-        )[dynamics_name]  # fmt: skip
-        result = {"return": mean_return(episodes)}
-        ms = ms_per_action(episodes)
-        gain = stats.relative_gain(result["return"], policy_return)
-        if not stats.gain_is_defined([[e["return"] for e in policy_episodes]]):
-            gain = None  # the policy's mean is within noise of zero: no ratio
-        rows.append(
-            {**variant, "k": k, "episodes": episodes, "return": result["return"], "gain": gain,
-             "ms_per_action": ms}
-        )  # fmt: skip
+        planner = evaluation.planner(dynamics, at_horizon(evaluation.eval_cfg, k))
+        episodes = evaluation.play(dynamics_name, Variant(planner, ExplorationType.RANDOM), seeds)
+        value, ms = mean_return(episodes), ms_per_action(episodes)
+        # none over a policy whose mean is within noise of zero: no ratio
+        gain = stats.relative_gain(value, policy_return) if gain_defined else None
+        evaluation.results.rows.append(
+            AblationRow(setup, dynamics_name, k, episodes, value, gain, ms)
+        )
         # step k: one line against the horizon per quantity (the checkpoint: hparams "frames")
-        logger.log_scalar(f"ablation/{dynamics_name}_return", result["return"], k)
-        if gain is not None:  # none over a policy within noise of zero
+        logger.log_scalar(f"ablation/{dynamics_name}_return", value, k)
+        if gain is not None:
             logger.log_scalar(f"ablation/{dynamics_name}_gain", gain, k)
         logger.log_scalar(f"ablation/ms_per_action_{dynamics_name}", ms, k)
         print(
-            f"[{variant['run']}] {dynamics_name} k={k}: {result['return']:.1f} (policy "
-            f"{policy_return:.1f}, BOOTS - policy {result['return'] - policy_return:+.1f}, "
-            f"relative gain {format_gain(gain)}), {ms:.0f} ms/action",
+            f"[{setup.run}] {dynamics_name} k={k}: {value:.1f} (policy {policy_return:.1f}, "
+            f"BOOTS - policy {value - policy_return:+.1f}, relative gain {format_gain(gain)}), "
+            f"{ms:.0f} ms/action",
             flush=True,
         )
-        save()
+        evaluation.results.save(cfg)
 
 
-def pooling_note(rows: list[dict]) -> str:
+def pooling_note(rows: Sequence[AblationRow]) -> str:
     """A line saying what the table pools when its rows span several envs or checkpoints
     (``pool=true``), else ``""``."""
-    envs = sorted({e for e in map(row_env, rows) if e is not None})
-    frames = sorted({r["frames"] for r in rows if r.get("frames") is not None})
+    envs = sorted({r.setup.env for r in rows if r.setup.env is not None})
+    frames = sorted({r.setup.frames for r in rows if r.setup.frames is not None})
     parts = [f"envs {', '.join(envs)}"] if len(envs) > 1 else []
     parts += [f"checkpoints at {', '.join(map(str, frames))} env steps"] if len(frames) > 1 else []
     return f"Pooled (pool=true): {'; '.join(parts)} in each row.\n\n" if parts else ""
 
 
-def row_episodes(row: dict) -> list[dict]:
+def row_episodes(row: AblationRow) -> list[EpisodeRecord]:
     """A row's episode records (a row written before rows kept them: its mean as one)."""
-    return row.get("episodes") or [{"start_seed": -1, "return": row["return"], "length": 0}]
+    if row.episodes:
+        return list(row.episodes)
+    return [EpisodeRecord(start_seed=-1, episode_return=row.mean_return, length=0)]
 
 
-def summarise(rows: list[dict]) -> list[dict]:
+def summarise(rows: Sequence[AblationRow | Mapping]) -> list[dict]:
     """Per (dynamics, k) over runs: the return and, paired with each run's policy episodes
     from the same starts, BOOTS - policy, the relative gain (ratio of means) and
-    P(BOOTS > policy), each with a 95% stratified-bootstrap CI (strata: runs)."""
-    policy: dict[tuple, list[dict]] = {}
+    P(BOOTS > policy), each with a 95% stratified-bootstrap CI (strata: runs). ``rows``:
+    rows, or their JSON form (a data file's, as read)."""
+    rows = [AblationRow.parse(row) for row in rows]
+    policy: dict[tuple, list[EpisodeRecord]] = {}
     for row in rows:  # one policy per run and checkpoint (merged jobs of a run each evaluated it)
-        if row["variant"] == "policy":
-            policy.setdefault((row["run"], row.get("frames")), row_episodes(row))
+        if row.is_policy:
+            policy.setdefault((row.setup.run, row.setup.frames), row_episodes(row))
     out = []
     if policy:
-        arm = [[e["return"] for e in episodes] for episodes in policy.values()]
+        arm = [[e.episode_return for e in episodes] for episodes in policy.values()]
         out.append(summary_row("policy", 0, arm, None))
-    for variant, k in sorted({(r["variant"], r["k"]) for r in rows if r["variant"] != "policy"}):
+    for variant, k in sorted({(r.variant, r.k) for r in rows if not r.is_policy}):
         arm, base = [], []
-        for row in (r for r in rows if r["variant"] == variant and r["k"] == k):
+        for row in (r for r in rows if r.variant == variant and r.k == k):
             episodes = row_episodes(row)
-            seeds = [e["start_seed"] for e in episodes]
+            seeds = [e.start_seed for e in episodes]
             arm.append(returns_of(episodes, seeds))
-            base.append(returns_of(policy[row["run"], row.get("frames")], seeds))
+            base.append(returns_of(policy[row.setup.run, row.setup.frames], seeds))
         out.append(summary_row(variant, k, arm, base))
     return out
 
@@ -744,7 +753,7 @@ class AblationResults:
     """What an ablation writes to ``results.json``: its rows, model errors and fits, plan
     errors, the evaluated runs' training configs and, for a merge, the merged provenances."""
 
-    rows: list[dict]
+    rows: list[AblationRow]
     model_errors: list[dict]
     model_fits: list[dict]
     plan_errors: list[dict]
@@ -752,12 +761,21 @@ class AblationResults:
     sources: list[dict] = dataclasses.field(default_factory=list)
     # a resumed ablation: the provenances of the earlier invocations whose cells it kept
     resumed_from: list[dict] = dataclasses.field(default_factory=list)
+    # when this invocation began (the provenance's wall seconds count from here)
+    started: float = dataclasses.field(default_factory=time.perf_counter)
 
-    def save(self, cfg: AblationConfig, seconds: float) -> None:
+    def set_model_fit(self, setup: RowSetup, fit: dict) -> None:
+        """A run's model fit, replacing its earlier fit and model errors (recomputed)."""
+        self.model_errors = [e for e in self.model_errors if e["run"] != setup.run]
+        self.model_fits = [f for f in self.model_fits if f["run"] != setup.run]
+        self.model_fits.append({**setup.to_dict(), **fit})
+
+    def save(self, cfg: AblationConfig) -> None:
         """``results.json`` and ``table.md`` in ``cfg.out_dir``, written atomically."""
         summary = summarise(self.rows)
-        payload = {"config": config_to_dict(cfg), "rows": self.rows, "summary": summary}
-        payload["provenance"] = provenance(seconds)
+        rows = [row.to_dict() for row in self.rows]
+        payload = {"config": config_to_dict(cfg), "rows": rows, "summary": summary}
+        payload["provenance"] = provenance(time.perf_counter() - self.started)
         if self.resumed_from:
             payload["provenance"]["resumed_from"] = self.resumed_from
         if self.sources:  # a merge: the evaluations it merged, each with its own provenance
@@ -785,11 +803,12 @@ class AblationResults:
             self.run_configs.update(payload.get("run_configs", {}))
             merged_cfg = payload.get("config", {})  # rows written before they carried these
             default = (merged_cfg.get("episodes"), merged_cfg.get("max_steps"))
-            for row in payload["rows"]:
-                count = row.get("num_episodes", row.get("episodes"))  # older rows: "episodes"
-                count = len(count) if isinstance(count, list) else count
-                episode_settings.add((count, row["max_steps"]) if "max_steps" in row else default)
-            self.rows.extend(payload["rows"])
+            rows = [AblationRow.from_dict(row) for row in payload["rows"]]
+            for row in rows:
+                setup = row.setup
+                has_cap = setup.max_steps is not None
+                episode_settings.add((setup.num_episodes, setup.max_steps) if has_cap else default)
+            self.rows.extend(rows)
             self.model_errors.extend(payload.get("model_errors", []))
             self.model_fits.extend(payload.get("model_fits", []))
             self.plan_errors.extend(payload.get("plan_errors", []))
@@ -797,7 +816,9 @@ class AblationResults:
 
 
 def run(cfg: AblationConfig) -> dict:
-    """Evaluate every run (or merge earlier results), summarise, write the outputs."""
+    """Evaluate every run (or merge earlier results), summarise, write the outputs. Returns
+    the rows (in their JSON form, as results.json holds them), the summary, the figure's
+    title and the seconds taken."""
     cfg = validate(cfg)
     torch.set_num_threads(cfg.threads)
     quiet_torchrl()
@@ -806,11 +827,6 @@ def run(cfg: AblationConfig) -> dict:
 
     set_mujoco_log_dir(cfg.out_dir)  # MuJoCo's warnings, if any, next to the results
     results = AblationResults(**earlier_results(cfg))
-    start = time.perf_counter()
-
-    def save() -> None:
-        results.save(cfg, time.perf_counter() - start)
-
     if cfg.merge:
         episode_settings = results.merge(cfg.merge)
         kept = keep_aside(Path(cfg.out_dir) / "results.json")  # read above if merged too
@@ -821,14 +837,13 @@ def run(cfg: AblationConfig) -> dict:
             Path(r).name: read_config_json(Path(r) / "config.json") for r in cfg.runs
         }
         for run_dir in cfg.runs:
-            evaluate_run(cfg, run_dir, results.rows, results.model_errors, results.model_fits,
-                         save, results.plan_errors)  # fmt: skip
+            evaluate_run(cfg, run_dir, results)
         episode_settings = {(cfg.episodes, cfg.max_steps)}
-    save()
+    results.save(cfg)
     rows, errors, plans = results.rows, results.model_errors, results.plan_errors
     summary = summarise(rows)
     episodes = " / ".join(f"{n} x {m}-step episode(s)" for n, m in sorted(episode_settings))
-    title = figure_title(rows, f"{len({r['run'] for r in rows})} run(s), {episodes}")
+    title = figure_title(rows, f"{len({r.setup.run for r in rows})} run(s), {episodes}")
     figure = plot(summary, Path(cfg.out_dir) / "boots_ablation.png", title)
     log_summary(cfg, summary, errors, figure)
     print(pooling_note(rows) + markdown_table(summary))
@@ -836,10 +851,10 @@ def run(cfg: AblationConfig) -> dict:
     if plans:
         print(plan_table(plans))
     return {
-        "rows": rows,
+        "rows": [row.to_dict() for row in rows],
         "summary": summary,
         "title": title,
-        "seconds": time.perf_counter() - start,
+        "seconds": time.perf_counter() - results.started,
     }
 
 

@@ -26,6 +26,7 @@ from boots_trl.experiments.frontier_config import (
     validate,
 )
 from boots_trl.provenance import provenance
+from boots_trl.training.records import AblationRow
 
 
 def ablation_configs(cfg: FrontierConfig) -> list:
@@ -60,7 +61,9 @@ def model_steps_per_action(setting: dict, k: int) -> int:
     return k * (n + (setting["num_iterations"] - 1) * (n - kept))
 
 
-def frontier_point(overrides: tuple[str, ...], rows: list[dict], cfg: FrontierConfig) -> dict:
+def frontier_point(
+    overrides: tuple[str, ...], rows: list[AblationRow], cfg: FrontierConfig
+) -> dict:
     """One grid point's reading: the search, its ms per action and the paired gain."""
     from boots_trl.experiments.ablation import summarise
     from boots_trl.training.paired import ms_per_action
@@ -68,7 +71,7 @@ def frontier_point(overrides: tuple[str, ...], rows: list[dict], cfg: FrontierCo
     summary = summarise(rows)
     cell = next(s for s in summary if (s["variant"], s["k"]) == (cfg.dynamics, cfg.horizon))
     policy = next(s for s in summary if s["variant"] == "policy")
-    planned = [e for r in rows if r["variant"] == cfg.dynamics for e in r["episodes"]]
+    planned = [e for r in rows if r.variant == cfg.dynamics for e in r.episodes]
     keep = ("return_mean", "difference", "difference_low", "difference_high", "gain")
     keep += ("gain_low", "gain_high", "p_improvement", "seeds_improved", "seeds", "runs")
     settings = settings_of(overrides)
@@ -81,17 +84,17 @@ def frontier_point(overrides: tuple[str, ...], rows: list[dict], cfg: FrontierCo
     }
 
 
-def agent_label(cfg: FrontierConfig, rows: list[dict]) -> str:
+def agent_label(cfg: FrontierConfig, rows: list[AblationRow]) -> str:
     """``Humanoid MBSAC 100k, model k = 4``: what the agent is, from its rows."""
     from boots_trl.experiments.ablation import ALGORITHM_NAMES
 
     if cfg.label:
         return cfg.label
-    first = rows[0]
-    env = first["identity"].split("-", 1)[0]
-    frames = sorted({r["frames"] for r in rows})
+    first = rows[0].setup
+    env = first.env
+    frames = sorted({r.setup.frames for r in rows})
     steps = "/".join(f"{f // 1000}k" if f % 1000 == 0 else str(f) for f in frames)
-    algorithm = ALGORITHM_NAMES.get(first["recipe"], first["recipe"])
+    algorithm = ALGORITHM_NAMES.get(first.recipe, first.recipe)
     return f"{env} {algorithm} {steps}, {cfg.dynamics} k = {cfg.horizon}"
 
 
@@ -146,12 +149,12 @@ def run(cfg: FrontierConfig) -> dict:
     points, rows = [], []
     for overrides, ablation in zip(grid(cfg), configs, strict=True):
         result = run_ablation(ablation)
-        rows = result["rows"]
+        rows = [AblationRow.from_dict(row) for row in result["rows"]]
         points.append(frontier_point(overrides, rows, cfg))
     entry = {
         "label": agent_label(cfg, rows),
         "runs": list(cfg.runs),
-        "agents": sorted({r.get("agent") or r["run"] for r in rows}),
+        "agents": sorted({r.setup.agent or r.setup.run for r in rows}),
         "dynamics": cfg.dynamics,
         "k": cfg.horizon,
         "episodes": cfg.episodes,

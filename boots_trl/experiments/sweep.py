@@ -274,12 +274,13 @@ def run_on_ray(
 def merge_ablations(cfg: SweepConfig, ablation_specs: list[dict]) -> list[dict]:
     """Per env: the ablation summary over its seeds (mean / std, relative gain)."""
     from boots_trl.experiments.ablation import summarise
+    from boots_trl.training.records import AblationRow
 
-    rows_by_env: dict[str, list[dict]] = {}
+    rows_by_env: dict[str, list[AblationRow]] = {}
     for spec in ablation_specs:
         env = spec["name"].rsplit("-seed", 1)[0]
         payload = json.loads((Path(spec["dir"]) / "results.json").read_text())
-        rows_by_env.setdefault(env, []).extend(payload["rows"])
+        rows_by_env.setdefault(env, []).extend(map(AblationRow.from_dict, payload["rows"]))
     return [
         {"env": env, **row}
         for env in cfg.envs

@@ -20,6 +20,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from boots_trl import keys
+from boots_trl.keys import require_key
 
 
 class WorldModel(TensorDictModuleBase):
@@ -91,17 +92,10 @@ class WorldModel(TensorDictModuleBase):
             )
         return self.next_observation(observation, action, **kwargs)
 
-    def _read(self, tensordict: TensorDictBase, key: Any) -> torch.Tensor:
-        """``tensordict[key]``, or a KeyError naming the model and the keys present."""
-        value = tensordict.get(key, None)
-        if value is None:
-            present = sorted(map(str, tensordict.keys(include_nested=True, leaves_only=True)))
-            raise KeyError(f"{type(self).__name__} needs {key!r}; keys present: {present}")
-        return value
-
     def _forward_tensordict(self, tensordict: TensorDictBase) -> TensorDictBase:
-        obs = self._read(tensordict, self.observation_key)
-        action = self._read(tensordict, self.action_key)
+        where = f"{type(self).__name__}'s input"
+        obs = require_key(tensordict, self.observation_key, where)
+        action = require_key(tensordict, self.action_key, where)
         tensordict.set(self.next_observation_key, self.next_observation(obs, action))
         return tensordict
 

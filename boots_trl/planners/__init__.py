@@ -6,6 +6,7 @@ from boots_trl.lazy import lazy_exports
 
 _EXPORTS = {
     "BootsPlanner": "boots",
+    "CallableTransition": "transition",
     "CEMConfig": "config",
     "functional": "functional",
     "ModelEnvTransition": "transition",

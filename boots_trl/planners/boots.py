@@ -11,16 +11,17 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable, Sequence
-from dataclasses import fields
 from functools import partial
 
 import torch
 from tensordict import NestedKey, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Bounded, Categorical, OneHot, TensorSpec
+from torchrl.envs import EnvBase
 from torchrl.envs.model_based import ModelBasedEnvBase
 
 from boots_trl import keys
+from boots_trl.keys import require_key
 from boots_trl.planners.cem import CEMSearch
 from boots_trl.planners.config import IS_INIT, PLANNER, PlannerConfig
 from boots_trl.planners.functional import (
@@ -34,6 +35,24 @@ from boots_trl.planners.functional import (
 from boots_trl.planners.rollout import RolloutModel
 from boots_trl.planners.transition import CallableTransition, ModelEnvTransition
 
+# what the constructor took before it took one transition (from_env builds it from them)
+MOVED_ARGUMENTS = frozenset({"dynamics", "reward", "done"})
+
+
+def _check_transition(transition: object) -> None:
+    """A transition is a callable ``(obs, action) -> (next_obs, reward, done)``, not an env."""
+    if isinstance(transition, EnvBase):
+        raise TypeError(
+            f"transition is a TorchRL env ({type(transition).__name__}); to plan through a "
+            "model env use BootsPlanner.from_model_env(model_env, qvalue, ...)"
+        )
+    if not callable(transition):
+        raise TypeError(
+            "transition must be a callable (obs, action) -> (next_obs, reward, done), got "
+            f"{type(transition).__name__}; BootsPlanner.from_env(env, dynamics, reward, qvalue) "
+            "builds one"
+        )
+
 
 class BootsPlanner(TensorDictModuleBase):
     """BOOTS (`alg:boots`): act by maximising `equ:boots-q` with a model and a Q function.
@@ -42,10 +61,13 @@ class BootsPlanner(TensorDictModuleBase):
     (done-masked; ``objective="authors"`` gives the authors' coded variant). ``horizon=0``
     is the greedy policy of ``Q``.
 
-    Three ways to build one: ``BootsPlanner(dynamics, reward, qvalue, action_spec=...)``;
-    :meth:`from_env` (the action spec of a real env); :meth:`from_model_env` (plan through any
-    TorchRL ``ModelBasedEnvBase``, whose world model gives next state, reward and done, as
-    TorchRL's ``CEMPlanner(env)`` does).
+    The planner plans through one transition ``(obs, action) -> (next_obs, reward, done)``
+    (`transition.py`). Two ways to build one for an env: :meth:`from_env` (a dynamics model,
+    a reward and an optional done function, with the env's action spec) and
+    :meth:`from_model_env` (plan through any TorchRL ``ModelBasedEnvBase``, whose world model
+    gives next state, reward and done, as TorchRL's ``CEMPlanner(env)`` does); or
+    ``BootsPlanner(transition, qvalue, action_spec=...)`` with any transition, e.g.
+    :class:`~boots_trl.planners.CallableTransition`.
 
     Episodes and the CEM warm start: continuous planners keep the shifted CEM distribution
     of each batch element between calls (`TD-MPC2`'s warm start) and reset it, per element,
@@ -61,11 +83,10 @@ class BootsPlanner(TensorDictModuleBase):
     is needed and the planner works on any env that counts steps.
 
     Args:
-        dynamics: ``(obs, action) -> next_obs`` batched callable, a
-            :class:`~boots_trl.models.WorldModel` (called through ``next_observation``), or a
-            TensorDict module reading ``observation_key``/``action_key`` and writing
-            ``next_observation_key``. ``None`` with ``transition``.
-        reward: ``(obs, action, next_obs) -> [..., 1]``; ``None`` with ``transition``.
+        transition: ``(obs [*S, D], action [*S, *A]) -> (next_obs, reward [*S, 1],
+            done [*S, 1] or None)`` over any batch ``S`` of imagined states (a
+            :class:`~boots_trl.planners.CallableTransition` or
+            :class:`~boots_trl.planners.ModelEnvTransition`).
         qvalue: a Q module or a list/tuple of them (ensemble, reduced by
             ``ensemble_reduction``). Discrete actions: a TensorDict module writing
             ``"action_value"`` (e.g. `QValueActor`) or ``obs -> [..., A]``. Continuous: a
@@ -77,43 +98,44 @@ class BootsPlanner(TensorDictModuleBase):
         gamma: discount of the objective (the Q function's).
         config: the planner's settings (:class:`~boots_trl.planners.PlannerConfig`: horizon,
             method, objective, CEM, ...); its defaults when ``None``.
-        done: optional ``(obs, action, next_obs) -> bool [..., 1]`` termination.
         policy: optional `ProbabilisticActor` (continuous): the sampling prior of
             ``"cem_noise"`` (and of ``cem.action_init="policy"``).
-        transition: ``(obs, action) -> (next_obs, reward [..., 1], done [..., 1])`` in one
-            call (e.g. a :class:`~boots_trl.planners.ModelEnvTransition`), replacing
-            ``dynamics``, ``reward`` and ``done`` (pass ``None`` for them).
         seed: seed of the planner's own generator (see `set_seed`).
         **settings: fields of ``PlannerConfig`` overriding ``config``'s (``horizon=2``,
             ``cem=CEMConfig(...)`` or a dict of CEM fields); an unknown name raises
             ``TypeError`` listing the valid ones.
 
-    The resolved settings (every ``"auto"`` made concrete) are in ``planner.config``; the
-    planner's attributes of the same names (``horizon``, ``method``, ...) are copies of them.
+    The resolved settings (every ``"auto"`` made concrete) are in ``planner.config``, the
+    one place the planner reads them from.
     """
 
     def __init__(
         self,
-        dynamics: Callable | None,
-        reward: Callable | None,
+        transition: Callable,
         qvalue: Callable | Sequence[Callable],
         *,
         action_spec: TensorSpec,
         gamma: float = 0.99,
         config: PlannerConfig | None = None,
-        done: Callable | None = None,
         policy: TensorDictModuleBase | None = None,
-        transition: Callable | None = None,
         seed: int | None = None,
         observation_key: str = keys.OBSERVATION,
         action_key: str = keys.ACTION,
-        next_observation_key: object = (keys.NEXT, keys.OBSERVATION),
         step_count_key: str = keys.STEP_COUNT,
         is_init_key: str = IS_INIT,
         planner_key: str = PLANNER,
         **settings: object,
     ) -> None:
         super().__init__()
+        moved = sorted(MOVED_ARGUMENTS & set(settings))
+        if moved:
+            raise TypeError(
+                f"BootsPlanner takes one transition, not {moved}: build it with "
+                "BootsPlanner.from_env(env, dynamics, reward, qvalue, done=...) or "
+                "BootsPlanner.from_model_env(model_env, qvalue), or pass "
+                "transition=CallableTransition(dynamics, reward, done)"
+            )
+        _check_transition(transition)
         if not isinstance(action_spec, TensorSpec):
             raise TypeError(f"action_spec must be a TensorSpec, got {type(action_spec).__name__}")
         if config is not None and not isinstance(config, PlannerConfig):
@@ -124,11 +146,9 @@ class BootsPlanner(TensorDictModuleBase):
         discrete = isinstance(action_spec, (Categorical, OneHot))
         config = (config or PlannerConfig()).with_overrides(**settings)
         self.config = config.resolve(discrete=discrete, has_policy=policy is not None)
-        for f in fields(self.config):  # read-only copies of the resolved settings
-            setattr(self, f.name, getattr(self.config, f.name))
         self.discrete = discrete
         self.reward_weights, self.terminal_weight = objective_weights(
-            self.horizon, self.gamma, self.objective
+            self.config.horizon, self.gamma, self.config.objective
         )
         self.action_spec = action_spec
         if not discrete and action_spec.ndim != 1:
@@ -137,11 +157,16 @@ class BootsPlanner(TensorDictModuleBase):
                 f"{tuple(action_spec.shape)}; see BootsPlanner.from_env"
             )
         self.observation_key, self.action_key = observation_key, action_key
-        self.next_observation_key, self.step_count_key = next_observation_key, step_count_key
+        self.step_count_key = step_count_key
         self.is_init_key, self.planner_key = is_init_key, planner_key
         self.in_keys = [observation_key]
         self.out_keys = [action_key, (planner_key, "value")]
-        self.model = self._rollout_model(dynamics, reward, done, transition, qvalue, policy)
+        self.model = RolloutModel(
+            transition, qvalue, policy, action_spec=action_spec, discrete=discrete,
+            config=self.config, observation_key=observation_key, action_key=action_key,
+            step_count_key=step_count_key,
+        )  # fmt: skip
+        self.transition, self.policy, self.qvalue = transition, policy, self.model.qvalue
         self.num_actions, self.action_dim = self.model.num_actions, self.model.action_dim
         self.search = None if discrete else self._cem_search()
         self._seed = seed
@@ -151,34 +176,45 @@ class BootsPlanner(TensorDictModuleBase):
         self.record_plan = False
         self.last_plan: torch.Tensor | None = None
 
-    def _rollout_model(self, dynamics, reward, done, transition, qvalue, policy) -> RolloutModel:
-        if transition is None:
-            transition = CallableTransition(
-                dynamics, reward, done, observation_key=self.observation_key,
-                action_key=self.action_key, next_observation_key=self.next_observation_key,
-            )  # fmt: skip
-        elif not (dynamics is None and reward is None and done is None):
-            raise TypeError("transition replaces dynamics, reward and done: pass None for them")
-        model = RolloutModel(
-            transition, qvalue, policy, action_spec=self.action_spec, discrete=self.discrete,
-            config=self.config, observation_key=self.observation_key,
-            action_key=self.action_key, step_count_key=self.step_count_key,
-        )  # fmt: skip
-        self.transition, self.policy, self.qvalue = transition, policy, model.qvalue
-        return model
-
     def _cem_search(self) -> CEMSearch:
-        width = self.horizon + (1 if self.terminal_action == "optimise" else 0)
+        config = self.config
+        width = config.horizon + (1 if config.terminal_action == "optimise" else 0)
         box = None
-        if self.method == "cem_action" and isinstance(self.action_spec, Bounded):
+        if config.method == "cem_action" and isinstance(self.action_spec, Bounded):
             box = (self.action_spec.space.low, self.action_spec.space.high)
         return CEMSearch(self.config, width=width, action_dim=self.action_dim, box=box)
 
     @classmethod
-    def from_env(cls, env, dynamics: Callable, reward: Callable, qvalue, **kwargs) -> BootsPlanner:
-        """Build with the env's action spec without batch dims (``full_action_spec_unbatched``)."""
-        spec = env.full_action_spec_unbatched[kwargs.get("action_key", keys.ACTION)]
-        return cls(dynamics, reward, qvalue, action_spec=spec, **kwargs)
+    def from_env(
+        cls,
+        env: EnvBase,
+        dynamics: Callable,
+        reward: Callable,
+        qvalue: Callable | Sequence[Callable],
+        *,
+        done: Callable | None = None,
+        next_observation_key: NestedKey = (keys.NEXT, keys.OBSERVATION),
+        **planner_kwargs,
+    ) -> BootsPlanner:
+        """Plan through ``dynamics``, ``reward`` and ``done`` (a
+        :class:`~boots_trl.planners.CallableTransition`) with the env's action spec without
+        batch dims (``full_action_spec_unbatched``).
+
+        ``dynamics``: ``(obs, action) -> next_obs`` batched callable, a
+        :class:`~boots_trl.models.WorldModel` (called through ``next_observation``), or a
+        TensorDict module reading ``observation_key``/``action_key`` and writing
+        ``next_observation_key``; ``reward``: ``(obs, action, next_obs) -> [..., 1]``;
+        ``done``: optional ``(obs, action, next_obs) -> bool [..., 1]``. ``planner_kwargs``
+        are the constructor's (``config``, ``gamma``, ``policy``, ``seed``, keys, or
+        ``PlannerConfig`` fields such as ``horizon``)."""
+        observation_key = planner_kwargs.get("observation_key", keys.OBSERVATION)
+        action_key = planner_kwargs.get("action_key", keys.ACTION)
+        transition = CallableTransition(
+            dynamics, reward, done, observation_key=observation_key, action_key=action_key,
+            next_observation_key=next_observation_key,
+        )  # fmt: skip
+        spec = env.full_action_spec_unbatched[action_key]
+        return cls(transition, qvalue, action_spec=spec, **planner_kwargs)
 
     @classmethod
     def from_model_env(
@@ -221,15 +257,7 @@ class BootsPlanner(TensorDictModuleBase):
             done_key=done_key,
         )
         spec = model_env.full_action_spec_unbatched[action_key]
-        return cls(
-            None,
-            None,
-            qvalue,
-            action_spec=spec,
-            policy=policy,
-            transition=transition,
-            **planner_kwargs,
-        )
+        return cls(transition, qvalue, action_spec=spec, policy=policy, **planner_kwargs)
 
     # ---------------------------------------------------------------- seeding and episodes
     def set_seed(self, seed: int) -> int:
@@ -267,40 +295,45 @@ class BootsPlanner(TensorDictModuleBase):
     # ---------------------------------------------------------------- planning
     def _plan_discrete(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``obs [M, D]`` -> ``(action index [M], value [M])``."""
+        config = self.config
         num_roots, obs_dim = obs.shape
-        k, weights = self.horizon, (self.reward_weights, self.terminal_weight)
-        if self.max_episode_steps is not None and self.objective == "paper":
+        k, weights = config.horizon, (self.reward_weights, self.terminal_weight)
+        if config.max_episode_steps is not None and config.objective == "paper":
             # Steps past the time limit count zero, so the tree need not go deeper than the
             # most remaining steps: same values, A^(k - k') times less work (one host sync).
-            remaining = self.max_episode_steps - int(self.model.root_steps.min())
+            remaining = config.max_episode_steps - int(self.model.root_steps.min())
             k = max(0, min(k, remaining))
-            weights = objective_weights(k, self.gamma, self.objective)
+            weights = objective_weights(k, self.gamma, config.objective)
         args = (self.model.step, lambda s, h: self.model.q(s, None, h), self.num_actions, k)
-        if self.method == "exhaustive":
+        if config.method == "exhaustive":
             need = exhaustive_bytes(num_roots, self.num_actions, k, obs_dim, obs.element_size())
-            if need > self.max_memory_bytes:
+            if need > config.max_memory_bytes:
                 raise ValueError(
                     f"exhaustive search over {self.num_actions}^{k} = "
                     f"{self.num_actions**k} sequences for {num_roots} states needs "
-                    f"~{need / 2**30:.2f} GiB > max_memory_bytes={self.max_memory_bytes}; use "
-                    "method='beam' with a beam_width, a smaller horizon, fewer states per "
+                    f"~{need / 2**30:.2f} GiB > max_memory_bytes={config.max_memory_bytes}; "
+                    "use method='beam' with a beam_width, a smaller horizon, fewer states per "
                     "call, or raise max_memory_bytes"
                 )
-            values = exhaustive_search(obs, *args, *weights, self.terminal_action)
+            values = exhaustive_search(obs, *args, *weights, config.terminal_action)
         else:
-            values = beam_search(obs, *args, *weights, self.beam_width, self.terminal_action)
+            values = beam_search(obs, *args, *weights, config.beam_width, config.terminal_action)
         value, index = _mask(values).max(-1)
         return index, value
 
     def _act_fn(self) -> Callable:
         """A candidate's action at each depth: the policy's for its noise, or the clipped sample."""
-        return self.model.policy_action if self.method == "cem_noise" else self.model.clipped_action
+        if self.config.method == "cem_noise":
+            return self.model.policy_action
+        return self.model.clipped_action
 
     def _plan_continuous(self, td: TensorDictBase, obs: torch.Tensor):
         """``obs [M, D]`` -> ``(action [M, d], value [M])`` by CEM."""
-        start = None
-        if self.cem.action_init == "policy":  # a fresh start every call: no warm start to keep
-            start = self.model.policy_plan(obs, self.search.width, self.horizon, self.cem.init_std)
+        start, config = None, self.config
+        if config.cem.action_init == "policy":  # a fresh start every call: no warm start
+            start = self.model.policy_plan(
+                obs, self.search.width, config.horizon, config.cem.init_std
+            )
         action, value, executed = self.search.search(
             obs, partial(self._score_candidates, self._act_fn()), self._generator(obs.device),
             self._episode_starts(td, obs.shape[0]), start, record=self.record_plan,
@@ -312,20 +345,21 @@ class BootsPlanner(TensorDictModuleBase):
     def _score_candidates(self, act_fn: Callable, roots: torch.Tensor, samples: torch.Tensor):
         """`equ:boots-q` of each candidate: ``(scores [M, N], first_action [M, N, d])``, each
         scored over its ``model_members`` rollouts, non-finite totals masked to ``-inf``."""
-        members = self.model_members
+        config = self.config
+        members = config.model_members
         returns, first = shooting_returns(
             roots,
             samples.repeat_interleave(members, 1) if members > 1 else samples,
             act_fn,
             self.model.step,
             self.model.q,
-            self.horizon,
+            config.horizon,
             self.reward_weights,
             self.terminal_weight,
-            self.terminal_action,
+            config.terminal_action,
         )
         if members > 1:  # candidate n's member rollouts are rows n E .. n E + E - 1
-            returns = reduce_member_returns(returns, members, self.member_reduction)
+            returns = reduce_member_returns(returns, members, config.member_reduction)
             first = first[:, ::members]
         return _mask(returns.squeeze(-1)), first
 
@@ -337,12 +371,11 @@ class BootsPlanner(TensorDictModuleBase):
         ``cem_action``) -> ``[M, N]`` (continuous planners)."""
         if self.discrete:
             raise ValueError("score_candidates scores continuous candidates (CEM planners)")
-        roots = observation.unsqueeze(1).expand(-1, samples.shape[1] * self.model_members, -1)
-        self.model.begin(observation, observation.new_zeros(observation.shape[0], 1, 1).long())
-        try:
+        members = self.config.model_members
+        roots = observation.unsqueeze(1).expand(-1, samples.shape[1] * members, -1)
+        steps = observation.new_zeros(observation.shape[0], 1, 1).long()
+        with self.model.planning(observation, steps):
             scores, _ = self._score_candidates(self._act_fn(), roots, samples)
-        finally:
-            self.model.end()
         return scores
 
     def _root_steps(self, tensordict: TensorDictBase, num_roots: int) -> torch.Tensor | None:
@@ -350,7 +383,7 @@ class BootsPlanner(TensorDictModuleBase):
         if self.step_count_key in tensordict.keys():
             steps = tensordict.get(self.step_count_key).reshape(num_roots, 1, 1)
             return steps.to(torch.long)
-        if self.max_episode_steps is not None:
+        if self.config.max_episode_steps is not None:
             raise KeyError(
                 f"max_episode_steps needs {self.step_count_key!r} in the input (add a "
                 "StepCounter transform)"
@@ -360,20 +393,16 @@ class BootsPlanner(TensorDictModuleBase):
     @torch.no_grad()
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Read ``observation [*B, D]``, write ``action [*B, *A]`` and ``(boots, value)``."""
-        if self.observation_key not in tensordict.keys(include_nested=True):
-            present = sorted(map(str, tensordict.keys(include_nested=True, leaves_only=True)))
-            raise KeyError(f"BootsPlanner needs {self.observation_key!r}; keys present: {present}")
-        obs = tensordict.get(self.observation_key)
+        obs = require_key(tensordict, self.observation_key, "BootsPlanner's input")
         batch = obs.shape[:-1]
         obs = obs.reshape(-1, obs.shape[-1])
-        self.model.begin(obs, self._root_steps(tensordict, obs.shape[0]))
         autocast = self.config.autocast  # None leaves the caller's autocast state as it is
         precision = (
             torch.autocast(obs.device.type, dtype=getattr(torch, autocast))
             if autocast
             else contextlib.nullcontext()
         )
-        try:
+        with self.model.planning(obs, self._root_steps(tensordict, obs.shape[0])):
             with precision:
                 if self.discrete:
                     index, value = self._plan_discrete(obs)
@@ -387,8 +416,6 @@ class BootsPlanner(TensorDictModuleBase):
                     action = action.reshape(*batch, self.action_dim).to(self.action_spec.dtype)
             value = value.to(obs.dtype)  # bf16 leaves back to the observation's precision
             self.model.raise_nonfinite(value)
-        finally:
-            self.model.end()
         tensordict.set(self.action_key, action)
         tensordict.set((self.planner_key, "value"), value.reshape(*batch, 1))
         return tensordict

@@ -9,7 +9,8 @@ finiteness of each output is recorded as a tensor and reported once per planner 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import contextlib
+from collections.abc import Callable, Iterator, Sequence
 
 import torch
 from tensordict import TensorDict
@@ -46,7 +47,7 @@ class RolloutModel:
     """The transition, the Q members and the policy of one planner, as its searches call them.
 
     ``root_steps [M, 1, 1]`` (the roots' ``step_count``, or ``None``) is set for the length of
-    a planner call by :meth:`begin`; a Q TensorDict module then also reads ``step_count``
+    a planner call by :meth:`planning`; a Q TensorDict module then also reads ``step_count``
     (root step + depth), and ``max_episode_steps`` ends imagined episodes at the time limit.
     """
 
@@ -91,16 +92,20 @@ class RolloutModel:
         # compiled rollout sees the same structure on every call (no recompiles)
         self.finite: dict[str, torch.Tensor] = {}
 
-    def begin(self, obs: torch.Tensor, root_steps: torch.Tensor | None) -> None:
-        """Start a planner call from roots ``obs [M, D]`` at ``root_steps [M, 1, 1]``."""
+    @contextlib.contextmanager
+    def planning(self, obs: torch.Tensor, root_steps: torch.Tensor | None) -> Iterator[None]:
+        """One planner call from roots ``obs [M, D]`` at ``root_steps [M, 1, 1]``: the
+        per-call state (the roots' step counts, the finiteness flags) is set on entry and
+        cleared on exit, also when planning raises."""
         self.root_steps = root_steps
         self.finite = {  # separate tensors, not one aliased (a compiled rollout guards on it)
             name: torch.ones((), dtype=torch.bool, device=obs.device) for name in CHECKED_OUTPUTS
         }
-        self.check("observation", obs)
-
-    def end(self) -> None:
-        self.root_steps, self.finite = None, {}
+        try:
+            self.check("observation", obs)
+            yield
+        finally:
+            self.root_steps, self.finite = None, {}
 
     def check(self, name: str, value: torch.Tensor) -> None:
         if self.check_finite:

@@ -17,21 +17,14 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import torch
-from tensordict import NestedKey, TensorDict, TensorDictBase
+from tensordict import NestedKey, TensorDict
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.model_based import ModelBasedEnvBase
 
 from boots_trl import keys
+from boots_trl.keys import require_key
 from boots_trl.models.base import WorldModel
-
-
-def read_key(td: TensorDictBase, key: object, who: str) -> torch.Tensor:
-    """``td[key]``, or a KeyError naming the module and listing the keys present."""
-    if key not in td.keys(include_nested=True):
-        present = sorted(map(str, td.keys(include_nested=True, leaves_only=True)))
-        raise KeyError(f"{who} did not write {key!r}; keys present: {present}")
-    return td.get(key)
 
 
 def call_module(module: Callable, inputs: dict, out_key: object, who: str) -> torch.Tensor:
@@ -41,7 +34,7 @@ def call_module(module: Callable, inputs: dict, out_key: object, who: str) -> to
         return module.next_observation(*inputs.values())
     if isinstance(module, TensorDictModuleBase):
         batch = next(iter(inputs.values())).shape[:-1]
-        return read_key(module(TensorDict(inputs, batch_size=batch)), out_key, who)
+        return require_key(module(TensorDict(inputs, batch_size=batch)), out_key, f"{who}'s output")
     return module(*inputs.values())
 
 
@@ -79,7 +72,7 @@ class CallableTransition:
             )
         if dynamics is None or reward is None:
             raise TypeError(
-                "BootsPlanner needs dynamics and reward callables, or transition=..., got "
+                "CallableTransition needs dynamics and reward callables, got "
                 f"dynamics={type(dynamics).__name__}, reward={type(reward).__name__}"
             )
         self.dynamics, self.reward, self.done = dynamics, reward, done
@@ -154,13 +147,6 @@ class ModelEnvTransition:
         self.observation_key, self.action_key = observation_key, action_key
         self.reward_key, self.done_key = reward_key, done_key
 
-    def _read(self, out: TensorDictBase, key: NestedKey, what: str) -> torch.Tensor:  # noqa: D102
-        value = out.get(key, None)
-        if value is None:
-            present = _key_list(out.keys(True, True))
-            raise KeyError(f"the model env's step wrote no {what} {key!r}; keys written: {present}")
-        return value
-
     def __call__(
         self, observation: torch.Tensor, action: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -170,8 +156,8 @@ class ModelEnvTransition:
             {self.observation_key: observation, self.action_key: action}, batch_size=batch
         )
         out = self.env._step(td)
-        next_obs = self._read(out, self.observation_key, "observation")
-        reward = self._read(out, self.reward_key, "reward")
+        next_obs = require_key(out, self.observation_key, "the model env's step output")
+        reward = require_key(out, self.reward_key, "the model env's step output")
         done = out.get(self.done_key, None)
         if done is None:
             done = torch.zeros(reward.shape, dtype=torch.bool, device=reward.device)

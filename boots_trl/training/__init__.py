@@ -3,7 +3,8 @@
 - the online trainer (:mod:`~boots_trl.training.online`, :mod:`~boots_trl.training.algorithms`,
   :mod:`~boots_trl.training.boots_eval`, :mod:`~boots_trl.training.run_dir`): ``train``,
   ``load_run``, the configs;
-- the toy loop pieces: collection, replay, gradient steps, imagination, evaluation.
+- the toy loop pieces: collection, replay, gradient steps, imagination, evaluation;
+- the typed records the evaluations write (:mod:`~boots_trl.training.records`).
 
 Every name loads its module on first use, so the configs import no torch.
 """
@@ -28,6 +29,9 @@ _LAZY = {
     "sac_update": "algorithms",
     "make_mbsac_update": "algorithms",
     "OnlineRun": "run",
+    "RunState": "run",
+    "AblationRow": "records",
+    "EpisodeRecord": "records",
     "OnlineTrainer": "online",
     "build_run": "online",
     "EvalConfig": "config",

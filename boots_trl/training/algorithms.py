@@ -55,7 +55,7 @@ def sac_update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
     losses = None
     for _ in run.updates("sac", data.numel(), cfg.updates_per_frame):
         every = cfg.sac.actor_update_every  # CleanRL: n actor steps when step % n == 0
-        actor_steps = every if (run.state["updates"] + 1) % every == 0 else 0
+        actor_steps = every if (run.state.updates + 1) % every == 0 else 0
         losses = run.agent.update(run.buffer.sample(cfg.sac.batch_size), actor_steps)
     model_steps = run.due("model", data.numel(), cfg.model.updates_per_frame)
     run.count("model", model_steps)
@@ -85,7 +85,7 @@ def pretrain_model(run: OnlineRun, logger) -> None:
     fit = fit_with_config(
         run.model, run.buffer, cfg.mbsac.pretrain_steps, cfg.model, run.model_optimizer
     )
-    run.log_model_fit(fit, run.state["frames"])
+    run.log_model_fit(fit, run.state.frames)
     tqdm.write(
         f"[model pretraining] {cfg.mbsac.pretrain_steps} steps: val MSE {fit['val_mse']:.4g}"
     )
@@ -116,7 +116,7 @@ def model_rollout_round(run: OnlineRun, model_env, model_buffer) -> ReplayBuffer
     fit = fit_with_config(
         run.model, run.buffer, cfg.mbpo.model_train_steps, cfg.model, run.model_optimizer
     )
-    length = rollout_length(cfg.mbpo.rollout_schedule, state["frames"] / cfg.mbpo.epoch_length)
+    length = rollout_length(cfg.mbpo.rollout_schedule, state.frames / cfg.mbpo.epoch_length)
     model_buffer = resize_model_buffer(model_buffer, model_buffer_capacity(cfg.mbpo, length))
     starts = run.buffer.sample(cfg.mbpo.rollout_batch_size).get(keys.OBSERVATION)
     run.model.set_prediction("sample")
@@ -124,9 +124,9 @@ def model_rollout_round(run: OnlineRun, model_env, model_buffer) -> ReplayBuffer
         model_buffer.extend(imagine(model_env, run.agent.actor, starts, length))
     finally:
         run.model.set_prediction(cfg.model.ensemble_prediction)
-    state["model_rounds"] = state["frames"] // cfg.mbpo.model_train_interval
+    state.model_rounds = state.frames // cfg.mbpo.model_train_interval
     if run.logger is not None:
-        frames = state["frames"]
+        frames = state.frames
         run.log_model_fit(fit, frames)
         run.logger.log_scalar("mbpo/rollout_length", length, frames)
         run.logger.log_scalar("mbpo/model_buffer_size", len(model_buffer), frames)
@@ -142,9 +142,8 @@ def make_mbpo_update(run: OnlineRun) -> Update:
 
     def update(run: OnlineRun, data: TensorDictBase) -> TensorDictBase | None:
         cfg = run.cfg
-        due = run.state["frames"] // cfg.mbpo.model_train_interval > run.state.get(
-            "model_rounds", -1
-        )
+        rounds = run.state.model_rounds
+        due = run.state.frames // cfg.mbpo.model_train_interval > (-1 if rounds is None else rounds)
         if due or holder["buffer"] is None:
             holder["buffer"] = model_rollout_round(run, model_env, holder["buffer"])
         losses = None
@@ -235,9 +234,9 @@ def load_run(run_dir: str | Path, device: str | None = None, frames: int | None 
 
     if is_bundle(run_dir):
         run = load_bundle(run_dir, device)
-        if frames is not None and frames != run.state["frames"]:
+        if frames is not None and frames != run.state.frames:
             raise BundleError(
-                f"the bundle {run_dir} holds the agent at {run.state['frames']} env steps, "
+                f"the bundle {run_dir} holds the agent at {run.state.frames} env steps, "
                 f"not {frames}"
             )
         return run
@@ -285,7 +284,7 @@ def load_bundle(path: str | Path, device: str | None = None) -> OnlineRun:
     run.model.load_state_dict({k: v.to(run.env.device) for k, v in model_state.items()})
     run.model.eval()
     meta = payload["bundle"]
-    run.state.update(frames=int(meta["frames"]), updates=int(meta["updates"]))
+    run.state.frames, run.state.updates = int(meta["frames"]), int(meta["updates"])
     run.recipe, run.bundle = recipe, path
     return run
 

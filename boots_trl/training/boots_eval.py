@@ -28,6 +28,7 @@ from boots_trl.training.paired import (
 if TYPE_CHECKING:
     from boots_trl.agents.sac import SACAgent
     from boots_trl.training.config import EvalConfig
+    from boots_trl.training.records import EpisodeRecord
     from boots_trl.training.run import OnlineRun
 
 FINAL_PREFIX = "final/"  # the hparams dashboard's metrics: the last evaluation, written once
@@ -152,11 +153,11 @@ def run_evaluation(run: OnlineRun, oracle, logger, step: int) -> dict:
     for label, records in episodes.items():
         row[f"{label}_return"] = mean_return(records)
         logger.log_scalar(f"eval/{label}_return", row[f"{label}_return"], step)
-    lengths = [r["length"] for r in episodes["policy"]]
+    lengths = [r.length for r in episodes["policy"]]
     logger.log_scalar("eval/episode_length", sum(lengths) / len(lengths), step)
     if cfg.eval.boots:
         episodes.update(_evaluate_boots(run, oracle, logger, step, row, episodes["policy"]))
-    row["episodes"] = episodes
+    row["episodes"] = {label: [r.to_dict() for r in records] for label, records in episodes.items()}
     tqdm.write(
         f"[eval @ {step}] "
         + ", ".join(f"{k}={v:.4g}" for k, v in row.items() if isinstance(v, (int, float)))
@@ -165,8 +166,8 @@ def run_evaluation(run: OnlineRun, oracle, logger, step: int) -> dict:
 
 
 def _evaluate_boots(
-    run: OnlineRun, oracle, logger, step: int, row: dict, policy_episodes: list[dict]
-) -> dict[str, list[dict]]:
+    run: OnlineRun, oracle, logger, step: int, row: dict, policy_episodes: list[EpisodeRecord]
+) -> dict[str, list[EpisodeRecord]]:
     from boots_trl.envs import episode_breakdown
 
     cfg = run.cfg
@@ -190,7 +191,7 @@ def _evaluate_boots(
         for label, dynamics in variants.items()
     }
     paired = policy_episodes[: cfg.eval.boots_episodes]  # the same starts as the policy's first
-    seeds = [e["start_seed"] for e in paired]
+    seeds = [e.start_seed for e in paired]
     episodes = paired_episodes(
         run.eval_env, planners, seeds, cfg.eval.max_steps, breakdown=episode_breakdown(run.env_name)
     )

@@ -95,8 +95,8 @@ def bundle_metadata(run: OnlineRun, evaluation: dict | None) -> dict[str, Any]:
     """The ``bundle`` section of config.json: format, step, and the evaluation made there."""
     meta: dict[str, Any] = {
         "format": BUNDLE_FORMAT,
-        "frames": int(run.state["frames"]),
-        "updates": int(run.state["updates"]),
+        "frames": int(run.state.frames),
+        "updates": int(run.state.updates),
         "files": sorted(BUNDLE_FILES - {CONFIG_FILE, CHECKSUMS}),
     }
     if evaluation is not None:
@@ -135,7 +135,7 @@ def write_bundle(
                 return directory
             raise BundleError(
                 f"{directory} already holds something else than this bundle "
-                f"({run.state['frames']} env steps): it is kept; move it or pick another folder"
+                f"({run.state.frames} env steps): it is kept; move it or pick another folder"
             )
         stage.rename(directory)
     finally:

@@ -9,6 +9,8 @@ On top of ``torchrl.checkpoint`` (atomic publish of a checkpoint folder, rotatio
   one, so a resume never loads a corrupt file;
 - :class:`FilledReplayBuffer` saves a replay buffer at its filled size (not its capacity),
   with the writer's cursor, and restores it exactly;
+- :class:`RunStateAdapter` saves the run's :class:`~boots_trl.training.run.RunState` as the
+  JSON object a plain dict was saved as, and restores it in place;
 - :func:`remove_stale_staging` deletes what a killed save leaves behind.
 """
 
@@ -24,10 +26,11 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict
-from torchrl.checkpoint import RunCheckpointer
+from torchrl.checkpoint import JSONCheckpointAdapter, RunCheckpointer
 from torchrl.data import ReplayBuffer
 
 from boots_trl.config import ConfigError, report_to_stderr
+from boots_trl.training.run import RunState
 
 CHECKSUMS = "checksums.json"
 DAMAGED = ".damaged"  # suffix of a quarantined checkpoint folder
@@ -277,3 +280,19 @@ class FilledReplayBuffer:
                 for k, v in state["writer"].items()
             }
         )
+
+
+class RunStateAdapter(JSONCheckpointAdapter):
+    """TorchRL's JSON adapter for a :class:`~boots_trl.training.run.RunState`: the checkpoint
+    holds :meth:`~boots_trl.training.run.RunState.to_dict` (the same ``value.json`` and
+    manifest entry as the plain dict the run state was before), and a restore reads it with
+    :meth:`~boots_trl.training.run.RunState.from_dict` into the run's own state."""
+
+    def save(self, component: RunState, path: Path, *, args: tuple, kwargs: dict) -> RunState:
+        super().save(component.to_dict(), path, args=args, kwargs=kwargs)
+        return component
+
+    def load(self, component: RunState, path: Path, **options: Any) -> RunState:
+        stored = super().load({}, path, **options)
+        component.restore(RunState.from_dict(stored))
+        return component

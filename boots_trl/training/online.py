@@ -39,10 +39,14 @@ from boots_trl.training.boots_eval import (
     log_final_metrics,
     run_evaluation,
 )
-from boots_trl.training.checkpoints import FilledReplayBuffer, VerifiedRunCheckpointer
+from boots_trl.training.checkpoints import (
+    FilledReplayBuffer,
+    RunStateAdapter,
+    VerifiedRunCheckpointer,
+)
 from boots_trl.training.config import FIRST_HPARAMS, SacBootsConfig, run_hparams
 from boots_trl.training.loop import quiet_torchrl
-from boots_trl.training.run import OnlineRun
+from boots_trl.training.run import OnlineRun, RunState
 from boots_trl.training.run_dir import check_checkpoint_matches, tensorboard_dir, write_atomic
 
 Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
@@ -89,7 +93,7 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
     model = make_dynamics_model(cfg.model, obs_dim, act_dim).to(device)
     model_optimizer = make_model_optimizer(model, cfg.model)
     buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size, device=device))
-    state = {"frames": 0, "updates": 0, "evals": 0, "episodes": 0}
+    state = RunState()
     checkpoint = Checkpoint(
         loss=agent.loss,
         model=model,
@@ -97,10 +101,10 @@ def build_run(cfg: SacBootsConfig, resume_from: Path | None = None) -> OnlineRun
         replay=FilledReplayBuffer(buffer),
         replay_buffer=buffer,  # TorchRL's full-capacity dump: read from older runs, never saved
         rng=GlobalRNGState(),
-        run_state=state,
         config=config_to_dict(cfg),  # the resolved config, with every checkpoint (not restored)
         **{f"optimizer_{k}": opt for k, opt in agent.optimizers.items()},
     )
+    checkpoint.register("run_state", state, adapter=RunStateAdapter())  # JSON, as a dict was
     checkpointer = VerifiedRunCheckpointer(
         checkpoint,
         directory=Path(cfg.run_dir) / "checkpoints",
@@ -128,7 +132,7 @@ def earlier_evaluations(run: OnlineRun) -> list[dict]:
         path.replace(damaged)
         tqdm.write(f"[resume] {path} is unreadable: moved to {damaged}", file=sys.stderr)
         return []
-    return [e for e in evaluations if e.get("frames", 0) <= run.state["frames"]]
+    return [e for e in evaluations if e.get("frames", 0) <= run.state.frames]
 
 
 class ResumableTensorboardLogger(TensorboardLogger):
@@ -157,7 +161,7 @@ def make_logger(run: OnlineRun, recipe: str) -> TensorboardLogger:
     text, the settings that tell runs apart (:func:`~boots_trl.training.config.run_hparams`)
     as hparams with the ``final/*`` metrics it will write, and the custom-scalars charts that
     put the policy's, BOOTS's and the oracle's returns in one chart."""
-    purge = run.state["frames"] + 1 if run.resumed else None
+    purge = run.state.frames + 1 if run.resumed else None
     folder = tensorboard_dir(run.cfg.run_dir)
     logger = ResumableTensorboardLogger(folder.name, str(folder.parent), purge_step=purge)
     if not run.resumed:
@@ -182,7 +186,7 @@ class OnlineTrainer:
         self.recipe, self.before_updates = recipe, before_updates
         self.logger = make_logger(run, recipe)
         run.logger = self.logger
-        self.start_frames = run.state["frames"]
+        self.start_frames = run.state.frames
         self.history: list[dict] = earlier_evaluations(run)
         self.losses: dict[str, list[float]] = {name: [] for name in LOSS_NAMES}
         self.interrupted: str | None = None  # the signal that stopped the run early
@@ -203,7 +207,7 @@ class OnlineTrainer:
         if run.resumed:
             tqdm.write(
                 f"[resume] from the checkpoint at {self.start_frames} env steps "
-                f"({run.state['updates']} updates) in {cfg.run_dir}",
+                f"({run.state.updates} updates) in {cfg.run_dir}",
                 file=sys.stderr,
             )
         start = self.started = time.perf_counter()
@@ -211,14 +215,14 @@ class OnlineTrainer:
         if remaining > 0:
             with StopOnSignal() as run.stop:
                 self._loop(remaining)
-                run.checkpointer.save(run.state["frames"], force=True)
+                run.checkpointer.save(run.state.frames, force=True)
             run.stop = None
         last = self.history[-1] if self.history else None
         if last is not None and last["frames"] > self.start_frames:  # evaluated by this process
             log_final_metrics(self.logger, cfg.eval, last)
         if self.interrupted:
             tqdm.write(
-                f"[{self.interrupted}] stopped at {run.state['frames']} env steps; checkpoint "
+                f"[{self.interrupted}] stopped at {run.state.frames} env steps; checkpoint "
                 f"written: continue with resume=true run_dir={cfg.run_dir}"
             )
         self.logger.experiment.flush()
@@ -245,7 +249,7 @@ class OnlineTrainer:
                 bar.update(data.numel())
                 if self.losses["qvalue"]:  # the critics' loss, not a Q value
                     bar.set_postfix_str(f"q_loss {self.losses['qvalue'][-1]:.3g}", refresh=False)
-                frames = run.state["frames"]
+                frames = run.state.frames
                 seconds = time.perf_counter() - tic
                 self.logger.log_scalar(
                     "train/env_steps_per_second", (frames - self.start_frames) / seconds, frames
@@ -261,19 +265,19 @@ class OnlineTrainer:
         """One collected batch: store, log episodes, update, evaluate when due, checkpoint."""
         cfg, run, state = self.cfg, self.run, self.run.state
         run.buffer.extend(data)
-        state["frames"] += data.numel()
-        frames = state["frames"]
+        state.frames += data.numel()
+        frames = state.frames
         self._log_episodes(data, frames)
         if frames >= cfg.init_random_frames and self.before_updates is not None:
-            if not state.get("warmed_up", False):
+            if not state.warmed_up:
                 self.before_updates(run, self.logger)  # on the random warm-up data only
-                state["warmed_up"] = True
+                state.warmed_up = True
         if frames > cfg.init_random_frames:
             self._log_losses(self.update(run, data), frames)
-        self.logger.log_scalar("train/updates", state["updates"], frames)
+        self.logger.log_scalar("train/updates", state.updates, frames)
         self.logger.log_scalar("train/replay_size", len(run.buffer), frames)
-        if frames // cfg.eval.interval > state["evals"] and not run.stopping:
-            state["evals"] = frames // cfg.eval.interval
+        if frames // cfg.eval.interval > state.evals and not run.stopping:
+            state.evals = frames // cfg.eval.interval
             self.history.append(run_evaluation(run, self.oracle, self.logger, frames))
             self._write_evaluations()
         run.checkpointer.save(frames)
@@ -311,7 +315,7 @@ class OnlineTrainer:
         done = data[keys.NEXT, keys.DONE].squeeze(-1)
         if not done.any():
             return
-        self.run.state["episodes"] += int(done.sum())
+        self.run.state.episodes += int(done.sum())
         episode_return = data[keys.NEXT, "episode_reward"][done].mean()
         length = data[keys.NEXT, keys.STEP_COUNT][done].float().mean()
         self.logger.log_scalar("train/return", float(episode_return), frames)
@@ -331,14 +335,14 @@ class OnlineTrainer:
         """What ``main`` returns (and the recipe prints)."""
         state = self.run.state
         return {
-            "frames": state["frames"],
+            "frames": state.frames,
             "start_frames": self.start_frames,
-            "updates": state["updates"],
+            "updates": state.updates,
             "history": self.history,
             "losses": self.losses,
             "finite_losses": all(math.isfinite(v) for vs in self.losses.values() for v in vs),
             "seconds": seconds,
-            "steps_per_second": (state["frames"] - self.start_frames) / max(seconds, 1e-9),
+            "steps_per_second": (state.frames - self.start_frames) / max(seconds, 1e-9),
             "config": config_to_dict(self.cfg),
             "resumed": self.run.resumed,
             "replay_size": len(self.run.buffer),

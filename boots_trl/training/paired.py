@@ -9,6 +9,7 @@ several runs (the strata) into the paired statistics of :mod:`boots_trl.stats`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -20,6 +21,7 @@ from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 from boots_trl import keys, stats
 from boots_trl.planners.config import PLANNER
 from boots_trl.seeding import eval_start_seeds
+from boots_trl.training.records import EpisodeRecord
 
 start_seeds = eval_start_seeds  # the reset seeds of a run's evaluation episodes
 
@@ -32,7 +34,8 @@ class Variant:
     exploration: ExplorationType = ExplorationType.DETERMINISTIC
 
 
-Breakdown = Callable[[TensorDictBase], dict]  # rollout -> extra fields of its record
+# rollout -> extra fields of its record (EpisodeRecord's x_distance, reward_parts)
+Breakdown = Callable[[TensorDictBase], dict]
 
 
 def play_episode(
@@ -41,7 +44,7 @@ def play_episode(
     start_seed: int,
     max_steps: int,
     breakdown: Breakdown | None = None,
-) -> dict:
+) -> EpisodeRecord:
     """One episode from ``start_seed``'s reset, at most ``max_steps`` steps: its record.
 
     The record: start seed, return, length, whether it terminated, ms per action (and the
@@ -58,17 +61,19 @@ def play_episode(
         rollout = env.rollout(max_steps, policy, break_when_any_done=True)
     seconds = time.perf_counter() - tic
     done = rollout.get((keys.NEXT, keys.DONE))
-    record = {
-        "start_seed": int(start_seed),
-        "return": float(rollout[keys.NEXT, keys.REWARD].sum()),
-        "length": int(rollout.numel()),
-        "terminated": bool(rollout.get((keys.NEXT, keys.TERMINATED), done)[-1].item()),
-        "ms_per_action": 1e3 * seconds / max(rollout.numel(), 1),
-    }
+    planned = None
     if (PLANNER, "value") in rollout.keys(True, True):
-        record["planned_value"] = float(rollout.get((PLANNER, "value")).float().mean())
+        planned = float(rollout.get((PLANNER, "value")).float().mean())
+    record = EpisodeRecord(
+        start_seed=int(start_seed),
+        episode_return=float(rollout[keys.NEXT, keys.REWARD].sum()),
+        length=int(rollout.numel()),
+        terminated=bool(rollout.get((keys.NEXT, keys.TERMINATED), done)[-1].item()),
+        ms_per_action=1e3 * seconds / max(rollout.numel(), 1),
+        planned_value=planned,
+    )
     if breakdown is not None:
-        record.update(breakdown(rollout))
+        record = dataclasses.replace(record, **breakdown(rollout))
     return record
 
 
@@ -77,10 +82,10 @@ def paired_episodes(
     variants: Mapping[str, Variant],
     seeds: Sequence[int],
     max_steps: int,
-    done: Mapping[str, list[dict]] | None = None,
-    on_episode: Callable[[str, dict], None] | None = None,
+    done: Mapping[str, Sequence[EpisodeRecord]] | None = None,
+    on_episode: Callable[[str, EpisodeRecord], None] | None = None,
     breakdown: Breakdown | None = None,
-) -> dict[str, list[dict]]:
+) -> dict[str, list[EpisodeRecord]]:
     """``{variant: [episode record per start seed]}``, every variant from the same ``seeds``.
 
     ``done`` holds records kept from an earlier, interrupted evaluation (same seeds): those
@@ -91,9 +96,9 @@ def paired_episodes(
         raise ValueError("paired_episodes needs at least one start seed")
     if max_steps < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
-    results: dict[str, list[dict]] = {}
+    results: dict[str, list[EpisodeRecord]] = {}
     for name, variant in variants.items():
-        kept = {r["start_seed"]: r for r in (done or {}).get(name, [])}
+        kept = {r.start_seed: r for r in (done or {}).get(name, [])}
         records = []
         for seed in seeds:
             record = kept.get(int(seed))
@@ -106,24 +111,24 @@ def paired_episodes(
     return results
 
 
-def returns_of(episodes: Sequence[dict], seeds: Sequence[int]) -> list[float]:
+def returns_of(episodes: Sequence[EpisodeRecord], seeds: Sequence[int]) -> list[float]:
     """The returns of ``episodes`` in the order of ``seeds`` (``KeyError`` naming a missing one)."""
-    by_seed = {e["start_seed"]: e["return"] for e in episodes}
+    by_seed = {e.start_seed: e.episode_return for e in episodes}
     missing = [s for s in seeds if s not in by_seed]
     if missing:
         raise KeyError(f"no episode from start seed(s) {missing}")
     return [by_seed[s] for s in seeds]
 
 
-def mean_return(records: Sequence[dict]) -> float:
+def mean_return(records: Sequence[EpisodeRecord]) -> float:
     """The mean return of episode records."""
-    return sum(r["return"] for r in records) / max(len(records), 1)
+    return sum(r.episode_return for r in records) / max(len(records), 1)
 
 
-def ms_per_action(records: Sequence[dict]) -> float:
+def ms_per_action(records: Sequence[EpisodeRecord]) -> float:
     """Planner (or policy) milliseconds per action over the records' steps."""
-    steps = sum(r["length"] for r in records)
-    return sum(r["ms_per_action"] * r["length"] for r in records) / max(steps, 1)
+    steps = sum(r.length for r in records)
+    return sum(r.ms_per_action * r.length for r in records) / max(steps, 1)
 
 
 def paired_statistics(
@@ -169,12 +174,12 @@ def paired_statistics(
 
 
 def summarise_paired(
-    strata: Sequence[Mapping[str, Sequence[dict]]], control: str = "policy", seed: int = 0
+    strata: Sequence[Mapping[str, Sequence[EpisodeRecord]]], control: str = "policy", seed: int = 0
 ) -> dict[str, dict]:
     """:func:`paired_statistics` per variant, against ``control``. ``strata``: one
     ``{variant: episodes}`` per trained run; within a run the episodes pair up by start seed."""
     names = [n for n in strata[0] if all(n in s for s in strata)]
-    seeds = [[e["start_seed"] for e in run[control]] for run in strata]
+    seeds = [[e.start_seed for e in run[control]] for run in strata]
     base = [returns_of(run[control], s) for run, s in zip(strata, seeds, strict=True)]
     summary = {}
     for name in names:

@@ -1,10 +1,11 @@
 """What a training run holds: :class:`OnlineRun` (built by ``online.build_run``, saved by its
-checkpoint, passed to the algorithm's update and to the evaluation)."""
+checkpoint, passed to the algorithm's update and to the evaluation) and its counters,
+:class:`RunState`."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,66 @@ from torchrl.envs import EnvBase
 
 from boots_trl.agents.sac import SACAgent
 from boots_trl.training.config import SacBootsConfig
+
+UPDATES_PREFIX = "updates_"  # a schedule's counter in the checkpoint: updates_<schedule>
+
+
+@dataclass
+class RunState:
+    """The counters a training run checkpoints (``run_state`` in each checkpoint).
+
+    On disk: one JSON object, ``{"frames", "updates", "evals", "episodes"}`` plus, once they
+    exist, ``"warmed_up"``, ``"model_rounds"`` (MBPO) and a ``"updates_<schedule>"`` counter
+    per update schedule (:meth:`OnlineRun.due`); :meth:`to_dict` writes that form and
+    :meth:`from_dict` reads it, including checkpoints saved before a key existed."""
+
+    frames: int = 0  # env steps collected
+    updates: int = 0  # SAC updates made (every schedule's)
+    evals: int = 0  # evaluations made (``frames // eval.interval`` at the last)
+    episodes: int = 0  # training episodes finished
+    warmed_up: bool = False  # the random warm-up ended (``before_updates`` ran)
+    model_rounds: int | None = None  # MBPO: model rounds made (None: none yet)
+    # per schedule: the updates made, absent for a checkpoint saved before the counters
+    schedule_updates: dict[str, int] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The checkpoint's JSON form (keys that did not exist yet stay absent)."""
+        data: dict[str, Any] = {
+            "frames": self.frames,
+            "updates": self.updates,
+            "evals": self.evals,
+            "episodes": self.episodes,
+        }
+        if self.warmed_up:
+            data["warmed_up"] = True
+        if self.model_rounds is not None:
+            data["model_rounds"] = self.model_rounds
+        data.update({UPDATES_PREFIX + k: v for k, v in self.schedule_updates.items()})
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RunState:
+        """The state of a checkpoint's ``run_state`` (``ValueError`` naming an unknown key)."""
+        values = dict(data)
+        schedules = {
+            key.removeprefix(UPDATES_PREFIX): int(values.pop(key))
+            for key in list(values)
+            if key.startswith(UPDATES_PREFIX)
+        }
+        known = {"frames", "updates", "evals", "episodes", "warmed_up", "model_rounds"}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(
+                f"run_state has unknown key(s) {unknown}; valid: {sorted(known)} and "
+                f"{UPDATES_PREFIX}<schedule>"
+            )
+        return cls(**values, schedule_updates=schedules)
+
+    def restore(self, other: RunState) -> None:
+        """Take ``other``'s values in place (the checkpoint's restore: the run holds this one)."""
+        for name in self.__dataclass_fields__:
+            setattr(self, name, getattr(other, name))
+        self.schedule_updates = dict(other.schedule_updates)  # not shared with ``other``
 
 
 @dataclass
@@ -29,7 +90,7 @@ class OnlineRun:
     model: torch.nn.Module
     model_optimizer: torch.optim.Optimizer
     buffer: ReplayBuffer
-    state: dict
+    state: RunState
     checkpointer: RunCheckpointer
     resumed: bool
     recipe: str = ""  # set by load_run: the algorithm that trained it
@@ -66,29 +127,29 @@ class OnlineRun:
         """Whole updates ``schedule`` owes now that ``frames`` new frames are in ``state``.
 
         Owed = ``floor((frames so far - init_random_frames) * per_frame)`` minus the updates
-        done (``state["updates_<schedule>"]``, saved with the checkpoint, advanced by
+        done (``state.schedule_updates[schedule]``, saved with the checkpoint, advanced by
         :meth:`count`), so updates skipped by an interrupt are made up after a resume, and a
         resumed run makes the same number as an unbroken one."""
-        key = f"updates_{schedule}"
-        if key not in self.state:  # a fresh run, or a checkpoint saved before the counters
-            self.state[key] = updates_owed(self.state["frames"] - frames, self.cfg, per_frame)
-        return updates_owed(self.state["frames"], self.cfg, per_frame) - self.state[key]
+        done = self.state.schedule_updates
+        if schedule not in done:  # a fresh run, or a checkpoint saved before the counters
+            done[schedule] = updates_owed(self.state.frames - frames, self.cfg, per_frame)
+        return updates_owed(self.state.frames, self.cfg, per_frame) - done[schedule]
 
     def updates(self, schedule: str, frames: int, per_frame: float) -> Iterator[None]:
         """Yield once per update ``schedule`` owes (:meth:`due`); after each finished update,
-        count it (``state["updates"]`` and the schedule's counter). A stop request ends the
+        count it (``state.updates`` and the schedule's counter). A stop request ends the
         loop before the next update: a resume makes up the rest, since what was done is
         counted, not what was due."""
         for _ in range(self.due(schedule, frames, per_frame)):
             if self.stopping:
                 return
             yield
-            self.state["updates"] += 1
+            self.state.updates += 1
             self.count(schedule)
 
     def count(self, schedule: str, updates: int = 1) -> None:
         """Record ``updates`` done on ``schedule``."""
-        self.state[f"updates_{schedule}"] += updates
+        self.state.schedule_updates[schedule] += updates
 
 
 def updates_owed(frames: int, cfg: SacBootsConfig, per_frame: float) -> int:

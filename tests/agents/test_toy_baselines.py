@@ -7,6 +7,7 @@ import math
 import pytest
 import torch
 from tensordict import TensorDict
+from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.objectives import ClipPPOLoss, DiscreteSACLoss
 
 from boots_trl.agents import (
@@ -90,6 +91,60 @@ def test_imagined_rollouts_respect_horizon_and_use_known_reward():
     )
     with pytest.raises(ValueError, match="length"):
         imagine_rollouts(model, mdp.reward, agent.actor, start, 0, mdp.horizon)
+
+
+@torch.no_grad()
+def _imagine_by_hand(model, reward_fn, policy, start, length, horizon, time_feature):
+    """The reference: a plain step loop, the clock clamped at the horizon."""
+
+    def observation(state, step):
+        return torch.cat((state, step.to(state.dtype) / horizon), -1) if time_feature else state
+
+    state, step = start["observation"][..., :1], start["step_count"]
+    steps, masks = [], []
+    with set_exploration_type(ExplorationType.RANDOM):
+        for _ in range(length):
+            td = policy(TensorDict(observation=observation(state, step), step_count=step,
+                                   batch_size=start.batch_size))  # fmt: skip
+            action = td["action"]
+            next_state = model(td["observation"], action)[..., :1].to(state.dtype)
+            end = step + 1 >= horizon
+            td["next"] = TensorDict(
+                observation=observation(next_state, step + 1), step_count=step + 1,
+                reward=reward_fn(state, action).to(state.dtype), done=end,
+                terminated=end.clone(), truncated=torch.zeros_like(end),
+                batch_size=start.batch_size,
+            )  # fmt: skip
+            steps.append(td)
+            masks.append(step[..., 0] < horizon)
+            state, step = next_state, (step + 1).clamp(max=horizon)
+    return torch.stack(steps, 1), torch.stack(masks, 1)
+
+
+@pytest.mark.parametrize("time_feature", [False, True])
+def test_imagined_rollouts_equal_a_plain_loop(time_feature):
+    """Through the toy model env, the valid steps are the plain loop's, bit for bit, with
+    the same draws of the policy (steps past the horizon are masked, their clock unclamped)."""
+    mdp = paper_semi_rand_mdp()
+    env = PiecewiseLinearMDPEnv(mdp, [6], seed=0, time_feature=time_feature)
+    agent = make_toy_mbpo(env.action_spec_unbatched, cfg=SMALL_MBPO,
+                          observation_dim=1 + int(time_feature))  # fmt: skip
+    model = ToyDynamicsModel(mdp.num_actions, horizon=mdp.horizon if time_feature else None)
+    state = torch.tensor([[0.1], [0.5], [0.7], [0.9], [0.3], [0.2]])
+    step = torch.tensor([[0], [6], [8], [9], [10], [3]])
+    obs = torch.cat((state, step / mdp.horizon), -1) if time_feature else state
+    start = TensorDict(observation=obs, step_count=step, batch_size=[6])
+    torch.manual_seed(4)
+    got, valid = imagine_rollouts(model, mdp.reward, agent.actor, start, 5, mdp.horizon,
+                                  time_feature=time_feature)  # fmt: skip
+    torch.manual_seed(4)
+    expected, expected_valid = _imagine_by_hand(
+        model, mdp.reward, agent.actor, start, 5, mdp.horizon, time_feature
+    )
+    assert torch.equal(valid, expected_valid) and valid.sum() == 5 + 4 + 2 + 1 + 0 + 5
+    for key in expected.keys(True, True):
+        torch.testing.assert_close(got[valid].get(key), expected[valid].get(key), rtol=0, atol=0)
+    torch.testing.assert_close(got["action"], expected["action"], rtol=0, atol=0)  # same draws
 
 
 @pytest.mark.parametrize("method", ["mbpo", "slbo"])

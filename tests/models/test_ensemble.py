@@ -123,7 +123,7 @@ def test_elites_are_the_members_with_the_lowest_held_out_error():
 
 
 def test_ensemble_is_a_world_model_and_plans_through_boots():
-    from boots_trl.planners import BootsPlanner
+    from boots_trl.planners import BootsPlanner, CallableTransition
 
     model = make_dynamics_model(
         DynamicsConfig(kind="ensemble", ensemble_members=3, ensemble_elites=2, ensemble_hidden=8),
@@ -137,8 +137,7 @@ def test_ensemble_is_a_world_model_and_plans_through_boots():
     assert not torch.equal(model(obs, action), model(obs, action))  # a draw per call
     model.set_prediction("mean")
     planner = BootsPlanner(
-        model,
-        lambda s, a, s2: -s2.pow(2).sum(-1, keepdim=True),
+        CallableTransition(model, lambda s, a, s2: -s2.pow(2).sum(-1, keepdim=True)),
         lambda s, a: torch.zeros(*s.shape[:-1], 1),
         action_spec=Bounded(-1.0, 1.0, (2,)),
         horizon=2,

@@ -12,7 +12,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import Bounded
 
-from boots_trl.planners import BootsPlanner, CEMConfig
+from boots_trl.planners import BootsPlanner, CallableTransition, CEMConfig
 
 MAX_SPEED, MAX_TORQUE, DT, G = 8.0, 2.0, 0.05, 10.0
 
@@ -48,8 +48,7 @@ def pendulum_return(
     ``bench/kept_elites.py`` uses it too."""
     env, obs = _gym_at(*start)
     planner = BootsPlanner(
-        pendulum_dynamics,
-        pendulum_reward,
+        CallableTransition(pendulum_dynamics, pendulum_reward),
         lambda obs, action: torch.zeros(*obs.shape[:-1], 1),
         action_spec=Bounded(-MAX_TORQUE, MAX_TORQUE, (1,)),
         horizon=25,

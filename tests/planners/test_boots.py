@@ -20,7 +20,7 @@ from torchrl.modules import MLP, QValueActor, ValueOperator
 from boots_trl import keys
 from boots_trl.envs import PiecewiseLinearMDPEnv, expressivity_mdp, paper_semi_rand_mdp
 from boots_trl.piecewise import optimal_q_module, solve
-from boots_trl.planners import BootsPlanner, CEMConfig, functional
+from boots_trl.planners import BootsPlanner, CallableTransition, CEMConfig
 from tests.planners.helpers import (
     FAST_CEM,
     LQR,
@@ -82,14 +82,17 @@ def test_beam_search_exact_when_wide_and_bounded_when_narrow():
     problem = RandomProblem(3, seed=3)
     obs = torch.rand(6, 2, generator=torch.Generator().manual_seed(2), dtype=torch.float64)
     exact = brute_force(problem, obs, 3, 4, 0.9)
-    common = dict(done=problem.done, action_spec=Categorical(3), horizon=4, gamma=0.9)
-    wide = BootsPlanner(
-        problem.dynamics, problem.reward, problem.q, method="beam", beam_width=27, **common
-    )
+    common = dict(action_spec=Categorical(3), horizon=4, gamma=0.9)
+    transition = CallableTransition(problem.dynamics, problem.reward, problem.done)
+    wide = BootsPlanner(transition, problem.q, method="beam", beam_width=27, **common)
     out = wide(TensorDict({keys.OBSERVATION: obs}, [6]))
     torch.testing.assert_close(out["boots", "value"][:, 0], exact.amax(-1))
     narrow = BootsPlanner(
-        problem.dynamics, problem.reward, problem.q, method="beam", beam_width=2, **common
+        transition,
+        problem.q,
+        method="beam",
+        beam_width=2,
+        **common,
     )
     value = narrow(TensorDict({keys.OBSERVATION: obs}, [6]))["boots", "value"][:, 0]
     assert (value <= exact.amax(-1) + 1e-12).all()
@@ -97,28 +100,25 @@ def test_beam_search_exact_when_wide_and_bounded_when_narrow():
 
 def test_exhaustive_memory_guard_and_batch_shapes():
     problem = RandomProblem(2)
-    planner = BootsPlanner(
-        problem.dynamics,
-        problem.reward,
-        problem.q,
-        action_spec=Categorical(2),
-        horizon=10,
-        max_memory_bytes=10**5,
-    )
+
+    def planner(**settings):
+        transition = CallableTransition(problem.dynamics, problem.reward)
+        return BootsPlanner(transition, problem.q, action_spec=Categorical(2), **settings)
+
     obs = torch.rand(8, 2, dtype=torch.float64)
     with pytest.raises(ValueError, match="beam_width"):
-        planner(TensorDict({keys.OBSERVATION: obs}, [8]))
-    planner.max_memory_bytes = 2**31
-    flat = planner(TensorDict({keys.OBSERVATION: obs}, [8]))[keys.ACTION]
-    nested = planner(TensorDict({keys.OBSERVATION: obs.reshape(2, 4, 2)}, [2, 4]))[keys.ACTION]
+        planner(horizon=10, max_memory_bytes=10**5)(TensorDict({keys.OBSERVATION: obs}, [8]))
+    deep = planner(horizon=10, max_memory_bytes=2**31)
+    flat = deep(TensorDict({keys.OBSERVATION: obs}, [8]))[keys.ACTION]
+    nested = deep(TensorDict({keys.OBSERVATION: obs.reshape(2, 4, 2)}, [2, 4]))[keys.ACTION]
     assert nested.shape == (2, 4)
     torch.testing.assert_close(nested.reshape(-1), flat)
-    planner.horizon = 2
-    planner.reward_weights, planner.terminal_weight = functional.objective_weights(2, 0.99)
-    index = planner(TensorDict({keys.OBSERVATION: obs}, [8]))[keys.ACTION]
+    index = planner(horizon=2)(TensorDict({keys.OBSERVATION: obs}, [8]))[keys.ACTION]
     one_hot = BootsPlanner(  # one-hot specs: the model callables receive one-hot actions
-        lambda s, a: problem.dynamics(s, a.argmax(-1)),
-        lambda s, a, n: problem.reward(s, a.argmax(-1), n),
+        CallableTransition(
+            lambda s, a: problem.dynamics(s, a.argmax(-1)),
+            lambda s, a, n: problem.reward(s, a.argmax(-1), n),
+        ),
         problem.q,
         horizon=2,
         action_spec=OneHot(2, dtype=torch.float64),
@@ -141,8 +141,7 @@ def test_zero_q_full_horizon_is_optimal(semi_rand):
     mdp, solution, states = semi_rand
     zero_q = lambda obs: obs.new_zeros(*obs.shape[:-1], mdp.num_actions)  # noqa: E731
     planner = BootsPlanner(
-        mdp.dynamics,
-        mdp_reward(mdp),
+        CallableTransition(mdp.dynamics, mdp_reward(mdp)),
         zero_q,
         action_spec=Categorical(2),
         horizon=mdp.horizon,
@@ -159,8 +158,7 @@ def test_zero_q_full_horizon_is_optimal(semi_rand):
 def test_exact_q_star_any_k_is_optimal(semi_rand, k):
     mdp, solution, states = semi_rand
     planner = BootsPlanner(
-        mdp.dynamics,
-        mdp_reward(mdp),
+        CallableTransition(mdp.dynamics, mdp_reward(mdp)),
         time_indexed_q(mdp),
         action_spec=Categorical(2),
         horizon=k,
@@ -209,7 +207,10 @@ def test_k0_is_greedy_with_q_value_actor():
     actor = QValueActor(net, in_keys=[keys.OBSERVATION], spec=Categorical(2))
     mdp = paper_semi_rand_mdp()
     planner = BootsPlanner(
-        mdp.dynamics, mdp_reward(mdp), actor, action_spec=Categorical(2), horizon=0
+        CallableTransition(mdp.dynamics, mdp_reward(mdp)),
+        actor,
+        action_spec=Categorical(2),
+        horizon=0,
     )
     td = TensorDict({keys.OBSERVATION: torch.rand(64, 1)}, [64])
     expected = actor(td.clone())[keys.ACTION]
@@ -226,15 +227,24 @@ def test_thm_planning_indicator_q(H):
     td = TensorDict({keys.OBSERVATION: states}, [2048])
     for k in range(1, H + 1):
         planner = BootsPlanner(
-            mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma), horizon=k, **common
+            CallableTransition(mdp.dynamics, mdp_reward(mdp)),
+            indicator_q(H, k, mdp.gamma),
+            horizon=k,
+            **common,
         )
         torch.testing.assert_close(planner(td.clone())[keys.ACTION], optimal)
     k = 2
     boots = BootsPlanner(
-        mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma), horizon=k, **common
+        CallableTransition(mdp.dynamics, mdp_reward(mdp)),
+        indicator_q(H, k, mdp.gamma),
+        horizon=k,
+        **common,
     )
     greedy = BootsPlanner(
-        mdp.dynamics, mdp_reward(mdp), indicator_q(H, k, mdp.gamma), horizon=0, **common
+        CallableTransition(mdp.dynamics, mdp_reward(mdp)),
+        indicator_q(H, k, mdp.gamma),
+        horizon=0,
+        **common,
     )
     steps = 3 * H
     boots_return = rollout_returns(mdp, boots, states[:256], steps, mdp.gamma)
@@ -276,8 +286,7 @@ def test_cem_finds_lqr_optimum(method, k, tol):
     if method == "cem_noise_authors_cem":  # every iteration fully resampled
         method, cem = "cem_noise", dataclasses.replace(FAST_CEM, keep_elites=0)
     planner = BootsPlanner(
-        lqr.dynamics,
-        lqr.reward,
+        CallableTransition(lqr.dynamics, lqr.reward),
         lqr.q,
         action_spec=spec,
         horizon=k,
@@ -301,10 +310,17 @@ def test_the_recorded_plan_scores_as_the_planned_value(method, keep_elites):
     lqr = LQR()
     spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
     planner = BootsPlanner(
-        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, gamma=lqr.gamma,
-        policy=tanh_actor(-3.0, 3.0) if method == "cem_noise" else None, method=method,
-        cem=dataclasses.replace(FAST_CEM, keep_elites=keep_elites), seed=0, compile=False,
-    )  # fmt: skip
+        CallableTransition(lqr.dynamics, lqr.reward),
+        lqr.q,
+        action_spec=spec,
+        horizon=2,
+        gamma=lqr.gamma,
+        policy=tanh_actor(-3.0, 3.0) if method == "cem_noise" else None,
+        method=method,
+        cem=dataclasses.replace(FAST_CEM, keep_elites=keep_elites),
+        seed=0,
+        compile=False,
+    )
     planner.record_plan = True
     out = planner(TensorDict({keys.OBSERVATION: LQR_STATES}, [4]))
     plan = planner.last_plan
@@ -326,9 +342,15 @@ def test_kept_elites_roll_out_fewer_candidates_and_execute_the_best_seen():
     spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
     cem = CEMConfig(num_candidates=40, num_iterations=4, num_elites=8, keep_elites=5)
     planner = BootsPlanner(
-        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, method="cem_action",
-        cem=cem, seed=0, compile=False,
-    )  # fmt: skip
+        CallableTransition(lqr.dynamics, lqr.reward),
+        lqr.q,
+        action_spec=spec,
+        horizon=2,
+        method="cem_action",
+        cem=cem,
+        seed=0,
+        compile=False,
+    )
     rolled_out, best_new = [], []
     score = planner._score_candidates
 
@@ -358,10 +380,16 @@ def test_policy_initialised_action_cem_starts_at_the_policy_plan():
     policy = tanh_actor(-3.0, 3.0)
     cem = CEMConfig(num_candidates=8, num_iterations=2, num_elites=2, init_std=1e-9)
     planner = BootsPlanner(
-        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, policy=policy,
-        method="cem_action", cem=dataclasses.replace(cem, action_init="policy"), compile=False,
-    )  # fmt: skip
-    plan, spread = planner.model.policy_plan(LQR_STATES, 3, planner.horizon, cem.init_std)
+        CallableTransition(lqr.dynamics, lqr.reward),
+        lqr.q,
+        action_spec=spec,
+        horizon=2,
+        policy=policy,
+        method="cem_action",
+        cem=dataclasses.replace(cem, action_init="policy"),
+        compile=False,
+    )
+    plan, spread = planner.model.policy_plan(LQR_STATES, 3, planner.config.horizon, cem.init_std)
     state = LQR_STATES
     for depth in range(3):
         td = policy(TensorDict({keys.OBSERVATION: state}, [4]))
@@ -375,9 +403,15 @@ def test_policy_initialised_action_cem_starts_at_the_policy_plan():
     torch.testing.assert_close(action, plan[:, 0], rtol=0, atol=1e-6)
     with pytest.raises(ValueError, match="action_init='policy' needs method='cem_action'"):
         BootsPlanner(
-            lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, policy=policy,
-            method="cem_noise", cem=dataclasses.replace(cem, action_init="policy"), compile=False,
-        )  # fmt: skip
+            CallableTransition(lqr.dynamics, lqr.reward),
+            lqr.q,
+            action_spec=spec,
+            horizon=2,
+            policy=policy,
+            method="cem_noise",
+            cem=dataclasses.replace(cem, action_init="policy"),
+            compile=False,
+        )
 
 
 def test_policy_prior_at_the_shared_root_equals_per_candidate_evaluation():
@@ -385,8 +419,7 @@ def test_policy_prior_at_the_shared_root_equals_per_candidate_evaluation():
     lqr = LQR()
     spec = Bounded(low=-3.0, high=3.0, shape=(1,), dtype=torch.float64)
     planner = BootsPlanner(
-        lqr.dynamics,
-        lqr.reward,
+        CallableTransition(lqr.dynamics, lqr.reward),
         lqr.q,
         action_spec=spec,
         horizon=2,
@@ -417,8 +450,7 @@ def test_cem_twin_q_sac_critics_bounds_and_seed():
     spec = Bounded(low=-0.05, high=0.05, shape=(1,), dtype=torch.float64)
     policy = tanh_actor(-0.05, 0.05)
     planner = BootsPlanner(
-        lqr.dynamics,
-        lqr.reward,
+        CallableTransition(lqr.dynamics, lqr.reward),
         critics,
         action_spec=spec,
         horizon=1,
@@ -439,8 +471,7 @@ def test_cem_twin_q_sac_critics_bounds_and_seed():
     # min over the twin Qs is the first critic: the planned value is the offset-free one
     ensemble = lambda obs, act: torch.stack([lqr.q(obs, act), lqr.q(obs, act) + 5.0])  # noqa: E731
     stacked = BootsPlanner(
-        lqr.dynamics,
-        lqr.reward,
+        CallableTransition(lqr.dynamics, lqr.reward),
         ensemble,
         action_spec=spec,
         horizon=1,
@@ -458,8 +489,7 @@ def test_warm_start_shifts_and_resets():
     lqr = LQR()
     spec = Unbounded(shape=(1,), dtype=torch.float64)
     planner = BootsPlanner(
-        lqr.dynamics,
-        lqr.reward,
+        CallableTransition(lqr.dynamics, lqr.reward),
         lqr.q,
         action_spec=spec,
         horizon=3,
@@ -538,7 +568,7 @@ def test_default_cem_swings_the_pendulum_up_where_the_carried_std_stalls():
 def test_bad_input_errors():
     lqr = LQR()
     spec = Bounded(low=-1.0, high=1.0, shape=(1,), dtype=torch.float64)
-    args = (lqr.dynamics, lqr.reward, lqr.q)
+    args = (CallableTransition(lqr.dynamics, lqr.reward), lqr.q)
     with pytest.raises(ValueError, match="horizon must be an int >= 0"):
         BootsPlanner(*args, action_spec=spec, horizon=-1, compile=False)
     with pytest.raises(ValueError, match="needs a policy"):
@@ -547,13 +577,14 @@ def test_bad_input_errors():
         BootsPlanner(*args, action_spec=spec, method="mcts", compile=False)
     wrong_q = TensorDictModule(nn.Linear(2, 2), in_keys=[keys.OBSERVATION], out_keys=["foo"])
     with pytest.raises(KeyError, match="action_value"):
-        BootsPlanner(lqr.dynamics, lqr.reward, wrong_q, action_spec=Categorical(2))
+        BootsPlanner(
+            CallableTransition(lqr.dynamics, lqr.reward), wrong_q, action_spec=Categorical(2)
+        )
     planner = BootsPlanner(*args, action_spec=spec, horizon=1, cem=FAST_CEM, compile=False)
     with pytest.raises(KeyError, match="keys present"):
         planner(TensorDict({"obs": LQR_STATES}, [4]))
     bad_shape = BootsPlanner(
-        lambda s, a: s[..., :1],
-        lqr.reward,
+        CallableTransition(lambda s, a: s[..., :1], lqr.reward),
         lqr.q,
         action_spec=spec,
         horizon=1,
@@ -578,8 +609,7 @@ def test_nonfinite_raise_or_mask():
         return torch.where(action > 0, torch.full_like(nxt, float("nan")), nxt)
 
     raising = BootsPlanner(
-        exploding,
-        lqr.reward,
+        CallableTransition(exploding, lqr.reward),
         lqr.q,
         action_spec=spec,
         horizon=1,
@@ -591,8 +621,7 @@ def test_nonfinite_raise_or_mask():
     with pytest.raises(ValueError, match="dynamics produced non-finite"):
         raising(td.clone())
     masking = BootsPlanner(
-        exploding,
-        lqr.reward,
+        CallableTransition(exploding, lqr.reward),
         lqr.q,
         action_spec=spec,
         horizon=1,
@@ -604,8 +633,7 @@ def test_nonfinite_raise_or_mask():
     action = masking(td.clone())[keys.ACTION]
     assert (action <= 0).all()
     all_nan = BootsPlanner(
-        lambda s, a: s * float("nan"),
-        lqr.reward,
+        CallableTransition(lambda s, a: s * float("nan"), lqr.reward),
         lqr.q,
         action_spec=spec,
         horizon=1,
@@ -618,8 +646,7 @@ def test_nonfinite_raise_or_mask():
     nan_start = TensorDict({keys.OBSERVATION: LQR_STATES * float("nan")}, [4])
     for horizon in (0, 1):  # the input is named, not the Q-function (k = 0) or the model
         planner = BootsPlanner(
-            lqr.dynamics,
-            lqr.reward,
+            CallableTransition(lqr.dynamics, lqr.reward),
             lqr.q,
             action_spec=spec,
             horizon=horizon,
@@ -649,8 +676,7 @@ def test_member_reductions_pick_the_action_their_objective_prefers(reduction):
     their ``lcb`` (c = 1: ``s + 0.25 - |a - 0.25|``) are both largest at ``a = 0.25``, where
     the members agree, with value ``s + 0.25``. CEM (2000 x 8) must land there."""
     planner = BootsPlanner(
-        DisagreeingMembers(),
-        lambda s, a, s2: s2,
+        CallableTransition(DisagreeingMembers(), lambda s, a, s2: s2),
         lambda s, a: torch.zeros(*s.shape[:-1], 1),
         action_spec=Bounded(-1.0, 1.0, (1,)),
         horizon=1,
@@ -685,17 +711,21 @@ def test_one_member_equals_the_plain_planner():
     dynamics = lambda s, a: 0.9 * s + a  # noqa: E731
     reward = lambda s, a, s2: -s2.pow(2)  # noqa: E731
     q = lambda s, a: -s.pow(2)  # noqa: E731
-    plain = BootsPlanner(dynamics, reward, q, **common)
-    members = BootsPlanner(dynamics, reward, q, model_members=3, member_reduction="min", **common)
+    plain = BootsPlanner(CallableTransition(dynamics, reward), q, **common)
+    members = BootsPlanner(
+        CallableTransition(dynamics, reward), q, model_members=3, member_reduction="min", **common
+    )
     obs = torch.randn(4, 1, generator=torch.Generator().manual_seed(1))
     a = plain(TensorDict({keys.OBSERVATION: obs}, [4]))
     b = members(TensorDict({keys.OBSERVATION: obs}, [4]))
     torch.testing.assert_close(a[keys.ACTION], b[keys.ACTION])
     torch.testing.assert_close(a[plain.planner_key, "value"], b[plain.planner_key, "value"])
     with pytest.raises(ValueError, match="needs a continuous planner"):
-        BootsPlanner(dynamics, reward, q, action_spec=Categorical(2), model_members=2)
+        BootsPlanner(
+            CallableTransition(dynamics, reward), q, action_spec=Categorical(2), model_members=2
+        )
     with pytest.raises(ValueError, match="member_reduction must be one of"):
-        BootsPlanner(dynamics, reward, q, member_reduction="max", **common)
+        BootsPlanner(CallableTransition(dynamics, reward), q, member_reduction="max", **common)
 
 
 # ------------------------------------------------------------------ precision, compiling
@@ -718,9 +748,17 @@ def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
     for autocast in (None, "bfloat16"):
         seen.clear()
         planner = BootsPlanner(
-            dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2, gamma=lqr.gamma,
-            method="cem_action", cem=FAST_CEM, seed=0, autocast=autocast, compile=False,
-        )  # fmt: skip
+            CallableTransition(dynamics, lqr.reward),
+            lqr.q,
+            action_spec=spec,
+            horizon=2,
+            gamma=lqr.gamma,
+            method="cem_action",
+            cem=FAST_CEM,
+            seed=0,
+            autocast=autocast,
+            compile=False,
+        )
         out = planner(TensorDict({keys.OBSERVATION: states}, [4]))
         assert out["boots", "value"].dtype == torch.float32
         plans[autocast] = out[keys.ACTION]
@@ -736,7 +774,13 @@ def test_autocast_bfloat16_plans_in_bf16_and_stays_near_the_optimum():
     torch.testing.assert_close(plans[None], optimum, atol=0.03, rtol=0)
     torch.testing.assert_close(plans["bfloat16"], optimum, atol=0.06, rtol=0)
     with pytest.raises(ValueError, match="autocast"):
-        BootsPlanner(dynamics, lqr.reward, lqr.q, action_spec=spec, autocast="int8", compile=False)
+        BootsPlanner(
+            CallableTransition(dynamics, lqr.reward),
+            lqr.q,
+            action_spec=spec,
+            autocast="int8",
+            compile=False,
+        )
 
 
 def test_compiled_rollouts_plan_as_eager_in_one_graph(monkeypatch):
@@ -766,7 +810,7 @@ def test_compiled_rollouts_plan_as_eager_in_one_graph(monkeypatch):
 
     def make(compile):
         return BootsPlanner(
-            dynamics, lambda s, a, n: -n.pow(2).sum(-1, keepdim=True), critics,
+            CallableTransition(dynamics, lambda s, a, n: -n.pow(2).sum(-1, keepdim=True)), critics,
             action_spec=spec, horizon=3, policy=policy, cem=cem, seed=0, compile=compile,
         )  # fmt: skip
 

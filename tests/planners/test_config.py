@@ -10,7 +10,7 @@ import torch
 from torchrl.data import Bounded
 
 from boots_trl import planners
-from boots_trl.planners import BootsPlanner, CEMConfig, PlannerConfig
+from boots_trl.planners import BootsPlanner, CallableTransition, CEMConfig, PlannerConfig
 from tests.planners.helpers import LQR
 
 
@@ -20,26 +20,41 @@ def test_planner_config_is_the_one_home_of_the_settings():
     naming the field (unknown ones listing the valid names)."""
     lqr = LQR()
     spec = Bounded(low=-1.0, high=1.0, shape=(1,), dtype=torch.float64)
-    planner = BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizon=2)
+    planner = BootsPlanner(
+        CallableTransition(lqr.dynamics, lqr.reward), lqr.q, action_spec=spec, horizon=2
+    )
     assert planner.config.method == "cem_action" and planner.config.terminal_action == "optimise"
     assert planner.config.cem.keep_elites == 50 and planner.config.compile  # measured best
     with pytest.raises(dataclasses.FrozenInstanceError):
         planner.config.horizon = 3
     given = PlannerConfig(horizon=3, cem=CEMConfig(num_candidates=8, num_elites=4))
     planner = BootsPlanner(
-        lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, config=given, horizon=1,
+        CallableTransition(lqr.dynamics, lqr.reward),
+        lqr.q,
+        action_spec=spec,
+        config=given,
+        horizon=1,
         cem={"num_iterations": 2},
-    )  # fmt: skip
-    assert planner.horizon == 1 and planner.cem.num_iterations == 2
-    assert planner.cem.num_candidates == 8 and planner.cem.keep_elites == 4  # min(E, N - 1)
+    )
+    assert planner.config.horizon == 1 and planner.config.cem.num_iterations == 2
+    cem = planner.config.cem
+    assert cem.num_candidates == 8 and cem.keep_elites == 4  # min(E, N - 1)
+    assert not hasattr(planner, "horizon")  # one home: the settings are read from the config
     assert CEMConfig(num_candidates=4, num_elites=4).kept_elites == 3
     with pytest.raises(ValueError, match="max_episode_steps must be an int >= 1"):
         PlannerConfig(max_episode_steps=0).validate()
     with pytest.raises(ValueError, match="cem.keep_elites must be None or in"):
         PlannerConfig(cem=CEMConfig(num_elites=4, keep_elites=5)).validate()
     with pytest.raises(TypeError, match=r"unknown planner setting\(s\) \['horizn'\]; valid"):
-        BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, horizn=2)
+        BootsPlanner(
+            CallableTransition(lqr.dynamics, lqr.reward), lqr.q, action_spec=spec, horizn=2
+        )
     with pytest.raises(AttributeError, match="PlannerSettings is gone: use PlannerConfig"):
         _ = planners.PlannerSettings  # the class PlannerConfig replaced says so
     with pytest.raises(ValueError, match="does not fit a continuous action spec"):
-        BootsPlanner(lqr.dynamics, lqr.reward, lqr.q, action_spec=spec, method="exhaustive")
+        BootsPlanner(
+            CallableTransition(lqr.dynamics, lqr.reward),
+            lqr.q,
+            action_spec=spec,
+            method="exhaustive",
+        )

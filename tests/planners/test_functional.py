@@ -10,7 +10,7 @@ from tensordict import TensorDict
 from torchrl.data import Categorical
 
 from boots_trl import keys
-from boots_trl.planners import BootsPlanner, functional, reparametrise
+from boots_trl.planners import BootsPlanner, CallableTransition, functional, reparametrise
 from tests.planners.helpers import LQR_STATES, RandomProblem, brute_force, tanh_actor
 
 
@@ -51,10 +51,8 @@ def test_exhaustive_matches_brute_force(num_actions, k, objective):
     obs = torch.rand(4, 2, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
     gamma = 0.8
     planner = BootsPlanner(
-        problem.dynamics,
-        problem.reward,
+        CallableTransition(problem.dynamics, problem.reward, problem.done),
         problem.q,
-        done=problem.done,
         action_spec=Categorical(num_actions),
         horizon=k,
         gamma=gamma,

@@ -15,7 +15,7 @@ from torchrl.envs.utils import check_env_specs
 from boots_trl import keys
 from boots_trl.envs import LearnedModelEnv
 from boots_trl.models import DeltaMLPDynamics
-from boots_trl.planners import BootsPlanner
+from boots_trl.planners import BootsPlanner, CallableTransition
 from tests.planners.helpers import (
     FAST_CEM,
     LQR,
@@ -160,15 +160,17 @@ def test_from_model_env_errors():
     with pytest.raises(TypeError, match="ModelBasedEnvBase.*LQREnv.*from_env"):
         BootsPlanner.from_model_env(real_env, lqr.q, compile=False)
     with pytest.raises(TypeError, match="from_model_env"):
-        BootsPlanner(
-            lqr_model_env(lqr), lqr.reward, lqr.q, action_spec=real_env.action_spec, compile=False
-        )
+        BootsPlanner(lqr_model_env(lqr), lqr.q, action_spec=real_env.action_spec, compile=False)
+    with pytest.raises(TypeError, match="from_model_env"):
+        CallableTransition(lqr_model_env(lqr), lqr.reward)
     with pytest.raises(TypeError, match=r"do not pass \['done'\]"):
         BootsPlanner.from_model_env(lqr_model_env(lqr), lqr.q, done=lqr_done, compile=False)
     with pytest.raises(KeyError, match="no observation 'obs'"):
         BootsPlanner.from_model_env(lqr_model_env(lqr), lqr.q, observation_key="obs", compile=False)
     with pytest.raises(TypeError, match="needs dynamics and reward"):
-        BootsPlanner(None, None, lqr.q, action_spec=real_env.action_spec, compile=False)
+        CallableTransition(None, None)
+    with pytest.raises(TypeError, match="transition must be a callable"):
+        BootsPlanner(None, lqr.q, action_spec=real_env.action_spec, compile=False)
 
 
 def test_world_model_dynamics_use_the_tensor_path():
@@ -179,6 +181,8 @@ def test_world_model_dynamics_use_the_tensor_path():
     common = dict(action_spec=spec, horizon=2, method="cem_action", cem=FAST_CEM, seed=0)
     common["compile"] = False
     td = TensorDict({keys.OBSERVATION: LQR_STATES}, [4])
-    as_module = BootsPlanner(model, lqr.reward, lqr.q, **common)(td.clone())
-    as_lambda = BootsPlanner(lambda s, a: model(s, a), lqr.reward, lqr.q, **common)(td.clone())
+    as_module = BootsPlanner(CallableTransition(model, lqr.reward), lqr.q, **common)(td.clone())
+    as_lambda = BootsPlanner(
+        CallableTransition(lambda s, a: model(s, a), lqr.reward), lqr.q, **common
+    )(td.clone())
     torch.testing.assert_close(as_module[keys.ACTION], as_lambda[keys.ACTION], rtol=0, atol=0)

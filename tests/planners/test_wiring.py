@@ -1,7 +1,9 @@
 """How a `BootsPlanner` is wired (`boots_trl/planners/boots.py`): ``from_env``,
 ``from_model_env`` and the MuJoCo evaluation's ``make_boots_planner`` give, on a fixed seed,
 the actions and values they gave before the constructor took one transition (recorded at
-commit 710f829, where it took ``dynamics``/``reward``/``done`` or a ``transition``)."""
+commit 710f829, where it took ``dynamics``/``reward``/``done`` or a ``transition``); the old
+arguments are one line naming the new way; the per-call state lives for one call; a missing
+key is one line listing the keys present."""
 
 from __future__ import annotations
 
@@ -12,7 +14,8 @@ import torch
 from tensordict import TensorDict
 
 from boots_trl import keys
-from boots_trl.planners import BootsPlanner, CEMConfig
+from boots_trl.keys import require_key
+from boots_trl.planners import BootsPlanner, CallableTransition, CEMConfig
 from tests.planners.helpers import LQR, LQR_STATES, lqr_done, lqr_model_env, tanh_actor
 
 SMALL_CEM = CEMConfig(num_candidates=40, num_iterations=3, num_elites=8)
@@ -280,3 +283,60 @@ def test_wiring_gives_the_actions_it_gave_before(name):
         torch.tensor(expected_values, dtype=torch.float64).reshape(values.shape),
         **tolerance,
     )
+
+
+def test_from_env_plans_through_one_callable_transition():
+    lqr = LQR()
+    planner = BootsPlanner.from_env(
+        lqr_model_env(lqr), lqr.dynamics, lqr.reward, lqr.q, horizon=1, cem=SMALL_CEM,
+        compile=False,
+    )  # fmt: skip
+    assert isinstance(planner.transition, CallableTransition)
+    assert planner.transition.dynamics == lqr.dynamics and planner.transition.done is None
+    direct = BootsPlanner(
+        CallableTransition(lqr.dynamics, lqr.reward), lqr.q,
+        action_spec=lqr_model_env(lqr).full_action_spec_unbatched[keys.ACTION], horizon=1,
+        cem=SMALL_CEM, compile=False,
+    )  # fmt: skip
+    assert direct.config == planner.config
+
+
+@pytest.mark.parametrize("moved", ["dynamics", "reward", "done"])
+def test_the_old_model_arguments_are_one_line_naming_the_new_way(moved):
+    lqr = LQR()
+    transition = CallableTransition(lqr.dynamics, lqr.reward)
+    spec = lqr_model_env(lqr).full_action_spec_unbatched[keys.ACTION]
+    with pytest.raises(TypeError) as raised:
+        BootsPlanner(transition, lqr.q, action_spec=spec, **{moved: lqr.dynamics})
+    message = str(raised.value)
+    assert "\n" not in message and f"not ['{moved}']" in message
+    assert "BootsPlanner.from_env(" in message and "from_model_env" in message
+    assert "CallableTransition(dynamics, reward, done)" in message
+
+
+def test_the_per_call_state_is_cleared_after_a_call_that_raises():
+    planner = _lqr_planner("from_env_cem_action")
+    states = _lqr_states(0)
+    planner(states.clone())
+    assert planner.model.root_steps is None and planner.model.finite == {}
+    bad = states.clone()
+    bad[keys.OBSERVATION][0, 0] = float("nan")
+    with pytest.raises(ValueError, match="observation to plan from holds NaN"):
+        planner(bad)
+    assert planner.model.root_steps is None and planner.model.finite == {}
+    with planner.model.planning(LQR_STATES, torch.zeros(4, 1, 1, dtype=torch.long)):
+        assert planner.model.root_steps is not None and set(planner.model.finite)
+    assert planner.model.root_steps is None
+
+
+def test_require_key_names_where_and_lists_the_keys_present():
+    td = TensorDict({"obs": torch.zeros(2, 1), "next": {"reward": torch.zeros(2, 1)}}, [2])
+    assert require_key(td, ("next", "reward"), "x") is td["next", "reward"]
+    with pytest.raises(KeyError) as raised:
+        require_key(td, keys.OBSERVATION, "BootsPlanner's input")
+    assert raised.value.args[0] == (
+        "BootsPlanner's input has no 'observation'; keys present: [\"('next', 'reward')\", 'obs']"
+    )
+    planner = _lqr_planner("from_model_env")
+    with pytest.raises(KeyError, match=r"BootsPlanner's input has no 'observation'; keys prese"):
+        planner(TensorDict({"obs": LQR_STATES}, [4]))

@@ -17,7 +17,7 @@ def test_sac_run_loads_back_from_its_directory(tmp_path):
     cfg = recipe.resolve_config(["preset=smoke", f"run_dir={run_dir}", "eval.boots=false"])
     recipe.main(cfg)
     run = load_run(run_dir)
-    assert run.resumed and run.state["frames"] == 200 and len(run.buffer) == 200
+    assert run.resumed and run.state.frames == 200 and len(run.buffer) == 200
     assert run.cfg == dataclasses.replace(cfg, resume=True) and run.recipe == "sac_boots"
     with pytest.raises(FileNotFoundError, match="config.json"):
         load_run(tmp_path)

@@ -36,7 +36,7 @@ def test_a_bundle_loads_as_the_run_it_came_from(finished_run, bundle):
     run, ref = load_run(bundle), load_run(finished_run, frames=200)
     assert is_bundle(bundle) and not is_bundle(finished_run)
     assert run.bundle == bundle and run.recipe == ref.recipe == "sac_boots"
-    assert run.state["frames"] == 200 and run.state["updates"] == ref.state["updates"]
+    assert run.state.frames == 200 and run.state.updates == ref.state.updates
     assert len(run.buffer) == 0  # no replay in a bundle
     online = {k: v for k, v in ref.agent.loss.state_dict().items() if "target" not in k}
     loaded = run.agent.loss.state_dict()
@@ -143,7 +143,9 @@ def test_the_trainer_writes_a_bundle_every_bundle_every_steps(tmp_path):
         replayed.eval_env, {"policy": Variant(replayed.agent.actor)},
         [e["start_seed"] for e in policy], replayed.cfg.eval.max_steps,
     )["policy"]  # fmt: skip
-    assert [e["return"] for e in again] == pytest.approx([e["return"] for e in policy], rel=1e-5)
+    assert [e.episode_return for e in again] == pytest.approx(
+        [e["return"] for e in policy], rel=1e-5
+    )
 
 
 def test_bundle_every_must_fit_the_collector_batches(tmp_path):

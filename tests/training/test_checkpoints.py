@@ -1,6 +1,7 @@
 """Verified checkpoints (`boots_trl/training/checkpoints.py`): a damaged one is skipped
 for the newest intact one, stale staging folders go, a full disk keeps the old ones,
-checkpoints scale with the data, and some outlive the rotation."""
+checkpoints scale with the data, some outlive the rotation, and the run state is saved as
+it was before it was a `RunState` (older checkpoints resume)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from boots_trl.config import ConfigError
-from boots_trl.training.checkpoints import CHECKSUMS, list_checkpoints
+from boots_trl.training.checkpoints import CHECKSUMS, list_checkpoints, write_checksums
 from tests.training.helpers import _copy, _snapshot, _train
 
 
@@ -131,7 +132,7 @@ def test_checkpoints_at_multiples_of_keep_every_outlive_the_rotation(tmp_path):
     assert kept == ["checkpoint-000000000400", "checkpoint-000000000200"]
     original = run_dir / "checkpoints" / kept[0] / CHECKSUMS
     assert (run_dir / "kept" / kept[0] / CHECKSUMS).stat().st_ino == original.stat().st_ino
-    assert load_run(run_dir, frames=200).state["frames"] == 200
+    assert load_run(run_dir, frames=200).state.frames == 200
     validate(AblationConfig(runs=(str(run_dir),), checkpoint_frames=200))
     with pytest.raises(ConfigError, match="checkpoint_keep_every must be >= 0"):
         _train(tmp_path / "other", "checkpoint_keep_every=-1")
@@ -152,3 +153,37 @@ def test_a_run_resumed_off_the_checkpoint_schedule_is_back_on_it(tmp_path):
     assert steps == ["checkpoint-000000000400", "checkpoint-000000000300"]
     kept = [p.name for p in list_checkpoints(run_dir / "kept")]
     assert kept == ["checkpoint-000000000400", "checkpoint-000000000200"]
+
+
+# the smoke run's run_state/value.json at 200 env steps, written by the code before the run
+# state was a RunState (a plain dict, commit 710f829): the same command writes the same bytes
+RUN_STATE_BEFORE = """{
+  "episodes": 2,
+  "evals": 1,
+  "frames": 200,
+  "updates": 100,
+  "updates_model": 20,
+  "updates_sac": 100
+}"""
+
+
+def _run_state_file(checkpoint: Path) -> Path:
+    return next((checkpoint / "components").glob("*-run_state")) / "value.json"
+
+
+def test_the_run_state_is_saved_as_before_and_an_older_checkpoint_resumes(finished_run, tmp_path):
+    run_dir = _copy(finished_run, tmp_path)
+    newest = list_checkpoints(run_dir / "checkpoints")[0]
+    assert _run_state_file(newest).read_text() == RUN_STATE_BEFORE
+    manifest = json.loads((newest / "manifest.json").read_text())["components"]["run_state"]
+    assert (manifest["adapter"], manifest["adapter_version"]) == ("torchrl.json", 1)
+    # a checkpoint saved before the schedules' update counters existed
+    older = {"episodes": 2, "evals": 1, "frames": 200, "updates": 100}
+    _run_state_file(newest).write_text(json.dumps(older, indent=2, sort_keys=True))
+    (newest / CHECKSUMS).unlink()
+    write_checksums(newest)
+    summary = _train(run_dir, "resume=true", "total_frames=300")
+    assert summary["resumed"] and summary["start_frames"] == 200 and summary["frames"] == 300
+    assert summary["updates"] == 300 - 100  # as an unbroken run: UTD 1 after 100 random
+    state = json.loads(_run_state_file(list_checkpoints(run_dir / "checkpoints")[0]).read_text())
+    assert state["frames"] == 300 and state["updates_sac"] == 200 and state["evals"] == 1

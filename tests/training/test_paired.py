@@ -14,6 +14,7 @@ from boots_trl.training.paired import (
     start_seeds,
     summarise_paired,
 )
+from boots_trl.training.records import EpisodeRecord
 
 
 class RecordingPolicy:
@@ -48,19 +49,20 @@ def test_every_variant_starts_from_the_same_states_whatever_ran_before():
     assert seeds == [10_002, 10_003, 10_004]
     variants = {"policy": Variant(still), "shaky": Variant(shaky, ExplorationType.RANDOM)}
     episodes = paired_episodes(env, variants, seeds, max_steps=20)
-    assert [e["start_seed"] for e in episodes["shaky"]] == seeds
+    assert [e.start_seed for e in episodes["shaky"]] == seeds
     for a, b in zip(still.first, shaky.first, strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     assert not torch.equal(still.first[0], still.first[1])  # distinct starts
     # the same episode alone, in another order: the same return (depends on its start only)
     alone = paired_episodes(env, {"shaky": variants["shaky"]}, seeds[::-1], max_steps=20)
-    assert [e["return"] for e in alone["shaky"][::-1]] == [e["return"] for e in episodes["shaky"]]
-    assert all(1 <= e["length"] <= 20 for e in episodes["policy"])
+    returns = [e.episode_return for e in episodes["shaky"]]
+    assert [e.episode_return for e in alone["shaky"][::-1]] == returns
+    assert all(1 <= e.length <= 20 for e in episodes["policy"])
     # an interrupted evaluation keeps its finished episodes
     calls = []
     kept = paired_episodes(
         env, variants, seeds, 20, done={"policy": episodes["policy"][:2]},
-        on_episode=lambda name, record: calls.append((name, record["start_seed"])),
+        on_episode=lambda name, record: calls.append((name, record.start_seed)),
     )  # fmt: skip
     assert calls[0] == ("policy", seeds[2]) and len(calls) == 4
     assert kept["policy"][:2] == episodes["policy"][:2]
@@ -71,7 +73,7 @@ def test_every_variant_starts_from_the_same_states_whatever_ran_before():
 def test_summarise_paired_pairs_by_start_seed_across_runs():
     def records(returns, seeds):
         return [
-            {"start_seed": s, "return": r, "length": 10}
+            EpisodeRecord(start_seed=s, episode_return=r, length=10)
             for r, s in zip(returns, seeds, strict=True)
         ]
 

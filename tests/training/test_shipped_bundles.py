@@ -59,5 +59,5 @@ def check_replay(bundle: Path) -> None:
         )["policy"][0]  # fmt: skip
     finally:
         torch.set_num_threads(threads)
-    assert replayed["length"] == episode["length"]
-    assert replayed["return"] == pytest.approx(episode["return"], rel=1e-3)
+    assert replayed.length == episode["length"]
+    assert replayed.episode_return == pytest.approx(episode["return"], rel=1e-3)
