@@ -325,10 +325,12 @@ def bench_continuous(
     def shared_root_flops(total: float, rolled_out: int) -> float:
         return total - (rolled_out - CEM.num_iterations) * root_columns
 
-    def kept_noise_flops(kept: int) -> float:
-        """cem_noise's FLOPs with ``kept`` elites: N - E new rollouts after the first round."""
-        rolled_out = CEM.num_candidates + (CEM.num_iterations - 1) * (CEM.num_candidates - kept)
-        return (noise_flops - root_flops) * rolled_out / population + root_flops
+    def kept_noise_flops(kept: int, cem: CEMConfig = CEM) -> float:
+        """cem_noise's FLOPs with search ``cem`` and ``kept`` elites: N - E new rollouts after
+        the first round, each the FLOPs of one of ``CEM``'s; the shared root once per round."""
+        per_rollout = (noise_flops - root_flops) / population
+        rolled_out = cem.num_candidates + (cem.num_iterations - 1) * (cem.num_candidates - kept)
+        return per_rollout * rolled_out + cem.num_iterations * flops["policy"]
 
     planners = {"BOOTS cem_noise": (boots_planner("cem_noise", False), noise_flops)}
     if compile:
@@ -354,7 +356,18 @@ def bench_continuous(
             policy=policy,
             seed=0,
         )
-        planners["BOOTS defaults"] = (default, kept_noise_flops(default.config.cem.keep_elites))
+        ours = default.config.cem
+        planners["BOOTS defaults"] = (default, kept_noise_flops(ours.keep_elites, ours))
+        paper = BootsPlanner(
+            CallableTransition(dynamics, forward_reward),
+            twin_q,
+            action_spec=Bounded(-1.0, 1.0, (act_dim,)),
+            policy=policy,
+            seed=0,
+            cem=CEMConfig(search="paper"),
+        )  # the authors' 500 x 5, otherwise the defaults (compiled, 50 kept elites)
+        cem_paper = paper.config.cem
+        planners["BOOTS search=paper"] = (paper, kept_noise_flops(cem_paper.keep_elites, cem_paper))
     planners["BOOTS cem_action"] = (boots_planner("cem_action", False), action_flops)
     if compile:
         planners["BOOTS cem_action compiled"] = (boots_planner("cem_action", True), action_flops)
@@ -408,6 +421,13 @@ def bench_continuous(
             for method in ("cem_noise", "cem_action"):
                 ratio = seconds[f"BOOTS {method}"] / seconds[f"BOOTS {method} compiled"]
                 rows.append(f"    BOOTS {method} compiled / eager speed-up = {ratio:5.2f}x")
+        if compile:
+            ratio = seconds["BOOTS defaults"] / seconds["BOOTS search=paper"]
+            work = planners["BOOTS defaults"][1] / planners["BOOTS search=paper"][1]
+            rows.append(
+                f"    time ratio BOOTS defaults / BOOTS search=paper (CEM 500 x 5) = {ratio:5.2f}x"
+                f"  (it does {work:.2f}x the FLOPs)"
+            )
         if with_passes:
             ratio = seconds["BOOTS cem_noise compiled"] / seconds["BOOTS cem_noise passes"]
             rows.append(f"    inductor passes speed-up (compiled cem_noise) = {ratio:5.2f}x")

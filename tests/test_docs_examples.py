@@ -10,9 +10,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-# the guides whose blocks are whole programs (planner.md's are fragments over your own agent:
-# tests/test_usage_example.py runs their full version)
-GUIDES = ["README.md", "docs/usage.md", "docs/mujoco.md"]
+# the guides whose blocks are whole programs, each file's blocks in order in one namespace
+GUIDES = ["README.md", "docs/usage.md", "docs/mujoco.md", "docs/planner.md"]
 BLOCK = re.compile(r"```python\n(.*?)```", re.S)
 
 
