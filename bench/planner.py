@@ -349,25 +349,18 @@ def bench_continuous(
             kept_noise_flops(keep_elites),
         )
     if compile:  # what a user gets with no settings: PlannerConfig's defaults (they compile)
-        default = BootsPlanner(
-            CallableTransition(dynamics, forward_reward),
-            twin_q,
-            action_spec=Bounded(-1.0, 1.0, (act_dim,)),
-            policy=policy,
-            seed=0,
-        )
-        ours = default.config.cem
-        planners["BOOTS defaults"] = (default, kept_noise_flops(ours.keep_elites, ours))
-        paper = BootsPlanner(
-            CallableTransition(dynamics, forward_reward),
-            twin_q,
-            action_spec=Bounded(-1.0, 1.0, (act_dim,)),
-            policy=policy,
-            seed=0,
-            cem=CEMConfig(search="paper"),
-        )  # the authors' 500 x 5, otherwise the defaults (compiled, 50 kept elites)
-        cem_paper = paper.config.cem
-        planners["BOOTS search=paper"] = (paper, kept_noise_flops(cem_paper.keep_elites, cem_paper))
+        for label, settings in (("BOOTS defaults", {}),
+                                ("BOOTS search=paper", {"cem": CEMConfig(search="paper")})):
+            planner = BootsPlanner(
+                CallableTransition(dynamics, forward_reward),
+                twin_q,
+                action_spec=Bounded(-1.0, 1.0, (act_dim,)),
+                policy=policy,
+                seed=0,
+                **settings,
+            )  # search=paper: the authors' 500 x 5, otherwise the defaults (50 kept elites)
+            cem = planner.config.cem
+            planners[label] = (planner, kept_noise_flops(cem.keep_elites, cem))
     planners["BOOTS cem_action"] = (boots_planner("cem_action", False), action_flops)
     if compile:
         planners["BOOTS cem_action compiled"] = (boots_planner("cem_action", True), action_flops)
