@@ -349,8 +349,10 @@ def bench_continuous(
             kept_noise_flops(keep_elites),
         )
     if compile:  # what a user gets with no settings: PlannerConfig's defaults (they compile)
-        for label, settings in (("BOOTS defaults", {}),
-                                ("BOOTS search=paper", {"cem": CEMConfig(search="paper")})):
+        for label, settings in (
+            ("BOOTS defaults", {}),
+            ("BOOTS search=paper", {"cem": CEMConfig(search="paper")}),
+        ):
             planner = BootsPlanner(
                 CallableTransition(dynamics, forward_reward),
                 twin_q,
