@@ -123,7 +123,11 @@ def merge_agent(path: Path, entry: dict, cfg: FrontierConfig, seconds: float) ->
         kept = [p for k, p in before.items() if k not in {setting_key(p) for p in entry["points"]}]
         entry = {**entry, "points": sorted(kept + entry["points"], key=setting_key)}
         agents.remove(old)
-    agents.append({**entry, "provenance": provenance(seconds), "config": config_to_dict(cfg)})
+    record = provenance(seconds)
+    if old is not None and kept:  # the earlier runs behind the points kept
+        earlier = old.get("provenance", {})
+        record["resumed_from"] = [*earlier.pop("resumed_from", []), earlier]
+    agents.append({**entry, "provenance": record, "config": config_to_dict(cfg)})
     from boots_trl.training.run_dir import write_atomic
 
     write_atomic(path, json.dumps(payload, indent=1) + "\n")

@@ -158,3 +158,17 @@ def test_the_library_default_search_is_the_one_the_committed_frontier_supports()
     )  # fmt: skip
     assert cem.kept_elites == pick["keep_elites"] and cem.init_std == pick["init_std"]
     assert SEARCH_PRESETS["fast"] == (cem.num_candidates, cem.num_iterations, cem.num_elites)
+
+
+def test_new_searches_join_an_agent_with_the_earlier_points_and_their_provenance(tmp_path):
+    """Another grid on the same agent (label) adds its points and keeps the earlier ones, and
+    the earlier run's provenance stays in the record (``resumed_from``)."""
+    path = tmp_path / "frontier.json"
+    cfg = FrontierConfig(runs=("x",))
+    first = {"label": "A", "k": 1, "dynamics": "model", "points": [_point(32, 1, 3, 0.1, 0, 0.2)]}
+    merge_agent(path, first, cfg, 1.0)
+    second = {**first, "points": [_point(32, 1, 3, 0.1, 0, 0.2, keep=0) | {"init_std": 0.5}]}
+    (agent,) = merge_agent(path, second, cfg, 2.0)["agents"]
+    assert sorted(p["init_std"] for p in agent["points"]) == [0.5, 1.0]
+    assert [p["wall_seconds"] for p in agent["provenance"]["resumed_from"]] == [1.0]
+    assert agent["provenance"]["wall_seconds"] == 2.0
