@@ -134,6 +134,12 @@ def merge_agent(path: Path, entry: dict, cfg: FrontierConfig, seconds: float) ->
     return payload
 
 
+def measured_on_some(agents: list[dict]) -> list[tuple]:
+    """The searches measured on some agents but not on all (not compared by the rule)."""
+    keys = [{setting_key(p) for p in a["points"]} for a in agents]
+    return sorted(set.union(*keys) - set.intersection(*keys)) if keys else []
+
+
 def setting_key(point: dict) -> tuple:
     """A point's search: (candidates, iterations, elites, kept elites, init_std)."""
     keys = ("num_candidates", "num_iterations", "num_elites", "keep_elites", "init_std")
@@ -176,32 +182,43 @@ def paper_point(points: list[dict]) -> dict | None:
     return max(found, key=lambda p: p["keep_elites"], default=None)
 
 
-def cheapest_within_best(agents: list[dict]) -> dict | None:
-    """The default the data supports: the cheapest search (fewest model transitions per
-    action, then its slowest ms per action over the agents) whose paired gain, BOOTS - policy,
-    lies inside the best search's start-state interval on *every* agent.
+def closest_search(agents: list[dict]) -> dict | None:
+    """The search the data support best: among the searches measured on *every* agent, the
+    one whose paired gain (BOOTS - policy) lies inside the start-state interval of that
+    agent's best search (over all it measured) on the most agents; ties go to the cheapest
+    (fewest model transitions per action, then its slowest ms per action over the agents).
 
     The paired difference, not the relative gain: a ratio's interval also carries the policy
-    mean's noise, so over a weak policy it is wide enough to admit almost any search. Only
-    searches measured on every agent count; ``None`` when none qualifies."""
+    mean's noise, so over a weak policy it is wide enough to admit almost any search. Also
+    returns ``within`` (how many agents) and ``short`` (the labels of the agents where it
+    falls outside); ``None`` when no search is measured on every agent."""
     common = set.intersection(*({setting_key(p) for p in a["points"]} for a in agents))
-    candidates = []
+    ranked = []
     for key in common:
-        ok, slowest, steps = True, 0.0, 0
+        short, slowest, steps = [], 0.0, 0
         for agent in agents:
             best = max(agent["points"], key=lambda p: p["difference"])
             point = next(p for p in agent["points"] if setting_key(p) == key)
-            ok &= point["difference"] >= best["difference_low"]
+            if point["difference"] < best["difference_low"]:
+                short.append(agent.get("label", "?"))
             slowest = max(slowest, point["ms_per_action"])
             steps = max(steps, model_steps_per_action(point, agent["k"]))
-        if ok:
-            candidates.append((steps, slowest, key))
-    if not candidates:
+        ranked.append((len(short), steps, slowest, key, short))
+    if not ranked:
         return None
-    steps, slowest, key = min(candidates)
+    _, steps, slowest, key, short = min(ranked)
     return {"setting": dict(zip(("num_candidates", "num_iterations", "num_elites",
                                  "keep_elites", "init_std"), key, strict=True)),
-            "model_steps_per_action": steps, "ms_per_action": slowest}  # fmt: skip
+            "model_steps_per_action": steps, "ms_per_action": slowest,
+            "within": len(agents) - len(short), "short": short}  # fmt: skip
+
+
+def cheapest_within_best(agents: list[dict]) -> dict | None:
+    """The default rule: the cheapest search measured on every agent whose paired gain lies
+    inside the interval of each agent's best search, on *every* agent (:func:`closest_search`
+    when it falls short nowhere); ``None`` when no search qualifies."""
+    closest = closest_search(agents)
+    return closest if closest is not None and not closest["short"] else None
 
 
 MIN_AGENTS_FOR_DEFAULT = 3  # agents (both dynamics among them) before a default may move

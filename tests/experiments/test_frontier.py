@@ -140,7 +140,8 @@ def test_a_frontier_on_a_bundle_writes_one_point_per_search_and_renders(smoke_bu
 
 def test_the_library_default_search_is_the_one_the_committed_frontier_supports():
     """The default moves only with the data: CEMConfig()'s candidates x iterations x elites are
-    the committed frontier's pick by its rule, measured on enough agents with both dynamics."""
+    the committed frontier's search by its rule (or, where no search meets it on every agent,
+    the closest), measured on enough agents with both dynamics."""
     from pathlib import Path
 
     from boots_trl.compat import load_data_file
@@ -151,7 +152,11 @@ def test_the_library_default_search_is_the_one_the_committed_frontier_supports()
     agents = load_data_file(root / "docs" / "results" / "planner_frontier.json")["agents"]
     assert len(agents) >= MIN_AGENTS_FOR_DEFAULT
     assert {a["dynamics"] for a in agents} >= {"model", "oracle"}
-    pick = cheapest_within_best(agents)["setting"]
+    from boots_trl.experiments.frontier import closest_search
+
+    closest = closest_search(agents)
+    assert closest["within"] >= len(agents) - 1  # at most one agent short of the rule
+    pick = closest["setting"]
     cem = CEMConfig()
     assert (cem.num_candidates, cem.num_iterations, cem.num_elites) == (
         pick["num_candidates"], pick["num_iterations"], pick["num_elites"],
@@ -172,3 +177,18 @@ def test_new_searches_join_an_agent_with_the_earlier_points_and_their_provenance
     assert sorted(p["init_std"] for p in agent["points"]) == [0.5, 1.0]
     assert [p["wall_seconds"] for p in agent["provenance"]["resumed_from"]] == [1.0]
     assert agent["provenance"]["wall_seconds"] == 2.0
+
+
+def test_the_closest_search_names_the_agents_where_it_falls_short():
+    from boots_trl.experiments.frontier import closest_search
+
+    a = {"label": "a", "k": 1, "points": [_point(500, 5, 100, 0.5, 0.4, 0.6),
+                                          _point(64, 2, 10, 0.45, 0.3, 0.6)]}  # fmt: skip
+    b = {"label": "b", "k": 1, "points": [_point(500, 5, 100, 0.5, 0.4, 0.6),
+                                          _point(64, 2, 10, 0.1, 0.0, 0.2)]}  # fmt: skip
+    closest = closest_search([a, b])  # 64 x 2 short on b: 500 x 5 meets the rule on both
+    assert closest["setting"]["num_candidates"] == 500 and closest["short"] == []
+    extra = {**b, "points": [*b["points"], _point(8, 1, 1, 0.9, 0.8, 1.0, keep=0)]}
+    closest = closest_search([a, extra])  # 8 x 1, only on b, is b's best: both fall short
+    assert closest["short"] == ["b"] and closest["within"] == 1
+    assert cheapest_within_best([a, extra]) is None

@@ -44,17 +44,31 @@ def library_search(cem, presets: dict) -> dict:
 
 def context(results: dict[str, dict], where: dict) -> dict | None:
     """Per agent its table; the search the rule picks; whether enough agents are measured."""
-    from boots_trl.experiments.frontier import MIN_AGENTS_FOR_DEFAULT, cheapest_within_best
+    from boots_trl.experiments.frontier import (
+        MIN_AGENTS_FOR_DEFAULT,
+        closest_search,
+        measured_on_some,
+    )
     from boots_trl.planners.config import SEARCH_PRESETS, CEMConfig
 
     files = of_kind(results, "planner_frontier")
     if not files:
         return None
     agents = next(iter(files.values()))["agents"]
-    pick = cheapest_within_best(agents)
+    pick = closest_search(agents)  # the rule's search, or the closest to it
     dynamics = sorted({a["dynamics"] for a in agents})
     return {
         "agents": [{**a, "table": agent_points(a)} for a in agents],
+        "partial": [
+            dict(
+                zip(
+                    ("num_candidates", "num_iterations", "num_elites", "keep_elites", "init_std"),
+                    key,
+                    strict=True,
+                )
+            )
+            for key in measured_on_some(agents)
+        ],
         "pick": pick,
         "paper": against_paper(agents, pick) if pick else None,
         "dynamics": dynamics,
