@@ -29,7 +29,7 @@ def test_the_library_uses_no_private_torch_inductor_omegaconf_or_torchrl_api():
     private = re.compile(
         r"torch\._inductor|torch\._dynamo|\._set_flag\(|\._get_node\(|\._get_flag\("
         r"|\._writer\b|\._sampler\b|\._storage\b|\._vmap_qnetwork|\._make_vmap|\._version\b"
-        r"|\._compute_target_v2|\._maybe_get_priority_weight|\._reduce_loss"
+        r"|\._compute_target_v2|\._maybe_get_priority_weight|\._reduce_loss|\._step\("
     )
     found = [
         f"{path.relative_to(ROOT)}:{number}: {line.strip()}"

@@ -48,10 +48,8 @@ def imagine(
     from its last state, see ``LearnedModelEnv.maybe_reset``). Transitions after an imagined
     termination (when the env reports them) are dropped.
 
-    The rollout replaced a hand-written step loop with the same output: at MBSAC's default
-    shapes (64 starts x 3 steps, Fixup 200 x 2, HalfCheetah obs 18 / act 6, SAC actor
-    256 x 256, one thread, 2-core Xeon) it takes 4.05-5.82 ms vs the loop's 3.90-5.60 ms
-    (+4%, medians of 100 interleaved calls, ``bench/imagination.py``).
+    The rollout gives what a hand-written step loop gives, at about its speed
+    (``bench/imagination.py`` times the two side by side).
     """
     start = TensorDict({keys.OBSERVATION: start_observation}, [start_observation.shape[0]])
     rollout = model_rollout(model_env, policy, start, length)  # [N, length]

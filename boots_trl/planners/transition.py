@@ -97,10 +97,8 @@ def _key_list(keys_: object) -> list[str]:
 class ModelEnvTransition:
     """``(obs, action) -> (next_obs, reward, done)`` by one step of a ``ModelBasedEnvBase``.
 
-    Calls the env's ``_step`` (its world model, without ``step``'s checks and wrapping into
-    ``"next"``): both give identical tensors, ``_step`` is a little cheaper (Fixup 200 x 2 on
-    HalfCheetah shapes, one thread: 0.99 vs 1.03 ms at 50 states, 217 vs 220 ms at 64 x 500).
-    The env's state must be its observation: other state entries (e.g. a latent of a Dreamer
+    Calls the env's public ``step`` and reads what it writes under ``"next"``. The env's state
+    must be its observation: other state entries (e.g. a latent of a Dreamer
     world model) are not carried between imagined steps.
 
     Args:
@@ -155,7 +153,7 @@ class ModelEnvTransition:
         td = TensorDict(
             {self.observation_key: observation, self.action_key: action}, batch_size=batch
         )
-        out = self.env._step(td)
+        out = self.env.step(td).get("next")
         next_obs = require_key(out, self.observation_key, "the model env's step output")
         reward = require_key(out, self.reward_key, "the model env's step output")
         done = out.get(self.done_key, None)
