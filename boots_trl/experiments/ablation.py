@@ -55,6 +55,7 @@ from boots_trl.experiments.ablation_config import (  # noqa: F401 (exported here
     row_env,
     validate,
 )
+from boots_trl.experiments.markdown import table
 from boots_trl.models import (
     fit_with_config,
     make_dynamics_model,
@@ -222,11 +223,7 @@ def compare_plans(model_planner, oracle_planner, states: torch.Tensor) -> dict:
 
 def plan_table(plans: list[dict]) -> str:
     """The plan errors (mean over runs) as a markdown table."""
-    lines = [
-        "| k | runs x states | objective of the plan: model / oracle | of the policy's actions: "
-        "model / oracle | gain promised / delivered | flattery |",
-        "| --- | --- | --- | --- | --- | --- |",
-    ]
+    rows = []
     for k in sorted({p["k"] for p in plans}):
         picked = [p for p in plans if p["k"] == k]
         m = {
@@ -234,12 +231,21 @@ def plan_table(plans: list[dict]) -> str:
             for key in picked[0]
             if isinstance(picked[0][key], float)
         }
-        lines.append(
-            f"| {k} | {len(picked)} x {picked[0]['states']} | {m['model_plan']:.1f} / "
-            f"{m['oracle_plan']:.1f} | {m['model_policy']:.1f} / {m['oracle_policy']:.1f} | "
-            f"{m['promised_gain']:+.1f} / {m['delivered_gain']:+.1f} | {m['flattery']:+.1f} |"
-        )
-    return "\n".join(lines) + "\n"
+        rows.append([
+            k, f"{len(picked)} x {picked[0]['states']}",
+            f"{m['model_plan']:.1f} / {m['oracle_plan']:.1f}",
+            f"{m['model_policy']:.1f} / {m['oracle_policy']:.1f}",
+            f"{m['promised_gain']:+.1f} / {m['delivered_gain']:+.1f}", f"{m['flattery']:+.1f}",
+        ])  # fmt: skip
+    header = [
+        "k",
+        "runs x states",
+        "objective of the plan: model / oracle",
+        "of the policy's actions: model / oracle",
+        "gain promised / delivered",
+        "flattery",
+    ]
+    return table(header, rows).rstrip("\n")  # fmt: skip
 
 
 def planning_model(cfg: AblationConfig, run) -> tuple[torch.nn.Module, dict]:
@@ -621,15 +627,11 @@ def markdown_table(summary: list[dict], group_columns: tuple[str, ...] = ()) -> 
 
     CIs in brackets are start-state intervals (runs fixed); the seeds column gives on how many
     seeds BOOTS beat the policy and, with 3 or more runs, the run-level CI of the difference."""
-    head = "".join(f"| {c} " for c in group_columns)
-    lines = [
-        f"{head}| variant | k | n (runs x starts) | return, mean [95% CI] | BOOTS - policy "
-        "[95% CI] | relative gain [95% CI] | P(BOOTS > policy) | BOOTS better on seeds; "
-        "run-level 95% CI |",
-        "| --- " * (len(group_columns) + 8) + "|",
-    ]
+    header = [*group_columns, "variant", "k", "n (runs x starts)", "return, mean [95% CI]",
+              "BOOTS - policy [95% CI]", "relative gain [95% CI]", "P(BOOTS > policy)",
+              "BOOTS better on seeds; run-level 95% CI"]  # fmt: skip
+    rows = []
     for s in summary:
-        groups = "".join(f"| {s[c]} " for c in group_columns)
         n = f"{s['runs']} x {s['episodes'] // max(s['runs'], 1)}"
         ret = format_ci(s["return_mean"], s["return_low"], s["return_high"])
         if "difference" in s:
@@ -637,29 +639,23 @@ def markdown_table(summary: list[dict], group_columns: tuple[str, ...] = ()) -> 
             gain, better = gain_cell(s), f"{s['p_improvement']:.2f}"
         else:
             diff = gain = better = "-"
-        lines.append(
-            f"{groups}| {s['variant']} | {s['k']} | {n} | {ret} | {diff} | {gain} | {better} "
-            f"| {seeds_cell(s)} |"
-        )
-    return "\n".join(lines) + "\n"
+        rows.append([*(s[c] for c in group_columns), s["variant"], s["k"], n, ret, diff, gain,
+                     better, seeds_cell(s)])  # fmt: skip
+    return table(header, rows)
 
 
 def errors_table(errors: list[dict]) -> str:
     """Open-loop model errors (mean over runs) as a markdown table."""
-    lines = [
-        "| dynamics | h | runs | state RMS error (per-dim std units) | h-step reward-sum MAE "
-        "| mean abs h-step reward sum |",
-        "| --- | --- | --- | --- | --- | --- |",
-    ]
+    header = ["dynamics", "h", "runs", "state RMS error (per-dim std units)",
+              "h-step reward-sum MAE", "mean abs h-step reward sum"]  # fmt: skip
+    rows = []
     for variant, h in sorted({(e["variant"], e["h"]) for e in errors}):
         picked = [e for e in errors if e["variant"] == variant and e["h"] == h]
         state = mean([e["state_rms"] for e in picked])
         reward = mean([e["reward_sum_mae"] for e in picked])
         true = mean([e["true_reward_sum_mean_abs"] for e in picked])
-        lines.append(
-            f"| {variant} | {h} | {len(picked)} | {state:.3g} | {reward:.3g} | {true:.3g} |"
-        )
-    return "\n".join(lines) + "\n"
+        rows.append([variant, h, len(picked), f"{state:.3g}", f"{reward:.3g}", f"{true:.3g}"])
+    return table(header, rows)
 
 
 def plot(summary: list[dict], path: Path, title: str):

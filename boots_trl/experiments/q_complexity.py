@@ -32,6 +32,7 @@ from boots_trl.compat import Q_COMPLEXITY_KIND, stamp  # noqa: E402
 from boots_trl.config import config_to_dict, keep_earlier, log_config  # noqa: E402
 from boots_trl.envs import PiecewiseLinearMDP, paper_semi_rand_mdp  # noqa: E402
 from boots_trl.envs.generated import make_generated_mdp, solve_many  # noqa: E402
+from boots_trl.experiments.markdown import table  # noqa: E402
 from boots_trl.experiments.q_complexity_config import (  # noqa: E402, F401 (exported here too)
     PAPER,
     THRESHOLDS,
@@ -150,7 +151,7 @@ def summarise(rows: list[dict], kind: str) -> dict:
     }
 
 
-def table_markdown(summary: dict, num_mdps: int) -> str:
+def pieces_table(summary: dict, num_mdps: int) -> str:
     """The results as markdown: per horizon and generator the fraction above the paper's
     threshold (with its s.e. and the paper's value) and piece statistics; then the listed
     MDP's piece counts next to the paper's."""
@@ -158,39 +159,32 @@ def table_markdown(summary: dict, num_mdps: int) -> str:
         "rand": PAPER["rand_fraction_above_100"],
         "semi_rand": PAPER["semi_rand_fraction_above_1000"],
     }
-    lines = [
-        "| T | generator | MDPs | fraction above threshold (+- s.e.) | paper (H = 10) | "
-        "policy pieces median / max | Q pieces median (both actions) |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    shares = []
     for horizon, result in summary["horizons"].items():
         for kind in ("rand", "semi_rand"):
-            row = result[kind]
-            above = row["above_threshold"]
-            lines.append(
-                f"| {horizon} | {kind.upper().replace('_', '-')} | {num_mdps} | "
-                f"> {above['threshold']}: {above['fraction']:.3f} +- {above['std_error']:.3f} | "
-                f"{paper[kind]:.3f} | {row['policy_pieces_median']:g} / {row['policy_pieces_max']} "
-                f"| {row['q_pieces_total_median']:g} |"
-            )
-    lines += [
-        "",
-        f"Listed MDP (paper: {PAPER['listed_policy_pieces']} policy pieces, "
-        f"~{PAPER['listed_q_pieces_approx']:.0e} Q pieces):",
-        "",
-        "| T | dynamics | policy pieces | Q pieces per action | Q pieces total | V pieces | "
-        "optimal return |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for horizon, result in summary["horizons"].items():
-        for name, counts in result["listed_mdp"].items():
-            per_action = "/".join(str(n) for n in counts["q_pieces_per_action"])
-            lines.append(
-                f"| {horizon} | {name.replace('_', ' ')} | {counts['policy_pieces']} | "
-                f"{per_action} | {counts['q_pieces_total']} | {counts['v_pieces']} | "
-                f"{counts['optimal_return']:.4f} |"
-            )
-    return "\n".join(lines) + "\n"
+            row, above = result[kind], result[kind]["above_threshold"]
+            shares.append([
+                horizon, kind.upper().replace("_", "-"), num_mdps,
+                f"> {above['threshold']}: {above['fraction']:.3f} +- {above['std_error']:.3f}",
+                f"{paper[kind]:.3f}",
+                f"{row['policy_pieces_median']:g} / {row['policy_pieces_max']}",
+                f"{row['q_pieces_total_median']:g}",
+            ])  # fmt: skip
+    listed = [
+        [horizon, name.replace("_", " "), counts["policy_pieces"],
+         "/".join(str(n) for n in counts["q_pieces_per_action"]), counts["q_pieces_total"],
+         counts["v_pieces"], f"{counts['optimal_return']:.4f}"]
+        for horizon, result in summary["horizons"].items()
+        for name, counts in result["listed_mdp"].items()
+    ]  # fmt: skip
+    return (
+        table(["T", "generator", "MDPs", "fraction above threshold (+- s.e.)", "paper (H = 10)",
+               "policy pieces median / max", "Q pieces median (both actions)"], shares)
+        + f"\nListed MDP (paper: {PAPER['listed_policy_pieces']} policy pieces, "
+        f"~{PAPER['listed_q_pieces_approx']:.0e} Q pieces):\n\n"
+        + table(["T", "dynamics", "policy pieces", "Q pieces per action", "Q pieces total",
+                 "V pieces", "optimal return"], listed)
+    )  # fmt: skip
 
 
 def run(cfg: QComplexityConfig) -> dict:
@@ -223,7 +217,7 @@ def run(cfg: QComplexityConfig) -> dict:
                 step=0,
                 bins=30,
             )
-    logger.experiment.add_text("q_complexity/table", table_markdown(summary, cfg.num_mdps), 0)
+    logger.experiment.add_text("q_complexity/table", pieces_table(summary, cfg.num_mdps), 0)
 
     horizon = cfg.horizons[0]
     rand_rows = per_mdp[str(horizon)]["rand"]

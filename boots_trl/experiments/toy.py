@@ -67,6 +67,7 @@ from boots_trl.config import (  # noqa: E402
     log_hparams,
 )
 from boots_trl.envs import PiecewiseLinearMDPEnv, paper_semi_rand_mdp  # noqa: E402
+from boots_trl.experiments.markdown import table  # noqa: E402
 from boots_trl.experiments.toy_config import (  # noqa: E402, F401 (exported here too)
     BASELINES,
     MODEL_DATA,
@@ -703,13 +704,9 @@ def build_table(results: dict, cfg: ToyBootsConfig, exact: dict) -> list[dict]:
     return [optimal, *dqn_rows(results, cfg), *baseline_rows(results, cfg)]
 
 
-def table_markdown(rows: list[dict]) -> str:
+def toy_table(rows: list[dict]) -> str:
     """The table as markdown (pieces: per seed, ``Q(.,0)/Q(.,1)`` and the greedy policy)."""
-    lines = [
-        "| method | width / k | final return / optimal (mean +- sample std) | seeds | Q pieces | "
-        "policy pieces |",
-        "|---|---|---|---|---|---|",
-    ]
+    cells = []
     for r in rows:
         q = r.get("q_pieces")
         q_text = (
@@ -719,11 +716,12 @@ def table_markdown(rows: list[dict]) -> str:
         )
         p = r.get("policy_pieces")
         p_text = ", ".join(map(str, p)) if isinstance(p, list) else (str(p) if p else "-")
-        lines.append(
-            f"| {r['method']} | {r['setting']} | {r['final_normalized_return']:.4f} +- "
-            f"{r['std']:.4f} | {len(r['seeds'])} | {q_text} | {p_text} |"
-        )
-    return "\n".join(lines) + "\n"
+        cells.append([r["method"], r["setting"],
+                      f"{r['final_normalized_return']:.4f} +- {r['std']:.4f}", len(r["seeds"]),
+                      q_text, p_text])  # fmt: skip
+    header = ["method", "width / k", "final return / optimal (mean +- sample std)", "seeds",
+              "Q pieces", "policy pieces"]  # fmt: skip
+    return table(header, cells)
 
 
 def train_all(cfg: ToyBootsConfig, mdp, solution, logs: ToyLogs) -> dict:
@@ -776,7 +774,7 @@ def run(cfg: ToyBootsConfig) -> dict:
     results = train_all(cfg, mdp, solution, logs)
     rows = build_table(results, cfg, exact)
     figure = plot_panels(results, cfg, output_dir / "random_mdp.png")
-    table = f"{budget_line(cfg)}\n\n{table_markdown(rows)}"
+    table = f"{budget_line(cfg)}\n\n{toy_table(rows)}"
     log_summary(logs, cfg, table, figure)
     plt.close(figure)
     summary = stamp(

@@ -152,10 +152,16 @@ def test_the_library_default_search_is_the_one_the_committed_frontier_supports()
     agents = load_data_file(root / "docs" / "results" / "planner_frontier.json")["agents"]
     assert len(agents) >= MIN_AGENTS_FOR_DEFAULT
     assert {a["dynamics"] for a in agents} >= {"model", "oracle"}
-    from boots_trl.experiments.frontier import closest_search
+    from boots_trl.experiments.frontier import closest_search, measured_on_some
 
     closest = closest_search(agents)
-    assert closest["within"] >= len(agents) - 1  # at most one agent short of the rule
+    # where it falls short of the rule, the agent's best is a search tried on some agents only
+    # (another axis, not yet measured everywhere), never one the default was compared with
+    partial = set(measured_on_some(agents))
+    for agent in agents:
+        if agent["label"] in closest["short"]:
+            best = max(agent["points"], key=lambda p: p["difference"])
+            assert setting_key(best) in partial, agent["label"]
     pick = closest["setting"]
     cem = CEMConfig()
     assert (cem.num_candidates, cem.num_iterations, cem.num_elites) == (
