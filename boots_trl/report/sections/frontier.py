@@ -54,7 +54,7 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
     files = of_kind(results, "planner_frontier")
     if not files:
         return None
-    agents = next(iter(files.values()))["agents"]
+    agents = sorted(next(iter(files.values()))["agents"], key=lambda a: a["label"])
     pick = closest_search(agents)  # the rule's search, or the closest to it
     dynamics = sorted({a["dynamics"] for a in agents})
     return {
