@@ -34,11 +34,12 @@ def summary_rows(rows: list[dict]) -> list[dict]:
 
 def search_of(row: dict) -> dict:
     """The CEM search a row records (rows written before they recorded it were all measured
-    with the authors' 500 x 5)."""
-    return {
-        "candidates": row.get("num_candidates", 500),
-        "iterations": row.get("num_iterations", 5),
-    }
+    with the authors' search, ``search="paper"``)."""
+    from boots_trl.planners.config import SEARCH_PRESETS
+
+    candidates, iterations, _ = SEARCH_PRESETS["paper"]
+    return {"candidates": row.get("num_candidates", candidates),
+            "iterations": row.get("num_iterations", iterations)}  # fmt: skip
 
 
 def reevaluate_command(data: dict) -> str | None:
@@ -55,7 +56,7 @@ def reevaluate_command(data: dict) -> str | None:
         for key in ("num_candidates", "num_iterations", "num_elites", "keep_elites")
         if key in row
     )
-    if "num_candidates" not in row:  # rows that did not record it were measured with 500 x 5
+    if "num_candidates" not in row:  # as search_of: such rows were measured with search=paper
         search = " planner.cem.search=paper" + search
     dynamics = row["variant"] if row["variant"] != "policy" else "model"
     return (

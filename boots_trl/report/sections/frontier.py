@@ -49,13 +49,14 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
         closest_search,
         measured_on_some,
     )
-    from boots_trl.planners.config import SEARCH_PRESETS, CEMConfig
+    from boots_trl.planners.config import SEARCH_FIELDS, SEARCH_PRESETS, CEMConfig
 
     files = of_kind(results, "planner_frontier")
     if not files:
         return None
     agents = sorted(next(iter(files.values()))["agents"], key=lambda a: a["label"])
     pick = closest_search(agents)  # the rule's search, or the closest to it
+    default = library_search(CEMConfig(), SEARCH_PRESETS)
     dynamics = sorted({a["dynamics"] for a in agents})
     return {
         "agents": [{**a, "table": agent_points(a)} for a in agents],
@@ -74,8 +75,7 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
         "dynamics": dynamics,
         "min_agents": MIN_AGENTS_FOR_DEFAULT,
         "enough": len(agents) >= MIN_AGENTS_FOR_DEFAULT and set(dynamics) >= {"model", "oracle"},
-        "default_search": library_search(CEMConfig(), SEARCH_PRESETS),
+        "default_search": default,
         "default_is_pick": bool(pick)
-        and library_search(CEMConfig(), SEARCH_PRESETS)["values"]
-        == tuple(pick["setting"][k] for k in ("num_candidates", "num_iterations", "num_elites")),
+        and default["values"] == tuple(pick["setting"][k] for k in SEARCH_FIELDS),
     }
