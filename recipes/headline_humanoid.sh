@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The headline's training runs (`fig:comparison`): MBSAC on Humanoid-v5 at the authors'
-# settings to 300k env steps, seeds 0, 1 and 2, one core each, no BOOTS while training (BOOTS
+# settings to 300k env steps, seeds 0, 1 and 2, one core each, no BOOTS while training
+# (ALGO=sac: SAC at recipes/sac_boots.py's Humanoid defaults instead, for BOOTS-SAC; BOOTS
 # is evaluated afterwards, by recipes/headline_boots.sh, on the evaluation bundles each run
 # writes to <run>/bundles/ every 50k env steps; checkpoints every 10k, those at multiples of
 # 50k kept). Starts each run in the background, niced, or carries it on (resume=true) where
@@ -9,6 +10,7 @@
 #
 #   bash recipes/headline_humanoid.sh                      # OUT=outputs/headline
 #   OUT=/data/runs SEEDS="0 1" bash recipes/headline_humanoid.sh
+#   ALGO=sac FRAMES=200000 bash recipes/headline_humanoid.sh   # SAC, for BOOTS-SAC
 #
 # About 8 h per seed to 200k at 7-10 env steps/s on a shared 2-core-CPU core.
 set -euo pipefail
@@ -17,14 +19,16 @@ OUT=${OUT:-outputs/headline}
 SEEDS=${SEEDS:-"0 1 2"}
 FRAMES=${FRAMES:-300000}
 PYTHON=${PYTHON:-python}
+ALGO=${ALGO:-mbsac}  # mbsac (recipes/mbsac_boots.py) or sac (recipes/sac_boots.py)
+case "$ALGO" in mbsac|sac) ;; *) echo "ALGO must be mbsac or sac, got '$ALGO'" >&2; exit 2;; esac
 mkdir -p "$OUT"
 for seed in $SEEDS; do
-  run="$OUT/mbsac_humanoid_s$seed"
+  run="$OUT/${ALGO}_humanoid_s$seed"
   if pgrep -f "run_dir=$run( |$)" > /dev/null; then
     echo "$run: already training"; continue
   fi
   resume=false; [ -f "$run/config.json" ] && resume=true
-  setsid nohup nice -n 10 "$PYTHON" recipes/mbsac_boots.py env=humanoid "seed=$seed" \
+  setsid nohup nice -n 10 "$PYTHON" "recipes/${ALGO}_boots.py" env=humanoid "seed=$seed" \
     "total_frames=$FRAMES" eval.boots=false threads=1 "run_dir=$run" "resume=$resume" \
     checkpoint_keep_every=50000 \
     >> "$run.log" 2>&1 < /dev/null &
