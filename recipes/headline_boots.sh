@@ -2,7 +2,9 @@
 # The headline's evaluation (`fig:comparison`): BOOTS-MBSAC (k = 4, the run's own model) vs
 # MBSAC's deterministic policy at the evaluation bundles recipes/headline_humanoid.sh's runs
 # write (<run>/bundles/, every 50k env steps), 5 paired 1000-step episodes per seed; then one
-# data file per checkpoint for the results page, every row naming its bundle.
+# data file per checkpoint for the results page, every row naming its bundle. ALGO=sac:
+# BOOTS-SAC vs SAC on the runs `ALGO=sac bash recipes/headline_humanoid.sh` trains (the model
+# trained alongside SAC), into humanoid_sac_boots_<steps>.json.
 #
 # Each bundle is first copied to docs/results/agents/<name>/ (a few MB; commit it), and the
 # evaluation reads it from there, so anyone can rerun a cell from the repository alone:
@@ -27,14 +29,16 @@ AGENTS=${AGENTS:-$RESULTS/agents}  # where the bundles go
 EPISODES=${EPISODES:-5}
 SEARCH=${SEARCH:-fast}  # the CEM search (boots_trl.planners.config.SEARCH_PRESETS)
 MAX_STEPS=${MAX_STEPS:-1000}
+ALGO=${ALGO:-mbsac}  # mbsac or sac: whose runs (as recipes/headline_humanoid.sh names them)
+case "$ALGO" in mbsac|sac) ;; *) echo "ALGO must be mbsac or sac, got '$ALGO'" >&2; exit 2;; esac
 mkdir -p "$AGENTS"
 for frames in $FRAMES; do
   tag=$frames; [ $((frames % 1000)) -eq 0 ] && tag="$((frames / 1000))k"
-  name="humanoid_mbsac_boots_$tag"
+  name="humanoid_${ALGO}_boots_$tag"
   results=()
   for seed in $SEEDS; do
-    bundle="humanoid-mbsac-s$seed-$tag"
-    source="$OUT/mbsac_humanoid_s$seed/bundles/$bundle"
+    bundle="humanoid-$ALGO-s$seed-$tag"
+    source="$OUT/${ALGO}_humanoid_s$seed/bundles/$bundle"
     if [ ! -d "$AGENTS/$bundle" ]; then
       if [ ! -f "$source/checksums.json" ]; then
         echo "$name: no bundle $bundle yet"; continue
