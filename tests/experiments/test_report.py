@@ -220,6 +220,41 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(t
     assert (tmp_path / "headline.png").stat().st_size > 0
 
 
+def test_humanoid_sac_files_get_the_boots_sac_table_with_public_sac_not_the_mbsac_one():
+    """A Humanoid SAC ablation is the headline section's second table (BOOTS-SAC vs SAC, public
+    SAC at its step, its reading by the paired interval's side); never a row of the MBSAC table
+    or a generic ablation subsection."""
+    from boots_trl.report.sections import ablations, headline
+
+    def data(recipe: str, frames: int, policy: float, boots: float) -> dict:
+        rows = []
+        for seed in range(3):
+            for variant, k, value in (("policy", 0, policy), ("model", 4, boots + seed)):
+                episodes = [{"start_seed": 10_000 + j, "return": value + j, "length": 100,
+                             "x_distance": 0.1} for j in range(5)]  # fmt: skip
+                rows.append({"run": f"s{seed}", "identity": f"Humanoid-{recipe}-seed{seed}",
+                             "frames": frames, "variant": variant, "k": k,
+                             "episodes": episodes, "return": value})  # fmt: skip
+        return {"rows": rows, "summary": [], "config": {}, "provenance": {}}
+
+    results = {"public_references": COMMITTED_REFERENCES,
+               "m_100k": data("mbsac_boots", 100_000, 600, 1200),
+               "s_100k": data("sac_boots", 100_000, 400, 380)}  # fmt: skip
+    assert headline.headline_agent(loaded(results)["s_100k"]) == "SAC"
+    text = section_text(headline, "headline.md.j2", results)
+    rows = {li.split("`")[1]: li for li in text.splitlines() if li.startswith("| 100k (`")}
+    assert set(rows) == {"m_100k", "s_100k"}
+    public_sac = COMMITTED_REFERENCES["sac"]["Humanoid"]
+    at_100k = [e["returns"]["100000"] for e in public_sac if "100000" in e["returns"]]
+    assert rows["s_100k"].endswith(f"| {at_100k[0]} | 542 | - | not kept (earlier replicate) |")
+    assert "| BOOTS-SAC vs SAC" not in text and "| SAC | length / x distance | BOOTS-SAC |" in text
+    reading = " ".join(text[text.index("**BOOTS-SAC vs SAC") :].split())
+    assert "At 100k env steps (3 x 5) BOOTS-SAC is **below** SAC: -19 [" in reading
+    assert "better on 0 of 3 seeds" in reading
+    assert "| 100k | BOOTS-SAC | earlier replicate | 100 |" in text  # what its return is made of
+    assert ablations.context(loaded(results), WHERE)["ablations"] == []
+
+
 EVAL_CONFIG = {"interval": 10_000, "episodes": 3, "max_steps": 1000}
 
 

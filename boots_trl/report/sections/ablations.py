@@ -8,11 +8,22 @@ from boots_trl.report.data import agents_kept, commands_of, of_kind
 MUJOCO_ENVS = ("HalfCheetah", "Hopper", "Walker2d", "Ant", "Humanoid")
 
 
+HEADLINE_RECIPES = {"mbsac_boots": "MBSAC", "sac_boots": "SAC"}  # recipe -> its agent's name
+
+
+def headline_agent(data: dict) -> str | None:
+    """``"MBSAC"`` / ``"SAC"`` for an ablation of that agent's runs on Humanoid (the headline
+    section's, `fig:comparison`), ``None`` for any other file."""
+    if data["kind"] != "boots_ablation":
+        return None
+    identities = [r["identity"] for r in data["rows"]]
+    recipes = {i.split("-")[1] if i.startswith("Humanoid-") else None for i in identities}
+    return HEADLINE_RECIPES.get(recipes.pop()) if len(recipes) == 1 else None
+
+
 def is_headline(data: dict) -> bool:
-    """An ablation of MBSAC runs on Humanoid: the headline section's (`fig:comparison`)."""
-    return data["kind"] == "boots_ablation" and all(
-        r["identity"].startswith("Humanoid-mbsac_boots") for r in data["rows"]
-    )
+    """An ablation of MBSAC or SAC runs on Humanoid: the headline section's."""
+    return headline_agent(data) is not None
 
 
 def side(low: float, high: float) -> int:

@@ -1,18 +1,20 @@
-"""`fig:comparison`: BOOTS-MBSAC vs MBPO on Humanoid (``boots_ablation`` files of MBSAC on
-Humanoid, the Humanoid ``training_curves`` files, the public numbers)."""
+"""`fig:comparison`: BOOTS-MBSAC vs MBPO on Humanoid, and BOOTS-SAC vs SAC beside it
+(``boots_ablation`` files of MBSAC or SAC on Humanoid, the Humanoid ``training_curves`` files,
+the public numbers)."""
 
 from __future__ import annotations
 
 from boots_trl.report.data import agents_kept, of_kind
 from boots_trl.report.sections.ablations import (
     ablation,
+    headline_agent,
     is_headline,
     reevaluate_command,
     search_of,
     side,
     summary_rows,
 )
-from boots_trl.report.sections.sac_settings import public_references
+from boots_trl.report.sections.sac_settings import public_references, public_sac
 
 HUMANOID_ALIVE_BONUS = 5.0  # Humanoid-v5's healthy_reward per step
 HUMANOID_EPISODE_STEPS = 1000
@@ -40,8 +42,9 @@ def made_of(rows: list[dict], variant: str, k: int) -> dict:
 
 
 def point(name: str, data: dict, public: dict) -> dict | None:
-    """One checkpoint's row: MBSAC, BOOTS-MBSAC (k = 4, the run's model), their paired gain,
-    what each return is made of, the public numbers at that step, whether agents are kept."""
+    """One checkpoint's row: the agent (MBSAC or SAC), BOOTS on it (k = 4, the run's model),
+    their paired gain, what each return is made of, the public numbers at that step, whether
+    agents are kept."""
     summary = summary_rows(data["rows"])
     policy = next((s for s in summary if s["variant"] == "policy"), None)
     boots = next((s for s in summary if (s["variant"], s["k"]) == ("model", 4)), None)
@@ -51,7 +54,8 @@ def point(name: str, data: dict, public: dict) -> dict | None:
     at = {algo: ref["returns"].get(frames[0]) for algo, ref in public.items()}
     mbpo = at.get("MBPO") if len(frames) == 1 else None
     return {
-        "name": name, "frames": frames, "policy": policy, "boots": boots,
+        "name": name, "agent": headline_agent(data), "frames": frames, "policy": policy,
+        "boots": boots,
         "policy_made_of": made_of(data["rows"], "policy", 0),
         "boots_made_of": made_of(data["rows"], "model", 4),
         "public": {a: v for a, v in at.items() if v is not None and len(frames) == 1},
@@ -63,11 +67,12 @@ def point(name: str, data: dict, public: dict) -> dict | None:
     }  # fmt: skip
 
 
-def headline_points(results: dict[str, dict]) -> list[dict]:
-    """The headline checkpoints in env-step order, the earlier replicate's first at a step."""
+def headline_points(results: dict[str, dict], agent: str = "MBSAC") -> list[dict]:
+    """One agent's (MBSAC or SAC) headline checkpoints in env-step order, the earlier
+    replicate's first at a step."""
     public = public_references(results)["humanoid"]
     points = [point(n, d, public) for n, d in of_kind(results, "boots_ablation").items()
-              if is_headline(d)]  # fmt: skip
+              if headline_agent(d) == agent]  # fmt: skip
     return sorted((p for p in points if p), key=lambda p: (p["frames"][0], p["kept"]))
 
 
@@ -110,18 +115,26 @@ def curves(name: str, data: dict) -> dict:
 
 
 def context(results: dict[str, dict], where: dict) -> dict:
-    """The headline table, verdict, what the returns are made of, and the runs behind them."""
+    """The headline table, verdict, what the returns are made of, and the runs behind them;
+    BOOTS-SAC vs SAC on Humanoid at the same steps, with public SAC."""
     points = headline_points(results)
-    public = public_references(results)["humanoid"]
+    sac_points = headline_points(results, "SAC")
+    references = public_references(results)
+    public = references["humanoid"]
+    sac_steps = sorted({p["frames"][0] for p in sac_points})
     headline = {n: d for n, d in of_kind(results, "boots_ablation").items() if is_headline(d)}
     bundled = [p["name"] for p in points if p["kept"]]
+    sac_bundled = [p["name"] for p in sac_points if p["kept"]]
     humanoid_curves = {n: d for n, d in of_kind(results, "training_curves").items()
                        if any(r["env"] == "Humanoid" for r in d["runs"])}  # fmt: skip
     return {
         "points": points,
+        "sac_points": sac_points,
+        "public_sac": public_sac("Humanoid", sac_steps, references),
         "public": public,
         "checked": [p for p in points if p["mbpo"] is not None],
         "reevaluate": reevaluate_command(headline[bundled[-1]]) if bundled else None,
+        "sac_reevaluate": reevaluate_command(headline[sac_bundled[-1]]) if sac_bundled else None,
         "detailed": [ablation(n, d) for n, d in headline.items() if adds_to_headline_table(d)],
         "curves": [curves(n, d) for n, d in humanoid_curves.items()],
         "alive_bonus": HUMANOID_ALIVE_BONUS, "episode_steps": HUMANOID_EPISODE_STEPS,
