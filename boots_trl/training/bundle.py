@@ -95,13 +95,23 @@ def model_tensors(run: OnlineRun) -> dict[str, torch.Tensor]:
 
 
 def bundle_metadata(run: OnlineRun, evaluation: dict | None) -> dict[str, Any]:
-    """The ``bundle`` section of config.json: format, step, and the evaluation made there."""
+    """The ``bundle`` section of config.json: format, step, what training it took (wall time
+    over every resume, env steps per second, the machine), and the evaluation made there."""
+    from boots_trl.provenance import describe_machine
+
+    state = run.state
     meta: dict[str, Any] = {
         "format": BUNDLE_FORMAT,
-        "frames": int(run.state.frames),
-        "updates": int(run.state.updates),
+        "frames": int(state.frames),
+        "updates": int(state.updates),
         "files": sorted(BUNDLE_FILES - {CONFIG_FILE, CHECKSUMS}),
     }
+    if state.train_seconds > 0:
+        meta["training"] = {
+            "wall_seconds": round(state.train_seconds, 1),
+            "env_steps_per_second": round(state.frames / state.train_seconds, 2),
+            "machine": describe_machine().removeprefix("machine: "),
+        }
     if evaluation is not None:
         meta["evaluation"] = evaluation
     return meta

@@ -244,8 +244,10 @@ class OnlineTrainer:
             total=cfg.total_frames, initial=self.start_frames, desc="env steps", mininterval=2
         )
         tic = time.perf_counter()
+        earlier_seconds = run.state.train_seconds  # the processes that ran it before this one
         try:
             for data in collector:
+                run.state.train_seconds = earlier_seconds + time.perf_counter() - tic
                 self.step(data.reshape(-1).exclude("loc", "scale"))
                 bar.update(data.numel())
                 if self.losses["qvalue"]:  # the critics' loss, not a Q value

@@ -26,7 +26,8 @@ class RunState:
     """The counters a training run checkpoints (``run_state`` in each checkpoint).
 
     On disk: one JSON object, ``{"frames", "updates", "evals", "episodes"}`` plus, once they
-    exist, ``"warmed_up"``, ``"model_rounds"`` (MBPO) and a ``"updates_<schedule>"`` counter
+    exist, ``"warmed_up"``, ``"model_rounds"`` (MBPO), ``"train_seconds"`` (the training's wall
+    time over every process that ran it) and a ``"updates_<schedule>"`` counter
     per update schedule (:meth:`OnlineRun.due`); :meth:`to_dict` writes that form and
     :meth:`from_dict` reads it, including checkpoints saved before a key existed."""
 
@@ -36,6 +37,7 @@ class RunState:
     episodes: int = 0  # training episodes finished
     warmed_up: bool = False  # the random warm-up ended (``before_updates`` ran)
     model_rounds: int | None = None  # MBPO: model rounds made (None: none yet)
+    train_seconds: float = 0.0  # wall seconds in the training loop, summed over resumes
     # per schedule: the updates made, absent for a checkpoint saved before the counters
     schedule_updates: dict[str, int] = field(default_factory=dict)
 
@@ -51,6 +53,8 @@ class RunState:
             data["warmed_up"] = True
         if self.model_rounds is not None:
             data["model_rounds"] = self.model_rounds
+        if self.train_seconds:
+            data["train_seconds"] = round(self.train_seconds, 1)
         data.update({UPDATES_PREFIX + k: v for k, v in self.schedule_updates.items()})
         return data
 
@@ -63,7 +67,8 @@ class RunState:
             for key in list(values)
             if key.startswith(UPDATES_PREFIX)
         }
-        known = {"frames", "updates", "evals", "episodes", "warmed_up", "model_rounds"}
+        known = {"frames", "updates", "evals", "episodes", "warmed_up", "model_rounds",
+                 "train_seconds"}  # fmt: skip
         unknown = sorted(set(values) - known)
         if unknown:
             raise ValueError(

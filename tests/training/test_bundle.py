@@ -133,8 +133,13 @@ def test_the_trainer_writes_a_bundle_every_bundle_every_steps(tmp_path):
         bundle_name("HalfCheetah", "sac_boots", 0, 200),
     ]
     assert bundle_name("Humanoid-v5", "mbsac_boots", 2, 100_000) == "humanoid-mbsac-s2-100k"
-    meta = json.loads((bundles[-1] / "config.json").read_text())["bundle"]
+    first, meta = (json.loads((b / "config.json").read_text())["bundle"] for b in bundles)
     assert meta["frames"] == 200
+    training = meta["training"]  # what it took: wall time, env steps per second, machine
+    assert training["wall_seconds"] > first["training"]["wall_seconds"] > 0
+    assert training["env_steps_per_second"] == pytest.approx(200 / training["wall_seconds"],
+                                                             rel=1e-2)  # fmt: skip
+    assert training["machine"].startswith("cpu=") and "/" not in training["machine"]
     policy = meta["evaluation"]["episodes"]["policy"]  # the evaluation made at that step
     replayed = load_run(bundles[-1])
     from boots_trl.training.paired import Variant, paired_episodes

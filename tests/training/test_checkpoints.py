@@ -147,16 +147,22 @@ def test_a_run_resumed_off_the_checkpoint_schedule_is_back_on_it(tmp_path):
     _train(run_dir, "total_frames=250", "checkpoint_keep_every=200", "eval.interval=1000")
     steps = [p.name for p in list_checkpoints(run_dir / "checkpoints")]
     assert steps == ["checkpoint-000000000250", "checkpoint-000000000200"]
+    stopped = list_checkpoints(run_dir / "checkpoints")[0]
+    before = json.loads(_run_state_file(stopped).read_text())["train_seconds"]
     _train(run_dir, "total_frames=400", "checkpoint_keep_every=200", "eval.interval=1000",
            "resume=true")  # fmt: skip
-    steps = [p.name for p in list_checkpoints(run_dir / "checkpoints")]
+    newest = list_checkpoints(run_dir / "checkpoints")
+    steps = [p.name for p in newest]
     assert steps == ["checkpoint-000000000400", "checkpoint-000000000300"]
+    # the training clock goes on from the checkpoint's: the wall time of both processes
+    assert json.loads(_run_state_file(newest[0]).read_text())["train_seconds"] > before > 0
     kept = [p.name for p in list_checkpoints(run_dir / "kept")]
     assert kept == ["checkpoint-000000000400", "checkpoint-000000000200"]
 
 
 # the smoke run's run_state/value.json at 200 env steps, written by the code before the run
-# state was a RunState (a plain dict, commit 710f829): the same command writes the same bytes
+# state was a RunState (a plain dict, commit 710f829): the same command writes the same keys
+# and values, and the training's wall time beside them
 RUN_STATE_BEFORE = """{
   "episodes": 2,
   "evals": 1,
@@ -174,7 +180,9 @@ def _run_state_file(checkpoint: Path) -> Path:
 def test_the_run_state_is_saved_as_before_and_an_older_checkpoint_resumes(finished_run, tmp_path):
     run_dir = _copy(finished_run, tmp_path)
     newest = list_checkpoints(run_dir / "checkpoints")[0]
-    assert _run_state_file(newest).read_text() == RUN_STATE_BEFORE
+    saved = json.loads(_run_state_file(newest).read_text())
+    assert saved.pop("train_seconds") > 0  # the one key added since: the training's wall time
+    assert saved == json.loads(RUN_STATE_BEFORE)
     manifest = json.loads((newest / "manifest.json").read_text())["components"]["run_state"]
     assert (manifest["adapter"], manifest["adapter_version"]) == ("torchrl.json", 1)
     # a checkpoint saved before the schedules' update counters existed

@@ -32,7 +32,7 @@ def test_run_state_round_trips_the_checkpoint_form_older_ones_included():
     assert RunState().to_dict() == fresh
     written = {  # a SAC run after the warm-up, and an MBPO run's model rounds
         **fresh, "frames": 200, "updates": 100, "updates_sac": 100, "updates_model": 20,
-        "warmed_up": True, "model_rounds": 3,
+        "warmed_up": True, "model_rounds": 3, "train_seconds": 12.5,
     }  # fmt: skip
     state = RunState.from_dict(written)
     assert state.schedule_updates == {"sac": 100, "model": 20} and state.model_rounds == 3

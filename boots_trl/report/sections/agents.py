@@ -1,4 +1,5 @@
-"""The evaluation bundles shipped with the results: name, env steps, size, and the total."""
+"""The evaluation bundles shipped with the results: name, env steps, size, the training it
+took where the bundle records it, and the total."""
 
 from __future__ import annotations
 
@@ -7,16 +8,18 @@ from pathlib import Path
 
 
 def context(results: dict[str, dict], where: dict) -> dict | None:
-    """Every bundle under ``<results_dir>/agents`` with its env steps and size."""
+    """Every bundle under ``<results_dir>/agents`` with its env steps, size and training (wall
+    time, env steps per second, machine; ``None`` for bundles written before they recorded it)."""
     from boots_trl.training.bundle import is_bundle
 
     folder = Path(where["results_dir"]) / "agents"
     bundles = sorted(p for p in folder.iterdir() if is_bundle(p)) if folder.is_dir() else []
     if not bundles:
         return None
+    metadata = {b.name: json.loads((b / "config.json").read_text())["bundle"] for b in bundles}
     rows = [
         {"name": b.name, "size": sum(f.stat().st_size for f in b.iterdir()),
-         "frames": json.loads((b / "config.json").read_text())["bundle"]["frames"]}
+         "frames": metadata[b.name]["frames"], "training": metadata[b.name].get("training")}
         for b in bundles
     ]  # fmt: skip
     return {"bundles": rows, "total": sum(r["size"] for r in rows)}
