@@ -29,7 +29,8 @@ def errorbars(ax, steps: list[float], estimates: list[dict], **style) -> None:
 
 def plot_headline(results: dict[str, dict], path: Path):
     """`fig:comparison` as measured: MBSAC and BOOTS-MBSAC (mean, 95% CI) against env steps,
-    the earlier replicate faded; public MBPO / DHMBPO's published means beside them."""
+    the earlier replicate faded; SAC and BOOTS-SAC where measured; public MBPO / DHMBPO's
+    published means beside them."""
     import matplotlib.pyplot as plt
 
     every = headline_points(results)
@@ -46,6 +47,12 @@ def plot_headline(results: dict[str, dict], path: Path):
                                    ("boots", "BOOTS-MBSAC, k = 4", "tab:blue")):  # fmt: skip
             errorbars(ax, steps, [p[key] for p in points], color=colour, label=label + suffix,
                       **style)  # fmt: skip
+    sac = headline_points(results, "SAC")
+    if sac:  # beside the bundled MBSAC points, on the other side of the step
+        steps = [sum(p["frames"]) / len(p["frames"]) / 1000 - 3 for p in sac]
+        for key, label, colour in (("policy", "SAC (policy)", "tab:brown"),
+                                   ("boots", "BOOTS-SAC, k = 4", "tab:orange")):  # fmt: skip
+            errorbars(ax, steps, [p[key] for p in sac], color=colour, label=label, ls="-")
     for algo, ref in public_references(results)["humanoid"].items():
         marker, colour = PUBLIC_STYLE.get(algo, ("x:", "k"))
         public = sorted(ref["returns"].items())

@@ -220,7 +220,7 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(t
     assert (tmp_path / "headline.png").stat().st_size > 0
 
 
-def test_humanoid_sac_files_get_the_boots_sac_table_with_public_sac_not_the_mbsac_one():
+def test_humanoid_sac_files_get_the_boots_sac_table_with_public_sac_not_the_mbsac_one(tmp_path):
     """A Humanoid SAC ablation is the headline section's second table (BOOTS-SAC vs SAC, public
     SAC at its step, its reading by the paired interval's side); never a row of the MBSAC table
     or a generic ablation subsection."""
@@ -253,6 +253,12 @@ def test_humanoid_sac_files_get_the_boots_sac_table_with_public_sac_not_the_mbsa
     assert "better on 0 of 3 seeds" in reading
     assert "| 100k | BOOTS-SAC | earlier replicate | 100 |" in text  # what its return is made of
     assert ablations.context(loaded(results), WHERE)["ablations"] == []
+    from boots_trl.report.figures import plot_headline
+
+    fig = plot_headline(loaded(results), tmp_path / "headline.png")
+    series = {bars.get_label(): bars.lines[0] for bars in fig.axes[0].containers}
+    assert list(series["BOOTS-SAC, k = 4"].get_xdata()) == [97]  # beside the MBSAC points
+    assert list(series["SAC (policy)"].get_ydata()) == [402]
 
 
 EVAL_CONFIG = {"interval": 10_000, "episodes": 3, "max_steps": 1000}
