@@ -198,3 +198,29 @@ def test_the_closest_search_names_the_agents_where_it_falls_short():
     closest = closest_search([a, extra])  # 8 x 1, only on b, is b's best: both fall short
     assert closest["short"] == ["b"] and closest["within"] == 1
     assert cheapest_within_best([a, extra]) is None
+
+
+def test_a_search_one_setting_away_from_the_pick_is_compared_with_it_per_dynamics():
+    """Noise std 2 at the pick's size, on some agents only: counted above / below the pick per
+    dynamics; searches of another size, or two settings away, are left out."""
+    from boots_trl.experiments.frontier import closest_search
+    from boots_trl.report.sections.frontier import against_pick
+
+    def agent(label, dynamics, pick_gain, wide_gain, extra=()):
+        wide = {**_point(128, 5, 20, wide_gain, wide_gain - 1, wide_gain + 1), "init_std": 2.0}
+        points = [_point(128, 5, 20, pick_gain, pick_gain - 1, pick_gain + 1), wide, *extra]
+        return {"label": label, "k": 1, "dynamics": dynamics, "points": points}
+
+    other = {**_point(32, 1, 1, 0.0, -1, 1), "init_std": 2.0}  # another size: not compared
+    agents = [agent("o1", "oracle", 10, 15), agent("o2", "oracle", 10, 8),
+              agent("m1", "model", 5, 1), agent("m2", "model", 5, 2, extra=[other]),
+              {"label": "m3", "k": 1, "dynamics": "model",
+               "points": [_point(128, 5, 20, 5, 4, 6)]}]  # fmt: skip
+    pick = closest_search(agents)
+    assert (pick["setting"]["num_candidates"], pick["setting"]["init_std"]) == (128, 1.0)
+    (wide,) = against_pick(agents, pick)
+    assert (wide["changed"], wide["setting"]["init_std"]) == ("init_std", 2.0)
+    assert wide["dynamics"] == [
+        {"dynamics": "model", "better": 0, "of": 2, "differences": [-4, -3]},
+        {"dynamics": "oracle", "better": 1, "of": 2, "differences": [5, -2]},
+    ]

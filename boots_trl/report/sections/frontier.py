@@ -35,6 +35,33 @@ def against_paper(agents: list[dict], pick: dict) -> dict | None:
             "lowest_share": min(shares) if shares else None, "gaining": len(shares)}  # fmt: skip
 
 
+def against_pick(agents: list[dict], pick: dict) -> list[dict]:
+    """Each search measured on some agents only that differs from the pick in one setting
+    (kept elites or the noise scale, at the pick's candidates x iterations): per dynamics, on
+    how many agents that measured both its paired gain is above the pick's, and the differences
+    of the paired means (that search's minus the pick's)."""
+    from boots_trl.experiments.frontier import measured_on_some, setting_key
+
+    names = tuple(pick["setting"])
+    chosen = tuple(pick["setting"].values())
+    out = []
+    for key in measured_on_some(agents):
+        changed = [n for n, a, b in zip(names, key, chosen, strict=True) if a != b]
+        if len(changed) != 1 or changed[0] in ("num_candidates", "num_iterations"):
+            continue
+        by_dynamics: dict[str, list[float]] = {}
+        for agent in agents:
+            mine = {setting_key(p): p["difference"] for p in agent["points"]}
+            if key in mine and chosen in mine:
+                by_dynamics.setdefault(agent["dynamics"], []).append(mine[key] - mine[chosen])
+        out.append({
+            "setting": dict(zip(names, key, strict=True)), "changed": changed[0],
+            "dynamics": [{"dynamics": d, "better": sum(x > 0 for x in diffs), "of": len(diffs),
+                          "differences": diffs} for d, diffs in sorted(by_dynamics.items())],
+        })  # fmt: skip
+    return out
+
+
 def library_search(cem, presets: dict) -> dict:
     """The library's default search: its values and, where one gives them, its preset name."""
     values = (cem.num_candidates, cem.num_iterations, cem.num_elites)
@@ -71,6 +98,7 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
             for key in measured_on_some(agents)
         ],
         "pick": pick,
+        "against_pick": against_pick(agents, pick) if pick else [],
         "paper": against_paper(agents, pick) if pick else None,
         "dynamics": dynamics,
         "min_agents": MIN_AGENTS_FOR_DEFAULT,
