@@ -17,6 +17,7 @@
 #
 #   bash recipes/headline_boots.sh                          # OUT=outputs/headline
 #   OUT=/data/runs FRAMES="100000 200000" bash recipes/headline_boots.sh
+#   FRAMES=200000 HORIZONS="1 2 4 8" bash recipes/headline_boots.sh   # the horizon sweep
 #   python recipes/report.py                                 # then the page
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,6 +30,7 @@ AGENTS=${AGENTS:-$RESULTS/agents}  # where the bundles go
 EPISODES=${EPISODES:-5}
 SEARCH=${SEARCH:-fast}  # the CEM search (boots_trl.planners.config.SEARCH_PRESETS)
 MAX_STEPS=${MAX_STEPS:-1000}
+HORIZONS=${HORIZONS:-4}  # planning horizons k (the table reads k = 4; others get their own table)
 ALGO=${ALGO:-mbsac}  # mbsac or sac: whose runs (as recipes/headline_humanoid.sh names them)
 case "$ALGO" in mbsac|sac) ;; *) echo "ALGO must be mbsac or sac, got '$ALGO'" >&2; exit 2;; esac
 mkdir -p "$AGENTS"
@@ -47,7 +49,7 @@ for frames in $FRAMES; do
       echo "$name: published $source to $AGENTS/$bundle (commit it)"
     fi
     out="$OUT/$name/s$seed"
-    "$PYTHON" recipes/boots_ablation.py "runs=[$AGENTS/$bundle]" "horizons=[4]" "dynamics=[model]" \
+    "$PYTHON" recipes/boots_ablation.py "runs=[$AGENTS/$bundle]" "horizons=[${HORIZONS// /,}]" "dynamics=[model]" \
       "episodes=$EPISODES" "max_steps=$MAX_STEPS" "planner.cem.search=$SEARCH" \
       "out_dir=$out" threads=1
     results+=("$out/results.json")

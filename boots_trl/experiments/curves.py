@@ -19,6 +19,7 @@ from boots_trl.config import ConfigError, check_output_path
 from boots_trl.training.run_dir import tensorboard_dir
 
 CRITIC_LOSS = "loss/qvalue"  # the SAC critic loss (TD error squared), one point per batch
+SPEED = "train/env_steps_per_second"  # logged after every collected batch
 EVAL_TAGS = {
     "policy_return": "eval/policy_return",
     "stochastic_return": "eval/stochastic_return",
@@ -86,7 +87,7 @@ def window_medians(points: list[tuple[int, float]], window: int, frames: int) ->
 def episode_returns(run_dir: str) -> dict[int, dict[str, list[float]]]:
     """``{env step: {"policy": [returns], "stochastic": [returns]}}`` of every evaluation in
     the run's ``evaluations.json`` (empty when the run has none)."""
-    from boots_trl.training.online import EVALUATIONS_FILE
+    from boots_trl.training.run_dir import EVALUATIONS_FILE
 
     path = Path(run_dir) / EVALUATIONS_FILE
     if not path.is_file():
@@ -99,6 +100,24 @@ def episode_returns(run_dir: str) -> dict[int, dict[str, list[float]]]:
         }
         for e in stored.get("evaluations", [])
     }
+
+
+def training_seconds(run_dir: str | Path, up_to: int | None = None) -> float | None:
+    """Wall seconds a run spent training (to ``up_to`` env steps): per process (one events
+    file each) the span of its per-batch speed events, summed, so the time between a stop and
+    its resume is not counted; ``None`` for a run without them."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    spans = []
+    for path in sorted(tensorboard_dir(run_dir).glob("events.out.tfevents.*")):
+        events = EventAccumulator(str(path), size_guidance={"scalars": 0})
+        events.Reload()
+        if SPEED not in events.Tags()["scalars"]:
+            continue
+        stamps = [e.wall_time for e in events.Scalars(SPEED) if up_to is None or e.step <= up_to]
+        if stamps:
+            spans.append(max(stamps) - min(stamps))
+    return round(sum(spans), 1) if spans else None
 
 
 def read_run(run_dir: str, window: int) -> dict:
@@ -121,7 +140,6 @@ def read_run(run_dir: str, window: int) -> dict:
         if step in evals:
             evals[step].update({f"{kind}_episodes": v for kind, v in episodes.items()})
     loss = [(int(e.step), float(e.value)) for e in scalars.get(CRITIC_LOSS, [])]
-    stamps = [e.wall_time for series in scalars.values() for e in series]
     frames = max((int(e.step) for series in scalars.values() for e in series), default=0)
     return {
         "run": Path(run_dir).name,
@@ -131,7 +149,7 @@ def read_run(run_dir: str, window: int) -> dict:
         "setting": setting_label(config),
         "total_frames": config.get("total_frames"),
         "frames": frames,
-        "wall_seconds": round(max(stamps) - min(stamps), 1) if stamps else None,
+        "wall_seconds": training_seconds(run_dir),
         "evals": [evals[k] for k in sorted(evals)],
         "critic_loss": window_medians(loss, window, frames),
         "config": config,

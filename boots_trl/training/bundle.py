@@ -41,7 +41,11 @@ from boots_trl.training.checkpoints import (
     verify_checksums,
     write_checksums,
 )
-from boots_trl.training.run_dir import CONFIG_FILE, is_bundle  # noqa: F401 (exported here too)
+from boots_trl.training.run_dir import (  # noqa: F401 (is_bundle exported here too)
+    CONFIG_FILE,
+    EVALUATIONS_FILE,
+    is_bundle,
+)
 
 if TYPE_CHECKING:
     from boots_trl.training.run import OnlineRun
@@ -106,10 +110,11 @@ def bundle_metadata(run: OnlineRun, evaluation: dict | None) -> dict[str, Any]:
         "updates": int(state.updates),
         "files": sorted(BUNDLE_FILES - {CONFIG_FILE, CHECKSUMS}),
     }
-    if state.train_seconds > 0:
+    wall = round(state.train_seconds, 1)
+    if wall > 0:
         meta["training"] = {
-            "wall_seconds": round(state.train_seconds, 1),
-            "env_steps_per_second": round(state.frames / state.train_seconds, 2),
+            "wall_seconds": wall,
+            "env_steps_per_second": round(state.frames / wall, 2),
             "machine": describe_machine().removeprefix("machine: "),
         }
     if evaluation is not None:
@@ -234,12 +239,35 @@ def refuse_bundle(run: OnlineRun, what: str) -> None:
         )
 
 
+def training_of_run(run_dir: Path, frames: int) -> dict[str, Any] | None:
+    """A bundle's ``training`` section from its run directory: the wall time to ``frames``
+    from the run's TensorBoard events (every process's, resumes' included), env steps per
+    second over it, the machine of its ``evaluations.json``; ``None`` without the events."""
+    from boots_trl.experiments.curves import training_seconds
+
+    seconds = training_seconds(run_dir, up_to=frames) if (run_dir / CONFIG_FILE).is_file() else None
+    if not seconds:
+        return None
+    evaluations = run_dir / EVALUATIONS_FILE
+    machine = None
+    if evaluations.is_file():
+        machine = json.loads(evaluations.read_text()).get("provenance", {}).get("machine")
+    return {"wall_seconds": seconds, "env_steps_per_second": round(frames / seconds, 2),
+            "machine": machine, "from": "the run's TensorBoard events"}  # fmt: skip
+
+
 def publish_bundle(source: str | Path, target: str | Path) -> Path:
     """Copy the bundle ``source`` to ``target`` (a new folder) for committing: checksums
     verified, machine paths in its config.json made portable, checksums rewritten; the tensor
-    files are copied byte for byte. A ``target`` holding anything else is refused."""
+    files are copied byte for byte. A bundle written before bundles recorded their training
+    gets it from its run's events when ``source`` sits in its run's ``bundles/``
+    (:func:`training_of_run`). A ``target`` holding anything else is refused."""
     source, target = Path(source), Path(target)
     payload = check_bundle(source)
+    if "training" not in payload["bundle"]:  # written before bundles recorded it
+        training = training_of_run(source.parent.parent, payload["bundle"]["frames"])
+        if training is not None:
+            payload["bundle"]["training"] = training
     if target.exists():
         raise BundleError(f"{target}: already exists; publish to a new folder")
     stage = target.with_name(f".{target.name}.stage-{os.getpid()}")

@@ -48,13 +48,17 @@ from boots_trl.training.checkpoints import (
 from boots_trl.training.config import FIRST_HPARAMS, SacBootsConfig, run_hparams
 from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run import OnlineRun, RunState
-from boots_trl.training.run_dir import check_checkpoint_matches, tensorboard_dir, write_atomic
+from boots_trl.training.run_dir import (
+    EVALUATIONS_FILE,
+    check_checkpoint_matches,
+    tensorboard_dir,
+    write_atomic,
+)
 
 Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
 Hook = Callable[["OnlineRun", TensorboardLogger], None]
 LOSS_NAMES = ("qvalue", "actor", "alpha")
 Q_STATISTICS = (keys.Q_VALUE, keys.Q_TARGET)  # the last update's, as train/q_value, q_target
-EVALUATIONS_FILE = "evaluations.json"  # every evaluation's episodes, rewritten after each
 BUNDLES_DIR = "bundles"  # <run_dir>/bundles/<name>/: evaluation bundles (bundle_every)
 
 

@@ -17,6 +17,7 @@ from boots_trl.config import ConfigError, check_output_path, config_to_dict, rep
 from boots_trl.training.config import expand_run_dir
 
 CONFIG_FILE = "config.json"
+EVALUATIONS_FILE = "evaluations.json"  # every evaluation's episodes, rewritten after each
 
 
 def is_bundle(path: str | Path) -> bool:

@@ -57,4 +57,37 @@ def test_headline_boots_script_writes_one_data_file_per_bundle(tmp_path):
         ("model", 4, 200),
     }
     assert all(len(r["episodes"]) == 2 for r in rows)
-    assert {r["agent"] for r in rows} == {str(tmp_path / "agents" / "humanoid-mbsac-s0-200")}
+    # the data file is published portable: a bundle outside the repository as RUNS/<name>
+    assert {r["agent"] for r in rows} == {"RUNS/humanoid-mbsac-s0-200"}
+
+
+@pytest.mark.slow
+def test_headline_boots_script_evaluates_sac_runs_at_the_horizons_asked(tmp_path):
+    """``ALGO=sac``: a SAC run named like ``ALGO=sac headline_humanoid.sh`` names it gives
+    ``humanoid_sac_boots_<steps>.json``, with a row per horizon of ``HORIZONS``; an unknown
+    ALGO is refused in one line before anything runs."""
+    import os
+    import subprocess
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[2]
+    recipe = load_recipe("sac_boots")
+    recipe.main(recipe.resolve_config([
+        "env=humanoid", "preset=smoke", f"run_dir={tmp_path / 'sac_humanoid_s0'}",
+        "eval.boots=false", "bundle_every=100",
+    ]))  # fmt: skip
+    results = tmp_path / "results"
+    env = {
+        **os.environ, "OUT": str(tmp_path), "SEEDS": "0", "FRAMES": "100", "ALGO": "sac",
+        "PYTHON": sys.executable, "RESULTS": str(results), "EPISODES": "2", "MAX_STEPS": "10",
+        "AGENTS": str(tmp_path / "agents"), "HORIZONS": "1 4",
+    }  # fmt: skip
+    script = ["bash", "recipes/headline_boots.sh"]
+    done = subprocess.run(script, cwd=repo, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = json.loads((results / "humanoid_sac_boots_100.json").read_text())["rows"]
+    assert {(r["variant"], r["k"]) for r in rows} == {("policy", 0), ("model", 1), ("model", 4)}
+    assert {r["identity"] for r in rows} == {"Humanoid-sac_boots-seed0"}
+    bad = subprocess.run(script, cwd=repo, env={**env, "ALGO": "mbpo"}, capture_output=True,
+                         text=True)  # fmt: skip
+    assert bad.returncode == 2 and bad.stderr.strip() == "ALGO must be mbsac or sac, got 'mbpo'"

@@ -137,8 +137,7 @@ def test_the_trainer_writes_a_bundle_every_bundle_every_steps(tmp_path):
     assert meta["frames"] == 200
     training = meta["training"]  # what it took: wall time, env steps per second, machine
     assert training["wall_seconds"] > first["training"]["wall_seconds"] > 0
-    assert training["env_steps_per_second"] == pytest.approx(200 / training["wall_seconds"],
-                                                             rel=1e-2)  # fmt: skip
+    assert training["env_steps_per_second"] == round(200 / training["wall_seconds"], 2)
     assert training["machine"].startswith("cpu=") and "/" not in training["machine"]
     policy = meta["evaluation"]["episodes"]["policy"]  # the evaluation made at that step
     replayed = load_run(bundles[-1])
@@ -151,6 +150,28 @@ def test_the_trainer_writes_a_bundle_every_bundle_every_steps(tmp_path):
     assert [e.episode_return for e in again] == pytest.approx(
         [e["return"] for e in policy], rel=1e-5
     )
+    # published for committing: portable paths, checksums valid, its training kept
+    from boots_trl.training.bundle import publish_bundle
+
+    published = publish_bundle(bundles[-1], tmp_path / "agents" / bundles[-1].name)
+    text = (published / "config.json").read_text()
+    assert str(tmp_path) not in text and json.loads(text)["bundle"]["training"] == training
+    assert load_run(published).state.frames == 200
+    with pytest.raises(BundleError, match="already exists"):
+        publish_bundle(bundles[-1], published)
+    # a bundle written before bundles recorded their training: from its run's events
+    older = run_dir / "bundles" / "older-100"
+    shutil.copytree(bundles[0], older)
+    payload = json.loads((older / "config.json").read_text())
+    del payload["bundle"]["training"]
+    (older / "config.json").write_text(json.dumps(payload))
+    (older / "checksums.json").unlink()
+    write_checksums(older)
+    filled = json.loads((publish_bundle(older, tmp_path / "older") / "config.json").read_text())
+    from_events = filled["bundle"]["training"]
+    assert 0 < from_events["wall_seconds"] <= training["wall_seconds"]
+    assert from_events["env_steps_per_second"] == round(100 / from_events["wall_seconds"], 2)
+    assert from_events["machine"].startswith("cpu=")
 
 
 def test_bundle_every_must_fit_the_collector_batches(tmp_path):

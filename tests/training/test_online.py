@@ -166,9 +166,14 @@ def test_the_same_command_gives_the_same_bits_checkpoint_rng_included(tmp_path):
         _train(tmp_path / name)
         newest = list_checkpoints(tmp_path / name / "checkpoints")[0]
         files = json.loads((newest / CHECKSUMS).read_text())
-        # the config holds the run_dir, the manifest the save time: everything else must match
+        # the config holds the run_dir, the manifest the save time, the run state the wall
+        # time trained (compared without it): everything else must match
         files.pop("manifest.json")
         files.pop("components/0000-config/value.json")
-        checksums.append(files)
+        state = files.pop("components/0009-run_state/value.json") and json.loads(
+            (newest / "components/0009-run_state/value.json").read_text()
+        )
+        assert state.pop("train_seconds") > 0
+        checksums.append({**files, "run_state": state})
     assert checksums[0] == checksums[1]
     assert any("rng" in path for path in checksums[0]), sorted(checksums[0])
