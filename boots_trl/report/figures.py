@@ -51,8 +51,9 @@ def plot_headline(results: dict[str, dict], path: Path):
     if sac:  # beside the bundled MBSAC points, on the other side of the step
         steps = [sum(p["frames"]) / len(p["frames"]) / 1000 - 3 for p in sac]
         for key, label, colour in (("policy", "SAC (policy)", "tab:brown"),
-                                   ("boots", "BOOTS-SAC, k = 4", "tab:orange")):  # fmt: skip
-            errorbars(ax, steps, [p[key] for p in sac], color=colour, label=label, ls="-")
+                                   ("boots", "BOOTS-SAC, k = 4", "tab:purple")):  # fmt: skip
+            errorbars(ax, steps, [p[key] for p in sac], color=colour,
+                      label=label + " (bundled agents)", ls="-")  # fmt: skip
     for algo, ref in public_references(results)["humanoid"].items():
         marker, colour = PUBLIC_STYLE.get(algo, ("x:", "k"))
         public = sorted(ref["returns"].items())

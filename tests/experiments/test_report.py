@@ -257,8 +257,9 @@ def test_humanoid_sac_files_get_the_boots_sac_table_with_public_sac_not_the_mbsa
 
     fig = plot_headline(loaded(results), tmp_path / "headline.png")
     series = {bars.get_label(): bars.lines[0] for bars in fig.axes[0].containers}
-    assert list(series["BOOTS-SAC, k = 4"].get_xdata()) == [97]  # beside the MBSAC points
-    assert list(series["SAC (policy)"].get_ydata()) == [402]
+    bundled = " (bundled agents)"
+    assert list(series["BOOTS-SAC, k = 4" + bundled].get_xdata()) == [97]  # beside MBSAC's
+    assert list(series["SAC (policy)" + bundled].get_ydata()) == [402]
 
 
 EVAL_CONFIG = {"interval": 10_000, "episodes": 3, "max_steps": 1000}
