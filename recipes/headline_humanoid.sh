@@ -12,7 +12,9 @@
 #   OUT=/data/runs SEEDS="0 1" bash recipes/headline_humanoid.sh
 #   ALGO=sac FRAMES=200000 bash recipes/headline_humanoid.sh   # SAC, for BOOTS-SAC
 #
-# About 8 h per seed to 200k at 7-10 env steps/s on a shared 2-core-CPU core.
+# MBSAC: about 2 h per seed to 100k at 12-13 env steps/s on a shared 2-core-CPU core, 4 h or
+# more to 200k (each bundle records its wall time). A run resumes only where its checkpoint
+# (with the replay, ~0.6 GB at 200k) is: a run moved to another machine starts from zero.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-outputs/headline}
