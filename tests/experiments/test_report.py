@@ -427,3 +427,15 @@ def test_commands_on_the_page_carry_no_machine_paths():
         "a": ["docs/results/agents/b"],
         "n": 3,
     }
+
+
+def test_a_variant_walks_only_farther_than_a_fall_and_at_least_a_metre_per_1000_steps():
+    from boots_trl.report.sections.headline import made_of
+
+    def walks(length: int, metres: float) -> bool:
+        episode = {"return": 5.0 * length, "length": length, "x_distance": metres}
+        return made_of([{"variant": "policy", "k": 0, "episodes": [episode]}], "policy", 0)["walks"]
+
+    assert not walks(100, 0.55)  # a short episode that falls forward
+    assert walks(550, 1.47) and not walks(1000, 0.95) and walks(1000, 1.0)
+    assert not walks(3000, 2.5)  # farther than a fall, but under 1 m per 1000 steps

@@ -19,6 +19,7 @@ from boots_trl.report.sections.sac_settings import public_references, public_sac
 HUMANOID_ALIVE_BONUS = 5.0  # Humanoid-v5's healthy_reward per step
 HUMANOID_EPISODE_STEPS = 1000
 WALKS_METRES_PER_1000_STEPS = 1.0  # the stand-or-walk rule (forward reward >= 83 per metre)
+WALKS_AT_LEAST_METRES = 1.0  # and farther in all than a fall carries the mass centre
 
 
 def episodes_of(rows: list[dict], variant: str, k: int) -> list[dict]:
@@ -36,7 +37,9 @@ def made_of(rows: list[dict], variant: str, k: int) -> dict:
     if all("x_distance" in e for e in episodes):
         distance = sum(e["x_distance"] for e in episodes) / len(episodes)
     alive = HUMANOID_ALIVE_BONUS * length
-    walks = None if distance is None else distance >= WALKS_METRES_PER_1000_STEPS * length / 1000
+    walks = None if distance is None else distance >= max(
+        WALKS_AT_LEAST_METRES, WALKS_METRES_PER_1000_STEPS * length / 1000
+    )
     return {"length": length, "alive": alive, "share": mean / alive, "distance": distance,
             "walks": walks}  # fmt: skip
 
@@ -138,5 +141,6 @@ def context(results: dict[str, dict], where: dict) -> dict:
         "detailed": [ablation(n, d) for n, d in headline.items() if adds_to_headline_table(d)],
         "curves": [curves(n, d) for n, d in humanoid_curves.items()],
         "alive_bonus": HUMANOID_ALIVE_BONUS, "episode_steps": HUMANOID_EPISODE_STEPS,
-        "walks_metres": WALKS_METRES_PER_1000_STEPS, "figures": where["figures"],
+        "walks_metres": WALKS_METRES_PER_1000_STEPS, "walks_at_least": WALKS_AT_LEAST_METRES,
+        "figures": where["figures"],
     }  # fmt: skip
