@@ -37,8 +37,10 @@ def made_of(rows: list[dict], variant: str, k: int) -> dict:
     if all("x_distance" in e for e in episodes):
         distance = sum(e["x_distance"] for e in episodes) / len(episodes)
     alive = HUMANOID_ALIVE_BONUS * length
-    walks = None if distance is None else distance >= max(
-        WALKS_AT_LEAST_METRES, WALKS_METRES_PER_1000_STEPS * length / 1000
+    walks = (
+        None
+        if distance is None
+        else distance >= max(WALKS_AT_LEAST_METRES, WALKS_METRES_PER_1000_STEPS * length / 1000)
     )
     return {"length": length, "alive": alive, "share": mean / alive, "distance": distance,
             "walks": walks}  # fmt: skip
