@@ -16,10 +16,9 @@ from pathlib import Path
 
 from boots_trl.compat import CURVES_KIND, stamp
 from boots_trl.config import ConfigError, check_output_path
-from boots_trl.training.run_dir import tensorboard_dir
+from boots_trl.training.run_dir import tensorboard_dir, training_seconds
 
 CRITIC_LOSS = "loss/qvalue"  # the SAC critic loss (TD error squared), one point per batch
-SPEED = "train/env_steps_per_second"  # logged after every collected batch
 EVAL_TAGS = {
     "policy_return": "eval/policy_return",
     "stochastic_return": "eval/stochastic_return",
@@ -100,24 +99,6 @@ def episode_returns(run_dir: str) -> dict[int, dict[str, list[float]]]:
         }
         for e in stored.get("evaluations", [])
     }
-
-
-def training_seconds(run_dir: str | Path, up_to: int | None = None) -> float | None:
-    """Wall seconds a run spent training (to ``up_to`` env steps): per process (one events
-    file each) the span of its per-batch speed events, summed, so the time between a stop and
-    its resume is not counted; ``None`` for a run without them."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    spans = []
-    for path in sorted(tensorboard_dir(run_dir).glob("events.out.tfevents.*")):
-        events = EventAccumulator(str(path), size_guidance={"scalars": 0})
-        events.Reload()
-        if SPEED not in events.Tags()["scalars"]:
-            continue
-        stamps = [e.wall_time for e in events.Scalars(SPEED) if up_to is None or e.step <= up_to]
-        if stamps:
-            spans.append(max(stamps) - min(stamps))
-    return round(sum(spans), 1) if spans else None
 
 
 def read_run(run_dir: str, window: int) -> dict:

@@ -45,6 +45,7 @@ from boots_trl.training.run_dir import (  # noqa: F401 (is_bundle exported here 
     CONFIG_FILE,
     EVALUATIONS_FILE,
     is_bundle,
+    training_seconds,
 )
 
 if TYPE_CHECKING:
@@ -243,8 +244,6 @@ def training_of_run(run_dir: Path, frames: int) -> dict[str, Any] | None:
     """A bundle's ``training`` section from its run directory: the wall time to ``frames``
     from the run's TensorBoard events (every process's, resumes' included), env steps per
     second over it, the machine of its ``evaluations.json``; ``None`` without the events."""
-    from boots_trl.experiments.curves import training_seconds
-
     seconds = training_seconds(run_dir, up_to=frames) if (run_dir / CONFIG_FILE).is_file() else None
     if not seconds:
         return None

@@ -50,6 +50,7 @@ from boots_trl.training.loop import quiet_torchrl
 from boots_trl.training.run import OnlineRun, RunState
 from boots_trl.training.run_dir import (
     EVALUATIONS_FILE,
+    SPEED_TAG,
     check_checkpoint_matches,
     tensorboard_dir,
     write_atomic,
@@ -258,9 +259,7 @@ class OnlineTrainer:
                     bar.set_postfix_str(f"q_loss {self.losses['qvalue'][-1]:.3g}", refresh=False)
                 frames = run.state.frames
                 seconds = time.perf_counter() - tic
-                self.logger.log_scalar(
-                    "train/env_steps_per_second", (frames - self.start_frames) / seconds, frames
-                )
+                self.logger.log_scalar(SPEED_TAG, (frames - self.start_frames) / seconds, frames)
                 if run.stopping:  # SIGINT / SIGTERM: this batch is stored, checkpoint and stop
                     self.interrupted = run.stop.signal_name
                     break

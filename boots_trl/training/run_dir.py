@@ -18,6 +18,7 @@ from boots_trl.training.config import expand_run_dir
 
 CONFIG_FILE = "config.json"
 EVALUATIONS_FILE = "evaluations.json"  # every evaluation's episodes, rewritten after each
+SPEED_TAG = "train/env_steps_per_second"  # the trainer logs it after every collected batch
 
 
 def is_bundle(path: str | Path) -> bool:
@@ -298,3 +299,22 @@ def prepare_run_dir(
     except BaseException:
         lock.release()
         raise
+
+
+def training_seconds(run_dir: str | Path, up_to: int | None = None) -> float | None:
+    """Wall seconds a run spent training (to ``up_to`` env steps): per process (one events
+    file each) the span of its per-batch speed events, summed, so the time between a stop and
+    its resume is not counted; ``None`` for a run without them."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    spans = []
+    for path in sorted(tensorboard_dir(run_dir).glob("events.out.tfevents.*")):
+        events = EventAccumulator(str(path), size_guidance={"scalars": 0})
+        events.Reload()
+        if SPEED_TAG not in events.Tags()["scalars"]:
+            continue
+        speeds = events.Scalars(SPEED_TAG)
+        stamps = [e.wall_time for e in speeds if up_to is None or e.step <= up_to]
+        if stamps:
+            spans.append(max(stamps) - min(stamps))
+    return round(sum(spans), 1) if spans else None
