@@ -113,11 +113,9 @@ def bundle_metadata(run: OnlineRun, evaluation: dict | None) -> dict[str, Any]:
     }
     wall = round(state.train_seconds, 1)
     if wall > 0:
-        meta["training"] = {
-            "wall_seconds": wall,
-            "env_steps_per_second": round(state.frames / wall, 2),
-            "machine": describe_machine().removeprefix("machine: "),
-        }
+        meta["training"] = training_section(
+            state.frames, wall, describe_machine().removeprefix("machine: ")
+        )
     if evaluation is not None:
         meta["evaluation"] = evaluation
     return meta
@@ -251,8 +249,14 @@ def training_of_run(run_dir: Path, frames: int) -> dict[str, Any] | None:
     machine = None
     if evaluations.is_file():
         machine = json.loads(evaluations.read_text()).get("provenance", {}).get("machine")
-    return {"wall_seconds": seconds, "env_steps_per_second": round(frames / seconds, 2),
-            "machine": machine, "from": "the run's TensorBoard events"}  # fmt: skip
+    return {**training_section(frames, seconds, machine), "from": "the run's TensorBoard events"}
+
+
+def training_section(frames: int, wall_seconds: float, machine: str | None) -> dict[str, Any]:
+    """A bundle's ``training`` section: wall seconds to ``frames``, env steps/s, machine."""
+    steps_per_second = round(frames / wall_seconds, 2)
+    return {"wall_seconds": wall_seconds, "env_steps_per_second": steps_per_second,
+            "machine": machine}  # fmt: skip
 
 
 def publish_bundle(source: str | Path, target: str | Path) -> Path:
