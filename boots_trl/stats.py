@@ -188,6 +188,17 @@ def run_bootstrap(
     return Estimate(point, float(low), float(high), n, n)
 
 
+def run_level_mean(strata: Strata, **kwargs) -> dict[str, object]:
+    """Each run's mean return and (with >= :data:`MIN_RUNS_FOR_RUN_INTERVAL` runs) the
+    run-level CI of their mean (rliable's bootstrap over runs, one task)."""
+    means = run_means(strata)
+    out: dict = {"seed_returns": [float(x) for x in means]}
+    if means.size >= MIN_RUNS_FOR_RUN_INTERVAL:
+        over_runs = run_bootstrap([means], lambda a: a.mean(-1), **kwargs)
+        out["run_return_low"], out["run_return_high"] = over_runs.low, over_runs.high
+    return out
+
+
 def run_level_paired(treated: Strata, control: Strata, **kwargs) -> dict[str, float | int]:
     """Seed-level readings of a paired comparison: each run's BOOTS - policy and relative
     gain, how many runs improved, and (with >= :data:`MIN_RUNS_FOR_RUN_INTERVAL` runs) the

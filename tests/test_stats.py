@@ -129,6 +129,15 @@ def test_run_level_paired_counts_seeds_and_needs_three_runs_for_an_interval():
     assert three["run_difference_low"] < 0 < three["run_difference_high"]
 
 
+def test_run_level_mean_gives_each_seed_and_an_interval_over_seeds_from_three():
+    two = stats.run_level_mean([[1.0, 3.0], [10.0, 10.0]])
+    assert two == {"seed_returns": [2.0, 10.0]}  # 2 runs: no run-level interval
+    three = stats.run_level_mean([[1.0, 3.0], [10.0], [6.0, 6.0, 6.0]])
+    assert three["seed_returns"] == [2.0, 10.0, 6.0]
+    # resampling 3 runs: the interval spans the seeds' means (a start-state one would not)
+    assert 2.0 <= three["run_return_low"] < 6.0 < three["run_return_high"] <= 10.0
+
+
 def test_no_relative_gain_over_a_policy_within_noise_of_zero():
     """A smoke ablation's policy returns around 0 gave -3500% [-482826, -340]: now none."""
     from boots_trl.training.paired import paired_statistics

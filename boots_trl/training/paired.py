@@ -135,9 +135,10 @@ def paired_statistics(
     arm: Sequence[Sequence[float]], base: Sequence[Sequence[float]] | None, seed: int = 0
 ) -> dict:
     """Flat numbers for one variant's returns ``arm`` (one list per run): mean with its CI,
-    IQM, sample std and, paired with ``base`` (the control's returns from the same starts),
-    BOOTS - policy, the relative gain (ratio of means) and P(better), each with its
-    start-state CI, plus the seed-level readings (:func:`boots_trl.stats.run_level_paired`).
+    IQM, sample std, each seed's mean (with >= 3 runs the run-level CI of their mean) and,
+    paired with ``base`` (the control's returns from the same starts), BOOTS - policy, the
+    relative gain (ratio of means) and P(better), each with its start-state CI, plus the
+    seed-level readings (:func:`boots_trl.stats.run_level_paired`).
 
     The relative gain and its CI are ``None`` when the control's mean is within noise of zero
     (:func:`boots_trl.stats.gain_is_defined`): a ratio over such a mean says nothing."""
@@ -150,6 +151,7 @@ def paired_statistics(
         "return_high": mean.high,
         "return_iqm": stats.iqm_estimate(arm, seed=seed).value,
         "return_std": stats.sample_std([v for run in arm for v in run]),
+        **stats.run_level_mean(arm, seed=seed),
     }
     if base is None:
         return row

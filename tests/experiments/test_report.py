@@ -208,8 +208,10 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(t
     verdict = " ".join(section_text(headline, "headline.md.j2", results).split())
     verdict = verdict[verdict.index("**Verdict") : verdict.index("The comparison with MBPO")]
     earlier = "env steps (earlier replicate), BOOTS-MBSAC's"
-    assert f"At 100k {earlier} 2000 [2000, 2000] (n = 2 x 5) is **above**" in verdict
-    assert f"At 200k {earlier} 3000 [3000, 3000] (n = 2 x 5) is **below**" in verdict
+    two = "(start-state interval, n = 2 x 5)"  # under 3 seeds: the start states resampled
+    assert f"At 100k {earlier} 2000 [2000, 2000] {two} is **above**" in verdict
+    assert f"At 200k {earlier} 3000 [3000, 3000] {two} is **below**" in verdict
+    assert "is above MBPO on 0 of 2 seeds and beats MBSAC on 2 of 2" in verdict
     assert "150" not in verdict
     # the figure: one point per file for MBSAC and BOOTS-MBSAC, public MBPO beside them
     fig = plot_headline(loaded(results), tmp_path / "headline.png")
@@ -218,6 +220,32 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(t
     assert list(series["MBSAC (policy)" + earlier].get_ydata()) == [400, 500, 600, 900]
     assert list(series["BOOTS-MBSAC, k = 4" + earlier].get_xdata()) == [50, 100, 152.125, 200]
     assert (tmp_path / "headline.png").stat().st_size > 0
+
+
+def test_the_mbpo_verdict_resamples_seeds_once_three_were_evaluated():
+    """Three seeds, two far above public MBPO (4991 at 300k) and one below: the start-state
+    interval (runs fixed) lies above MBPO, the run-level one (seeds resampled) does not, and
+    the verdict reads the run-level one: level, above on 2 of 3 seeds."""
+    from boots_trl.report.sections import headline
+
+    rows = []
+    for seed, boots in enumerate((6000.0, 6100.0, 4000.0)):
+        for variant, k, value in (("policy", 0, 3000.0), ("model", 4, boots)):
+            episodes = [{"start_seed": 10_000 + j, "return": value + j, "length": 1000}
+                        for j in range(5)]  # fmt: skip
+            rows.append({"run": f"s{seed}", "identity": f"Humanoid-mbsac_boots-seed{seed}",
+                         "frames": 300_000, "variant": variant, "k": k, "episodes": episodes,
+                         "return": value, "agent": f"docs/results/agents/h-s{seed}"})  # fmt: skip
+    results = {
+        "public_references": COMMITTED_REFERENCES,
+        "h_300k": {"rows": rows, "summary": [], "config": {}, "provenance": {}},
+    }
+    (point,) = headline.headline_points(loaded(results))
+    assert point["boots"]["return_low"] > 4991  # the start-state interval alone: "above"
+    assert point["verdict_interval"]["over_seeds"] and point["versus_mbpo"] == 0
+    verdict = " ".join(section_text(headline, "headline.md.j2", results).split())
+    assert "(run-level interval, n = 3 x 5) is **level with** public MBPO's 4991" in verdict
+    assert "it is above MBPO on 2 of 3 seeds and beats MBSAC on 3 of 3" in verdict
 
 
 def test_humanoid_sac_files_get_the_boots_sac_table_with_public_sac_not_the_mbsac_one(tmp_path):

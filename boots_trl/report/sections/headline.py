@@ -48,8 +48,9 @@ def made_of(rows: list[dict], variant: str, k: int) -> dict:
 
 def point(name: str, data: dict, public: dict) -> dict | None:
     """One checkpoint's row: the agent (MBSAC or SAC), BOOTS on it (k = 4, the run's model),
-    their paired gain, what each return is made of, the public numbers at that step, whether
-    agents are kept."""
+    their paired gain, what each return is made of, the public numbers at that step, BOOTS
+    against public MBPO (by the run-level interval with >= 3 seeds, the start-state one
+    otherwise; and seed by seed), whether agents are kept."""
     summary = summary_rows(data["rows"])
     policy = next((s for s in summary if s["variant"] == "policy"), None)
     boots = next((s for s in summary if (s["variant"], s["k"]) == ("model", 4)), None)
@@ -58,6 +59,9 @@ def point(name: str, data: dict, public: dict) -> dict | None:
     frames = sorted({r["frames"] for r in data["rows"]})
     at = {algo: ref["returns"].get(frames[0]) for algo, ref in public.items()}
     mbpo = at.get("MBPO") if len(frames) == 1 else None
+    over_seeds = "run_return_low" in boots  # >= 3 seeds: the verdict resamples them
+    low, high = (boots["run_return_low"], boots["run_return_high"]) if over_seeds else (
+        boots["return_low"], boots["return_high"])  # fmt: skip
     return {
         "name": name, "agent": headline_agent(data), "frames": frames, "policy": policy,
         "boots": boots,
@@ -65,8 +69,10 @@ def point(name: str, data: dict, public: dict) -> dict | None:
         "boots_made_of": made_of(data["rows"], "model", 4),
         "public": {a: v for a, v in at.items() if v is not None and len(frames) == 1},
         "mbpo": mbpo,
-        "versus_mbpo": None if mbpo is None else side(boots["return_low"] - mbpo,
-                                                      boots["return_high"] - mbpo),
+        "versus_mbpo": None if mbpo is None else side(low - mbpo, high - mbpo),
+        "verdict_interval": {"low": low, "high": high, "over_seeds": over_seeds},
+        "seeds_above_mbpo": None if mbpo is None else sum(
+            v > mbpo for v in boots["seed_returns"]),
         "kept": agents_kept(data["rows"]),
         "search": search_of(next(r for r in data["rows"] if r["variant"] == "model")),
     }  # fmt: skip
