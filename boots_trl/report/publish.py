@@ -1,5 +1,6 @@
-"""Put a data file where the results page reads it: upgraded to the current schema, its
-paths made portable (relative to the repo or to a ``RUNS`` folder), written atomically.
+"""Put a data file where the results page reads it: upgraded to the current schema, an
+ablation's summary recomputed from its rows (by this boots_trl's statistics), its paths made
+portable (relative to the repo or to a ``RUNS`` folder), written atomically.
 
     python -m boots_trl.report.publish RUNS/merged/results.json docs/results/<name>.json
 """
@@ -10,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from boots_trl.compat import SchemaError, upgrade_data_file
+from boots_trl.compat import ABLATION_KIND, SchemaError, upgrade_data_file
 from boots_trl.config import ConfigError
 from boots_trl.provenance import portable_paths
 
@@ -25,6 +26,12 @@ def publish(source: str | Path, target: str | Path) -> Path:
         raise ConfigError(str(error)) from None
     except (OSError, ValueError) as error:
         raise ConfigError(f"{source}: cannot be read as a data file ({error})") from None
+    if data["kind"] == ABLATION_KIND:  # the page recomputes it: stored, it must agree
+        from boots_trl.experiments.ablation import summarise
+        from boots_trl.experiments.ablation_config import check_results
+
+        check_results(data, str(source))
+        data["summary"] = summarise(data["rows"])
     data = portable_paths(data)
     Path(target).parent.mkdir(parents=True, exist_ok=True)
     write_atomic(Path(target), json.dumps(data, indent=1) + "\n")

@@ -467,3 +467,25 @@ def test_a_variant_walks_only_farther_than_a_fall_and_at_least_a_metre_per_1000_
     assert not walks(100, 0.55)  # a short episode that falls forward
     assert walks(550, 1.47) and not walks(1000, 0.95) and walks(1000, 1.0)
     assert not walks(3000, 2.5)  # farther than a fall, but under 1 m per 1000 steps
+
+
+def test_publish_recomputes_a_stale_summary_and_refuses_a_file_without_rows(tmp_path, capsys):
+    """A results.json summarised by an older boots_trl (no seed means) is published with the
+    summary its rows give today, so the page's check passes; a file that is no ablation's
+    results (no rows) is one line and exit 2, nothing written."""
+    from boots_trl.report import publish
+    from boots_trl.report.data import stale_summary
+
+    source = json.loads((ROOT / "docs/results/humanoid_sac_boots_100k.json").read_text())
+    for entry in source["summary"]:
+        entry.pop("seed_returns")
+    assert "seed_returns" in stale_summary("old", source)
+    (tmp_path / "old.json").write_text(json.dumps(source))
+    target = tmp_path / "docs" / "new.json"
+    assert publish.main([str(tmp_path / "old.json"), str(target)]) == 0
+    assert stale_summary("new", json.loads(target.read_text())) is None
+    del source["rows"]
+    (tmp_path / "bad.json").write_text(json.dumps(source))
+    assert publish.main([str(tmp_path / "bad.json"), str(tmp_path / "bad_out.json")]) == 2
+    assert "no list 'rows'" in capsys.readouterr().err
+    assert not (tmp_path / "bad_out.json").exists()
