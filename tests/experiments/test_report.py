@@ -416,6 +416,35 @@ def test_a_headline_checkpoint_gets_its_own_subsection_only_when_it_adds_to_the_
     assert adds_to_headline_table({"rows": [policy, k4, {"variant": "model", "k": 1}]})
     assert adds_to_headline_table({"rows": [policy, k4, {"variant": "oracle", "k": 4}]})
     assert adds_to_headline_table({"rows": [policy, k4], "plan_errors": [{"k": 4}]})
+    assert adds_to_headline_table({"rows": [policy, k4], "model_fits": [{"refit_steps": 9}]})
+
+
+def test_a_refit_model_file_is_a_subsection_evaluated_from_run_directories_not_a_table_row():
+    """BOOTS-SAC with the model refit on the run's replay is not a cell of the table (which
+    plans with each run's model as trained, re-evaluable from bundles): it gets a subsection
+    saying it was evaluated from run directories, not labelled an earlier replicate."""
+    from boots_trl.report.sections import headline
+
+    rows = []
+    for seed in range(3):
+        for variant, k, value in (("policy", 0, 600.0), ("model", 4, 640.0 + seed)):
+            episodes = [{"start_seed": 10_000 + j, "return": value + j, "length": 120,
+                         "x_distance": 0.2} for j in range(5)]  # fmt: skip
+            rows.append({"run": f"s{seed}", "identity": f"Humanoid-sac_boots-seed{seed}",
+                         "frames": 100_000, "variant": variant, "k": k,
+                         "episodes": episodes, "return": value, "method": "cem_noise",
+                         "keep_elites": 13, "num_candidates": 128,
+                         "num_iterations": 5})  # fmt: skip
+    refit = {"rows": rows, "summary": [], "config": {"max_steps": 1000}, "provenance": {},
+             "model_fits": [{"run": f"s{s}", "refit_steps": 20_000} for s in range(3)]}  # fmt: skip
+    results = {"public_references": COMMITTED_REFERENCES, "s_100k_refit": refit}
+    assert headline.headline_points(loaded(results), "SAC") == []
+    text = " ".join(section_text(headline, "headline.md.j2", results).split())
+    assert "(`s_100k_refit`)" not in text  # no table row
+    assert "### Humanoid-sac_boots-seed0, Humanoid-sac_boots-seed1" in text
+    assert "refit 20000 more steps" in text
+    assert "evaluated from the training runs' directories" in text
+    assert "earlier replicate and cannot be re-evaluated" not in text
 
 
 def test_a_bundled_data_file_gives_the_command_that_reevaluates_its_cells():

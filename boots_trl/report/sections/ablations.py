@@ -43,6 +43,11 @@ def summary_rows(rows: list[dict]) -> list[dict]:
     return summary
 
 
+def refit_steps(data: dict) -> int:
+    """The most model steps an ablation fit on a run's replay before planning (0: none)."""
+    return max((f.get("refit_steps", 0) for f in data.get("model_fits", [])), default=0)
+
+
 def search_of(row: dict) -> dict:
     """The CEM search a row records (rows written before they recorded it were all measured
     with the authors' search, ``search="paper"``)."""
@@ -104,6 +109,7 @@ def ablation(name: str, data: dict) -> dict:
         "search": search_of(planner),
         "keep_elites": planner["keep_elites"],
         "refits": sorted({f.get("refit_steps", 0) for f in data.get("model_fits", [])}) or [0],
+        "from_runs": not agents_kept(rows) and refit_steps(data) > 0,
         "agents": trained_agents(data),
         "summary": summary_rows(rows),
         "plan_errors": plan_table(data["plan_errors"]) if data.get("plan_errors") else "",

@@ -10,6 +10,7 @@ from boots_trl.report.sections.ablations import (
     headline_agent,
     is_headline,
     reevaluate_command,
+    refit_steps,
     search_of,
     side,
     summary_rows,
@@ -80,18 +81,19 @@ def point(name: str, data: dict, public: dict) -> dict | None:
 
 def headline_points(results: dict[str, dict], agent: str = "MBSAC") -> list[dict]:
     """One agent's (MBSAC or SAC) headline checkpoints in env-step order, the earlier
-    replicate's first at a step."""
+    replicate's first at a step; files that refit the model are not the table's (it plans with
+    each run's model as trained)."""
     public = public_references(results)["humanoid"]
     points = [point(n, d, public) for n, d in of_kind(results, "boots_ablation").items()
-              if headline_agent(d) == agent]  # fmt: skip
+              if headline_agent(d) == agent and not refit_steps(d)]  # fmt: skip
     return sorted((p for p in points if p), key=lambda p: (p["frames"][0], p["kept"]))
 
 
 def adds_to_headline_table(data: dict) -> bool:
     """Whether a headline file holds more than its table row: horizons other than k = 4,
-    other dynamics, or the plan-error diagnosis."""
+    other dynamics, a refit model, or the plan-error diagnosis."""
     rows = [r for r in data["rows"] if r["variant"] != "policy"]
-    return bool(data.get("plan_errors")) or any(
+    return bool(data.get("plan_errors") or refit_steps(data)) or any(
         r["k"] != 4 or r["variant"] != "model" for r in rows
     )
 
