@@ -445,6 +445,15 @@ def test_a_refit_model_file_is_a_subsection_evaluated_from_run_directories_not_a
     assert "refit 20000 more steps" in text
     assert "evaluated from the training runs' directories" in text
     assert "earlier replicate and cannot be re-evaluated" not in text
+    # beside the table's (no-refit) file at the same step, the reading gives both
+    results["s_100k"] = {**refit, "model_fits": []}
+    text = " ".join(section_text(headline, "headline.md.j2", results).split())
+    assert "| 100k (`s_100k`) |" in text and "(`s_100k_refit`) |" not in text
+    assert (
+        "With the model fit 20000 more Adam steps on each run's replay buffer before planning "
+        "(`refit_steps=20000`, the subsection `s_100k_refit` below; the same agents and starts), "
+        "at 100k env steps (3 x 5) BOOTS-SAC is **above** SAC: +41 [" in text
+    )
 
 
 def test_a_bundled_data_file_gives_the_command_that_reevaluates_its_cells():

@@ -89,6 +89,20 @@ def headline_points(results: dict[str, dict], agent: str = "MBSAC") -> list[dict
     return sorted((p for p in points if p), key=lambda p: (p["frames"][0], p["kept"]))
 
 
+def refit_points(results: dict[str, dict], agent: str) -> list[dict]:
+    """One agent's files that refit the model before planning: env steps, refit steps and
+    BOOTS (k = 4) against the agent, paired, in env-step order."""
+    out = []
+    for name, data in of_kind(results, "boots_ablation").items():
+        boots = next((s for s in summary_rows(data["rows"]) if (s["variant"], s["k"]) ==
+                      ("model", 4)), None)  # fmt: skip
+        if headline_agent(data) == agent and refit_steps(data) and boots is not None:
+            frames = sorted({r["frames"] for r in data["rows"]})
+            out.append({"name": name, "frames": frames, "refit": refit_steps(data),
+                        "boots": boots})  # fmt: skip
+    return sorted(out, key=lambda p: p["frames"][0])
+
+
 def adds_to_headline_table(data: dict) -> bool:
     """Whether a headline file holds more than its table row: horizons other than k = 4,
     other dynamics, a refit model, or the plan-error diagnosis."""
@@ -143,6 +157,7 @@ def context(results: dict[str, dict], where: dict) -> dict:
     return {
         "points": points,
         "sac_points": sac_points,
+        "sac_refits": refit_points(results, "SAC"),
         "public_sac": public_sac("Humanoid", sac_steps, references),
         "public": public,
         "checked": [p for p in points if p["mbpo"] is not None],
