@@ -527,3 +527,20 @@ def test_publish_recomputes_a_stale_summary_and_refuses_a_file_without_rows(tmp_
     assert publish.main([str(tmp_path / "bad.json"), str(tmp_path / "bad_out.json")]) == 2
     assert "no list 'rows'" in capsys.readouterr().err
     assert not (tmp_path / "bad_out.json").exists()
+
+
+def test_the_agents_table_names_the_data_files_that_cite_each_shipped_bundle():
+    """Each committed bundle's row names the data files whose rows evaluate it, or says no
+    table cites it yet (a bundle committed as soon as training wrote it); the total beside the
+    budget."""
+    from boots_trl.report.data import load_results
+    from boots_trl.report.sections import agents
+
+    committed = agents.context(load_results(WHERE["results_dir"]), WHERE)
+    cited = {b["name"]: b["cited_by"] for b in committed["bundles"]}
+    assert "humanoid_sac_boots_100k" in cited["humanoid-sac-s0-100k"]
+    assert "humanoid_sac_boots_100k" not in cited["humanoid-mbsac-s0-100k"]
+    text = section_text(agents, "agents.md.j2", {})  # no data files: no bundle cited
+    lines = [li for li in text.splitlines() if li.startswith("| `humanoid-sac-s0-100k`")]
+    assert lines and lines[0].endswith("| no table yet |")
+    assert "MB (of 80 MB) |" in text

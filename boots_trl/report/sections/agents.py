@@ -1,5 +1,5 @@
 """The evaluation bundles shipped with the results: name, env steps, size, the training it
-took where the bundle records it, and the total."""
+took where the bundle records it, the data files that cite it, and the total."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 def context(results: dict[str, dict], where: dict) -> dict | None:
     """Every bundle under ``<results_dir>/agents`` with its env steps, size and training (wall
     time, env steps per second, machine; ``None`` for bundles written before they recorded it)."""
-    from boots_trl.training.bundle import is_bundle
+    from boots_trl.training.bundle import MAX_BUNDLES_BYTES, is_bundle
 
     folder = Path(where["results_dir"]) / "agents"
     bundles = sorted(p for p in folder.iterdir() if is_bundle(p)) if folder.is_dir() else []
@@ -19,7 +19,17 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
     metadata = {b.name: json.loads((b / "config.json").read_text())["bundle"] for b in bundles}
     rows = [
         {"name": b.name, "size": sum(f.stat().st_size for f in b.iterdir()),
-         "frames": metadata[b.name]["frames"], "training": metadata[b.name].get("training")}
+         "frames": metadata[b.name]["frames"], "training": metadata[b.name].get("training"),
+         "cited_by": cited_by(results, b.name)}
         for b in bundles
     ]  # fmt: skip
-    return {"bundles": rows, "total": sum(r["size"] for r in rows)}
+    return {"bundles": rows, "total": sum(r["size"] for r in rows),
+            "budget": MAX_BUNDLES_BYTES}  # fmt: skip
+
+
+def cited_by(results: dict[str, dict], bundle: str) -> list[str]:
+    """The data files with a row that names ``bundle`` as its agent, by name."""
+    return sorted(
+        name for name, data in results.items()
+        if any(Path(str(r.get("agent") or "")).name == bundle for r in data.get("rows", []))
+    )  # fmt: skip
