@@ -111,10 +111,11 @@ def bundle_metadata(run: OnlineRun, evaluation: dict | None) -> dict[str, Any]:
         "updates": int(state.updates),
         "files": sorted(BUNDLE_FILES - {CONFIG_FILE, CHECKSUMS}),
     }
-    wall = round(state.train_seconds, 1)
-    if wall > 0:
+    if state.train_seconds:  # None: the time before a resume is not known
         meta["training"] = training_section(
-            state.frames, wall, describe_machine().removeprefix("machine: ")
+            state.frames,
+            round(state.train_seconds, 1),
+            describe_machine().removeprefix("machine: "),
         )
     if evaluation is not None:
         meta["evaluation"] = evaluation
@@ -259,18 +260,25 @@ def training_section(frames: int, wall_seconds: float, machine: str | None) -> d
             "machine": machine}  # fmt: skip
 
 
-def publish_bundle(source: str | Path, target: str | Path) -> Path:
+def publish_bundle(source: str | Path, target: str | Path, retime: bool = False) -> Path:
     """Copy the bundle ``source`` to ``target`` (a new folder) for committing: checksums
     verified, machine paths in its config.json made portable, checksums rewritten; the tensor
     files are copied byte for byte. A bundle written before bundles recorded their training
     gets it from its run's events when ``source`` sits in its run's ``bundles/``
-    (:func:`training_of_run`). A ``target`` holding anything else is refused."""
+    (:func:`training_of_run`); ``retime=True`` takes it from there whatever the bundle says
+    (one whose trainer resumed a checkpoint that did not record the time before it, so it
+    counted its own process alone). A ``target`` holding anything else is refused."""
     source, target = Path(source), Path(target)
     payload = check_bundle(source)
-    if "training" not in payload["bundle"]:  # written before bundles recorded it
+    if retime or "training" not in payload["bundle"]:  # not recorded, or not all of it
         training = training_of_run(source.parent.parent, payload["bundle"]["frames"])
         if training is not None:
             payload["bundle"]["training"] = training
+        elif retime:
+            raise BundleError(
+                f"{source}: retime=True reads the training time from the TensorBoard events of "
+                "the run directory it sits in (<run>/bundles/<name>); none there"
+            )
     if target.exists():
         raise BundleError(f"{target}: already exists; publish to a new folder")
     stage = target.with_name(f".{target.name}.stage-{os.getpid()}")

@@ -53,6 +53,7 @@ from boots_trl.training.run_dir import (
     SPEED_TAG,
     check_checkpoint_matches,
     tensorboard_dir,
+    training_seconds,
     write_atomic,
 )
 
@@ -205,6 +206,20 @@ class OnlineTrainer:
 
             self.oracle = OracleDynamics(run.env_name, sim_state_key=None)
 
+    def earlier_train_seconds(self) -> float | None:
+        """Wall seconds the processes before this one trained: the checkpoint's record, or, for
+        a checkpoint written before runs recorded it, the run's TensorBoard events to its step
+        (``None``, and no time recorded from here on, when they are gone too)."""
+        state = self.run.state
+        if not self.start_frames or state.train_seconds:
+            return state.train_seconds
+        earlier = training_seconds(self.cfg.run_dir, up_to=self.start_frames)
+        if earlier is None:
+            print(f"[resume] {self.cfg.run_dir}: the training time before {self.start_frames} "
+                  "env steps is not recorded; its bundles will not state a wall time")  # fmt: skip
+        state.train_seconds = earlier
+        return earlier
+
     def train(self) -> dict:
         """Run to ``total_frames`` (from the restored step on resume); the summary dict."""
         cfg, run = self.cfg, self.run
@@ -249,10 +264,11 @@ class OnlineTrainer:
             total=cfg.total_frames, initial=self.start_frames, desc="env steps", mininterval=2
         )
         tic = time.perf_counter()
-        earlier_seconds = run.state.train_seconds  # the processes that ran it before this one
+        earlier_seconds = self.earlier_train_seconds()  # the processes that ran it before this one
         try:
             for data in collector:
-                run.state.train_seconds = earlier_seconds + time.perf_counter() - tic
+                if earlier_seconds is not None:
+                    run.state.train_seconds = earlier_seconds + time.perf_counter() - tic
                 self.step(data.reshape(-1).exclude("loc", "scale"))
                 bar.update(data.numel())
                 if self.losses["qvalue"]:  # the critics' loss, not a Q value

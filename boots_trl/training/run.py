@@ -37,7 +37,9 @@ class RunState:
     episodes: int = 0  # training episodes finished
     warmed_up: bool = False  # the random warm-up ended (``before_updates`` ran)
     model_rounds: int | None = None  # MBPO: model rounds made (None: none yet)
-    train_seconds: float = 0.0  # wall seconds in the training loop, summed over resumes
+    # wall seconds in the training loop, summed over resumes (None: not known, a resumed
+    # checkpoint from before runs recorded it, with no TensorBoard events left to read it from)
+    train_seconds: float | None = 0.0
     # per schedule: the updates made, absent for a checkpoint saved before the counters
     schedule_updates: dict[str, int] = field(default_factory=dict)
 

@@ -172,6 +172,13 @@ def test_the_trainer_writes_a_bundle_every_bundle_every_steps(tmp_path):
     assert 0 < from_events["wall_seconds"] <= training["wall_seconds"]
     assert from_events["env_steps_per_second"] == round(100 / from_events["wall_seconds"], 2)
     assert from_events["machine"].startswith("cpu=")
+    # retime=True: the events' time replaces a record that counted one process of several
+    retimed = publish_bundle(bundles[-1], tmp_path / "retimed", retime=True)
+    events_time = json.loads((retimed / "config.json").read_text())["bundle"]["training"]
+    assert events_time["from"] == "the run's TensorBoard events"
+    assert events_time["env_steps_per_second"] == round(200 / events_time["wall_seconds"], 2)
+    with pytest.raises(BundleError, match="retime=True reads the training time"):
+        publish_bundle(published, tmp_path / "nowhere", retime=True)  # not in a run's bundles/
 
 
 def test_bundle_every_must_fit_the_collector_batches(tmp_path):

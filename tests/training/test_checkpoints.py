@@ -195,3 +195,9 @@ def test_the_run_state_is_saved_as_before_and_an_older_checkpoint_resumes(finish
     assert summary["updates"] == 300 - 100  # as an unbroken run: UTD 1 after 100 random
     state = json.loads(_run_state_file(list_checkpoints(run_dir / "checkpoints")[0]).read_text())
     assert state["frames"] == 300 and state["updates_sac"] == 200 and state["evals"] == 1
+    # the older checkpoint did not record its training time: the run's events give it, so the
+    # clock counts the earlier process too, not this one alone
+    from boots_trl.training.run_dir import training_seconds
+
+    earlier, both = training_seconds(run_dir, up_to=200), training_seconds(run_dir)
+    assert 0 < earlier < both <= state["train_seconds"]
