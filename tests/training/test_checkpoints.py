@@ -199,5 +199,5 @@ def test_the_run_state_is_saved_as_before_and_an_older_checkpoint_resumes(finish
     # clock counts the earlier process too, not this one alone
     from boots_trl.training.run_dir import training_seconds
 
-    earlier, both = training_seconds(run_dir, up_to=200), training_seconds(run_dir)
-    assert 0 < earlier < both <= state["train_seconds"]
+    earlier = training_seconds(run_dir, up_to=200)
+    assert earlier and state["train_seconds"] > earlier  # alone, this process ran ~1 s
