@@ -109,7 +109,7 @@ def ablation(name: str, data: dict) -> dict:
         "search": search_of(planner),
         "keep_elites": planner["keep_elites"],
         "refits": sorted({f.get("refit_steps", 0) for f in data.get("model_fits", [])}) or [0],
-        "from_runs": not agents_kept(rows) and refit_steps(data) > 0,
+        "from_runs": not agents_kept(rows) and refit_steps(data) > 0,  # no bundle can refit
         "agents": trained_agents(data),
         "summary": summary_rows(rows),
         "plan_errors": plan_table(data["plan_errors"]) if data.get("plan_errors") else "",

@@ -47,6 +47,11 @@ def made_of(rows: list[dict], variant: str, k: int) -> dict:
             "walks": walks}  # fmt: skip
 
 
+def model_k4(summary: list[dict]) -> dict | None:
+    """The summary row of BOOTS through the learned model at k = 4 (the tables' cell)."""
+    return next((s for s in summary if (s["variant"], s["k"]) == ("model", 4)), None)
+
+
 def point(name: str, data: dict, public: dict) -> dict | None:
     """One checkpoint's row: the agent (MBSAC or SAC), BOOTS on it (k = 4, the run's model),
     their paired gain, what each return is made of, the public numbers at that step, BOOTS
@@ -54,7 +59,7 @@ def point(name: str, data: dict, public: dict) -> dict | None:
     otherwise; and seed by seed), whether agents are kept."""
     summary = summary_rows(data["rows"])
     policy = next((s for s in summary if s["variant"] == "policy"), None)
-    boots = next((s for s in summary if (s["variant"], s["k"]) == ("model", 4)), None)
+    boots = model_k4(summary)
     if policy is None or boots is None:
         return None
     frames = sorted({r["frames"] for r in data["rows"]})
@@ -94,12 +99,13 @@ def refit_points(results: dict[str, dict], agent: str) -> list[dict]:
     BOOTS (k = 4) against the agent, paired, in env-step order."""
     out = []
     for name, data in of_kind(results, "boots_ablation").items():
-        boots = next((s for s in summary_rows(data["rows"]) if (s["variant"], s["k"]) ==
-                      ("model", 4)), None)  # fmt: skip
-        if headline_agent(data) == agent and refit_steps(data) and boots is not None:
+        refit = refit_steps(data)
+        if headline_agent(data) != agent or not refit:  # summarise only the files it reads
+            continue
+        boots = model_k4(summary_rows(data["rows"]))
+        if boots is not None:
             frames = sorted({r["frames"] for r in data["rows"]})
-            out.append({"name": name, "frames": frames, "refit": refit_steps(data),
-                        "boots": boots})  # fmt: skip
+            out.append({"name": name, "frames": frames, "refit": refit, "boots": boots})
     return sorted(out, key=lambda p: p["frames"][0])
 
 
