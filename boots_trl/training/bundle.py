@@ -45,6 +45,7 @@ from boots_trl.training.run_dir import (  # noqa: F401 (is_bundle exported here 
     CONFIG_FILE,
     EVALUATIONS_FILE,
     is_bundle,
+    run_started,
     training_seconds,
 )
 
@@ -100,8 +101,9 @@ def model_tensors(run: OnlineRun) -> dict[str, torch.Tensor]:
 
 
 def bundle_metadata(run: OnlineRun, evaluation: dict | None) -> dict[str, Any]:
-    """The ``bundle`` section of config.json: format, step, what training it took (wall time
-    over every resume, env steps per second, the machine), and the evaluation made there."""
+    """The ``bundle`` section of config.json: format, step, the training run it comes from
+    (when it started), what training it took (wall time over every resume, env steps per
+    second, the machine), and the evaluation made there."""
     from boots_trl.provenance import describe_machine
 
     state = run.state
@@ -110,6 +112,7 @@ def bundle_metadata(run: OnlineRun, evaluation: dict | None) -> dict[str, Any]:
         "frames": int(state.frames),
         "updates": int(state.updates),
         "files": sorted(BUNDLE_FILES - {CONFIG_FILE, CHECKSUMS}),
+        "run_started": run_started(run.cfg.run_dir),
     }
     if state.train_seconds:  # None: the time before a resume is not known
         meta["training"] = training_section(
@@ -264,14 +267,18 @@ def publish_bundle(source: str | Path, target: str | Path, retime: bool = False)
     """Copy the bundle ``source`` to ``target`` (a new folder) for committing: checksums
     verified, machine paths in its config.json made portable, checksums rewritten; the tensor
     files are copied byte for byte. A bundle written before bundles recorded their training
-    gets it from its run's events when ``source`` sits in its run's ``bundles/``
-    (:func:`training_of_run`); ``retime=True`` takes it from there whatever the bundle says
-    (one whose trainer resumed a checkpoint that did not record the time before it, so it
-    counted its own process alone). A ``target`` holding anything else is refused."""
+    (or their run's start, ``run_started``) gets it from its run's events when ``source`` sits
+    in its run's ``bundles/`` (:func:`training_of_run`, :func:`run_started`); ``retime=True``
+    takes the training from there whatever the bundle says (one whose trainer resumed a
+    checkpoint that did not record the time before it, so it counted its own process alone).
+    A ``target`` holding anything else is refused."""
     source, target = Path(source), Path(target)
     payload = check_bundle(source)
+    run_dir = source.parent.parent
+    if payload["bundle"].get("run_started") is None and (run_dir / CONFIG_FILE).is_file():
+        payload["bundle"]["run_started"] = run_started(run_dir)
     if retime or "training" not in payload["bundle"]:  # not recorded, or not all of it
-        training = training_of_run(source.parent.parent, payload["bundle"]["frames"])
+        training = training_of_run(run_dir, payload["bundle"]["frames"])
         if training is not None:
             payload["bundle"]["training"] = training
         elif retime:

@@ -318,3 +318,20 @@ def training_seconds(run_dir: str | Path, up_to: int | None = None) -> float | N
         if stamps:
             spans.append(max(stamps) - min(stamps))
     return round(sum(spans), 1) if spans else None
+
+
+def run_started(run_dir: str | Path) -> str | None:
+    """When a run began, ``YYYY-MM-DD HH:MM UTC``: the stamp TensorBoard writes into the name
+    of its first events file (``events.out.tfevents.<unix time>.<host>...``); ``None`` for a run
+    without one. With the seed it names the training run a bundle came from."""
+    import datetime
+
+    stamps = []
+    for path in tensorboard_dir(run_dir).glob(EVENTS_GLOB):
+        field = path.name.split(".")[3:4]
+        if field and field[0].isdigit():
+            stamps.append(int(field[0]))
+    if not stamps:
+        return None
+    started = datetime.datetime.fromtimestamp(min(stamps), tz=datetime.timezone.utc)
+    return started.strftime("%Y-%m-%d %H:%M UTC")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import re
 import shutil
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from boots_trl.training.bundle import (
     write_bundle,
 )
 from boots_trl.training.checkpoints import write_checksums
+from boots_trl.training.run_dir import run_started
 from tests.training.helpers import _copy, _train
 
 
@@ -135,6 +137,8 @@ def test_the_trainer_writes_a_bundle_every_bundle_every_steps(tmp_path):
     assert bundle_name("Humanoid-v5", "mbsac_boots", 2, 100_000) == "humanoid-mbsac-s2-100k"
     first, meta = (json.loads((b / "config.json").read_text())["bundle"] for b in bundles)
     assert meta["frames"] == 200
+    assert first["run_started"] == meta["run_started"] == run_started(run_dir)  # one run
+    assert re.fullmatch(r"\d{4}-\d\d-\d\d \d\d:\d\d UTC", meta["run_started"])
     training = meta["training"]  # what it took: wall time, env steps per second, machine
     assert training["wall_seconds"] > first["training"]["wall_seconds"] > 0
     assert training["env_steps_per_second"] == round(200 / training["wall_seconds"], 2)
@@ -163,11 +167,12 @@ def test_the_trainer_writes_a_bundle_every_bundle_every_steps(tmp_path):
     older = run_dir / "bundles" / "older-100"
     shutil.copytree(bundles[0], older)
     payload = json.loads((older / "config.json").read_text())
-    del payload["bundle"]["training"]
+    del payload["bundle"]["training"], payload["bundle"]["run_started"]
     (older / "config.json").write_text(json.dumps(payload))
     (older / "checksums.json").unlink()
     write_checksums(older)
     filled = json.loads((publish_bundle(older, tmp_path / "older") / "config.json").read_text())
+    assert filled["bundle"]["run_started"] == meta["run_started"]
     from_events = filled["bundle"]["training"]
     assert 0 < from_events["wall_seconds"] <= training["wall_seconds"]
     assert from_events["env_steps_per_second"] == round(100 / from_events["wall_seconds"], 2)
@@ -179,6 +184,15 @@ def test_the_trainer_writes_a_bundle_every_bundle_every_steps(tmp_path):
     assert events_time["env_steps_per_second"] == round(200 / events_time["wall_seconds"], 2)
     with pytest.raises(BundleError, match="retime=True reads the training time"):
         publish_bundle(published, tmp_path / "nowhere", retime=True)  # not in a run's bundles/
+
+
+def test_run_started_reads_the_stamp_in_the_first_events_file_name(tmp_path):
+    """The earliest ``events.out.tfevents.<unix>...`` names the run's start; no events: None."""
+    assert run_started(tmp_path) is None
+    for stamp in (1798081745, 1798071727):  # a resume's file, then the first process's
+        (tmp_path / f"events.out.tfevents.{stamp}.vm.2447.0").write_bytes(b"")
+    (tmp_path / "events.out.tfevents.notatime.vm.1.0").write_bytes(b"")
+    assert run_started(tmp_path) == "2026-12-24 00:22 UTC"
 
 
 def test_bundle_every_must_fit_the_collector_batches(tmp_path):

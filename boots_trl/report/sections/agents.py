@@ -1,5 +1,6 @@
-"""The evaluation bundles shipped with the results: name, env steps, size, the training it
-took where the bundle records it, the data files that cite it, and the total."""
+"""The evaluation bundles shipped with the results: name, env steps, size, the training run
+and the training it took where the bundle records them, the data files that cite it, and the
+total."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ from pathlib import Path
 
 
 def context(results: dict[str, dict], where: dict) -> dict | None:
-    """Every bundle under ``<results_dir>/agents`` with its env steps, size and training (wall
-    time, env steps per second, machine; ``None`` for bundles written before they recorded it)."""
+    """Every bundle under ``<results_dir>/agents`` with its env steps, size, training run (when
+    it started) and training (wall time, env steps per second, machine; ``None`` for bundles
+    written before they recorded it)."""
     from boots_trl.training.bundle import MAX_BUNDLES_BYTES, is_bundle
 
     folder = Path(where["results_dir"]) / "agents"
@@ -20,6 +22,7 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
     rows = [
         {"name": b.name, "size": sum(f.stat().st_size for f in b.iterdir()),
          "frames": metadata[b.name]["frames"], "training": metadata[b.name].get("training"),
+         "run_started": metadata[b.name].get("run_started"),
          "cited_by": cited_by(results, b.name)}
         for b in bundles
     ]  # fmt: skip
