@@ -544,3 +544,35 @@ def test_the_agents_table_names_the_data_files_that_cite_each_shipped_bundle():
     lines = [li for li in text.splitlines() if li.startswith("| `humanoid-sac-s0-100k`")]
     assert lines and lines[0].endswith("| no table yet |")
     assert "MB (of 80 MB) |" in text
+
+
+def test_a_seed_whose_bundles_come_from_two_training_runs_is_named_under_the_table(tmp_path):
+    """Seed 0's 50k and 100k bundles do not record their run, its 200k one does: two runs,
+    said under the table; seed 2's three bundles share one start: not named."""
+    from boots_trl.report.sections import headline
+
+    def bundle(name: str, seed: int, frames: int, started: str | None) -> None:
+        folder = tmp_path / "agents" / name
+        folder.mkdir(parents=True)
+        meta = {"format": 1, "frames": frames}
+        if started:
+            meta["run_started"] = started
+        (folder / "config.json").write_text(json.dumps({"config": {"seed": seed}, "bundle": meta}))
+
+    points = []
+    for frames, tag in ((50_000, "50k"), (100_000, "100k"), (200_000, "200k")):
+        bundle(f"h-s0-{tag}", 0, frames, "2026-12-24 00:22 UTC" if tag == "200k" else None)
+        bundle(f"h-s2-{tag}", 2, frames, "2026-12-23 18:29 UTC")
+        points.append({"kept": True, "bundles": [f"h-s0-{tag}", f"h-s2-{tag}"]})
+    points.append({"kept": True, "bundles": ["h-s1-400k"]})  # not shipped: nothing to tell
+    several = headline.seeds_from_several_runs(points, str(tmp_path))
+    assert several == [{"seed": 0, "runs": [
+        {"started": "2026-12-24 00:22 UTC", "frames": [200_000]},
+        {"started": "not recorded", "frames": [50_000, 100_000]},
+    ]}]  # fmt: skip
+    context = headline.context(loaded({"public_references": COMMITTED_REFERENCES}), WHERE)
+    text = " ".join(render_template("headline.md.j2", {**context, "several_runs": several}).split())
+    assert (
+        "Seed 0's bundled agents come from 2 training runs: 200k from the run started "
+        "2026-12-24 00:22 UTC; 50k, 100k from a run that did not record its start." in text
+    )

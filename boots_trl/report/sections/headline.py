@@ -4,6 +4,8 @@ the public numbers)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from boots_trl.report.data import agents_kept, of_kind
 from boots_trl.report.sections.ablations import (
     ablation,
@@ -80,6 +82,7 @@ def point(name: str, data: dict, public: dict) -> dict | None:
         "seeds_above_mbpo": None if mbpo is None else sum(
             v > mbpo for v in boots["seed_returns"]),
         "kept": agents_kept(data["rows"]),
+        "bundles": sorted({Path(r["agent"]).name for r in data["rows"] if r.get("agent")}),
         "search": search_of(next(r for r in data["rows"] if r["variant"] == "model")),
     }  # fmt: skip
 
@@ -107,6 +110,26 @@ def refit_points(results: dict[str, dict], agent: str) -> list[dict]:
             frames = sorted({r["frames"] for r in data["rows"]})
             out.append({"name": name, "frames": frames, "refit": refit, "boots": boots})
     return sorted(out, key=lambda p: p["frames"][0])
+
+
+def seeds_from_several_runs(points: list[dict], results_dir: str) -> list[dict]:
+    """The seeds whose bundled agents on a table come from more than one training run (by the
+    bundles' ``run_started``; one that does not record it counts as a run of its own): per
+    seed, each run's start and the env steps of its bundles."""
+    import json
+
+    by_seed: dict[int, dict[str, set[int]]] = {}
+    for name in sorted({b for p in points if p["kept"] for b in p["bundles"]}):
+        config = Path(results_dir) / "agents" / name / "config.json"
+        if not config.is_file():  # a file naming a bundle not shipped: nothing to tell
+            continue
+        payload = json.loads(config.read_text())
+        started = payload["bundle"].get("run_started") or "not recorded"
+        runs = by_seed.setdefault(payload["config"]["seed"], {})
+        runs.setdefault(started, set()).add(payload["bundle"]["frames"])
+    return [{"seed": seed, "runs": [{"started": s, "frames": sorted(f)}
+                                    for s, f in sorted(runs.items())]}
+            for seed, runs in sorted(by_seed.items()) if len(runs) > 1]  # fmt: skip
 
 
 def adds_to_headline_table(data: dict) -> bool:
@@ -162,6 +185,7 @@ def context(results: dict[str, dict], where: dict) -> dict:
                        if any(r["env"] == "Humanoid" for r in d["runs"])}  # fmt: skip
     return {
         "points": points,
+        "several_runs": seeds_from_several_runs(points, where["results_dir"]),
         "sac_points": sac_points,
         "sac_refits": refit_points(results, "SAC"),
         "public_sac": public_sac("Humanoid", sac_steps, references),
