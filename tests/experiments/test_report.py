@@ -417,6 +417,30 @@ def test_a_headline_checkpoint_gets_its_own_subsection_only_when_it_adds_to_the_
     assert adds_to_headline_table({"rows": [policy, k4, {"variant": "oracle", "k": 4}]})
     assert adds_to_headline_table({"rows": [policy, k4], "plan_errors": [{"k": 4}]})
     assert adds_to_headline_table({"rows": [policy, k4], "model_fits": [{"refit_steps": 9}]})
+    short = [{**row, "max_steps": 300} for row in (policy, k4)]  # the k = 16 sweep's episodes
+    assert adds_to_headline_table({"rows": short})
+
+
+def test_a_file_of_300_step_episodes_is_no_row_of_the_headline_table():
+    """The table's returns are full-length episodes (MBPO's too): a file whose episodes stop
+    at 300 steps (the k = 16 sweep) is left out of it, whatever its k = 4 row says."""
+    from boots_trl.report.sections import headline
+
+    def data(max_steps: int) -> dict:
+        rows = []
+        for seed in range(2):
+            for variant, k in (("policy", 0), ("model", 4), ("model", 16)):
+                episodes = [{"start_seed": 10_000 + j, "return": 100.0 + k + j, "length": 300}
+                            for j in range(5)]  # fmt: skip
+                rows.append({"run": f"s{seed}", "identity": f"Humanoid-mbsac_boots-seed{seed}",
+                             "frames": 200_000, "variant": variant, "k": k, "episodes": episodes,
+                             "return": 100.0 + k, "max_steps": max_steps})  # fmt: skip
+        return {"rows": rows, "summary": [], "config": {}, "provenance": {}}
+
+    results = {"public_references": COMMITTED_REFERENCES, "h_300": data(300)}
+    assert headline.headline_points(loaded(results)) == []
+    results["h_full"] = data(1000)
+    assert [p["name"] for p in headline.headline_points(loaded(results))] == ["h_full"]
 
 
 def test_a_refit_model_file_is_a_subsection_evaluated_from_run_directories_not_a_table_row():

@@ -87,13 +87,21 @@ def point(name: str, data: dict, public: dict) -> dict | None:
     }  # fmt: skip
 
 
+def short_episodes(data: dict) -> bool:
+    """Whether a file caps its episodes below Humanoid's full length (the k = 16 sweep's
+    300-step episodes): not comparable with the table's full-length returns or MBPO's."""
+    return any(r.get("max_steps", HUMANOID_EPISODE_STEPS) < HUMANOID_EPISODE_STEPS
+               for r in data["rows"])  # fmt: skip
+
+
 def headline_points(results: dict[str, dict], agent: str = "MBSAC") -> list[dict]:
     """One agent's (MBSAC or SAC) headline checkpoints in env-step order, the earlier
     replicate's first at a step; files that refit the model are not the table's (it plans with
-    each run's model as trained)."""
+    each run's model as trained), nor files of shorter episodes."""
     public = public_references(results)["humanoid"]
     points = [point(n, d, public) for n, d in of_kind(results, "boots_ablation").items()
-              if headline_agent(d) == agent and not refit_steps(d)]  # fmt: skip
+              if headline_agent(d) == agent and not refit_steps(d)
+              and not short_episodes(d)]  # fmt: skip
     return sorted((p for p in points if p), key=lambda p: (p["frames"][0], p["kept"]))
 
 
@@ -134,9 +142,9 @@ def seeds_from_several_runs(points: list[dict], results_dir: str) -> list[dict]:
 
 def adds_to_headline_table(data: dict) -> bool:
     """Whether a headline file holds more than its table row: horizons other than k = 4,
-    other dynamics, a refit model, or the plan-error diagnosis."""
+    other dynamics, a refit model, shorter episodes, or the plan-error diagnosis."""
     rows = [r for r in data["rows"] if r["variant"] != "policy"]
-    return bool(data.get("plan_errors") or refit_steps(data)) or any(
+    return bool(data.get("plan_errors") or refit_steps(data) or short_episodes(data)) or any(
         r["k"] != 4 or r["variant"] != "model" for r in rows
     )
 
