@@ -85,7 +85,8 @@ from boots_trl.training.run_dir import read_config_json, write_atomic
 
 METHOD_COLOURS = {"policy": "tab:grey", "model": "tab:blue", "oracle": "tab:orange"}
 GAIN_KEYS = ("gain", "gain_low", "gain_high")
-GAIN_LINEAR_LIMIT = 200.0  # % : a gain panel beyond this turns symlog (a near-zero policy)
+GAIN_LINEAR_LIMIT = 200.0  # % : a gain panel beyond this turns symlog (a policy near 0, or
+# BOOTS several times above it)
 # TensorBoard's CUSTOM SCALARS page for an evaluated run (x axis: the planning horizon k)
 ABLATION_LAYOUT = {
     "ablation (x axis: planning horizon k)": {
@@ -694,9 +695,9 @@ def plot(summary: list[dict], path: Path, title: str):
     if not gains:  # every gain undefined: the policy's mean is within noise of 0
         ax_gain.text(0.5, 0.5, NO_GAIN, ha="center", va="center", transform=ax_gain.transAxes)
     elif max(abs(g) for g in gains) > GAIN_LINEAR_LIMIT:
-        # |policy return| near 0 makes ratios explode: keep +-100% linear, compress beyond
+        # a policy return near 0, or BOOTS far above it: keep +-100% linear, compress beyond
         ax_gain.set_yscale("symlog", linthresh=100.0)
-        gain_label += "\n(symlog beyond +-100%: the policy's return is near 0)"
+        gain_label += "\n(symlog beyond +-100%)"
     ks = sorted({s["k"] for s in summary if s["variant"] != "policy"})
     for ax, ylabel in ((ax_ret, "return"), (ax_gain, gain_label)):
         if ax is ax_ret or gains:

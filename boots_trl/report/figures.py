@@ -146,7 +146,8 @@ def plot_ablation(data: dict, path: Path):
     runs = len({r["run"] for r in rows})
     starts = max(len(r.get("episodes") or [0]) for r in rows)
     frames = ", ".join(sorted({f"{r['frames'] // 1000}k" for r in rows}))
-    title = figure_title(rows, f"{runs} runs x {starts} starts at {frames} env steps")
+    plural = "s" if runs != 1 else ""
+    title = figure_title(rows, f"{runs} run{plural} x {starts} starts at {frames} env steps")
     return plot(summarise(rows), path, title)
 
 
