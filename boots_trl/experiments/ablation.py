@@ -582,6 +582,31 @@ def summarise(rows: Sequence[AblationRow | Mapping]) -> list[dict]:
     return out
 
 
+def against_horizon(
+    rows: Sequence[AblationRow | Mapping], reference_k: int = 4, variant: str = "model"
+) -> list[dict]:
+    """`fig:ablation-horizon` as a paired comparison: per k of ``variant`` other than
+    ``reference_k``, BOOTS at k minus BOOTS at ``reference_k`` from the same runs and start
+    states (:func:`~boots_trl.training.paired.paired_statistics`; the relative gain is over
+    BOOTS at ``reference_k``); ``[]`` when ``reference_k`` was not evaluated."""
+    rows = [AblationRow.parse(row) for row in rows]
+    reference = {(r.setup.run, r.setup.frames): row_episodes(r) for r in rows
+                 if r.variant == variant and r.k == reference_k}  # fmt: skip
+    out = []
+    for k in sorted({r.k for r in rows if r.variant == variant and r.k != reference_k}):
+        arm, base = [], []
+        for row in (r for r in rows if r.variant == variant and r.k == k):
+            if (row.setup.run, row.setup.frames) not in reference:
+                continue
+            episodes = row_episodes(row)
+            seeds = [e.start_seed for e in episodes]
+            arm.append(returns_of(episodes, seeds))
+            base.append(returns_of(reference[row.setup.run, row.setup.frames], seeds))
+        if arm:
+            out.append({"k": k, "reference_k": reference_k, **paired_statistics(arm, base)})
+    return out
+
+
 def summary_row(variant: str, k: int, arm: list[list[float]], base: list[list[float]] | None):
     """One summary row (flat numbers for the JSON file and the tables)."""
     return {"variant": variant, "k": k, **paired_statistics(arm, base)}

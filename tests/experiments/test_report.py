@@ -600,3 +600,41 @@ def test_a_seed_whose_bundles_come_from_two_training_runs_is_named_under_the_tab
         "Seed 0's bundled agents come from 2 training runs: 200k from the run started "
         "2026-12-24 00:22 UTC; 50k, 100k from a run that did not record its start." in text
     )
+
+
+def test_the_horizon_reading_compares_each_k_with_k4_from_the_same_starts():
+    """`fig:ablation-horizon`: k = 1 far above k = 4 on both seeds reads better; k = 8 above
+    and below k = 4 from start to start (by +1 on one seed, -1 on the other) reads level; a
+    file without k = 4 adds no reading."""
+    import re
+
+    from boots_trl.report.sections import headline
+
+    spread = {0: [-50.0, -20.0, 0.0, 20.0, 45.0], 1: [-45.0, -20.0, 0.0, 20.0, 50.0]}
+    rows = []
+    for seed in (0, 1):
+        for variant, k in (("policy", 0), ("model", 1), ("model", 4), ("model", 8)):
+            value = {0: [800.0] * 5, 1: [1500.0 + j for j in range(5)], 4: [1000.0] * 5,
+                     8: [1000.0 + d for d in spread[seed]]}[k]  # fmt: skip
+            episodes = [{"start_seed": 10_000 + j, "length": 1000, "return": value[j]}
+                        for j in range(5)]  # fmt: skip
+            mean = sum(e["return"] for e in episodes) / 5
+            rows.append({"run": f"s{seed}", "identity": f"Humanoid-mbsac_boots-seed{seed}",
+                         "frames": 200_000, "variant": variant, "k": k, "episodes": episodes,
+                         "return": mean, "agent": f"docs/results/agents/h-s{seed}"})  # fmt: skip
+
+    def rendered(rows: list[dict]) -> str:  # the committed page's section, these horizons
+        results = {"h_200k": {"rows": rows, "summary": [], "config": {}, "provenance": {}}}
+        horizons = headline.horizon_points(loaded(results))
+        context = headline.context(loaded({"public_references": COMMITTED_REFERENCES}), WHERE)
+        page = render_template("headline.md.j2", {**context, "horizons": horizons})
+        return " ".join(page.split())
+
+    text = rendered(rows)
+    reading = (
+        r"BOOTS-MBSAC at 200k env steps \(2 x 5, episodes of up to 1000 steps, `h_200k`\): "
+        r"k = 1 is \*\*better than\*\* k = 4, \+502 \[\+501, \+503\] \(better on 2 of 2 seeds\); "
+        r"k = 8 is \*\*level with\*\* k = 4, \+0 \[-\d+, \+\d+\] \(better on 1 of 2 seeds\)\."
+    )
+    assert re.search(reading, text), text[text.index("Planning horizon") :][:700]
+    assert "Planning horizon" not in rendered([r for r in rows if r["k"] in (0, 4)])

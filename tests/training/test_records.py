@@ -86,3 +86,29 @@ def test_summarise_reads_rows_or_their_json_form_alike():
 
     rows = json.loads((RESULTS / "boots_sac_walker2d_50k.json").read_text())["rows"]
     assert summarise(rows) == summarise([AblationRow.from_dict(r) for r in rows])
+
+
+def test_against_horizon_pairs_each_k_with_k4_from_the_same_run_and_start():
+    """Brute force: each k's difference from k = 4 is the mean of its per-start differences
+    (pairs by run and start seed, whatever order the episodes were stored in)."""
+    from boots_trl.experiments.ablation import against_horizon
+
+    returns = {  # run -> k -> {start seed: return}
+        "a": {4: {1: 10.0, 2: 20.0, 3: 30.0}, 8: {3: 24.0, 1: 7.0, 2: 14.0},
+              1: {1: 12.0, 2: 22.0, 3: 35.0}},
+        "b": {4: {1: 40.0, 2: 50.0, 3: 60.0}, 8: {1: 41.0, 2: 47.0, 3: 50.0},
+              1: {1: 40.0, 2: 51.0, 3: 60.0}},
+    }  # fmt: skip
+    rows = [{"run": run, "variant": "model", "k": k, "return": sum(by.values()) / 3,
+             "episodes": [{"start_seed": s, "return": v, "length": 5} for s, v in by.items()]}
+            for run, ks in returns.items() for k, by in ks.items()]  # fmt: skip
+    rows.append({"run": "a", "variant": "policy", "k": 0, "return": 0.0})
+    by_k = {r["k"]: r for r in against_horizon(rows)}
+    assert sorted(by_k) == [1, 8]
+    for k, row in by_k.items():
+        diffs = [returns[run][k][s] - returns[run][4][s] for run in returns for s in (1, 2, 3)]
+        assert row["difference"] == pytest.approx(sum(diffs) / len(diffs))
+        assert row["difference_low"] <= row["difference"] <= row["difference_high"]
+        assert row["reference_k"] == 4 and row["runs"] == 2
+    assert by_k[8]["seeds_improved"] == 0 and by_k[1]["seeds_improved"] == 2
+    assert against_horizon([r for r in rows if r["k"] != 4]) == []  # no k = 4: nothing

@@ -140,6 +140,30 @@ def seeds_from_several_runs(points: list[dict], results_dir: str) -> list[dict]:
             for seed, runs in sorted(by_seed.items()) if len(runs) > 1]  # fmt: skip
 
 
+def horizon_points(results: dict[str, dict]) -> list[dict]:
+    """`fig:ablation-horizon`: per headline file that planned at k = 4 and other horizons
+    (the model as trained), each other k against k = 4 from the same starts, with its side;
+    by agent, env steps and episode cap."""
+    from boots_trl.experiments.ablation import against_horizon
+
+    out = []
+    for name, data in of_kind(results, "boots_ablation").items():
+        agent = headline_agent(data)
+        if agent is None or refit_steps(data):
+            continue
+        against = against_horizon(data["rows"])
+        for row in against:
+            row["side"] = side(row["difference_low"], row["difference_high"])
+        if against:
+            out.append({
+                "name": name, "agent": agent, "against": against,
+                "kept": agents_kept(data["rows"]),
+                "frames": sorted({r["frames"] for r in data["rows"]}),
+                "max_steps": max(r.get("max_steps", HUMANOID_EPISODE_STEPS) for r in data["rows"]),
+            })  # fmt: skip
+    return sorted(out, key=lambda p: (p["agent"], p["frames"][0], -p["max_steps"]))
+
+
 def adds_to_headline_table(data: dict) -> bool:
     """Whether a headline file holds more than its table row: horizons other than k = 4,
     other dynamics, a refit model, shorter episodes, or the plan-error diagnosis."""
@@ -194,6 +218,7 @@ def context(results: dict[str, dict], where: dict) -> dict:
     return {
         "points": points,
         "several_runs": seeds_from_several_runs(points, where["results_dir"]),
+        "horizons": horizon_points(results),
         "sac_points": sac_points,
         "sac_refits": refit_points(results, "SAC"),
         "public_sac": public_sac("Humanoid", sac_steps, references),
