@@ -4,6 +4,7 @@ the public numbers)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from boots_trl.report.data import agents_kept, of_kind
@@ -124,8 +125,6 @@ def seeds_from_several_runs(points: list[dict], results_dir: str) -> list[dict]:
     """The seeds whose bundled agents on a table come from more than one training run (by the
     bundles' ``run_started``; one that does not record it counts as a run of its own): per
     seed, each run's start and the env steps of its bundles."""
-    import json
-
     by_seed: dict[int, dict[str, set[int]]] = {}
     for name in sorted({b for p in points if p["kept"] for b in p["bundles"]}):
         config = Path(results_dir) / "agents" / name / "config.json"
