@@ -384,7 +384,7 @@ def test_public_sac_numbers_appear_only_at_steps_the_runs_were_evaluated_at():
 def test_the_ablation_shortfall_names_what_the_files_cover_and_what_they_leave_out():
     """The 'falls short' paragraph is written from the ablation files: each one's agent, env,
     budget and episode cap, then the envs, agents and sweeps that none of them has."""
-    from boots_trl.report.sections.ablations import coverage
+    from boots_trl.report.sections.ablations import coverage, covered_once
 
     def ablation(env, frames, cap, ks):
         rows = [{"recipe": "sac_boots", "frames": frames, "max_steps": cap, "variant": "model",
@@ -403,6 +403,8 @@ def test_the_ablation_shortfall_names_what_the_files_cover_and_what_they_leave_o
     )
     assert "SAC on Walker2d, Ant; MBPO" in text
     assert "horizon sweeps" not in text  # HalfCheetah's file sweeps k
+    twin = ablation("Hopper", 100_000, 1000, [4])  # retrained runs beside an earlier replicate
+    assert covered_once([*files, twin]) == covered
 
 
 def test_a_headline_checkpoint_gets_its_own_subsection_only_when_it_adds_to_the_table():

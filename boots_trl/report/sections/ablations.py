@@ -130,10 +130,20 @@ def coverage(data: dict) -> dict:
     }
 
 
+def covered_once(files) -> list[dict]:
+    """Each file's :func:`coverage`, in order, the same one once (an earlier replicate and
+    the retrained runs that replace it cover the same)."""
+    covered: list[dict] = []
+    for c in map(coverage, files):
+        if c not in covered:
+            covered.append(c)
+    return covered
+
+
 def context(results: dict[str, dict], where: dict) -> dict:
     """Every non-headline ablation's subsection and what they leave out of the paper."""
     files = {n: d for n, d in of_kind(results, "boots_ablation").items() if not is_headline(d)}
-    covered = [coverage(d) for d in files.values()]
+    covered = covered_once(files.values())
     envs = {c["env"] for c in covered}
     return {
         "ablations": [ablation(n, d) for n, d in files.items()],
