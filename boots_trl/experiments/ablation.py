@@ -821,9 +821,9 @@ class AblationResults:
         episode_settings = set()
         for path in paths:
             payload = read_results(path, "merge")
-            self.sources.append(
-                payload.get("provenance", {"command": f"(no provenance in {path})"})
-            )
+            provenance = payload.get("provenance", {"command": f"(no provenance in {path})"})
+            # a merged file (a published data file, say): the evaluations it merged, one level
+            self.sources.extend(provenance.get("sources") or [provenance])
             self.run_configs.update(payload.get("run_configs", {}))
             merged_cfg = payload.get("config", {})  # rows written before they carried these
             default = (merged_cfg.get("episodes"), merged_cfg.get("max_steps"))
@@ -832,11 +832,26 @@ class AblationResults:
                 setup = row.setup
                 has_cap = setup.max_steps is not None
                 episode_settings.add((setup.num_episodes, setup.max_steps) if has_cap else default)
-            self.rows.extend(rows)
-            self.model_errors.extend(payload.get("model_errors", []))
-            self.model_fits.extend(payload.get("model_fits", []))
-            self.plan_errors.extend(payload.get("plan_errors", []))
+            # the policy of a run evaluated again from the same starts: the same episodes, once
+            self.rows.extend(r for r in rows if not any(same_episodes(r, o) for o in self.rows))
+            for kept, key in ((self.model_errors, "model_errors"), (self.model_fits, "model_fits"),
+                              (self.plan_errors, "plan_errors")):  # fmt: skip
+                kept.extend(e for e in payload.get(key, []) if e not in kept)  # each once
         return episode_settings
+
+
+def same_episodes(a: AblationRow, b: AblationRow, rel: float = 1e-6) -> bool:
+    """Whether two rows are one cell evaluated twice to the same result: run, checkpoint,
+    variant, k and episode cap alike, the same start seeds with returns equal to ``rel``
+    (a deterministic policy replayed; planner timings may differ)."""
+    setups = [(r.setup.run, r.setup.frames, r.setup.max_steps, r.variant, r.k) for r in (a, b)]
+    if setups[0] != setups[1] or not a.episodes or not b.episodes:
+        return False
+    mine = {e.start_seed: e.episode_return for e in a.episodes}
+    theirs = {e.start_seed: e.episode_return for e in b.episodes}
+    return mine.keys() == theirs.keys() and all(
+        abs(mine[s] - theirs[s]) <= rel * max(1.0, abs(theirs[s])) for s in mine
+    )
 
 
 def run(cfg: AblationConfig) -> dict:

@@ -114,14 +114,23 @@ def test_boots_ablation_on_a_smoke_run(tmp_path):
     again = run_ablation([*args, f"out_dir={out}2"])
     # every variant starts from the same seeded states: the evaluation is reproducible
     assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
+    # the same cells evaluated twice to the same returns: merged, each is kept once
     merged = run_ablation([f"merge=[{out}/results.json,{out}2/results.json]", f"out_dir={out}3"])
-    assert len(merged["rows"]) == 2 * len(rows)
+    assert [r["return"] for r in merged["rows"]] == [r["return"] for r in rows]
     assert merged["title"].endswith("2 x 10-step episode(s)")  # the merged runs', not defaults
     model_k1 = next(s for s in merged["summary"] if (s["variant"], s["k"]) == ("model", 1))
-    assert model_k1["runs"] == 2 and model_k1["episodes"] == 4
+    assert model_k1["runs"] == 1 and model_k1["episodes"] == 2
     assert model_k1["difference_low"] <= model_k1["difference"] <= model_k1["difference_high"]
-    policy = next(s for s in merged["summary"] if s["variant"] == "policy")
-    assert policy["runs"] == 1  # the same run evaluated twice counts once
+    # a merged file merged again: its sources one level deep, beside the new one's
+    k3 = run_ablation([args[0], "horizons=[3]", "dynamics=[model]", *args[2:], f"out_dir={out}_k3"])
+    remerged = tmp_path / "remerged"
+    again = run_ablation([f"merge=[{out}3/results.json,{out}_k3/results.json]",
+                          f"out_dir={remerged}"])  # fmt: skip
+    assert {(r["variant"], r["k"]) for r in again["rows"]} == {
+        (r["variant"], r["k"]) for r in [*rows, *k3["rows"]]}  # fmt: skip
+    assert len(again["rows"]) == len(rows) + 1  # k = 3's policy is the one already in
+    sources = json.loads((remerged / "results.json").read_text())["provenance"]["sources"]
+    assert len(sources) == 3 and not any("sources" in s for s in sources)
     with pytest.raises(ValueError, match="config.json"):
         run_ablation([f"runs={tmp_path}"])
     empty = tmp_path / "no_checkpoint"  # a run whose checkpoints are gone: one line, no traceback
