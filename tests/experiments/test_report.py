@@ -29,9 +29,11 @@ def section_text(module, template: str, results: dict[str, dict]) -> str:
 
 
 def test_no_line_of_the_committed_page_outside_a_table_is_over_300_characters():
+    """Prose is wrapped; table rows and commands (indented code lines, copied as they are)
+    may run longer."""
     page = (ROOT / "docs" / "results.md").read_text().splitlines()
     long = [(n, len(line)) for n, line in enumerate(page, 1)
-            if not line.startswith("|") and len(line) > 300]  # fmt: skip
+            if not line.startswith(("|", "    ")) and len(line) > 300]  # fmt: skip
     assert long == []
 
 
