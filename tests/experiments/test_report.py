@@ -139,6 +139,8 @@ def test_an_ablation_data_file_becomes_a_paired_table_and_a_figure(tmp_path):
     # n = 2 runs x 3 starts; paired differences 50, 60, 30, 50, 30, 50: mean 45
     assert "| 2 x 3 |" in line and "+45 [" in line and line.endswith("| above the policy |")
     assert "+- 0.9%" in page and "`boots_test.json`" in page
+    # the heading says the cap under 1000 steps and that no bundle backs the rows
+    assert "### HalfCheetah-sac_boots-seed0 at 30k env steps, 300-step episodes (earlier " in page
     figures = tmp_path / "figures"
     run(
         ReportConfig(
