@@ -572,14 +572,23 @@ def summarise(rows: Sequence[AblationRow | Mapping]) -> list[dict]:
         arm = [[e.episode_return for e in episodes] for episodes in policy.values()]
         out.append(summary_row("policy", 0, arm, None))
     for variant, k in sorted({(r.variant, r.k) for r in rows if not r.is_policy}):
-        arm, base = [], []
-        for row in (r for r in rows if r.variant == variant and r.k == k):
-            episodes = row_episodes(row)
-            seeds = [e.start_seed for e in episodes]
-            arm.append(returns_of(episodes, seeds))
-            base.append(returns_of(policy[row.setup.run, row.setup.frames], seeds))
+        arm, base = paired_arms([r for r in rows if r.variant == variant and r.k == k], policy)
         out.append(summary_row(variant, k, arm, base))
     return out
+
+
+def paired_arms(
+    rows: Sequence[AblationRow], control: Mapping[tuple, list[EpisodeRecord]]
+) -> tuple[list[list[float]], list[list[float]]]:
+    """One list of returns per row and, in the same start-seed order, the control's episodes
+    of the row's (run, checkpoint): the strata of a paired comparison."""
+    arm, base = [], []
+    for row in rows:
+        episodes = row_episodes(row)
+        seeds = [e.start_seed for e in episodes]
+        arm.append(returns_of(episodes, seeds))
+        base.append(returns_of(control[row.setup.run, row.setup.frames], seeds))
+    return arm, base
 
 
 def against_horizon(
@@ -594,14 +603,9 @@ def against_horizon(
                  if r.variant == variant and r.k == reference_k}  # fmt: skip
     out = []
     for k in sorted({r.k for r in rows if r.variant == variant and r.k != reference_k}):
-        arm, base = [], []
-        for row in (r for r in rows if r.variant == variant and r.k == k):
-            if (row.setup.run, row.setup.frames) not in reference:
-                continue
-            episodes = row_episodes(row)
-            seeds = [e.start_seed for e in episodes]
-            arm.append(returns_of(episodes, seeds))
-            base.append(returns_of(reference[row.setup.run, row.setup.frames], seeds))
+        at_k = [r for r in rows if r.variant == variant and r.k == k
+                and (r.setup.run, r.setup.frames) in reference]  # fmt: skip
+        arm, base = paired_arms(at_k, reference)
         if arm:
             out.append({"k": k, "reference_k": reference_k, **paired_statistics(arm, base)})
     return out

@@ -25,6 +25,15 @@ def percent_ci(value: float, low: float, high: float, digits: int = 1) -> str:
     return f"{100 * value:+.{digits}f}% [{100 * low:+.{digits}f}, {100 * high:+.{digits}f}]"
 
 
+def run_level(row: dict, lead: str = "; ", trail: str = "") -> str:
+    """``lead[+low, +high]trail``: a paired row's run-level interval of the difference (seeds
+    resampled), where it has one (3 or more runs); ``""`` otherwise."""
+    if "run_difference_low" not in row:
+        return ""
+    low, high = row["run_difference_low"], row["run_difference_high"]
+    return f"{lead}[{low:+.0f}, {high:+.0f}]{trail}"
+
+
 def pct(value: float, digits: int = 1) -> str:
     """``0.089`` -> ``8.9%``."""
     return f"{100 * value:.{digits}f}%"
@@ -51,6 +60,7 @@ FILTERS = {
     "signed_ci": signed_ci,
     "percent_ci": percent_ci,
     "pct": pct,
+    "run_level": run_level,
     "steps": steps,
     "paragraph": paragraph_block,
     "capitalised": capitalised,
