@@ -608,6 +608,26 @@ def test_a_seed_whose_bundles_come_from_two_training_runs_is_named_under_the_tab
     )
 
 
+def test_bundled_checkpoints_on_fewer_than_three_seeds_are_named_under_the_verdict():
+    """200k on seed 2 alone is named (its interval cannot see seeds); 100k on 3 seeds and an
+    earlier replicate on 2 are not."""
+    from boots_trl.report.data import load_results
+    from boots_trl.report.sections import headline
+
+    points = [
+        {"kept": True, "frames": [100_000], "seeds": [0, 1, 2], "boots": {"runs": 3}},
+        {"kept": False, "frames": [200_000], "seeds": [0, 1], "boots": {"runs": 2}},
+        {"kept": True, "frames": [200_000], "seeds": [2], "boots": {"runs": 1}},
+    ]
+    under = headline.under_three_seeds(points)
+    assert under == [{"frames": [200_000], "seeds": [2]}]
+    committed = headline.context(load_results(WHERE["results_dir"]), WHERE)
+    text = " ".join(
+        render_template("headline.md.j2", {**committed, "under_three_seeds": under}).split()
+    )
+    assert "Fewer than three seeds so far: at 200k env steps, seed 2 (their intervals" in text
+
+
 def test_the_horizon_reading_compares_each_k_with_k4_from_the_same_starts():
     """`fig:ablation-horizon`: k = 1 far above k = 4 on both seeds reads better; k = 8 above
     and below k = 4 from start to start (by +1 on one seed, -1 on the other) reads level; a

@@ -17,6 +17,7 @@ from boots_trl.report.sections.ablations import (
     search_of,
     side,
     summary_rows,
+    trained_agents,
 )
 from boots_trl.report.sections.sac_settings import public_references, public_sac
 
@@ -83,9 +84,17 @@ def point(name: str, data: dict, public: dict) -> dict | None:
         "seeds_above_mbpo": None if mbpo is None else sum(
             v > mbpo for v in boots["seed_returns"]),
         "kept": agents_kept(data["rows"]),
+        "seeds": (trained_agents(data) or {}).get("seeds", []),
         "bundles": sorted({Path(r["agent"]).name for r in data["rows"] if r.get("agent")}),
         "search": search_of(next(r for r in data["rows"] if r["variant"] == "model")),
     }  # fmt: skip
+
+
+def under_three_seeds(points: list[dict]) -> list[dict]:
+    """The bundled checkpoints evaluated on fewer than 3 seeds (their verdict rests on the
+    start-state interval): env steps and the seeds evaluated."""
+    return [{"frames": p["frames"], "seeds": p["seeds"]}
+            for p in points if p["kept"] and p["boots"]["runs"] < 3]  # fmt: skip
 
 
 def short_episodes(data: dict) -> bool:
@@ -217,6 +226,7 @@ def context(results: dict[str, dict], where: dict) -> dict:
     return {
         "points": points,
         "several_runs": seeds_from_several_runs(points, where["results_dir"]),
+        "under_three_seeds": under_three_seeds(points),
         "horizons": horizon_points(results),
         "sac_points": sac_points,
         "sac_refits": refit_points(results, "SAC"),
