@@ -4,7 +4,8 @@
 # (ALGO=sac: SAC at recipes/sac_boots.py's Humanoid defaults instead, for BOOTS-SAC; BOOTS
 # is evaluated afterwards, by recipes/headline_boots.sh, on the evaluation bundles each run
 # writes to <run>/bundles/ every 50k env steps; checkpoints every 10k, those at multiples of
-# 50k kept). Starts each run in the background, niced, or carries it on (resume=true) where
+# 50k kept). Starts each run in the background, niced (its scheduler group too), or carries it
+# on (resume=true) where
 # its run directory already holds one; a run that is already at its budget exits at once.
 # Logs: $OUT/<run>.log.
 #
@@ -30,7 +31,10 @@ for seed in $SEEDS; do
     echo "$run: already training"; continue
   fi
   resume=false; [ -f "$run/config.json" ] && resume=true
-  setsid nohup nice -n 10 "$PYTHON" "recipes/${ALGO}_boots.py" env=humanoid "seed=$seed" \
+  # setsid gives the run a scheduler autogroup of its own, in which a nice value counts only
+  # against the group's own processes: nice the group too (where the kernel has autogroups)
+  setsid nohup bash -c 'echo 10 > /proc/self/autogroup 2> /dev/null; exec nice -n 10 "$@"' _ \
+    "$PYTHON" "recipes/${ALGO}_boots.py" env=humanoid "seed=$seed" \
     "total_frames=$FRAMES" eval.boots=false threads=1 "run_dir=$run" "resume=$resume" \
     checkpoint_keep_every=50000 \
     >> "$run.log" 2>&1 < /dev/null &
