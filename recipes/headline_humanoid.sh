@@ -5,8 +5,8 @@
 # is evaluated afterwards, by recipes/headline_boots.sh, on the evaluation bundles each run
 # writes to <run>/bundles/ every 50k env steps; checkpoints every 10k, those at multiples of
 # 50k kept). Starts each run in the background, niced (its scheduler group too), or carries it
-# on (resume=true) where
-# its run directory already holds one; a run that is already at its budget exits at once.
+# on (resume=true) where its run directory already holds one; a run that is already at its
+# budget exits at once.
 # Logs: $OUT/<run>.log.
 #
 #   bash recipes/headline_humanoid.sh                      # OUT=outputs/headline
