@@ -601,10 +601,13 @@ def test_a_seed_whose_bundles_come_from_two_training_runs_is_named_under_the_tab
         {"started": "not recorded", "frames": [50_000, 100_000]},
     ]}]  # fmt: skip
     context = headline.context(loaded({"public_references": COMMITTED_REFERENCES}), WHERE)
-    text = " ".join(render_template("headline.md.j2", {**context, "several_runs": several}).split())
+    two_seeds = several + [{**several[0], "seed": 1}]
+    text = " ".join(
+        render_template("headline.md.j2", {**context, "several_runs": two_seeds}).split()
+    )
     assert (
         "Seed 0's bundled agents come from 2 training runs: 200k from the run started "
-        "2026-12-24 00:22 UTC; 50k, 100k from a run that did not record its start." in text
+        "2026-12-24 00:22 UTC; 50k, 100k from a run that did not record its start. Seed 1's" in text
     )
 
 
