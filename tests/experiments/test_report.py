@@ -617,11 +617,13 @@ def test_bundled_checkpoints_on_fewer_than_three_seeds_are_named_under_the_verdi
     from boots_trl.report.data import load_results
     from boots_trl.report.sections import headline
 
-    points = [
-        {"kept": True, "frames": [100_000], "seeds": [0, 1, 2], "boots": {"runs": 3}},
-        {"kept": False, "frames": [200_000], "seeds": [0, 1], "boots": {"runs": 2}},
-        {"kept": True, "frames": [200_000], "seeds": [2], "boots": {"runs": 1}},
-    ]
+    def checkpoint(kept: bool, frames: int, seeds: list[int]) -> dict:
+        over_seeds = len(seeds) >= 3  # the run-level interval exists
+        return {"kept": kept, "frames": [frames], "seeds": seeds,
+                "verdict_interval": {"over_seeds": over_seeds}}  # fmt: skip
+
+    points = [checkpoint(True, 100_000, [0, 1, 2]), checkpoint(False, 200_000, [0, 1]),
+              checkpoint(True, 200_000, [2])]  # fmt: skip
     under = headline.under_three_seeds(points)
     assert under == [{"frames": [200_000], "seeds": [2]}]
     committed = headline.context(load_results(WHERE["results_dir"]), WHERE)

@@ -91,10 +91,11 @@ def point(name: str, data: dict, public: dict) -> dict | None:
 
 
 def under_three_seeds(points: list[dict]) -> list[dict]:
-    """The bundled checkpoints evaluated on fewer than 3 seeds (their verdict rests on the
-    start-state interval): env steps and the seeds evaluated."""
+    """The bundled checkpoints whose verdict rests on the start-state interval (too few seeds
+    for a run-level one, :data:`boots_trl.stats.MIN_RUNS_FOR_RUN_INTERVAL`): env steps and the
+    seeds evaluated."""
     return [{"frames": p["frames"], "seeds": p["seeds"]}
-            for p in points if p["kept"] and p["boots"]["runs"] < 3]  # fmt: skip
+            for p in points if p["kept"] and not p["verdict_interval"]["over_seeds"]]  # fmt: skip
 
 
 def short_episodes(data: dict) -> bool:
