@@ -246,6 +246,10 @@ def validate(cfg: AblationConfig) -> AblationConfig:
     if cfg.resume and earlier.is_file():
         earlier_rows = read_results(earlier, f"out_dir={cfg.out_dir} (resume=true)")["rows"]
     # the run directories last: reading their checkpoints loads torch
+    from boots_trl.training.bundle import refuse_retired
+
+    for run in cfg.runs:
+        refuse_retired(run)
     missing = [r for r in cfg.runs if not (Path(r) / "config.json").is_file()]
     if missing:
         raise ConfigError(f"runs without config.json (not a training run dir?): {missing}")

@@ -222,9 +222,10 @@ def load_run(run_dir: str | Path, device: str | None = None, frames: int | None 
     bundle holds one step: another is refused). Returns the
     :class:`~boots_trl.training.online.OnlineRun` with ``run.recipe`` set.
     """
-    from boots_trl.training.bundle import BundleError
+    from boots_trl.training.bundle import BundleError, refuse_retired
     from boots_trl.training.checkpoints import checkpoint_at, newest_intact_checkpoint
 
+    refuse_retired(run_dir)
     if is_bundle(run_dir):
         run = load_bundle(run_dir, device)
         if frames is not None and frames != run.state.frames:

@@ -47,6 +47,7 @@ from boots_trl.training.run_dir import (  # noqa: F401 (is_bundle exported here 
     is_bundle,
     run_started,
     training_seconds,
+    write_atomic,
 )
 
 if TYPE_CHECKING:
@@ -299,3 +300,110 @@ def publish_bundle(source: str | Path, target: str | Path, retime: bool = False)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     return target
+
+
+# A folder of committed bundles may retire some to stay within MAX_BUNDLES_BYTES: the folder is
+# removed from the working tree and <folder>/retired.json records the commit that still holds
+# it, so the data files' rows that cite it keep a way back (``git checkout <commit> -- <path>``)
+RETIRED_FILE = "retired.json"
+
+
+def retired_bundles(folder: str | Path) -> dict[str, dict[str, Any]]:
+    """The bundles retired from ``folder`` (its ``retired.json``), by name: the commit that
+    holds each, its env steps, size, training run's start and why it was retired."""
+    path = Path(folder) / RETIRED_FILE
+    if not path.is_file():
+        return {}
+    try:
+        entries = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise BundleError(f"{path} cannot be read ({error})") from None
+    if not isinstance(entries, dict) or not all(
+        isinstance(e, dict) and "commit" in e for e in entries.values()
+    ):
+        raise BundleError(f"{path}: expected {{name: {{'commit': ..., ...}}}}")
+    return entries
+
+
+def restore_command(path: str | Path, entry: dict[str, Any]) -> str:
+    """The git command that brings a retired bundle back into the working tree."""
+    return f"git checkout {entry['commit'][:12]} -- {Path(path).as_posix()}"
+
+
+def refuse_retired(path: str | Path) -> None:
+    """``BundleError`` naming the restore command if ``path`` is a retired bundle's folder."""
+    path = Path(path)
+    if path.exists():
+        return
+    entry = retired_bundles(path.parent).get(path.name)
+    if entry is not None:
+        raise BundleError(
+            f"{path} was retired from the working tree ({entry.get('reason', 'no reason given')}); "
+            f"restore it with `{restore_command(path, entry)}`"
+        )
+
+
+def git_output(repo: Path, *args: str) -> str:
+    """``git -C repo <args>``'s stdout; ``BundleError`` with git's message if it fails."""
+    import subprocess
+
+    done = subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise BundleError(f"git {' '.join(args)}: {done.stderr.strip() or done.returncode}")
+    return done.stdout.strip()
+
+
+def retire_bundle(path: str | Path, reason: str) -> dict[str, Any]:
+    """Remove the committed bundle ``path`` from the working tree and record it in its folder's
+    ``retired.json`` with the commit (HEAD) that holds it; refused unless ``path`` is a bundle
+    committed at HEAD exactly as it is on disk (nothing that exists only here is deleted).
+    Returns the entry; commit the removal and ``retired.json`` together."""
+    path = Path(path).resolve()
+    if not is_bundle(path):
+        raise BundleError(f"{path} is not a bundle (no config.json with a 'bundle' section)")
+    if not reason.strip():
+        raise BundleError("retire_bundle: say why the bundle is retired (reason='...')")
+    top = Path(git_output(path, "rev-parse", "--show-toplevel"))
+    relative = path.relative_to(top).as_posix()
+    committed = set(git_output(top, "ls-tree", "-r", "--name-only", "HEAD", "--", relative).split())
+    on_disk = {f"{relative}/{f.name}" for f in path.iterdir()}
+    if committed != on_disk or git_output(top, "status", "--porcelain", "--", relative):
+        raise BundleError(
+            f"{relative}: not committed at HEAD as it is on disk; commit it first, so that "
+            "retiring it loses nothing"
+        )
+    payload = check_bundle(path)
+    entry = {
+        "commit": git_output(top, "rev-parse", "HEAD"),
+        "frames": payload["bundle"]["frames"],
+        "size": sum(f.stat().st_size for f in path.iterdir()),
+        "run_started": payload["bundle"].get("run_started"),
+        "reason": reason.strip(),
+    }
+    entries = retired_bundles(path.parent)
+    entries[path.name] = entry
+    write_atomic(path.parent / RETIRED_FILE, json.dumps(entries, indent=1, sort_keys=True) + "\n")
+    shutil.rmtree(path)
+    return entry
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m boots_trl.training.bundle retire <bundle>... --reason "..."``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m boots_trl.training.bundle")
+    commands = parser.add_subparsers(dest="command", required=True)
+    retire = commands.add_parser("retire", help=retire_bundle.__doc__.split(";")[0])
+    retire.add_argument("bundles", nargs="+")
+    retire.add_argument("--reason", required=True)
+    args = parser.parse_args(argv)
+    try:
+        for bundle in args.bundles:
+            entry = retire_bundle(bundle, args.reason)
+            print(f"retired {bundle} (in {entry['commit'][:12]}): {restore_command(bundle, entry)}")
+    except BundleError as error:
+        raise SystemExit(f"error: {error}") from None
+
+
+if __name__ == "__main__":
+    main()

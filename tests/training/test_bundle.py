@@ -203,3 +203,62 @@ def test_bundle_every_must_fit_the_collector_batches(tmp_path):
 def test_a_copied_run_dir_is_not_a_bundle(finished_run, tmp_path):
     copy = _copy(finished_run, tmp_path)
     assert not is_bundle(copy)
+
+
+def git(repo: Path, *args: str) -> str:
+    import subprocess
+
+    return subprocess.run(
+        ["git", "-C", str(repo), "-c", "user.name=t", "-c", "user.email=t@t", *args],
+        check=True, capture_output=True, text=True,
+    ).stdout  # fmt: skip
+
+
+@pytest.fixture()
+def committed_bundle(bundle, tmp_path) -> Path:
+    """The smoke bundle committed in a fresh repository, under ``results/agents/b``."""
+    repo = tmp_path / "repo"
+    shutil.copytree(bundle, repo / "results" / "agents" / "b")
+    git(repo, "init", "-q")
+    git(repo, "add", ".")
+    git(repo, "commit", "-qm", "bundle")
+    return repo / "results" / "agents" / "b"
+
+
+def test_a_retired_bundle_leaves_a_way_back_and_loading_it_names_it(committed_bundle, monkeypatch):
+    from boots_trl.experiments.ablation import AblationConfig, validate
+    from boots_trl.training.bundle import restore_command, retire_bundle, retired_bundles
+
+    repo = committed_bundle.parents[2]
+    head = git(repo, "rev-parse", "HEAD").strip()
+    entry = retire_bundle(committed_bundle, "size budget")
+    assert not committed_bundle.exists()
+    assert retired_bundles(committed_bundle.parent) == {"b": entry}
+    assert (entry["commit"], entry["frames"], entry["reason"]) == (head, 200, "size budget")
+    command = restore_command("results/agents/b", entry)
+    assert command == f"git checkout {head[:12]} -- results/agents/b"
+    monkeypatch.chdir(repo)  # the path as the user typed it: git reads it from here too
+    with pytest.raises(BundleError, match=re.escape(f"restore it with `{command}`")):
+        load_run("results/agents/b")
+    with pytest.raises(ConfigError, match="retired from the working tree"):
+        validate(AblationConfig(runs=(str(committed_bundle),), out_dir=str(repo / "out")))
+    git(repo, *command.removeprefix("git ").split())  # the page's command brings it back
+    assert load_run(committed_bundle).state.frames == 200
+
+
+def test_a_bundle_not_committed_as_it_is_is_not_retired(committed_bundle, tmp_path):
+    from boots_trl.training.bundle import retire_bundle
+
+    config = committed_bundle / "config.json"
+    config.write_text(config.read_text() + " ")  # differs from HEAD's
+    with pytest.raises(BundleError, match="not committed at HEAD as it is on disk"):
+        retire_bundle(committed_bundle, "size budget")
+    git(committed_bundle, "checkout", "--", ".")
+    (committed_bundle / "notes.txt").write_text("mine")  # a file HEAD does not hold
+    with pytest.raises(BundleError, match="not committed at HEAD"):
+        retire_bundle(committed_bundle, "size budget")
+    assert is_bundle(committed_bundle) and (committed_bundle / "notes.txt").is_file()
+    with pytest.raises(BundleError, match="say why"):
+        retire_bundle(committed_bundle, " ")
+    with pytest.raises(BundleError, match="is not a bundle"):
+        retire_bundle(tmp_path, "size budget")

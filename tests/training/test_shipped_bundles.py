@@ -10,7 +10,13 @@ import pytest
 import torch
 
 from boots_trl.training import load_run
-from boots_trl.training.bundle import MAX_BUNDLE_BYTES, MAX_BUNDLES_BYTES, is_bundle
+from boots_trl.training.bundle import (
+    MAX_BUNDLE_BYTES,
+    MAX_BUNDLES_BYTES,
+    git_output,
+    is_bundle,
+    retired_bundles,
+)
 from boots_trl.training.paired import Variant, paired_episodes
 
 AGENTS = Path(__file__).resolve().parents[2] / "docs" / "results" / "agents"
@@ -22,6 +28,27 @@ def test_the_results_ship_their_agents_within_the_size_budget():
     sizes = {p.name: sum(f.stat().st_size for f in p.iterdir()) for p in SHIPPED}
     assert max(sizes.values()) <= MAX_BUNDLE_BYTES, sizes
     assert sum(sizes.values()) <= MAX_BUNDLES_BYTES, sizes
+
+
+def cited_agents() -> set[str]:
+    """The bundle every data file's rows name (``agent``), by name."""
+    rows = [
+        r for f in AGENTS.parent.glob("*.json") for r in json.loads(f.read_text()).get("rows", [])
+    ]
+    return {Path(r["agent"]).name for r in rows if isinstance(r, dict) and r.get("agent")}
+
+
+def test_every_cited_bundle_is_shipped_or_retired_with_the_commit_that_holds_it():
+    """A row's ``agent`` is a bundle in the working tree, or one retired from it whose recorded
+    commit holds it (the page's restore command works); none is both."""
+    shipped = {p.name for p in SHIPPED}
+    retired = retired_bundles(AGENTS)
+    assert not shipped & set(retired), "retired bundles still in the working tree"
+    assert cited_agents() <= shipped | set(retired), cited_agents() - shipped - set(retired)
+    for name, entry in retired.items():  # the full history travels with any plain git clone
+        listed = git_output(AGENTS, "ls-tree", "-r", "-l", entry["commit"], "--", name)
+        sizes = [int(line.split()[3]) for line in listed.splitlines()]
+        assert sum(sizes) == entry["size"], (name, listed)
 
 
 def shortest_episode(bundle: Path) -> dict:

@@ -1,6 +1,6 @@
 """The evaluation bundles shipped with the results: name, env steps, size, the training run
 and the training it took where the bundle records them, the data files that cite it, and the
-total."""
+total; the bundles retired from the working tree for size, with the command restoring each."""
 
 from __future__ import annotations
 
@@ -12,12 +12,22 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
     """Every bundle under ``<results_dir>/agents`` with its env steps, size, training run (when
     it started) and training (wall time, env steps per second, machine; ``None`` for bundles
     written before they recorded it)."""
-    from boots_trl.training.bundle import MAX_BUNDLES_BYTES, is_bundle
+    from boots_trl.training.bundle import (
+        MAX_BUNDLES_BYTES,
+        is_bundle,
+        restore_command,
+        retired_bundles,
+    )
 
     folder = Path(where["results_dir"]) / "agents"
     bundles = sorted(p for p in folder.iterdir() if is_bundle(p)) if folder.is_dir() else []
     if not bundles:
         return None
+    retired = [
+        {**entry, "name": name, "cited_by": cited_by(results, name),
+         "restore": restore_command(folder / name, entry)}
+        for name, entry in sorted(retired_bundles(folder).items())
+    ]  # fmt: skip
     metadata = {b.name: json.loads((b / "config.json").read_text())["bundle"] for b in bundles}
     rows = [
         {"name": b.name, "size": sum(f.stat().st_size for f in b.iterdir()),
@@ -27,7 +37,7 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
         for b in bundles
     ]  # fmt: skip
     return {"bundles": rows, "total": sum(r["size"] for r in rows),
-            "budget": MAX_BUNDLES_BYTES}  # fmt: skip
+            "budget": MAX_BUNDLES_BYTES, "retired": retired}  # fmt: skip
 
 
 def cited_by(results: dict[str, dict], bundle: str) -> list[str]:

@@ -214,8 +214,13 @@ def curves(name: str, data: dict) -> dict:
 def context(results: dict[str, dict], where: dict) -> dict:
     """The headline table, verdict, what the returns are made of, and the runs behind them;
     BOOTS-SAC vs SAC on Humanoid at the same steps, with public SAC."""
+    from boots_trl.training.bundle import retired_bundles
+
     points = headline_points(results)
     sac_points = headline_points(results, "SAC")
+    retired = retired_bundles(Path(where["results_dir"]) / "agents")
+    for p in points + sac_points:
+        p["retired"] = [b for b in p["bundles"] if b in retired]
     references = public_references(results)
     public = references["humanoid"]
     sac_steps = sorted({p["frames"][0] for p in sac_points})
