@@ -310,7 +310,8 @@ RETIRED_FILE = "retired.json"
 
 def retired_bundles(folder: str | Path) -> dict[str, dict[str, Any]]:
     """The bundles retired from ``folder`` (its ``retired.json``), by name: the commit that
-    holds each, its env steps, size, training run's start and why it was retired."""
+    holds each, its path from the repository's top, env steps, size, training run's start and
+    why it was retired."""
     path = Path(folder) / RETIRED_FILE
     if not path.is_file():
         return {}
@@ -375,6 +376,7 @@ def retire_bundle(path: str | Path, reason: str) -> dict[str, Any]:
     payload = check_bundle(path)
     entry = {
         "commit": git_output(top, "rev-parse", "HEAD"),
+        "path": relative,  # from the repository's top
         "frames": payload["bundle"]["frames"],
         "size": sum(f.stat().st_size for f in path.iterdir()),
         "run_started": payload["bundle"].get("run_started"),

@@ -669,3 +669,25 @@ def test_the_horizon_reading_compares_each_k_with_k4_from_the_same_starts():
     )
     assert re.search(reading, text), text[text.index("Planning horizon") :][:700]
     assert "Planning horizon" not in rendered([r for r in rows if r["k"] in (0, 4)])
+
+
+def test_a_retired_bundle_is_listed_with_its_restore_command_and_its_rows_say_so(tmp_path):
+    """The agents table counts only shipped bundles; retired ones get their own table with the
+    git command from their recorded path; the headline labels the rows citing one."""
+    from boots_trl.report.sections import agents
+
+    folder = tmp_path / "agents"
+    (folder / "h-s0").mkdir(parents=True)
+    (folder / "h-s0" / "config.json").write_text(json.dumps({"bundle": {"frames": 100_000}}))
+    entry = {"commit": "a" * 40, "path": "docs/results/agents/h-s1", "frames": 50_000,
+             "size": 5_000_000, "run_started": None, "reason": "size budget"}  # fmt: skip
+    (folder / "retired.json").write_text(json.dumps({"h-s1": entry}))
+    results = {"f": {"rows": [{"agent": "docs/results/agents/h-s1"}]}}
+    context = agents.context(results, {"results_dir": str(tmp_path)})
+    assert [b["name"] for b in context["bundles"]] == ["h-s0"]
+    assert context["total"] == (folder / "h-s0" / "config.json").stat().st_size
+    text = render_template("agents.md.j2", context)
+    assert (
+        "| `h-s1` | 50000 | 5.0 MB | - | size budget | "
+        f"`git checkout {'a' * 12} -- docs/results/agents/h-s1` | `f` |" in text
+    )

@@ -235,6 +235,7 @@ def test_a_retired_bundle_leaves_a_way_back_and_loading_it_names_it(committed_bu
     assert not committed_bundle.exists()
     assert retired_bundles(committed_bundle.parent) == {"b": entry}
     assert (entry["commit"], entry["frames"], entry["reason"]) == (head, 200, "size budget")
+    assert entry["path"] == "results/agents/b"
     command = restore_command("results/agents/b", entry)
     assert command == f"git checkout {head[:12]} -- results/agents/b"
     monkeypatch.chdir(repo)  # the path as the user typed it: git reads it from here too

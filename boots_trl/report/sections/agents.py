@@ -25,7 +25,7 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
         return None
     retired = [
         {**entry, "name": name, "cited_by": cited_by(results, name),
-         "restore": restore_command(folder / name, entry)}
+         "restore": restore_command(entry.get("path", folder / name), entry)}
         for name, entry in sorted(retired_bundles(folder).items())
     ]  # fmt: skip
     metadata = {b.name: json.loads((b / "config.json").read_text())["bundle"] for b in bundles}
