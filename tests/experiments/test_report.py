@@ -229,7 +229,7 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(t
 def test_the_mbpo_verdict_resamples_seeds_once_three_were_evaluated():
     """Three seeds, two far above public MBPO (4991 at 300k) and one below: the start-state
     interval (runs fixed) lies above MBPO, the run-level one (seeds resampled) does not, and
-    the verdict reads the run-level one: level, above on 2 of 3 seeds."""
+    the verdict needs both: level, above on 2 of 3 seeds."""
     from boots_trl.report.sections import headline
 
     rows = []
@@ -248,7 +248,8 @@ def test_the_mbpo_verdict_resamples_seeds_once_three_were_evaluated():
     assert point["boots"]["return_low"] > 4991  # the start-state interval alone: "above"
     assert point["verdict_interval"]["over_seeds"] and point["versus_mbpo"] == 0
     verdict = " ".join(section_text(headline, "headline.md.j2", results).split())
-    assert "(run-level interval, n = 3 x 5) is **level with** public MBPO's 4991" in verdict
+    assert "(start-state interval, n = 3 x 5; run-level [" in verdict
+    assert "]) is **level with** public MBPO's 4991" in verdict
     assert "it is above MBPO on 2 of 3 seeds and beats MBSAC on 3 of 3" in verdict
 
 
@@ -691,3 +692,20 @@ def test_a_retired_bundle_is_listed_with_its_restore_command_and_its_rows_say_so
         "| `h-s1` | 50000 | 5.0 MB | - | size budget | "
         f"`git checkout {'a' * 12} -- docs/results/agents/h-s1` | `f` |" in text
     )
+
+
+def test_a_verdict_needs_the_run_level_interval_to_agree_where_there_is_one():
+    """One rule for every reading: the start-state interval's side, kept with 3 or more seeds
+    only where the run-level interval lies on the same side (the 200k k = 2 sweep: start-state
+    [+28, +261] but run-level [-1, +265] reads level)."""
+    from boots_trl.report.sections.ablations import paired_side, verdict_side
+
+    assert verdict_side((28, 261), None) == 1  # two seeds: no run-level interval
+    assert verdict_side((28, 261), (-1, 265)) == 0
+    assert verdict_side((28, 261), (5, 265)) == 1
+    assert verdict_side((-19, -9), (-32, 3)) == 0
+    assert verdict_side((-10, 40), (5, 30)) == 0  # the run-level side alone is not enough
+    row = {"difference_low": 4593.0, "difference_high": 4825.0,
+           "run_difference_low": 4556.0, "run_difference_high": 4856.0}  # fmt: skip
+    assert paired_side(row, offset=3323) == 1 and paired_side(row, offset=4600) == 0
+    assert paired_side({"difference_low": -5.0, "difference_high": -1.0}) == -1

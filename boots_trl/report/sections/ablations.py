@@ -31,6 +31,21 @@ def side(low: float, high: float) -> int:
     return 1 if low > 0 else -1 if high < 0 else 0
 
 
+def verdict_side(start_state: tuple[float, float], run_level: tuple[float, float] | None) -> int:
+    """A reading's side (the page's one rule): the start-state interval's, and where the reading
+    has a run-level interval (>= 3 seeds) only if that one lies on the same side; 0 otherwise."""
+    found = side(*start_state)
+    return found if run_level is None or side(*run_level) == found else 0
+
+
+def paired_side(row: dict, offset: float = 0.0) -> int:
+    """:func:`verdict_side` of a paired row's difference (BOOTS - policy, or k - 4) minus
+    ``offset``, by its start-state and (where it has one) run-level interval."""
+    run = ((row["run_difference_low"] - offset, row["run_difference_high"] - offset)
+           if "run_difference_low" in row else None)  # fmt: skip
+    return verdict_side((row["difference_low"] - offset, row["difference_high"] - offset), run)
+
+
 def summary_rows(rows: list[dict]) -> list[dict]:
     """The paired summary (recomputed from the rows), each BOOTS row with its ``side``."""
     from boots_trl.experiments.ablation import summarise
@@ -39,7 +54,7 @@ def summary_rows(rows: list[dict]) -> list[dict]:
     for s in summary:
         s["starts"] = s["episodes"] // max(s["runs"], 1)
         if "difference" in s:
-            s["side"] = side(s["difference_low"], s["difference_high"])
+            s["side"] = paired_side(s)
     return summary
 
 

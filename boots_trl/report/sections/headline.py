@@ -12,12 +12,13 @@ from boots_trl.report.sections.ablations import (
     ablation,
     headline_agent,
     is_headline,
+    paired_side,
     reevaluate_command,
     refit_steps,
     search_of,
-    side,
     summary_rows,
     trained_agents,
+    verdict_side,
 )
 from boots_trl.report.sections.sac_settings import public_references, public_sac
 
@@ -69,9 +70,9 @@ def point(name: str, data: dict, public: dict) -> dict | None:
     frames = sorted({r["frames"] for r in data["rows"]})
     at = {algo: ref["returns"].get(frames[0]) for algo, ref in public.items()}
     mbpo = at.get("MBPO") if len(frames) == 1 else None
-    over_seeds = "run_return_low" in boots  # >= 3 seeds: the verdict resamples them
-    low, high = (boots["run_return_low"], boots["run_return_high"]) if over_seeds else (
-        boots["return_low"], boots["return_high"])  # fmt: skip
+    over_seeds = "run_return_low" in boots  # >= 3 seeds: the verdict resamples them too
+    run = (boots["run_return_low"], boots["run_return_high"]) if over_seeds else None
+    start_state = (boots["return_low"], boots["return_high"])
     return {
         "name": name, "agent": headline_agent(data), "frames": frames, "policy": policy,
         "boots": boots,
@@ -79,8 +80,11 @@ def point(name: str, data: dict, public: dict) -> dict | None:
         "boots_made_of": made_of(data["rows"], "model", 4),
         "public": {a: v for a, v in at.items() if v is not None and len(frames) == 1},
         "mbpo": mbpo,
-        "versus_mbpo": None if mbpo is None else side(low - mbpo, high - mbpo),
-        "verdict_interval": {"low": low, "high": high, "over_seeds": over_seeds},
+        "versus_mbpo": None if mbpo is None else verdict_side(
+            (start_state[0] - mbpo, start_state[1] - mbpo),
+            None if run is None else (run[0] - mbpo, run[1] - mbpo)),
+        "verdict_interval": {"start_state": start_state, "run_level": run,
+                             "over_seeds": over_seeds},
         "seeds_above_mbpo": None if mbpo is None else sum(
             v > mbpo for v in boots["seed_returns"]),
         "kept": agents_kept(data["rows"]),
@@ -162,7 +166,7 @@ def horizon_points(results: dict[str, dict]) -> list[dict]:
             continue
         against = against_horizon(data["rows"])
         for row in against:
-            row["side"] = side(row["difference_low"], row["difference_high"])
+            row["side"] = paired_side(row)
         if against:
             out.append({
                 "name": name, "agent": agent, "against": against,
