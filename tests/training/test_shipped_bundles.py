@@ -25,7 +25,9 @@ SHIPPED = sorted(p for p in AGENTS.iterdir() if is_bundle(p)) if AGENTS.is_dir()
 
 def test_the_results_ship_their_agents_within_the_size_budget():
     assert SHIPPED, f"no evaluation bundle committed under {AGENTS}"
-    sizes = {p.name: sum(f.stat().st_size for f in p.iterdir()) for p in SHIPPED}
+    retired = retired_bundles(AGENTS)  # one a user restored with git does not count
+    sizes = {p.name: sum(f.stat().st_size for f in p.iterdir()) for p in SHIPPED
+             if p.name not in retired}  # fmt: skip
     assert max(sizes.values()) <= MAX_BUNDLE_BYTES, sizes
     assert sum(sizes.values()) <= MAX_BUNDLES_BYTES, sizes
 
@@ -40,10 +42,9 @@ def cited_agents() -> set[str]:
 
 def test_every_cited_bundle_is_shipped_or_retired_with_the_commit_that_holds_it():
     """A row's ``agent`` is a bundle in the working tree, or one retired from it whose recorded
-    commit holds it (the page's restore command works); none is both."""
+    commit holds it (the page's restore command works)."""
     shipped = {p.name for p in SHIPPED}
     retired = retired_bundles(AGENTS)
-    assert not shipped & set(retired), "retired bundles still in the working tree"
     assert cited_agents() <= shipped | set(retired), cited_agents() - shipped - set(retired)
     for name, entry in retired.items():  # the full history travels with any plain git clone
         listed = git_output(AGENTS, "ls-tree", "-r", "-l", entry["commit"], "--", name)
