@@ -34,6 +34,11 @@ def run_level(row: dict, lead: str = "; ", trail: str = "") -> str:
     return f"{lead}[{low:+.0f}, {high:+.0f}]{trail}"
 
 
+def seed_list(by_seed: list[dict]) -> str:
+    """``s0 +129, s1 -4``: each seed's paired mean difference."""
+    return ", ".join(f"{s['seed']} {s['difference']:+.0f}" for s in by_seed)
+
+
 def pct(value: float, digits: int = 1) -> str:
     """``0.089`` -> ``8.9%``."""
     return f"{100 * value:.{digits}f}%"
@@ -61,6 +66,7 @@ FILTERS = {
     "percent_ci": percent_ci,
     "pct": pct,
     "run_level": run_level,
+    "seed_list": seed_list,
     "steps": steps,
     "paragraph": paragraph_block,
     "capitalised": capitalised,

@@ -202,7 +202,7 @@ def test_the_headline_table_orders_checkpoints_by_env_steps_beside_public_mbpo(t
     assert (  # beside each return: mean episode length / forward distance (not recorded)
         "| 2 x 5 | 500 x 5 | 500 [500, 500] | 100 / - | 2000 [2000, 2000] | 100 / - "
         "| +1500 [+1500, +1500] "
-        "| +300% [+300, +300] | 1.00 | 2 of 2 |" in lines[1]
+        "| +300% [+300, +300] | 1.00 | 2 of 2 (s0 +1500, s1 +1500) |" in lines[1]
     )
     # the verdict: each single-step checkpoint with a public MBPO number, CI above / around /
     # below MBPO's published mean; mixed-step files (150.15k / 154.1k) are not compared
@@ -665,8 +665,9 @@ def test_the_horizon_reading_compares_each_k_with_k4_from_the_same_starts():
     text = rendered(rows)
     reading = (
         r"BOOTS-MBSAC at 200k env steps \(2 x 5, episodes of up to 1000 steps, `h_200k`\): "
-        r"k = 1 is \*\*better than\*\* k = 4, \+502 \[\+501, \+503\] \(better on 2 of 2 seeds\); "
-        r"k = 8 is \*\*level with\*\* k = 4, \+0 \[-\d+, \+\d+\] \(better on 1 of 2 seeds\)\."
+        r"k = 1 is \*\*better than\*\* k = 4, \+502 \[\+501, \+503\] \(better on 2 of 2 seeds: "
+        r"s0 \+502, s1 \+502\); k = 8 is \*\*level with\*\* k = 4, \+0 \[-\d+, \+\d+\] "
+        r"\(better on 1 of 2 seeds: s0 -1, s1 \+1\)\."
     )
     assert re.search(reading, text), text[text.index("Planning horizon") :][:700]
     assert "Planning horizon" not in rendered([r for r in rows if r["k"] in (0, 4)])
@@ -709,3 +710,21 @@ def test_a_verdict_needs_the_run_level_interval_to_agree_where_there_is_one():
            "run_difference_low": 4556.0, "run_difference_high": 4856.0}  # fmt: skip
     assert paired_side(row, offset=3323) == 1 and paired_side(row, offset=4600) == 0
     assert paired_side({"difference_low": -5.0, "difference_high": -1.0}) == -1
+
+
+def test_each_seed_s_difference_is_labelled_by_its_own_row_in_any_row_order():
+    from boots_trl.report.sections.ablations import summary_rows
+
+    rows = []
+    for seed, gain in ((2, 30.0), (0, -10.0), (1, 5.0)):  # not in seed order
+        for variant, k, value in (("policy", 0, 100.0), ("model", 4, 100.0 + gain)):
+            episodes = [{"start_seed": 10_000 + j, "length": 10, "return": value + j}
+                        for j in range(3)]  # fmt: skip
+            rows.append({"run": f"r{seed}", "identity": f"Hopper-sac_boots-seed{seed}",
+                         "frames": 1000, "variant": variant, "k": k, "episodes": episodes,
+                         "return": value + 1})  # fmt: skip
+    (boots,) = [s for s in summary_rows(rows) if s["variant"] == "model"]
+    assert boots["by_seed"] == [
+        {"seed": "s2", "difference": 30.0}, {"seed": "s0", "difference": -10.0},
+        {"seed": "s1", "difference": 5.0},
+    ]  # fmt: skip

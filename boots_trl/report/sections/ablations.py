@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import re
+
 from boots_trl.report.data import agents_kept, commands_of, of_kind
 
 MUJOCO_ENVS = ("HalfCheetah", "Hopper", "Walker2d", "Ant", "Humanoid")
@@ -46,8 +48,20 @@ def paired_side(row: dict, offset: float = 0.0) -> int:
     return verdict_side((row["difference_low"] - offset, row["difference_high"] - offset), run)
 
 
+def seed_of(identity: str) -> str:
+    """``Humanoid-mbsac_boots-seed2`` -> ``s2``: a row's seed as the tables name it."""
+    found = re.search(r"seed(\d+)$", identity)
+    return f"s{found.group(1)}" if found else identity
+
+
+def by_seed(labels: list[str], differences: list[float]) -> list[dict]:
+    """Each seed's paired mean difference, labelled (the order :func:`summarise` pairs in)."""
+    return [{"seed": seed, "difference": d} for seed, d in zip(labels, differences, strict=True)]
+
+
 def summary_rows(rows: list[dict]) -> list[dict]:
-    """The paired summary (recomputed from the rows), each BOOTS row with its ``side``."""
+    """The paired summary (recomputed from the rows), each BOOTS row with its ``side`` and
+    each seed's difference."""
     from boots_trl.experiments.ablation import summarise
 
     summary = summarise(rows)
@@ -55,6 +69,9 @@ def summary_rows(rows: list[dict]) -> list[dict]:
         s["starts"] = s["episodes"] // max(s["runs"], 1)
         if "difference" in s:
             s["side"] = paired_side(s)
+            labels = [seed_of(r["identity"]) for r in rows
+                      if (r["variant"], r["k"]) == (s["variant"], s["k"])]  # fmt: skip
+            s["by_seed"] = by_seed(labels, s["seed_differences"])
     return summary
 
 

@@ -10,12 +10,14 @@ from pathlib import Path
 from boots_trl.report.data import agents_kept, of_kind
 from boots_trl.report.sections.ablations import (
     ablation,
+    by_seed,
     headline_agent,
     is_headline,
     paired_side,
     reevaluate_command,
     refit_steps,
     search_of,
+    seed_of,
     summary_rows,
     trained_agents,
     verdict_side,
@@ -165,8 +167,15 @@ def horizon_points(results: dict[str, dict]) -> list[dict]:
         if agent is None or refit_steps(data):
             continue
         against = against_horizon(data["rows"])
+        at_4 = {
+            (r["run"], r["frames"]) for r in data["rows"] if (r["variant"], r["k"]) == ("model", 4)
+        }
         for row in against:
             row["side"] = paired_side(row)
+            labels = [seed_of(r["identity"]) for r in data["rows"]
+                      if (r["variant"], r["k"]) == ("model", row["k"])
+                      and (r["run"], r["frames"]) in at_4]  # fmt: skip
+            row["by_seed"] = by_seed(labels, row["seed_differences"])
         if against:
             out.append({
                 "name": name, "agent": agent, "against": against,
