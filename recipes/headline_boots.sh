@@ -18,6 +18,7 @@
 #   bash recipes/headline_boots.sh                          # OUT=outputs/headline
 #   OUT=/data/runs FRAMES="100000 200000" bash recipes/headline_boots.sh
 #   FRAMES=200000 HORIZONS="1 2 4 8" bash recipes/headline_boots.sh   # the horizon sweep
+#   ENV_NAME=ant FRAMES="100000 200000" SEEDS="0 1" bash recipes/headline_boots.sh  # Ant's runs
 #   python recipes/report.py                                 # then the page
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -33,14 +34,15 @@ MAX_STEPS=${MAX_STEPS:-1000}
 HORIZONS=${HORIZONS:-4}  # planning horizons k (the table reads k = 4; others get their own table)
 ALGO=${ALGO:-mbsac}  # mbsac or sac: whose runs (as recipes/headline_humanoid.sh names them)
 case "$ALGO" in mbsac|sac) ;; *) echo "ALGO must be mbsac or sac, got '$ALGO'" >&2; exit 2;; esac
+ENV_NAME=${ENV_NAME:-humanoid}  # whose env (as recipes/headline_humanoid.sh names the runs)
 mkdir -p "$AGENTS"
 for frames in $FRAMES; do
   tag=$frames; [ $((frames % 1000)) -eq 0 ] && tag="$((frames / 1000))k"
-  name="humanoid_${ALGO}_boots_$tag"
+  name="${ENV_NAME}_${ALGO}_boots_$tag"
   results=()
   for seed in $SEEDS; do
-    bundle="humanoid-$ALGO-s$seed-$tag"
-    source="$OUT/${ALGO}_humanoid_s$seed/bundles/$bundle"
+    bundle="$ENV_NAME-$ALGO-s$seed-$tag"
+    source="$OUT/${ALGO}_${ENV_NAME}_s$seed/bundles/$bundle"
     if [ ! -d "$AGENTS/$bundle" ]; then
       if [ ! -f "$source/checksums.json" ]; then
         echo "$name: no bundle $bundle yet"; continue

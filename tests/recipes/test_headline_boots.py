@@ -91,3 +91,24 @@ def test_headline_boots_script_evaluates_sac_runs_at_the_horizons_asked(tmp_path
     bad = subprocess.run(script, cwd=repo, env={**env, "ALGO": "mbpo"}, capture_output=True,
                          text=True)  # fmt: skip
     assert bad.returncode == 2 and bad.stderr.strip() == "ALGO must be mbsac or sac, got 'mbpo'"
+
+
+def test_the_training_script_refuses_an_env_without_a_preset_before_anything_runs(tmp_path):
+    """``ENV_NAME`` picks the env preset the runs train with (``ant``: Ant's runs, named
+    ``mbsac_ant_s<seed>``); one without a preset for the algorithm is refused in one line."""
+    import os
+    import subprocess
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[2]
+    out = tmp_path / "out"
+    env = {**os.environ, "OUT": str(out), "ENV_NAME": "hopper", "PYTHON": sys.executable}
+    done = subprocess.run(
+        ["bash", "recipes/headline_humanoid.sh"], cwd=repo, env=env, capture_output=True,
+        text=True,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip() == (
+        "ENV_NAME=hopper: no recipes/configs/mbsac_boots/env/hopper.yaml"
+    )
+    assert not out.exists()  # nothing started
