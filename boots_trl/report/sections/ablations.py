@@ -54,8 +54,18 @@ def seed_of(identity: str) -> str:
     return f"s{found.group(1)}" if found else identity
 
 
-def by_seed(labels: list[str], differences: list[float]) -> list[dict]:
-    """Each seed's paired mean difference, labelled (the order :func:`summarise` pairs in)."""
+def by_seed(
+    rows: list[dict],
+    variant: str,
+    k: int,
+    differences: list[float],
+    among: set[tuple] | None = None,
+) -> list[dict]:
+    """Each seed's paired mean difference, labelled by the seed of the ``(variant, k)`` row it
+    came from, in the rows' order (the order :func:`summarise` and ``against_horizon`` pair
+    in); ``among``: only rows whose ``(run, frames)`` is in it (those with a reference)."""
+    labels = [seed_of(r["identity"]) for r in rows if (r["variant"], r["k"]) == (variant, k)
+              and (among is None or (r["run"], r["frames"]) in among)]  # fmt: skip
     return [{"seed": seed, "difference": d} for seed, d in zip(labels, differences, strict=True)]
 
 
@@ -69,9 +79,7 @@ def summary_rows(rows: list[dict]) -> list[dict]:
         s["starts"] = s["episodes"] // max(s["runs"], 1)
         if "difference" in s:
             s["side"] = paired_side(s)
-            labels = [seed_of(r["identity"]) for r in rows
-                      if (r["variant"], r["k"]) == (s["variant"], s["k"])]  # fmt: skip
-            s["by_seed"] = by_seed(labels, s["seed_differences"])
+            s["by_seed"] = by_seed(rows, s["variant"], s["k"], s["seed_differences"])
     return summary
 
 

@@ -17,7 +17,6 @@ from boots_trl.report.sections.ablations import (
     reevaluate_command,
     refit_steps,
     search_of,
-    seed_of,
     summary_rows,
     trained_agents,
     verdict_side,
@@ -172,10 +171,7 @@ def horizon_points(results: dict[str, dict]) -> list[dict]:
         }
         for row in against:
             row["side"] = paired_side(row)
-            labels = [seed_of(r["identity"]) for r in data["rows"]
-                      if (r["variant"], r["k"]) == ("model", row["k"])
-                      and (r["run"], r["frames"]) in at_4]  # fmt: skip
-            row["by_seed"] = by_seed(labels, row["seed_differences"])
+            row["by_seed"] = by_seed(data["rows"], "model", row["k"], row["seed_differences"], at_4)
         if against:
             out.append({
                 "name": name, "agent": agent, "against": against,
