@@ -263,3 +263,16 @@ def test_a_bundle_not_committed_as_it_is_is_not_retired(committed_bundle, tmp_pa
         retire_bundle(committed_bundle, " ")
     with pytest.raises(BundleError, match="is not a bundle"):
         retire_bundle(tmp_path, "size budget")
+
+
+def test_the_retire_command_prints_the_restore_command_and_refuses_in_one_line(
+    committed_bundle, capsys
+):
+    from boots_trl.training.bundle import main
+
+    main(["retire", str(committed_bundle), "--reason", "size budget"])
+    printed = capsys.readouterr().out
+    assert printed.startswith(f"retired {committed_bundle} (in ")
+    assert printed.rstrip().endswith(f"-- {committed_bundle}")
+    with pytest.raises(SystemExit, match=r"^error: .* is not a bundle"):
+        main(["retire", str(committed_bundle), "--reason", "again"])  # gone: nothing to retire
