@@ -68,6 +68,11 @@ class BundleError(ConfigError):
     """A bundle that cannot be written, read or used as asked (one line at the CLI)."""
 
 
+def bundle_bytes(path: str | Path) -> int:
+    """A bundle's size on disk: the bytes of its files (what MAX_BUNDLE_BYTES limits)."""
+    return sum(f.stat().st_size for f in Path(path).iterdir())
+
+
 def steps_tag(frames: int) -> str:
     """``50k`` for 50,000 env steps, ``1234`` otherwise."""
     return f"{frames // 1000}k" if frames % 1000 == 0 and frames else str(frames)
@@ -378,7 +383,7 @@ def retire_bundle(path: str | Path, reason: str) -> dict[str, Any]:
         "commit": git_output(top, "rev-parse", "HEAD"),
         "path": relative,  # from the repository's top
         "frames": payload["bundle"]["frames"],
-        "size": sum(f.stat().st_size for f in path.iterdir()),
+        "size": bundle_bytes(path),
         "run_started": payload["bundle"].get("run_started"),
         "reason": reason.strip(),
     }

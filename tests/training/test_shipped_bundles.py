@@ -13,6 +13,7 @@ from boots_trl.training import load_run
 from boots_trl.training.bundle import (
     MAX_BUNDLE_BYTES,
     MAX_BUNDLES_BYTES,
+    bundle_bytes,
     git_output,
     is_bundle,
     retired_bundles,
@@ -26,7 +27,7 @@ SHIPPED = sorted(p for p in AGENTS.iterdir() if is_bundle(p)) if AGENTS.is_dir()
 def test_the_results_ship_their_agents_within_the_size_budget():
     assert SHIPPED, f"no evaluation bundle committed under {AGENTS}"
     retired = retired_bundles(AGENTS)  # one a user restored with git does not count
-    sizes = {p.name: sum(f.stat().st_size for f in p.iterdir()) for p in SHIPPED
+    sizes = {p.name: bundle_bytes(p) for p in SHIPPED
              if p.name not in retired}  # fmt: skip
     assert max(sizes.values()) <= MAX_BUNDLE_BYTES, sizes
     assert sum(sizes.values()) <= MAX_BUNDLES_BYTES, sizes

@@ -14,6 +14,7 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
     written before they recorded it)."""
     from boots_trl.training.bundle import (
         MAX_BUNDLES_BYTES,
+        bundle_bytes,
         is_bundle,
         restore_command,
         retired_bundles,
@@ -30,7 +31,7 @@ def context(results: dict[str, dict], where: dict) -> dict | None:
     ]  # fmt: skip
     metadata = {b.name: json.loads((b / "config.json").read_text())["bundle"] for b in bundles}
     rows = [
-        {"name": b.name, "size": sum(f.stat().st_size for f in b.iterdir()),
+        {"name": b.name, "size": bundle_bytes(b),
          "frames": metadata[b.name]["frames"], "training": metadata[b.name].get("training"),
          "run_started": metadata[b.name].get("run_started"),
          "cited_by": cited_by(results, b.name)}
