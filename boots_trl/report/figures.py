@@ -9,7 +9,7 @@ from pathlib import Path
 from boots_trl.report.data import load_results, of_kind
 from boots_trl.report.sections.ablations import is_headline
 from boots_trl.report.sections.headline import (
-    HUMANOID_ALIVE_BONUS,
+    ALIVE_BONUS,
     HUMANOID_EPISODE_STEPS,
     adds_to_headline_table,
     headline_points,
@@ -27,13 +27,13 @@ def errorbars(ax, steps: list[float], estimates: list[dict], **style) -> None:
     ax.errorbar(steps, means, yerr=[low, high], marker="o", capsize=3, **style)
 
 
-def plot_headline(results: dict[str, dict], path: Path):
-    """`fig:comparison` as measured: MBSAC and BOOTS-MBSAC (mean, 95% CI) against env steps,
-    the earlier replicate faded; SAC and BOOTS-SAC where measured; public MBPO / DHMBPO's
-    published means beside them."""
+def plot_headline(results: dict[str, dict], path: Path, env: str = "Humanoid"):
+    """`fig:comparison` as measured on ``env``: MBSAC and BOOTS-MBSAC (mean, 95% CI) against
+    env steps, the earlier replicate faded; SAC and BOOTS-SAC where measured; public MBPO /
+    DHMBPO's published means beside them."""
     import matplotlib.pyplot as plt
 
-    every = headline_points(results)
+    every = headline_points(results, "MBSAC", env)
     fig, ax = plt.subplots(figsize=(5.6, 3.6))
     for kept in (False, True):
         points = [p for p in every if p["kept"] == kept]
@@ -47,23 +47,23 @@ def plot_headline(results: dict[str, dict], path: Path):
                                    ("boots", "BOOTS-MBSAC, k = 4", "tab:blue")):  # fmt: skip
             errorbars(ax, steps, [p[key] for p in points], color=colour, label=label + suffix,
                       **style)  # fmt: skip
-    sac = headline_points(results, "SAC")
+    sac = headline_points(results, "SAC", env)
     if sac:  # beside the bundled MBSAC points, on the other side of the step
         steps = [sum(p["frames"]) / len(p["frames"]) / 1000 - 3 for p in sac]
         for key, label, colour in (("policy", "SAC (policy)", "tab:brown"),
                                    ("boots", "BOOTS-SAC, k = 4", "tab:purple")):  # fmt: skip
             errorbars(ax, steps, [p[key] for p in sac], color=colour,
                       label=label + " (bundled agents)", ls="-")  # fmt: skip
-    for algo, ref in public_references(results)["humanoid"].items():
+    for algo, ref in public_references(results)["model_based"][env].items():
         marker, colour = PUBLIC_STYLE.get(algo, ("x:", "k"))
         public = sorted(ref["returns"].items())
         ax.plot([f / 1000 for f, _ in public], [v for _, v in public], marker, color=colour,
                 label=f"{algo} (published)")  # fmt: skip
-    runs = "/".join(map(str, sorted({p["boots"]["runs"] for p in every})))
-    starts = "/".join(map(str, sorted({p["boots"]["starts"] for p in every})))
+    runs = "/".join(map(str, sorted({p["boots"]["runs"] for p in every or sac})))
+    starts = "/".join(map(str, sorted({p["boots"]["starts"] for p in every or sac})))
     ax.set(xlabel="env steps (thousands)", ylabel="return (1000-step episodes)",
-           title=f"Humanoid-v5: {runs} seeds x {starts} paired starts")  # fmt: skip
-    alive = HUMANOID_ALIVE_BONUS * HUMANOID_EPISODE_STEPS
+           title=f"{env}-v5: {runs} seeds x {starts} paired starts")  # fmt: skip
+    alive = ALIVE_BONUS[env] * HUMANOID_EPISODE_STEPS
     ax.axhline(alive, color="k", ls=":", lw=1, label=f"alive bonus alone, 1000 steps ({alive:.0f})")
     ax.legend(fontsize=7, loc="upper left")  # the upper left stays empty: early steps score low
     ax.grid(alpha=0.3)
@@ -172,6 +172,9 @@ def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]
     if headline_points(results):
         jobs.append((figures_dir / "results" / "headline_humanoid.png",
                      lambda p: plot_headline(results, p)))  # fmt: skip
+    if headline_points(results, "MBSAC", "Ant") or headline_points(results, "SAC", "Ant"):
+        jobs.append((figures_dir / "results" / "headline_ant.png",
+                     lambda p: plot_headline(results, p, "Ant")))  # fmt: skip
     for name, data in of_kind(results, "planner_frontier").items():
         jobs.append(
             (figures_dir / "results" / f"{name}.png", lambda p, d=data: plot_frontier(d, p))

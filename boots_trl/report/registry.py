@@ -46,6 +46,7 @@ SECTIONS = (
         ("boots_ablation", "training_curves", "public_references"),
         headline.context,
     ),  # fmt: skip
+    Section("ant.md.j2", ("boots_ablation", "public_references"), headline.ant_context),
     Section("frontier.md.j2", ("planner_frontier",), frontier.context),
     Section("agents.md.j2", (), agents.context),
     Section("speed.md.j2", (), static),

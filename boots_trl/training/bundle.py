@@ -59,9 +59,11 @@ MODEL_FILE = "model.safetensors"
 BUNDLE_FILES = frozenset({CONFIG_FILE, CHECKSUMS, AGENT_FILE, MODEL_FILE})
 TARGET_PREFIX = "target_"  # the loss's target critics: rebuilt from the online ones on load
 ALGORITHM_TAGS = {"sac_boots": "sac", "mbsac_boots": "mbsac", "mbpo_boots": "mbpo"}
-# what a committed bundle may weigh (tests/training/test_shipped_bundles.py checks them)
+# what a committed bundle may weigh (tests/training/test_shipped_bundles.py checks them); in
+# all: the cells read against public numbers (Humanoid 100k-300k, Ant 100k / 200k) fit, with
+# room for Ant's SAC (a clone holds every bundle ever committed, retired ones too)
 MAX_BUNDLE_BYTES = 8_000_000
-MAX_BUNDLES_BYTES = 80_000_000
+MAX_BUNDLES_BYTES = 100_000_000
 
 
 class BundleError(ConfigError):

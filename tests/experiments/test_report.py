@@ -382,8 +382,9 @@ def test_public_sac_numbers_appear_only_at_steps_the_runs_were_evaluated_at():
     assert public_sac("Hopper", [10_000], references) == []
     assert (20_000, 2641) in public_sac("HalfCheetah", [20_000], references)[1]["at"]
     assert public_sac("Ant", [100_000], references) == []
-    assert public_references({}) == {"sac": {}, "humanoid": {}}
-    assert set(references["humanoid"]) == {"MBPO", "DHMBPO"}
+    assert public_references({}) == {"sac": {}, "model_based": {"Humanoid": {}, "Ant": {}}}
+    assert set(references["model_based"]["Humanoid"]) == {"MBPO", "DHMBPO"}
+    assert references["model_based"]["Ant"]["MBPO"]["returns"][100_000] == 1616
 
 
 def test_the_ablation_shortfall_names_what_the_files_cover_and_what_they_leave_out():
@@ -574,7 +575,7 @@ def test_the_agents_table_names_the_data_files_that_cite_each_shipped_bundle():
     text = section_text(agents, "agents.md.j2", {})  # no data files: no bundle cited
     lines = [li for li in text.splitlines() if li.startswith("| `humanoid-sac-s0-100k`")]
     assert lines and lines[0].endswith("| no table yet |")
-    assert "MB (of 80 MB) |" in text
+    assert "MB (of 100 MB) |" in text
 
 
 def test_a_seed_whose_bundles_come_from_two_training_runs_is_named_under_the_table(tmp_path):
@@ -728,3 +729,52 @@ def test_each_seed_s_difference_is_labelled_by_its_own_row_in_any_row_order():
         {"seed": "s2", "difference": 30.0}, {"seed": "s0", "difference": -10.0},
         {"seed": "s1", "difference": 5.0},
     ]  # fmt: skip
+
+
+def test_ant_files_get_their_own_section_read_against_public_mbpo_on_ant(tmp_path):
+    """MBSAC and SAC ablations on Ant are the Ant section's tables (public MBPO on Ant beside
+    them, BOOTS against its agent and BOOTS-MBSAC against MBPO by the one rule), never rows of
+    the Humanoid headline or a generic ablation subsection; with no Ant file, no section."""
+    from boots_trl.report.sections import ablations, headline
+
+    def data(recipe: str, frames: int, policy: float, boots: float) -> dict:
+        rows = []
+        for seed in range(2):
+            for variant, k, value in (("policy", 0, policy), ("model", 4, boots + 10 * seed)):
+                episodes = [{"start_seed": 10_000 + j, "return": value + j, "length": 400,
+                             "x_distance": 2.0} for j in range(5)]  # fmt: skip
+                rows.append({"run": f"s{seed}", "identity": f"Ant-{recipe}-seed{seed}",
+                             "frames": frames, "variant": variant, "k": k, "episodes": episodes,
+                             "return": value,
+                             "agent": f"docs/results/agents/a-s{seed}"})  # fmt: skip
+        return {"rows": rows, "summary": [], "config": {"episodes": 5, "max_steps": 1000},
+                "provenance": {}}  # fmt: skip
+
+    results = {"public_references": COMMITTED_REFERENCES,
+               "a_100k": data("mbsac_boots", 100_000, 900, 1200),
+               "a_200k": data("mbsac_boots", 200_000, 4000, 4600),
+               "as_200k": data("sac_boots", 200_000, 700, 650)}  # fmt: skip
+    assert headline.headline_points(loaded(results)) == []  # not Humanoid's
+    assert ablations.context(loaded(results), WHERE)["ablations"] == []
+    assert "Ant" not in ablations.context(loaded(results), WHERE)["missing_envs"]
+    text = render_template("ant.md.j2", headline.ant_context(loaded(results), WHERE))
+    rows = {li.split("`")[1]: li for li in text.splitlines() if li.startswith("| ") and "(`" in li}
+    assert set(rows) == {"a_100k", "a_200k", "as_200k"}
+    assert rows["a_100k"].endswith("| 1616 | bundled |")  # public MBPO on Ant at 100k
+    assert "| 400 / +2.00 m |" in rows["a_100k"]  # length / x distance beside the return
+    reading = " ".join(text[text.index("**Reading") :].split())
+    assert "At 100k env steps (2 x 5) BOOTS-MBSAC is **above** MBSAC: +305 [" in reading
+    assert "better on 2 of 2 seeds (s0 +300, s1 +310)" in reading
+    assert "At 200k env steps (2 x 5) BOOTS-SAC is **below** SAC: -45 [" in reading
+    assert "BOOTS-MBSAC's 1207 [1206, 1208] (n = 2 x 5) is **below** public MBPO's 1616" in reading
+    assert "BOOTS-MBSAC's 4607 [4606, 4608] (n = 2 x 5) is **above** public MBPO's 4324" in reading
+    assert "with fewer than three seeds the intervals resample start states only" in reading
+    assert "runs=[docs/results/agents/a-s" in text  # the re-evaluate command
+    only_humanoid = {"public_references": COMMITTED_REFERENCES}
+    assert headline.ant_context(loaded(only_humanoid), WHERE) is None
+    from boots_trl.report.figures import plot_headline
+
+    fig = plot_headline(loaded(results), tmp_path / "ant.png", "Ant")
+    series = {bars.get_label(): bars.lines[0] for bars in fig.axes[0].containers}
+    assert list(series["BOOTS-MBSAC, k = 4 (bundled agents)"].get_ydata()) == [1207, 4607]
+    assert fig.axes[0].get_title() == "Ant-v5: 2 seeds x 5 paired starts"

@@ -11,21 +11,35 @@ MUJOCO_ENVS = ("HalfCheetah", "Hopper", "Walker2d", "Ant", "Humanoid")
 
 
 HEADLINE_RECIPES = {"mbsac_boots": "MBSAC", "sac_boots": "SAC"}  # recipe -> its agent's name
+COMPARISON_ENVS = ("Humanoid", "Ant")  # `fig:comparison`'s envs, each a section of its own
 
 
-def headline_agent(data: dict) -> str | None:
-    """``"MBSAC"`` / ``"SAC"`` for an ablation of that agent's runs on Humanoid (the headline
-    section's, `fig:comparison`), ``None`` for any other file."""
+def comparison_of(data: dict) -> tuple[str, str] | None:
+    """``(env, agent)`` of an ablation of MBSAC or SAC runs (``"MBSAC"`` / ``"SAC"``) on one of
+    `fig:comparison`'s envs (Humanoid: the headline section; Ant: its own), ``None`` for any
+    other file."""
     if data["kind"] != "boots_ablation":
         return None
-    identities = [r["identity"] for r in data["rows"]]
-    recipes = {i.split("-")[1] if i.startswith("Humanoid-") else None for i in identities}
-    return HEADLINE_RECIPES.get(recipes.pop()) if len(recipes) == 1 else None
+    pairs = {tuple(r["identity"].split("-")[:2]) for r in data["rows"]}
+    if len(pairs) != 1:
+        return None
+    env, recipe = pairs.pop()
+    if env not in COMPARISON_ENVS or recipe not in HEADLINE_RECIPES:
+        return None
+    return env, HEADLINE_RECIPES[recipe]
+
+
+def headline_agent(data: dict, env: str = "Humanoid") -> str | None:
+    """``"MBSAC"`` / ``"SAC"`` for an ablation of that agent's runs on ``env`` (Humanoid: the
+    headline section's, `fig:comparison`), ``None`` for any other file."""
+    found = comparison_of(data)
+    return found[1] if found is not None and found[0] == env else None
 
 
 def is_headline(data: dict) -> bool:
-    """An ablation of MBSAC or SAC runs on Humanoid: the headline section's."""
-    return headline_agent(data) is not None
+    """An ablation of MBSAC or SAC runs on a `fig:comparison` env: a comparison section's, not
+    a generic ablation subsection."""
+    return comparison_of(data) is not None
 
 
 def side(low: float, high: float) -> int:
@@ -182,13 +196,19 @@ def covered_once(files) -> list[dict]:
 
 def context(results: dict[str, dict], where: dict) -> dict:
     """Every non-headline ablation's subsection and what they leave out of the paper."""
+    every = of_kind(results, "boots_ablation").values()
     files = {n: d for n, d in of_kind(results, "boots_ablation").items() if not is_headline(d)}
     covered = covered_once(files.values())
-    envs = {c["env"] for c in covered}
+    # an env with a comparison section of its own (Humanoid's headline, Ant's) is covered there
+    envs = (
+        {c["env"] for c in covered}
+        | {"Humanoid"}
+        | {found[0] for found in map(comparison_of, every) if found is not None}
+    )
     return {
         "ablations": [ablation(n, d) for n, d in files.items()],
         "covered": covered,
         "swept": any(c["swept"] for c in covered),
         "has_mbsac": any(c["agent"] == "MBSAC" for c in covered),
-        "missing_envs": [e for e in MUJOCO_ENVS if e not in envs and e != "Humanoid"],
+        "missing_envs": [e for e in MUJOCO_ENVS if e not in envs],
     }

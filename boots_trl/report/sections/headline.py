@@ -12,7 +12,6 @@ from boots_trl.report.sections.ablations import (
     ablation,
     by_seed,
     headline_agent,
-    is_headline,
     paired_side,
     reevaluate_command,
     refit_steps,
@@ -24,6 +23,7 @@ from boots_trl.report.sections.ablations import (
 from boots_trl.report.sections.sac_settings import public_references, public_sac
 
 HUMANOID_ALIVE_BONUS = 5.0  # Humanoid-v5's healthy_reward per step
+ALIVE_BONUS = {"Humanoid": HUMANOID_ALIVE_BONUS, "Ant": 1.0}  # v5's healthy_reward per step
 HUMANOID_EPISODE_STEPS = 1000
 WALKS_METRES_PER_1000_STEPS = 1.0  # the stand-or-walk rule (forward reward >= 83 per metre)
 WALKS_AT_LEAST_METRES = 1.0  # and farther in all than a fall carries the mass centre
@@ -34,16 +34,19 @@ def episodes_of(rows: list[dict], variant: str, k: int) -> list[dict]:
     return [e for r in rows if (r["variant"], r["k"]) == (variant, k) for e in r["episodes"]]
 
 
-def made_of(rows: list[dict], variant: str, k: int) -> dict:
-    """What a variant's returns are made of: mean length, the alive bonus alone over it, its
-    share of the return, the mean forward distance (``None`` where not recorded)."""
+def made_of(
+    rows: list[dict], variant: str, k: int, alive_bonus: float = HUMANOID_ALIVE_BONUS
+) -> dict:
+    """What a variant's returns are made of: mean length, the alive bonus alone over it
+    (``alive_bonus`` per step), its share of the return, the mean forward distance (``None``
+    where not recorded)."""
     episodes = episodes_of(rows, variant, k)
     length = sum(e["length"] for e in episodes) / len(episodes)
     mean = sum(e["return"] for e in episodes) / len(episodes)
     distance = None
     if all("x_distance" in e for e in episodes):
         distance = sum(e["x_distance"] for e in episodes) / len(episodes)
-    alive = HUMANOID_ALIVE_BONUS * length
+    alive = alive_bonus * length
     walks = (
         None
         if distance is None
@@ -58,7 +61,7 @@ def model_k4(summary: list[dict]) -> dict | None:
     return next((s for s in summary if (s["variant"], s["k"]) == ("model", 4)), None)
 
 
-def point(name: str, data: dict, public: dict) -> dict | None:
+def point(name: str, data: dict, public: dict, env: str = "Humanoid") -> dict | None:
     """One checkpoint's row: the agent (MBSAC or SAC), BOOTS on it (k = 4, the run's model),
     their paired gain, what each return is made of, the public numbers at that step, BOOTS
     against public MBPO (by the run-level interval with >= 3 seeds, the start-state one
@@ -75,10 +78,10 @@ def point(name: str, data: dict, public: dict) -> dict | None:
     run = (boots["run_return_low"], boots["run_return_high"]) if over_seeds else None
     start_state = (boots["return_low"], boots["return_high"])
     return {
-        "name": name, "agent": headline_agent(data), "frames": frames, "policy": policy,
+        "name": name, "agent": headline_agent(data, env), "frames": frames, "policy": policy,
         "boots": boots,
-        "policy_made_of": made_of(data["rows"], "policy", 0),
-        "boots_made_of": made_of(data["rows"], "model", 4),
+        "policy_made_of": made_of(data["rows"], "policy", 0, ALIVE_BONUS[env]),
+        "boots_made_of": made_of(data["rows"], "model", 4, ALIVE_BONUS[env]),
         "public": {a: v for a, v in at.items() if v is not None and len(frames) == 1},
         "mbpo": mbpo,
         "versus_mbpo": None if mbpo is None else verdict_side(
@@ -110,24 +113,26 @@ def short_episodes(data: dict) -> bool:
                for r in data["rows"])  # fmt: skip
 
 
-def headline_points(results: dict[str, dict], agent: str = "MBSAC") -> list[dict]:
-    """One agent's (MBSAC or SAC) headline checkpoints in env-step order, the earlier
+def headline_points(
+    results: dict[str, dict], agent: str = "MBSAC", env: str = "Humanoid"
+) -> list[dict]:
+    """One agent's (MBSAC or SAC) checkpoints on ``env`` in env-step order, the earlier
     replicate's first at a step; files that refit the model are not the table's (it plans with
     each run's model as trained), nor files of shorter episodes."""
-    public = public_references(results)["humanoid"]
-    points = [point(n, d, public) for n, d in of_kind(results, "boots_ablation").items()
-              if headline_agent(d) == agent and not refit_steps(d)
+    public = public_references(results)["model_based"][env]
+    points = [point(n, d, public, env) for n, d in of_kind(results, "boots_ablation").items()
+              if headline_agent(d, env) == agent and not refit_steps(d)
               and not short_episodes(d)]  # fmt: skip
     return sorted((p for p in points if p), key=lambda p: (p["frames"][0], p["kept"]))
 
 
-def refit_points(results: dict[str, dict], agent: str) -> list[dict]:
+def refit_points(results: dict[str, dict], agent: str, env: str = "Humanoid") -> list[dict]:
     """One agent's files that refit the model before planning: env steps, refit steps and
     BOOTS (k = 4) against the agent, paired, in env-step order."""
     out = []
     for name, data in of_kind(results, "boots_ablation").items():
         refit = refit_steps(data)
-        if headline_agent(data) != agent or not refit:  # summarise only the files it reads
+        if headline_agent(data, env) != agent or not refit:  # only the files it reads
             continue
         boots = model_k4(summary_rows(data["rows"]))
         if boots is not None:
@@ -231,9 +236,10 @@ def context(results: dict[str, dict], where: dict) -> dict:
     for p in points + sac_points:
         p["retired"] = [b for b in p["bundles"] if b in retired]
     references = public_references(results)
-    public = references["humanoid"]
+    public = references["model_based"]["Humanoid"]
     sac_steps = sorted({p["frames"][0] for p in sac_points})
-    headline = {n: d for n, d in of_kind(results, "boots_ablation").items() if is_headline(d)}
+    headline = {n: d for n, d in of_kind(results, "boots_ablation").items()
+                if headline_agent(d) is not None}  # fmt: skip
     bundled = [p["name"] for p in points if p["kept"]]
     sac_bundled = [p["name"] for p in sac_points if p["kept"]]
     humanoid_curves = {n: d for n, d in of_kind(results, "training_curves").items()
@@ -255,4 +261,32 @@ def context(results: dict[str, dict], where: dict) -> dict:
         "alive_bonus": HUMANOID_ALIVE_BONUS, "episode_steps": HUMANOID_EPISODE_STEPS,
         "walks_metres": WALKS_METRES_PER_1000_STEPS, "walks_at_least": WALKS_AT_LEAST_METRES,
         "figures": where["figures"],
+    }  # fmt: skip
+
+
+def ant_context(results: dict[str, dict], where: dict) -> dict | None:
+    """`fig:comparison`'s Ant panel: BOOTS-MBSAC vs MBSAC and BOOTS-SAC vs SAC on Ant, public
+    MBPO beside them, the verdict against it; ``None`` (no section) without Ant files."""
+    from boots_trl.training.bundle import retired_bundles
+
+    env = "Ant"
+    points = headline_points(results, "MBSAC", env)
+    sac_points = headline_points(results, "SAC", env)
+    if not points and not sac_points:
+        return None
+    retired = retired_bundles(Path(where["results_dir"]) / "agents")
+    for p in points + sac_points:
+        p["retired"] = [b for b in p["bundles"] if b in retired]
+    files = {n: d for n, d in of_kind(results, "boots_ablation").items()
+             if headline_agent(d, env) is not None}  # fmt: skip
+    bundled = {agent: [p["name"] for p in mine if p["kept"]]
+               for agent, mine in (("MBSAC", points), ("SAC", sac_points))}  # fmt: skip
+    return {
+        "env": env, "points": points, "sac_points": sac_points,
+        "public": public_references(results)["model_based"][env],
+        "checked": [p for p in points if p["mbpo"] is not None],
+        "reevaluate": {agent: reevaluate_command(files[names[-1]])
+                       for agent, names in bundled.items() if names},
+        "detailed": [ablation(n, d) for n, d in files.items() if adds_to_headline_table(d)],
+        "alive_bonus": ALIVE_BONUS[env],
     }  # fmt: skip

@@ -120,22 +120,26 @@ def final_estimates(runs: list[dict], value: str = "policy") -> dict | None:
     return {"step": last, "variants": out}
 
 
+MODEL_BASED_ENVS = {"humanoid": "Humanoid", "ant": "Ant"}  # <algo>_<env> entries' env names
+
+
 def public_references(results: dict[str, dict]) -> dict:
     """The public numbers the page compares with (the ``public_references`` file):
-    ``{"sac": {env: [{source, what, returns: {env steps: return}}]}, "humanoid": {algorithm:
-    {source, returns}}}``; empty where the file is absent."""
+    ``{"sac": {env: [{source, what, returns: {env steps: return}}]}, "model_based": {env:
+    {algorithm: {source, returns}}}}`` (MBPO and DHMBPO on Humanoid, MBPO on Ant, from its
+    ``<algo>_<env>`` entries); empty where the file is absent."""
     data = next(iter(of_kind(results, "public_references").values()), {})
 
     def by_step(entry: dict) -> dict:
         return {**entry, "returns": {int(k): v for k, v in entry["returns"].items()}}
 
     sac = {env: [by_step(e) for e in entries] for env, entries in data.get("sac", {}).items()}
-    humanoid = {
-        name.removesuffix("_humanoid").upper(): by_step(entry)
-        for name, entry in data.items()
-        if name.endswith("_humanoid")
-    }
-    return {"sac": sac, "humanoid": humanoid}
+    model_based: dict[str, dict] = {env: {} for env in MODEL_BASED_ENVS.values()}
+    for name, entry in data.items():
+        algo, _, env = name.rpartition("_")
+        if algo and env in MODEL_BASED_ENVS:
+            model_based[MODEL_BASED_ENVS[env]][algo.upper()] = by_step(entry)
+    return {"sac": sac, "model_based": model_based}
 
 
 def public_sac(env: str, steps: list[int], references: dict) -> list[dict]:
