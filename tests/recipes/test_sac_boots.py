@@ -235,7 +235,7 @@ def test_sac_boots_trains_the_model_alongside_sac(tmp_path):
 
 
 def test_humanoid_preset_hides_contact_forces_from_actor_and_critics(tmp_path):
-    """``agent_ignored_groups=[cfrc_ext]`` (the Humanoid presets): contact forces move no
+    """``agent_ignored_groups=[cfrc_ext]`` (the Humanoid and Ant presets): contact forces move no
     action or Q; the positions stay hidden too; an unknown group is refused, naming the groups."""
     from boots_trl.envs import LAYOUTS, group_indices
     from boots_trl.training.online import build_run
@@ -248,9 +248,10 @@ def test_humanoid_preset_hides_contact_forces_from_actor_and_critics(tmp_path):
     contact = group_indices("Humanoid", ["cfrc_ext"])
     assert contact == tuple(range(272, 350))
     assert LAYOUTS["Humanoid"].slices["cfrc_ext"] == slice(272, 350)
-    assert load_recipe("mbsac_boots").resolve_config(["env=humanoid"]).agent_ignored_groups == (
-        "cfrc_ext",
-    )
+    for name in ("mbsac_boots", "sac_boots"):  # Ant's presets too: the authors saw zeros there
+        for env in ("humanoid", "ant"):
+            resolved = load_recipe(name).resolve_config([f"env={env}"])
+            assert resolved.agent_ignored_groups == ("cfrc_ext",), (name, env)
     agent = build_run(dataclasses.replace(cfg, sac=dataclasses.replace(cfg.sac, compile=False)))
     agent = agent.agent
     obs = torch.randn(4, 351)

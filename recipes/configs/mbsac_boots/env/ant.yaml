@@ -13,3 +13,6 @@ mbsac:
 model:
   fixup_units: 500
   fixup_blocks: 1
+# contact forces hidden from actor and critics, as in the authors' gym v2 observations, which
+# held them as zeros (mujoco-py >= 2.0); the model still predicts them for the contact cost
+agent_ignored_groups: [cfrc_ext]
