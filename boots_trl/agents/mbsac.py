@@ -88,9 +88,12 @@ def mbsac_update(
     cfg: MBSACConfig,
     model_cfg: DynamicsConfig,
 ) -> TensorDictBase:
-    """``n_model`` model steps, then one SAC update on :func:`mbsac_batch`; SAC's losses."""
+    """``n_model`` model steps, then one SAC update on :func:`mbsac_batch`; SAC's losses, plus
+    the model's last batch loss (``loss_model``) and the imagined transitions' mean reward
+    (``virtual_reward``: far above what the env pays, the policy exploits the model)."""
+    fit = None
     if cfg.model_updates_per_policy_update:
-        fit_with_config(
+        fit = fit_with_config(
             model,
             replay_buffer,
             cfg.model_updates_per_policy_update,
@@ -98,4 +101,11 @@ def mbsac_update(
             model_optimizer,
             validate=False,
         )
-    return agent.update(mbsac_batch(replay_buffer, model_env, agent.actor, cfg))
+    batch = mbsac_batch(replay_buffer, model_env, agent.actor, cfg)
+    losses = agent.update(batch)
+    if fit is not None:
+        losses.set("loss_model", torch.tensor(fit["train_loss"]))
+    virtual = batch[cfg.real_batch_size :]  # mbsac_batch puts the real transitions first
+    if virtual.numel():
+        losses.set("virtual_reward", virtual.get((keys.NEXT, keys.REWARD)).mean())
+    return losses

@@ -61,6 +61,8 @@ Update = Callable[["OnlineRun", TensorDictBase], "TensorDictBase | None"]
 Hook = Callable[["OnlineRun", TensorboardLogger], None]
 LOSS_NAMES = ("qvalue", "actor", "alpha")
 Q_STATISTICS = (keys.Q_VALUE, keys.Q_TARGET)  # the last update's, as train/q_value, q_target
+# logged where the update returns them: MBSAC's model loss and its imagined rewards' mean
+OPTIONAL_STATISTICS = {"loss_model": "loss/model", "virtual_reward": "train/virtual_reward"}
 BUNDLES_DIR = "bundles"  # <run_dir>/bundles/<name>/: evaluation bundles (bundle_every)
 
 
@@ -352,6 +354,9 @@ class OnlineTrainer:
         self.logger.log_scalar("train/alpha", float(losses["alpha"]), frames)
         for name in Q_STATISTICS:  # CleanRL's qf_values: mean Q(s, a) and TD target of the batch
             self.logger.log_scalar(f"train/{name}", float(losses[name]), frames)
+        for key, tag in OPTIONAL_STATISTICS.items():  # what only some updates report (MBSAC)
+            if key in losses.keys():
+                self.logger.log_scalar(tag, float(losses[key]), frames)
 
     def summary(self, seconds: float) -> dict:
         """What ``main`` returns (and the recipe prints)."""

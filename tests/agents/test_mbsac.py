@@ -3,6 +3,7 @@ the learned-model env, imagined batches, the update."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -107,6 +108,16 @@ def test_mbsac_batch_and_update():
     before = [p.detach().clone() for p in model.parameters()]
     losses = mbsac_update(agent, model, optimizer, model_env, buffer, cfg, model_cfg)
     assert math.isfinite(float(losses["loss_qvalue"])) and int(model.num_seen) == 100
+    assert math.isfinite(float(losses["loss_model"]))  # the model's last batch loss
+    # virtual_reward: the mean reward of the batch's imagined part (the same draws)
+    frozen = dataclasses.replace(cfg, model_updates_per_policy_update=0)
+    torch.manual_seed(1)
+    imagined = mbsac_batch(buffer, model_env, agent.actor, frozen)[64:]
+    torch.manual_seed(1)
+    losses = mbsac_update(agent, model, optimizer, model_env, buffer, frozen, model_cfg)
+    assert "loss_model" not in losses.keys()  # no model step, no model loss
+    expected = imagined.get(("next", "reward")).mean()
+    torch.testing.assert_close(losses["virtual_reward"], expected)
     assert any(not torch.equal(b, p) for b, p in zip(before, model.parameters(), strict=True))
     with pytest.raises(ValueError, match="policy_updates_per_step"):
         MBSACConfig(policy_updates_per_step=0).validate()

@@ -33,6 +33,9 @@ def test_mbsac_boots_smoke_checkpoint_and_resume(tmp_path):
     assert scalars["model/val_mse"] == [100, 200]  # pretraining, then the evaluation
     expected = {"eval/policy_return", "eval/boots_return", "loss/qvalue", "planner/ms_per_action"}
     assert expected | {"train/q_value", "train/q_target"} <= set(scalars)
+    # MBSAC's own, once per collected batch after the warm-up: the model's loss, the imagined
+    # transitions' mean reward (both from the batch's last update)
+    assert scalars["loss/model"] == scalars["train/virtual_reward"] == scalars["loss/qvalue"]
     params, metrics = _hparams(run)
     assert params["recipe"] == "mbsac_boots" and params["model.kind"] == "fixup"
     assert params["mbsac.policy_updates_per_step"] == 0.5 and "model.fixup_units" in params
