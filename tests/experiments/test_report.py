@@ -770,6 +770,10 @@ def test_ant_files_get_their_own_section_read_against_public_mbpo_on_ant(tmp_pat
     assert "BOOTS-MBSAC's 4607 [4606, 4608] (n = 2 x 5) is **above** public MBPO's 4324" in reading
     assert "with fewer than three seeds the intervals resample start states only" in reading
     assert "runs=[docs/results/agents/a-s" in text  # the re-evaluate command
+    assert "do not see" not in text  # the runs' configs name no hidden group
+    results["a_100k"]["run_configs"] = {"s0": {"config": {"agent_ignored_groups": ["cfrc_ext"]}}}
+    text = render_template("ant.md.j2", headline.ant_context(loaded(results), WHERE))
+    assert "the actor and critics do not see cfrc_ext, where" in " ".join(text.split())
     only_humanoid = {"public_references": COMMITTED_REFERENCES}
     assert headline.ant_context(loaded(only_humanoid), WHERE) is None
     from boots_trl.report.figures import plot_headline

@@ -289,4 +289,6 @@ def ant_context(results: dict[str, dict], where: dict) -> dict | None:
                        for agent, names in bundled.items() if names},
         "detailed": [ablation(n, d) for n, d in files.items() if adds_to_headline_table(d)],
         "alive_bonus": ALIVE_BONUS[env],
+        "hidden": sorted({group for d in files.values() for c in d.get("run_configs", {}).values()
+                          for group in c.get("config", c).get("agent_ignored_groups", [])}),
     }  # fmt: skip
