@@ -225,16 +225,22 @@ def curves(name: str, data: dict) -> dict:
     }  # fmt: skip
 
 
+def mark_retired(points: list[dict], results_dir: str) -> None:
+    """Give each point the retired bundles among its own (``retired``: the agents table names
+    the ``git checkout`` that restores each)."""
+    from boots_trl.training.bundle import retired_bundles
+
+    retired = retired_bundles(Path(results_dir) / "agents")
+    for p in points:
+        p["retired"] = [b for b in p["bundles"] if b in retired]
+
+
 def context(results: dict[str, dict], where: dict) -> dict:
     """The headline table, verdict, what the returns are made of, and the runs behind them;
     BOOTS-SAC vs SAC on Humanoid at the same steps, with public SAC."""
-    from boots_trl.training.bundle import retired_bundles
-
     points = headline_points(results)
     sac_points = headline_points(results, "SAC")
-    retired = retired_bundles(Path(where["results_dir"]) / "agents")
-    for p in points + sac_points:
-        p["retired"] = [b for b in p["bundles"] if b in retired]
+    mark_retired(points + sac_points, where["results_dir"])
     references = public_references(results)
     public = references["model_based"]["Humanoid"]
     sac_steps = sorted({p["frames"][0] for p in sac_points})
@@ -267,16 +273,12 @@ def context(results: dict[str, dict], where: dict) -> dict:
 def ant_context(results: dict[str, dict], where: dict) -> dict | None:
     """`fig:comparison`'s Ant panel: BOOTS-MBSAC vs MBSAC and BOOTS-SAC vs SAC on Ant, public
     MBPO beside them, the verdict against it; ``None`` (no section) without Ant files."""
-    from boots_trl.training.bundle import retired_bundles
-
     env = "Ant"
     points = headline_points(results, "MBSAC", env)
     sac_points = headline_points(results, "SAC", env)
     if not points and not sac_points:
         return None
-    retired = retired_bundles(Path(where["results_dir"]) / "agents")
-    for p in points + sac_points:
-        p["retired"] = [b for b in p["bundles"] if b in retired]
+    mark_retired(points + sac_points, where["results_dir"])
     files = {n: d for n, d in of_kind(results, "boots_ablation").items()
              if headline_agent(d, env) is not None}  # fmt: skip
     bundled = {agent: [p["name"] for p in mine if p["kept"]]
