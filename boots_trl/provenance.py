@@ -87,10 +87,19 @@ def provenance(seconds: float, command: str | None = None) -> dict:
     }
 
 
+def shell_word(arg: str) -> str:
+    """``arg`` as a shell reads it back: in double quotes where it holds quotes or spaces (a
+    normalised ``planner=['cem.search=fast']``), as it is otherwise; quoted words stay."""
+    if arg.startswith('"') or not any(c in arg for c in "'\" \t"):
+        return arg
+    return '"' + "".join("\\" + c if c in '"$`\\' else c for c in arg) + '"'
+
+
 def recipe_command() -> str:
-    """The command line that is running, without the search path a recipe adds for Hydra."""
+    """The command line that is running, without the search path a recipe adds for Hydra, in
+    words a shell reads back as they are (:func:`shell_word`)."""
     args = [a for a in sys.argv if not a.startswith("hydra.searchpath=")]
-    return " ".join(["python", *args])
+    return " ".join(["python", *map(shell_word, args)])
 
 
 MACHINE_PATH = re.compile(r"/(?:work|tmp|root|home)/[^\s,\[\]'\"]*")
@@ -109,6 +118,12 @@ def portable_command(text: str) -> str:
         return "RUNS/" + Path(path).name
 
     return MACHINE_PATH.sub(relative, text)
+
+
+def shown_command(text: str) -> str:
+    """A recorded command as the page shows it: :func:`portable_command`, each word as a shell
+    reads it back (:func:`shell_word`; records written before commands were quoted)."""
+    return portable_command(" ".join(shell_word(w) for w in text.split(" ")))
 
 
 def portable_paths(value: object) -> object:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -222,18 +223,24 @@ def compare_plans(model_planner, oracle_planner, states: torch.Tensor) -> dict:
     }
 
 
+def plan_error_means(plans: list[dict]) -> list[dict]:
+    """Per k (ascending): the plan errors' float fields, mean over runs, with ``k``, ``runs``
+    and ``states``."""
+    out = []
+    for k in sorted({p["k"] for p in plans}):
+        picked = [p for p in plans if p["k"] == k]
+        m = {key: mean([p[key] for p in picked])
+             for key in picked[0] if isinstance(picked[0][key], float)}  # fmt: skip
+        out.append({**m, "k": k, "runs": len(picked), "states": picked[0]["states"]})
+    return out
+
+
 def plan_table(plans: list[dict]) -> str:
     """The plan errors (mean over runs) as a markdown table."""
     rows = []
-    for k in sorted({p["k"] for p in plans}):
-        picked = [p for p in plans if p["k"] == k]
-        m = {
-            key: mean([p[key] for p in picked])
-            for key in picked[0]
-            if isinstance(picked[0][key], float)
-        }
+    for m in plan_error_means(plans):
         rows.append([
-            k, f"{len(picked)} x {picked[0]['states']}",
+            m["k"], f"{m['runs']} x {m['states']}",
             f"{m['model_plan']:.1f} / {m['oracle_plan']:.1f}",
             f"{m['model_policy']:.1f} / {m['oracle_policy']:.1f}",
             f"{m['promised_gain']:+.1f} / {m['delivered_gain']:+.1f}", f"{m['flattery']:+.1f}",
@@ -263,6 +270,17 @@ def planning_model(cfg: AblationConfig, run) -> tuple[torch.nn.Module, dict]:
         return model.eval(), {"val_mse": float("nan"), "train_loss": float("nan")}
     fit = fit_with_config(model, run.buffer, cfg.refit_steps, model_cfg, optimizer)
     return model.eval(), fit  # 0 refit steps: only the held-out error of the saved model
+
+
+def model_fit_line(model_kind: str, refit_steps: int, fit: dict, from_bundle: bool) -> str:
+    """The console's line on the planning model: its held-out error where one was measured,
+    else why there is none (a bundle holds no replay; a replay with no held-out part)."""
+    head = f"{model_kind} model after {refit_steps} refit steps"
+    if from_bundle:
+        return f"{model_kind} model as shipped in the bundle (no replay to validate it on)"
+    if math.isnan(fit["val_mse"]):
+        return f"{head}: no held-out transitions to validate on"
+    return f"{head}: val MSE {fit['val_mse']:.4g}"
 
 
 def run_identity(run) -> str:
@@ -483,8 +501,8 @@ def evaluate_run(cfg: AblationConfig, run_dir: str, results: AblationResults) ->
     seed_globals(cfg.seed)  # the refit, so a resumed ablation plans with the same model
     model, fit = planning_model(cfg, run)
     results.set_model_fit(setup, {"refit_steps": cfg.refit_steps, **fit})  # errors: below
-    print(f"[{label}] {setup.model_kind} model after {cfg.refit_steps} refit steps: val MSE "
-          f"{fit['val_mse']:.4g}")  # fmt: skip
+    line = model_fit_line(setup.model_kind, cfg.refit_steps, fit, run.bundle is not None)
+    print(f"[{label}] {line}")
     policy_episodes = policy_cell(evaluation, done)
     print(f"[{label}] policy {mean_return(policy_episodes):.1f}", flush=True)
     oracle = OracleDynamics(run.env_name, sim_state_key=None, num_threads=1)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from boots_trl.compat import SchemaError, upgrade_data_file
 from boots_trl.config import ConfigError
-from boots_trl.provenance import portable_command
+from boots_trl.provenance import shown_command
 
 
 def load_results(results_dir: str | Path) -> dict[str, dict]:
@@ -87,7 +87,7 @@ def commands_of(provenance: dict) -> list[str]:
     """The commands behind a data file's rows, portable: a resumed ablation's earlier ones first."""
     earlier = provenance.get("resumed_from", [])
     commands = [c for p in earlier for c in commands_of(p)] + [provenance.get("command", "?")]
-    return [portable_command(c) for c in commands]
+    return [shown_command(c) for c in commands]
 
 
 def agents_kept(rows: list[dict]) -> bool:

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from boots_trl.report.data import load_results, of_kind
-from boots_trl.report.sections.ablations import is_headline
+from boots_trl.report.sections.ablations import is_comparison
 from boots_trl.report.sections.headline import (
     ALIVE_BONUS,
     HUMANOID_EPISODE_STEPS,
@@ -183,7 +183,7 @@ def draw_figures(results_dir: str | Path, figures_dir: str | Path) -> list[Path]
         jobs.append((figures_dir / "results" / f"{name}.png",
                      lambda p, d=data: plot_training_curves(d, p)))  # fmt: skip
     for name, data in of_kind(results, "boots_ablation").items():
-        if not is_headline(data) or adds_to_headline_table(data):  # it has its own subsection
+        if not is_comparison(data) or adds_to_headline_table(data):  # it has its own subsection
             jobs.append((figures_dir / "results" / f"{name}.png",
                          lambda p, d=data: plot_ablation(d, p)))  # fmt: skip
     written = []

@@ -527,6 +527,31 @@ def test_commands_on_the_page_carry_no_machine_paths():
     }
 
 
+def test_a_recorded_command_pastes_back_into_a_shell_as_the_words_that_ran(monkeypatch):
+    """Hydra's normalised ``planner=['cem.search=fast']`` is recorded (and shown, also from
+    records written before) in double quotes, so bash passes the same words back."""
+    import subprocess
+    import sys
+
+    from boots_trl.provenance import recipe_command, shown_command
+
+    def words(command: str) -> list[str]:  # what bash hands the program, one per line
+        out = subprocess.run(["bash", "-c", f"printf '%s\\n' {command}"], capture_output=True,
+                             text=True, check=True).stdout  # fmt: skip
+        return out.splitlines()
+
+    argv = ["recipes/boots_ablation.py", "runs=[/work/r/s0]", "planner=['cem.search=fast']",
+            "note=a \"b\" $x", "hydra.searchpath=[file:///x]"]  # fmt: skip
+    monkeypatch.setattr(sys, "argv", argv)
+    recorded = recipe_command()
+    assert words(recorded) == ["python", *argv[:-1]]
+    old_record = "python recipes/boots_ablation.py runs=[/work/r/s0] planner=['cem.search=fast']"
+    assert words(shown_command(old_record)) == [
+        "python", "recipes/boots_ablation.py", "runs=[RUNS/s0]", "planner=['cem.search=fast']"
+    ]  # fmt: skip
+    assert shown_command(shown_command(old_record)) == shown_command(old_record)  # quoted stays
+
+
 def test_a_variant_walks_only_farther_than_a_fall_and_at_least_a_metre_per_1000_steps():
     from boots_trl.report.sections.headline import made_of
 
@@ -782,3 +807,63 @@ def test_ant_files_get_their_own_section_read_against_public_mbpo_on_ant(tmp_pat
     series = {bars.get_label(): bars.lines[0] for bars in fig.axes[0].containers}
     assert list(series["BOOTS-MBSAC, k = 4 (bundled agents)"].get_ydata()) == [1207, 4607]
     assert fig.axes[0].get_title() == "Ant-v5: 2 seeds x 5 paired starts"
+
+
+def test_the_ant_reading_says_what_the_returns_are_made_of_and_where_it_falls_short():
+    """Forward reward per step survived and the episodes that end early, from the episodes'
+    reward parts; "faster and falls sooner" only where both hold (10% faster is the bar); the
+    shortfall against the paper's Ant panel only where BOOTS-MBSAC lies below MBSAC."""
+    from boots_trl.report.sections import headline
+
+    def episodes(length: int, forward: float, value: float, count: int = 5) -> list[dict]:
+        return [{"start_seed": 10_000 + j, "return": value + j, "length": length,
+                 "terminated": length < 1000, "x_distance": 1.0,
+                 "reward_parts": {"forward": forward * length, "survive": float(length)}}
+                for j in range(count)]  # fmt: skip
+
+    def data(boots_length: int, boots_forward: float, boots: float) -> dict:
+        rows = [{"run": "s0", "identity": "Ant-mbsac_boots-seed0", "frames": 100_000,
+                 "variant": variant, "k": k, "episodes": eps, "return": value,
+                 "max_steps": 1000, "agent": "docs/results/agents/a-s0"}
+                for variant, k, eps, value in (
+                    ("policy", 0, episodes(1000, 2.0, 900.0), 900.0),
+                    ("model", 4, episodes(boots_length, boots_forward, boots), boots))]  # fmt: skip
+        return {"rows": rows, "summary": [], "config": {"episodes": 5, "max_steps": 1000},
+                "provenance": {}}  # fmt: skip
+
+    def reading(file: dict) -> str:
+        results = {"public_references": COMMITTED_REFERENCES, "a_100k": file}
+        text = render_template("ant.md.j2", headline.ant_context(loaded(results), WHERE))
+        return " ".join(text.split())
+
+    text = reading(data(300, 3.0, 400.0))
+    assert "BOOTS-MBSAC earns 3.00 forward reward per step it stays up (MBSAC: 2.00)" in text
+    assert "5 of its 5 episodes end before the 1000-step cap" in text
+    assert "0 of MBSAC's: it moves faster and falls sooner" in text
+    assert "falls short of the paper's Ant panel" in text
+    text = reading(data(300, 2.1, 400.0))  # under 10% faster: no trade read into it
+    assert "0 of MBSAC's." in text and "moves faster" not in text
+    assert "falls short" not in reading(data(1000, 2.0, 1500.0))  # above MBSAC
+
+
+def test_the_plan_error_reading_says_when_the_gain_found_is_the_model_s_error():
+    """Per k, the mean over runs of what the plan promises through the model and what the true
+    dynamics give; "the model's error" only where the promise is not delivered at all."""
+    from boots_trl.report.sections.ablations import ablation
+
+    data = json.loads((ROOT / "docs/results/ant_mbsac_boots_100k.json").read_text())
+    base = {key: value for key, value in data["plan_errors"][0].items()
+            if not isinstance(value, float)}  # fmt: skip
+    data["plan_errors"] = [
+        {**base, "run": run, "k": k, "states": 32, "promised_gain": promised,
+         "delivered_gain": delivered, "flattery": promised - delivered, "model_plan": 0.0,
+         "oracle_plan": 0.0, "model_policy": 0.0, "oracle_policy": 0.0}
+        for run, k, promised, delivered in (("a", 1, 2.0, 1.0), ("b", 1, 4.0, 2.0),
+                                            ("a", 4, 3.0, -1.0), ("b", 4, 5.0, 0.0))
+    ]  # fmt: skip
+    text = " ".join(render_template("ablation.md.j2", {"a": ablation("x", data)}).split())
+    assert "At k = 1 the plan promises +3.0 over the policy's own actions through the learned " \
+           "model; the true dynamics give +1.5 (flattery +1.5)." in text  # fmt: skip
+    assert "the true dynamics give -0.5 (flattery +4.5): the gain the search finds is the " \
+           "model's error, not the env's." in text  # fmt: skip
+    assert text.count("the model's error") == 1

@@ -109,7 +109,9 @@ def test_what_needs_the_replay_is_refused_for_a_bundle(bundle, tmp_path):
         _train(bundle)
 
 
-def test_the_ablation_evaluates_a_bundle_and_its_rows_name_it(bundle, tmp_path, monkeypatch):
+def test_the_ablation_evaluates_a_bundle_and_its_rows_name_it(
+    bundle, tmp_path, monkeypatch, capsys
+):
     from boots_trl.experiments.ablation import AblationConfig, run
 
     monkeypatch.chdir(bundle.parent)
@@ -124,6 +126,9 @@ def test_the_ablation_evaluates_a_bundle_and_its_rows_name_it(bundle, tmp_path, 
     assert set(episode["reward_parts"]) == {"forward", "ctrl"}  # HalfCheetah's
     assert sum(episode["reward_parts"].values()) == pytest.approx(episode["return"], abs=1e-3)
     assert "x_distance" in episode
+    console = capsys.readouterr().out
+    assert "model as shipped in the bundle (no replay to validate it on)" in console
+    assert "nan" not in console.lower()  # no held-out error to print, so none is printed
 
 
 def test_the_trainer_writes_a_bundle_every_bundle_every_steps(tmp_path):

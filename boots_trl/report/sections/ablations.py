@@ -36,7 +36,7 @@ def headline_agent(data: dict, env: str = "Humanoid") -> str | None:
     return found[1] if found is not None and found[0] == env else None
 
 
-def is_headline(data: dict) -> bool:
+def is_comparison(data: dict) -> bool:
     """An ablation of MBSAC or SAC runs on a `fig:comparison` env: a comparison section's, not
     a generic ablation subsection."""
     return comparison_of(data) is not None
@@ -146,7 +146,7 @@ def trained_agents(data: dict) -> dict | None:
 
 def ablation(name: str, data: dict) -> dict:
     """One ablation data file's subsection: settings, commands, paired table, figure."""
-    from boots_trl.experiments.ablation import plan_table
+    from boots_trl.experiments.ablation import plan_error_means, plan_table
 
     rows, cfg = data["rows"], data["config"]
     planner = rows[-1]
@@ -167,6 +167,7 @@ def ablation(name: str, data: dict) -> dict:
         "agents": trained_agents(data),
         "summary": summary_rows(rows),
         "plan_errors": plan_table(data["plan_errors"]) if data.get("plan_errors") else "",
+        "plan_means": plan_error_means(data.get("plan_errors") or []),
     }
 
 
@@ -197,7 +198,7 @@ def covered_once(files) -> list[dict]:
 def context(results: dict[str, dict], where: dict) -> dict:
     """Every non-headline ablation's subsection and what they leave out of the paper."""
     every = of_kind(results, "boots_ablation").values()
-    files = {n: d for n, d in of_kind(results, "boots_ablation").items() if not is_headline(d)}
+    files = {n: d for n, d in of_kind(results, "boots_ablation").items() if not is_comparison(d)}
     covered = covered_once(files.values())
     # an env with a comparison section of its own (Humanoid's headline, Ant's) is covered there
     envs = (

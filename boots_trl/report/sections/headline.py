@@ -38,10 +38,14 @@ def made_of(
     rows: list[dict], variant: str, k: int, alive_bonus: float = HUMANOID_ALIVE_BONUS
 ) -> dict:
     """What a variant's returns are made of: mean length, the alive bonus alone over it
-    (``alive_bonus`` per step), its share of the return, the mean forward distance (``None``
-    where not recorded)."""
+    (``alive_bonus`` per step), its share of the return, the mean forward distance, the forward
+    reward per step survived (``None`` where not recorded) and how many episodes ended early."""
     episodes = episodes_of(rows, variant, k)
-    length = sum(e["length"] for e in episodes) / len(episodes)
+    steps = sum(e["length"] for e in episodes)
+    length = steps / len(episodes)
+    forward = None
+    if all("forward" in e.get("reward_parts", {}) for e in episodes):
+        forward = sum(e["reward_parts"]["forward"] for e in episodes) / steps
     mean = sum(e["return"] for e in episodes) / len(episodes)
     distance = None
     if all("x_distance" in e for e in episodes):
@@ -53,7 +57,20 @@ def made_of(
         else distance >= max(WALKS_AT_LEAST_METRES, WALKS_METRES_PER_1000_STEPS * length / 1000)
     )
     return {"length": length, "alive": alive, "share": mean / alive, "distance": distance,
-            "walks": walks}  # fmt: skip
+            "walks": walks, "forward_per_step": forward, "episodes": len(episodes),
+            "ended_early": sum(bool(e.get("terminated")) for e in episodes)}  # fmt: skip
+
+
+FASTER_BY = 1.1  # "moves faster": forward reward per step survived at least 10% above the agent's
+
+
+def trades_time_for_speed(boots: dict, agent: dict) -> bool:
+    """Whether BOOTS moves faster than its agent while up (forward reward per step survived,
+    :data:`FASTER_BY`) and ends more episodes early (two :func:`made_of` dicts)."""
+    if boots["forward_per_step"] is None or agent["forward_per_step"] is None:
+        return False
+    faster = boots["forward_per_step"] >= FASTER_BY * agent["forward_per_step"]
+    return faster and boots["ended_early"] > agent["ended_early"]
 
 
 def model_k4(summary: list[dict]) -> dict | None:
@@ -82,6 +99,8 @@ def point(name: str, data: dict, public: dict, env: str = "Humanoid") -> dict | 
         "boots": boots,
         "policy_made_of": made_of(data["rows"], "policy", 0, ALIVE_BONUS[env]),
         "boots_made_of": made_of(data["rows"], "model", 4, ALIVE_BONUS[env]),
+        "trades_time_for_speed": trades_time_for_speed(
+            made_of(data["rows"], "model", 4), made_of(data["rows"], "policy", 0)),
         "public": {a: v for a, v in at.items() if v is not None and len(frames) == 1},
         "mbpo": mbpo,
         "versus_mbpo": None if mbpo is None else verdict_side(
@@ -291,6 +310,8 @@ def ant_context(results: dict[str, dict], where: dict) -> dict | None:
                        for agent, names in bundled.items() if names},
         "detailed": [ablation(n, d) for n, d in files.items() if adds_to_headline_table(d)],
         "alive_bonus": ALIVE_BONUS[env],
+        "max_steps": max(r.get("max_steps", HUMANOID_EPISODE_STEPS)
+                         for d in files.values() for r in d["rows"]),
         "hidden": sorted({group for d in files.values() for c in d.get("run_configs", {}).values()
                           for group in c.get("config", c).get("agent_ignored_groups", [])}),
     }  # fmt: skip

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from boots_trl.provenance import portable_command
+from boots_trl.provenance import shown_command
 from boots_trl.report.data import commands_of
 
 
@@ -20,7 +20,7 @@ def row(name: str, data: dict) -> dict:
     p = provenance_of(data)
     commit = (p.get("commit") or "")[:12] or f"{p.get('committed_in', '?')} (added in)"
     wall = p.get("wall_seconds")
-    command = portable_command(p.get("command", "?"))
+    command = shown_command(p.get("command", "?"))
     sources = p.get("sources", [])
     if sources:
         command = "`; `".join(c for s in sources for c in commands_of(s))
