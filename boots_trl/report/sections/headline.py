@@ -94,13 +94,13 @@ def point(name: str, data: dict, public: dict, env: str = "Humanoid") -> dict | 
     over_seeds = "run_return_low" in boots  # >= 3 seeds: the verdict resamples them too
     run = (boots["run_return_low"], boots["run_return_high"]) if over_seeds else None
     start_state = (boots["return_low"], boots["return_high"])
+    policy_made_of = made_of(data["rows"], "policy", 0, ALIVE_BONUS[env])
+    boots_made_of = made_of(data["rows"], "model", 4, ALIVE_BONUS[env])
     return {
         "name": name, "agent": headline_agent(data, env), "frames": frames, "policy": policy,
         "boots": boots,
-        "policy_made_of": made_of(data["rows"], "policy", 0, ALIVE_BONUS[env]),
-        "boots_made_of": made_of(data["rows"], "model", 4, ALIVE_BONUS[env]),
-        "trades_time_for_speed": trades_time_for_speed(
-            made_of(data["rows"], "model", 4), made_of(data["rows"], "policy", 0)),
+        "policy_made_of": policy_made_of, "boots_made_of": boots_made_of,
+        "trades_time_for_speed": trades_time_for_speed(boots_made_of, policy_made_of),
         "public": {a: v for a, v in at.items() if v is not None and len(frames) == 1},
         "mbpo": mbpo,
         "versus_mbpo": None if mbpo is None else verdict_side(
