@@ -821,8 +821,13 @@ def test_the_ant_reading_says_what_the_returns_are_made_of_and_where_it_falls_sh
                  "reward_parts": {"forward": forward * length, "survive": float(length)}}
                 for j in range(count)]  # fmt: skip
 
+    committed = json.loads((ROOT / "docs/results/ant_mbsac_boots_100k.json").read_text())
+    settings = {key: value for key, value in committed["rows"][-1].items()  # the planner's
+                if key in ("method", "keep_elites", "num_candidates", "num_iterations",
+                           "num_elites", "init_std", "action_init", "compile")}  # fmt: skip
+
     def data(boots_length: int, boots_forward: float, boots: float) -> dict:
-        rows = [{"run": "s0", "identity": "Ant-mbsac_boots-seed0", "frames": 100_000,
+        rows = [{**settings, "run": "s0", "identity": "Ant-mbsac_boots-seed0", "frames": 100_000,
                  "variant": variant, "k": k, "episodes": eps, "return": value,
                  "max_steps": 1000, "agent": "docs/results/agents/a-s0"}
                 for variant, k, eps, value in (
@@ -844,6 +849,16 @@ def test_the_ant_reading_says_what_the_returns_are_made_of_and_where_it_falls_sh
     text = reading(data(300, 2.1, 400.0))  # under 10% faster: no trade read into it
     assert "0 of MBSAC's." in text and "moves faster" not in text
     assert "falls short" not in reading(data(1000, 2.0, 1500.0))  # above MBSAC
+    assert "scored through the true dynamics" not in text  # no plan errors in the file
+    plans = {"run": "s0", "states": 32, "model_plan": 0.0, "oracle_plan": 0.0,
+             "model_policy": 0.0, "oracle_policy": 0.0}  # fmt: skip
+    for promised, delivered, said in ((3.0, -1.0, "the gain BOOTS finds is the model's error"),
+                                      (3.0, 2.0, "which points at the critic")):  # fmt: skip
+        file = data(300, 3.0, 400.0)
+        file["plan_errors"] = [{**plans, "k": k, "promised_gain": promised,
+                                "delivered_gain": delivered, "flattery": promised - delivered}
+                               for k in (1, 4)]  # fmt: skip
+        assert said in reading(file)
 
 
 def test_the_plan_error_reading_says_when_the_gain_found_is_the_model_s_error():

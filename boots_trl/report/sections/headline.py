@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from boots_trl.experiments.ablation import plan_error_means
 from boots_trl.report.data import agents_kept, of_kind
 from boots_trl.report.sections.ablations import (
     ablation,
@@ -114,6 +115,8 @@ def point(name: str, data: dict, public: dict, env: str = "Humanoid") -> dict | 
         "seeds": (trained_agents(data) or {}).get("seeds", []),
         "bundles": sorted({Path(r["agent"]).name for r in data["rows"] if r.get("agent")}),
         "search": search_of(next(r for r in data["rows"] if r["variant"] == "model")),
+        "plan_k4": next((m for m in plan_error_means(data.get("plan_errors") or [])
+                         if m["k"] == 4), None),
     }  # fmt: skip
 
 
