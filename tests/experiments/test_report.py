@@ -506,6 +506,9 @@ def test_a_bundled_data_file_gives_the_command_that_reevaluates_its_cells():
         " planner.cem.num_candidates=128 planner.cem.num_iterations=5 planner.cem.num_elites=13"
         " planner.cem.keep_elites=13"
     )
+    rows.insert(1, {**rows[1], "k": 1})  # a k sweep: a comparison table's cell is k = 4
+    assert "horizons=[1]" in reevaluate_command(data)
+    assert "horizons=[4]" in reevaluate_command(data, k=4)
     data["rows"] = [{**row, "agent": None} for row in rows]
     assert reevaluate_command(data) is None
 
@@ -845,7 +848,7 @@ def test_the_ant_reading_says_what_the_returns_are_made_of_and_where_it_falls_sh
     assert "BOOTS-MBSAC earns 3.00 forward reward per step it stays up (MBSAC: 2.00)" in text
     assert "5 of its 5 episodes end before the 1000-step cap" in text
     assert "0 of MBSAC's: it moves faster and falls sooner" in text
-    assert "falls short of the paper's Ant panel" in text
+    assert "BOOTS-MBSAC falls short of the paper's Ant panel, where BOOTS improves its" in text
     text = reading(data(300, 2.1, 400.0))  # under 10% faster: no trade read into it
     assert "0 of MBSAC's." in text and "moves faster" not in text
     assert "falls short" not in reading(data(1000, 2.0, 1500.0))  # above MBSAC
@@ -853,6 +856,7 @@ def test_the_ant_reading_says_what_the_returns_are_made_of_and_where_it_falls_sh
     plans = {"run": "s0", "states": 32, "model_plan": 0.0, "oracle_plan": 0.0,
              "model_policy": 0.0, "oracle_policy": 0.0}  # fmt: skip
     for promised, delivered, said in ((3.0, -1.0, "the gain BOOTS finds is the model's error"),
+                                      (3.0, 1.0, "most of the gain BOOTS finds is the model's"),
                                       (3.0, 2.0, "which points at the critic")):  # fmt: skip
         file = data(300, 3.0, 400.0)
         file["plan_errors"] = [{**plans, "k": k, "promised_gain": promised,
@@ -882,3 +886,8 @@ def test_the_plan_error_reading_says_when_the_gain_found_is_the_model_s_error():
     assert "the true dynamics give -0.5 (flattery +4.5): the gain the search finds is the " \
            "model's error, not the env's." in text  # fmt: skip
     assert text.count("the model's error") == 1
+    from boots_trl.report.sections.ablations import plan_verdict
+
+    assert plan_verdict(3.0, -1.0) == plan_verdict(3.0, 0.0) == "model error"
+    assert plan_verdict(3.0, 1.4) == "mostly model error"  # under half of the promise
+    assert plan_verdict(3.0, 1.5) == "delivered" and plan_verdict(-1.0, 2.0) == "none promised"

@@ -112,13 +112,39 @@ def search_of(row: dict) -> dict:
             "iterations": row.get("num_iterations", iterations)}  # fmt: skip
 
 
-def reevaluate_command(data: dict) -> str | None:
+MOSTLY_MODEL_ERROR = 0.5  # a plan that delivers under half the gain the model promised
+
+
+def plan_verdict(promised: float, delivered: float) -> str:
+    """What a plan-error row says (`plan_errors=true`): ``"model error"`` when the true dynamics
+    give none of the gain the model promised, ``"mostly model error"`` when under
+    :data:`MOSTLY_MODEL_ERROR` of it, ``"delivered"`` otherwise, ``"none promised"`` when the
+    model promised no gain."""
+    if promised <= 0:
+        return "none promised"
+    if delivered <= 0:
+        return "model error"
+    return "mostly model error" if delivered < MOSTLY_MODEL_ERROR * promised else "delivered"
+
+
+def plan_readings(data: dict) -> list[dict]:
+    """A file's plan errors per k (means over runs) with each k's :func:`plan_verdict`."""
+    from boots_trl.experiments.ablation import plan_error_means
+
+    return [{**m, "verdict": plan_verdict(m["promised_gain"], m["delivered_gain"])}
+            for m in plan_error_means(data.get("plan_errors") or [])]  # fmt: skip
+
+
+def reevaluate_command(data: dict, k: int | None = None) -> str | None:
     """The one command that re-evaluates a cell from its committed bundle (the first BOOTS
-    row's agent, k, dynamics, episodes, cap and search), or ``None`` when no row names one."""
+    row's, or with ``k`` the first learned-model row at that k: agent, k, dynamics, episodes,
+    cap and search), or ``None`` when no row names one."""
     rows = data["rows"]
     if not agents_kept(rows):
         return None
-    row = next((r for r in rows if r["variant"] != "policy"), rows[0])
+    boots = [r for r in rows if r["variant"] != "policy"]
+    at_k = [r for r in boots if (r["variant"], r["k"]) == ("model", k)]
+    row = next(iter(at_k or boots or rows))
     episodes = row.get("num_episodes", data["config"].get("episodes"))
     max_steps = row.get("max_steps", data["config"].get("max_steps"))
     search = "".join(  # the search the row measured, whatever the bundle stored
@@ -146,7 +172,7 @@ def trained_agents(data: dict) -> dict | None:
 
 def ablation(name: str, data: dict) -> dict:
     """One ablation data file's subsection: settings, commands, paired table, figure."""
-    from boots_trl.experiments.ablation import plan_error_means, plan_table
+    from boots_trl.experiments.ablation import plan_table
 
     rows, cfg = data["rows"], data["config"]
     planner = rows[-1]
@@ -167,7 +193,7 @@ def ablation(name: str, data: dict) -> dict:
         "agents": trained_agents(data),
         "summary": summary_rows(rows),
         "plan_errors": plan_table(data["plan_errors"]) if data.get("plan_errors") else "",
-        "plan_means": plan_error_means(data.get("plan_errors") or []),
+        "plan_means": plan_readings(data),
     }
 
 

@@ -7,13 +7,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from boots_trl.experiments.ablation import plan_error_means
 from boots_trl.report.data import agents_kept, of_kind
 from boots_trl.report.sections.ablations import (
     ablation,
     by_seed,
     headline_agent,
     paired_side,
+    plan_readings,
     reevaluate_command,
     refit_steps,
     search_of,
@@ -115,8 +115,7 @@ def point(name: str, data: dict, public: dict, env: str = "Humanoid") -> dict | 
         "seeds": (trained_agents(data) or {}).get("seeds", []),
         "bundles": sorted({Path(r["agent"]).name for r in data["rows"] if r.get("agent")}),
         "search": search_of(next(r for r in data["rows"] if r["variant"] == "model")),
-        "plan_k4": next((m for m in plan_error_means(data.get("plan_errors") or [])
-                         if m["k"] == 4), None),
+        "plan_k4": next((m for m in plan_readings(data) if m["k"] == 4), None),
     }  # fmt: skip
 
 
@@ -282,8 +281,9 @@ def context(results: dict[str, dict], where: dict) -> dict:
         "public_sac": public_sac("Humanoid", sac_steps, references),
         "public": public,
         "checked": [p for p in points if p["mbpo"] is not None],
-        "reevaluate": reevaluate_command(headline[bundled[-1]]) if bundled else None,
-        "sac_reevaluate": reevaluate_command(headline[sac_bundled[-1]]) if sac_bundled else None,
+        "reevaluate": reevaluate_command(headline[bundled[-1]], k=4) if bundled else None,
+        "sac_reevaluate": (reevaluate_command(headline[sac_bundled[-1]], k=4)
+                           if sac_bundled else None),
         "detailed": [ablation(n, d) for n, d in headline.items() if adds_to_headline_table(d)],
         "curves": [curves(n, d) for n, d in humanoid_curves.items()],
         "alive_bonus": HUMANOID_ALIVE_BONUS, "episode_steps": HUMANOID_EPISODE_STEPS,
@@ -309,7 +309,7 @@ def ant_context(results: dict[str, dict], where: dict) -> dict | None:
         "env": env, "points": points, "sac_points": sac_points,
         "public": public_references(results)["model_based"][env],
         "checked": [p for p in points if p["mbpo"] is not None],
-        "reevaluate": {agent: reevaluate_command(files[names[-1]])
+        "reevaluate": {agent: reevaluate_command(files[names[-1]], k=4)
                        for agent, names in bundled.items() if names},
         "detailed": [ablation(n, d) for n, d in files.items() if adds_to_headline_table(d)],
         "alive_bonus": ALIVE_BONUS[env],
