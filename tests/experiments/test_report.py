@@ -857,12 +857,18 @@ def test_the_ant_reading_says_what_the_returns_are_made_of_and_where_it_falls_sh
              "model_policy": 0.0, "oracle_policy": 0.0}  # fmt: skip
     for promised, delivered, said in ((3.0, -1.0, "the gain BOOTS finds is the model's error"),
                                       (3.0, 1.0, "most of the gain BOOTS finds is the model's"),
-                                      (3.0, 2.0, "which points at the critic")):  # fmt: skip
+                                      (3.0, 2.0, "do not explain the loss")):  # fmt: skip
         file = data(300, 3.0, 400.0)
         file["plan_errors"] = [{**plans, "k": k, "promised_gain": promised,
                                 "delivered_gain": delivered, "flattery": promised - delivered}
                                for k in (1, 4)]  # fmt: skip
         assert said in reading(file)
+    file = data(300, 3.0, 400.0)  # BOOTS through the oracle too: the model is what it lacks
+    file["rows"].append({**file["rows"][1], "variant": "oracle",
+                         "episodes": episodes(1000, 3.0, 3000.0)})  # fmt: skip
+    text = reading(file)
+    assert "BOOTS-MBSAC at 100k env steps scores 3002 [3001, 3003], +2100 [" in text
+    assert "over MBSAC from the same starts (public MBPO: 1616): the critic plans well" in text
 
 
 def test_the_plan_error_reading_says_when_the_gain_found_is_the_model_s_error():

@@ -116,6 +116,7 @@ def point(name: str, data: dict, public: dict, env: str = "Humanoid") -> dict | 
         "bundles": sorted({Path(r["agent"]).name for r in data["rows"] if r.get("agent")}),
         "search": search_of(next(r for r in data["rows"] if r["variant"] == "model")),
         "plan_k4": next((m for m in plan_readings(data) if m["k"] == 4), None),
+        "oracle_k4": next((s for s in summary if (s["variant"], s["k"]) == ("oracle", 4)), None),
     }  # fmt: skip
 
 
